@@ -1,0 +1,52 @@
+"""The ``fleetrec`` command line: one sub-command per job, errors as one clear line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from pydantic import ValidationError
+
+from fleetrec.commands import bench, demo, machines, rooms, runs
+from simulator.machine import MachineError
+from simulator.room import RoomError
+
+USER_ERRORS = (RoomError, MachineError, ValidationError, FileNotFoundError, IsADirectoryError)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The whole command tree."""
+    parser = argparse.ArgumentParser(
+        prog="fleetrec",
+        description="Pick a state machine for each robot vacuum of a fleet.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for module in (demo, runs, rooms, machines, bench):
+        module.register(sub)
+    return parser
+
+
+def _one_line(exc: Exception) -> str:
+    if isinstance(exc, ValidationError):
+        return "; ".join(
+            f"{'.'.join(str(p) for p in e['loc'])}: {e['msg'].removeprefix('Value error, ')}"
+            for e in exc.errors()
+        )
+    return str(exc)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code: int = args.run(args)
+    except USER_ERRORS as exc:
+        print(f"fleetrec {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Sub-commands of the fleetrec command line, one module each."""

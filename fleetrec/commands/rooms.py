@@ -1,0 +1,50 @@
+"""``fleetrec rooms generate`` and ``fleetrec rooms import``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from simulator.images import import_image
+from simulator.settings import CELL_M
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from simulator.roomgen import generate_room
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for i in range(args.start, args.start + args.count):
+        room = generate_room(args.seed, i)
+        room.save(out / f"{room.name}.room")
+    print(f"wrote {args.count} rooms of seed {args.seed} to {out}")
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    room = import_image(args.image, args.resolution)
+    out = Path(args.out)
+    room.save(out)
+    rows, cols = room.shape
+    print(f"wrote {out}: {room.name}, {cols} x {rows} cells at {room.cell_m} m")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``rooms`` group."""
+    group = sub.add_parser("rooms", help="generate furnished rooms or import occupancy images")
+    rs = group.add_subparsers(dest="rooms_command", required=True, metavar="ACTION")
+    p = rs.add_parser("generate", help="write generated rooms INDEX.. of SEED as .room files")
+    p.add_argument("--count", type=int, required=True, help="number of rooms")
+    p.add_argument("--seed", type=int, default=0, help="generator seed (default: 0)")
+    p.add_argument("--start", type=int, default=0, help="first room index (default: 0)")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder to write")
+    p.set_defaults(run=_generate)
+    p = rs.add_parser("import", help="resample a PNG/PGM occupancy image to a .room file")
+    p.add_argument("image", metavar="IMAGE", help="PNG or PGM, white = free")
+    p.add_argument(
+        "--resolution", type=float, default=CELL_M, metavar="R",
+        help=f"metres per pixel of the image (default: {CELL_M})",
+    )  # fmt: skip
+    p.add_argument("--out", required=True, metavar="FILE", help="room file to write (.room)")
+    p.set_defaults(run=_import)

@@ -1,0 +1,100 @@
+"""``fleetrec simulate`` and ``fleetrec render``: runs of one machine in one room."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from typing import Any
+
+from fleetrec.options import add_sim_settings, sim_settings_from
+from simulator.machine import Machine
+from simulator.render import render_run
+from simulator.room import Room
+from simulator.run import simulate
+from simulator.settings import CELL_M
+from simulator.sources import load_room
+
+ROOM_HELP = "generated:SEED:INDEX, a .room file of ours, or a PNG/PGM occupancy image"
+
+
+def _add_room_machine(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--room", required=True, metavar="ROOM", help=ROOM_HELP)
+    p.add_argument("--machine", required=True, metavar="MACHINE.json", help="state machine file")
+    p.add_argument(
+        "--resolution", type=float, default=CELL_M, metavar="M_PER_CELL",
+        help=f"metres per pixel of an image ROOM (default: {CELL_M})",
+    )  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="seed of the first run (default: 0)")
+
+
+def room_record(room: Room) -> dict[str, Any]:
+    """How a room is described in results."""
+    return {"name": room.name, "origin": room.origin, "rows": room.shape[0], "cols": room.shape[1]}
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    settings = sim_settings_from(args)
+    room = load_room(args.room, args.resolution)
+    machine = Machine.load(args.machine)
+    if args.runs < 1:
+        raise ValueError("--runs must be at least 1")
+    results = []
+    for i in range(args.runs):
+        want_trace = bool(args.trace) and i == 0
+        results.append(simulate(room, machine, args.seed + i, settings, trajectory=want_trace))
+    if args.trace and results[0].trajectory is not None:
+        names = tuple(s.name for s in machine.states)
+        results[0].trajectory.write_csv(args.trace, names)
+    coverages = [r.coverage for r in results]
+    out = {
+        "coverage": statistics.fmean(coverages),
+        "coverages": coverages,
+        "covered_cells": [r.covered_cells for r in results],
+        "floor_cells": results[0].floor_cells,
+        "seed": args.seed,
+        "seeds": [r.seed for r in results],
+        "runs": args.runs,
+        "events": [r.events for r in results],
+        "transitions": [r.transitions for r in results],
+        "room": room_record(room),
+        "machine": str(args.machine),
+        "settings": settings.record(),
+    }
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            f"{room.name}: coverage {out['coverage']:.4f} over {args.runs} run(s) "
+            f"of {settings.duration_s:g} s ({out['floor_cells']} floor cells)"
+        )
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    settings = sim_settings_from(args)
+    room = load_room(args.room, args.resolution)
+    machine = Machine.load(args.machine)
+    result = simulate(room, machine, args.seed, settings, trajectory=True, keep_covered=True)
+    when = f"seed {args.seed}, {settings.duration_s:g} s"
+    title = f"{room.name}, {when}: coverage {result.coverage:.3f}"
+    render_run(room, result, settings.radius2_cells, args.output, title)
+    print(f"wrote {args.output} (coverage {result.coverage:.4f})")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``simulate`` and ``render``."""
+    p = sub.add_parser("simulate", help="run a state machine in a room and print its coverage")
+    _add_room_machine(p)
+    p.add_argument("--runs", type=int, default=1, help="runs, seeds SEED..SEED+N-1 (default: 1)")
+    p.add_argument("--trace", metavar="FILE.csv", help="write the first run's t,x,y,heading,state")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_sim_settings(p)
+    p.set_defaults(run=_simulate)
+
+    p = sub.add_parser("render", help="draw a run from above (path red -> blue in time)")
+    _add_room_machine(p)
+    p.add_argument("-o", "--output", required=True, metavar="run.png", help="picture to write")
+    add_sim_settings(p)
+    p.set_defaults(run=_render)

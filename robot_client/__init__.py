@@ -1,0 +1,1 @@
+"""fleetrec robot_client package (see the README's architecture section)."""

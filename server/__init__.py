@@ -1,0 +1,1 @@
+"""fleetrec server package (see the README's architecture section)."""

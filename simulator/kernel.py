@@ -1,0 +1,219 @@
+"""The numba kernel of one run, and the small pieces of random number generation it shares.
+
+The model (the Python twin in ``reference.py`` is the same model written plainly):
+
+- positions are continuous, in cells (x along columns, y along rows); the robot's footprint is the
+  disk of cells whose centres are within the radius of the centre cell's centre;
+- each tick the state's instruction gives (v, w); the pose follows the exact unicycle arc for one
+  tick; if the new centre cell is not in the pose region (the disk would overlap an obstacle), the
+  translation is not made (the heading still turns) and ``collision`` fires;
+- bump sensor i fires when its probe cell (at ``probe_dist`` cells, angle ``probe_angles[i]`` from
+  the new heading) is not in the pose region; timer j fires once ``timer_ticks[j]`` ticks have
+  passed in the state;
+- the candidate set is the union of the targets of every fired event; a non-empty one gives the
+  next state uniformly; entering a state restarts its clock;
+- coverage stamps only the cells the disk gains when the centre cell moves by one (precomputed
+  flat offsets per unit move), the whole disk on a longer jump.
+
+The random numbers are xorshift64*, seeded through splitmix64, so the twin reproduces them exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+MASK64 = (1 << 64) - 1
+_SPLIT_GAMMA = 0x9E3779B97F4A7C15
+_XS_MULT = 0x2545F4914F6CDD1D
+
+
+def splitmix64(seed: int) -> int:
+    """A non-zero 64-bit starting state for xorshift64* from any integer seed."""
+    z = (seed + _SPLIT_GAMMA) & MASK64
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK64
+    z ^= z >> 31
+    return z or _SPLIT_GAMMA
+
+
+@njit(cache=True, inline="always")
+def _next_uniform(state: npt.NDArray[np.uint64]) -> float:
+    """Advance xorshift64* held in ``state[0]``; return a uniform float in [0, 1)."""
+    x = state[0]
+    x ^= x >> np.uint64(12)
+    x ^= x << np.uint64(25)
+    x ^= x >> np.uint64(27)
+    state[0] = x
+    r = x * np.uint64(_XS_MULT)
+    return float(r >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def run_kernel(
+    fits: npt.NDArray[np.uint8],
+    width: int,
+    disk: npt.NDArray[np.int64],
+    edge_ptr: npt.NDArray[np.int64],
+    edge: npt.NDArray[np.int64],
+    x0: float,
+    y0: float,
+    th0: float,
+    kinds: npt.NDArray[np.int64],
+    p1: npt.NDArray[np.float64],
+    p2: npt.NDArray[np.float64],
+    timer_ticks: npt.NDArray[np.int64],
+    trans_ptr: npt.NDArray[np.int64],
+    trans_to: npt.NDArray[np.int64],
+    n_events: int,
+    initial: int,
+    probe_cos: npt.NDArray[np.float64],
+    probe_sin: npt.NDArray[np.float64],
+    probe_dist: float,
+    v_max: float,
+    w_max: float,
+    spiral_speed: float,
+    dt: float,
+    n_ticks: int,
+    rng: npt.NDArray[np.uint64],
+    covered: npt.NDArray[np.uint8],
+    event_counts: npt.NDArray[np.int64],
+    traj: npt.NDArray[np.float64],
+) -> tuple[int, int]:
+    """Run ``n_ticks`` ticks; stamp ``covered``, count events; return (covered cells, transitions).
+
+    ``edge[edge_ptr[k]:edge_ptr[k+1]]`` are the flat offsets (from the new centre) that the disk
+    gains on the unit move k = (dy + 1) * 3 + (dx + 1). ``traj`` has n_ticks + 1 rows of
+    (t, x, y, heading, state) when recording, or 0 rows.
+    """
+    n_states = kinds.shape[0]
+    n_bumps = probe_cos.shape[0]
+    n_timers = timer_ticks.shape[0]
+    record = traj.shape[0] > 0
+    mark = np.zeros(n_states, np.int64)
+    cand = np.zeros(n_states, np.int64)
+    stamp = 1
+    x, y, th = x0, y0, th0
+    cx, cy = int(x), int(y)
+    cell = cy * width + cx
+    n_cov = 0
+    for k in range(disk.shape[0]):
+        c = cell + disk[k]
+        if covered[c] == 0:
+            covered[c] = 1
+            n_cov += 1
+    s = initial
+    in_state = 0
+    n_trans = 0
+    two_pi = 2.0 * math.pi
+    for tick in range(n_ticks):
+        if record:
+            traj[tick, 0] = tick * dt
+            traj[tick, 1] = x
+            traj[tick, 2] = y
+            traj[tick, 3] = th
+            traj[tick, 4] = s
+        # instruction -> (v, w) in cells/s and rad/s
+        if kinds[s] == 0:
+            v = p1[s] * v_max
+            w = p2[s] * w_max
+        else:
+            v = spiral_speed * v_max
+            w = p1[s] / math.sqrt(in_state * dt + 1.0)
+            if w > w_max:
+                w = w_max
+            elif w < -w_max:
+                w = -w_max
+        th1 = th + w * dt
+        if abs(w) > 1e-12:
+            r = v / w
+            nx = x + r * (math.sin(th1) - math.sin(th))
+            ny = y - r * (math.cos(th1) - math.cos(th))
+        else:
+            nx = x + v * dt * math.cos(th)
+            ny = y + v * dt * math.sin(th)
+        if th1 > math.pi:
+            th1 -= two_pi
+        elif th1 <= -math.pi:
+            th1 += two_pi
+        th = th1
+        ncx, ncy = int(nx), int(ny)
+        ncell = ncy * width + ncx
+        collided = False
+        if ncell == cell:
+            x, y = nx, ny
+        elif fits[ncell] != 0:
+            dx, dy = ncx - cx, ncy - cy
+            x, y = nx, ny
+            cx, cy, cell = ncx, ncy, ncell
+            if -1 <= dx <= 1 and -1 <= dy <= 1:
+                m = (dy + 1) * 3 + (dx + 1)
+                for k in range(edge_ptr[m], edge_ptr[m + 1]):
+                    c = cell + edge[k]
+                    if covered[c] == 0:
+                        covered[c] = 1
+                        n_cov += 1
+            else:
+                for k in range(disk.shape[0]):
+                    c = cell + disk[k]
+                    if covered[c] == 0:
+                        covered[c] = 1
+                        n_cov += 1
+        else:
+            collided = True
+        in_state += 1
+        # events -> candidate set (a union: each state counted once)
+        stamp += 1
+        n_cand = 0
+        base = s * n_events
+        if collided:
+            event_counts[0] += 1
+            for k in range(trans_ptr[base], trans_ptr[base + 1]):
+                t = trans_to[k]
+                if mark[t] != stamp:
+                    mark[t] = stamp
+                    cand[n_cand] = t
+                    n_cand += 1
+        if n_bumps > 0:
+            ch, sh = math.cos(th), math.sin(th)
+            for b in range(n_bumps):
+                dcos = ch * probe_cos[b] - sh * probe_sin[b]
+                dsin = sh * probe_cos[b] + ch * probe_sin[b]
+                px = int(x + probe_dist * dcos)
+                py = int(y + probe_dist * dsin)
+                if fits[py * width + px] == 0:
+                    event_counts[1 + b] += 1
+                    e = base + 1 + b
+                    for k in range(trans_ptr[e], trans_ptr[e + 1]):
+                        t = trans_to[k]
+                        if mark[t] != stamp:
+                            mark[t] = stamp
+                            cand[n_cand] = t
+                            n_cand += 1
+        for j in range(n_timers):
+            if in_state >= timer_ticks[j]:
+                event_counts[1 + n_bumps + j] += 1
+                e = base + 1 + n_bumps + j
+                for k in range(trans_ptr[e], trans_ptr[e + 1]):
+                    t = trans_to[k]
+                    if mark[t] != stamp:
+                        mark[t] = stamp
+                        cand[n_cand] = t
+                        n_cand += 1
+        if n_cand > 0:
+            pick = int(_next_uniform(rng) * n_cand)
+            if pick >= n_cand:
+                pick = n_cand - 1
+            s = cand[pick]
+            in_state = 0
+            n_trans += 1
+    if record:
+        traj[n_ticks, 0] = n_ticks * dt
+        traj[n_ticks, 1] = x
+        traj[n_ticks, 2] = y
+        traj[n_ticks, 3] = th
+        traj[n_ticks, 4] = s
+    return n_cov, n_trans

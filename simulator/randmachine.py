@@ -1,0 +1,122 @@
+"""A seeded generator of random state machines covering the behaviours of the paper's Fig. 5.
+
+Machine ``i`` of seed ``s`` is drawn from ``default_rng(SeedSequence([s, i]))``, so it does not
+depend on how many machines are drawn. The distributions (``MachineDistribution``'s defaults):
+
+- **states**: uniform on 1..6.
+- **instruction**: ``spiral`` with probability 0.35, else ``drive``.
+  - drive ``v``: forward with probability 0.75, |v| ~ U(0.2, 1); backward otherwise.
+  - drive ``w``: 0 (straight) with probability 0.2, else sign uniform and |w| log-uniform on
+    [10^-2.5, 1] (from near-straight lines and wide arcs of radius v/w to tight turns and spins).
+  - spiral ``v0``: sign uniform, |v0| ~ U(0.8, 4) rad/s; arm spacing pi v / v0^2 runs from about
+    1.7 m down to 7 cm at full speed (v0 = 1.8 lays arms one robot diameter apart).
+- **timers**: uniform on 0..3 timers, durations log-uniform on [0.2, 30] s.
+- **transitions**: for each (state, event) pair, a transition with probability 0.6 for
+  ``collision``, 0.3 for each bump sensor, 0.5 for each timer; its targets are one state
+  (probability 0.7) or two distinct states, drawn uniformly from all states (itself included).
+
+About a third of random machines barely move (spinning, or pinned to a wall with no way out); the
+library, the best of many, is unaffected. Parameters are rounded to 4 decimals so that the JSON
+documents round-trip exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from simulator.machine import Drive, Machine, Spiral, State, Timer, Transition
+
+N_BUMPS_DEFAULT = 3
+
+
+class MachineDistribution(BaseModel):
+    """The distributions the random machines are drawn from (see the module docstring)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    min_states: int = Field(1, ge=1)
+    max_states: int = Field(6, ge=1)
+    p_spiral: float = Field(0.35, ge=0, le=1)
+    p_forward: float = Field(0.75, ge=0, le=1)
+    min_speed: float = Field(0.2, ge=0, le=1)
+    p_straight: float = Field(0.2, ge=0, le=1)
+    log10_min_turn: float = Field(-2.5, le=0)
+    min_v0: float = Field(0.8, ge=0)
+    max_v0: float = Field(4.0, ge=0, le=12)
+    max_timers: int = Field(3, ge=0, le=16)
+    min_timer_s: float = Field(0.2, gt=0)
+    max_timer_s: float = Field(30.0, gt=0)
+    p_collision: float = Field(0.6, ge=0, le=1)
+    p_bump: float = Field(0.3, ge=0, le=1)
+    p_timer: float = Field(0.5, ge=0, le=1)
+    p_two_targets: float = Field(0.3, ge=0, le=1)
+    n_bumps: int = Field(N_BUMPS_DEFAULT, ge=0)
+
+
+DEFAULT_DISTRIBUTION = MachineDistribution()
+
+
+def _sign(rng: np.random.Generator) -> float:
+    return 1.0 if rng.random() < 0.5 else -1.0
+
+
+def _r4(x: float) -> float:
+    return round(float(x), 4)
+
+
+def _instruction(rng: np.random.Generator, d: MachineDistribution) -> Drive | Spiral:
+    """One random instruction."""
+    if rng.random() < d.p_spiral:
+        return Spiral(kind="spiral", v0=_r4(_sign(rng) * rng.uniform(d.min_v0, d.max_v0)))
+    v = rng.uniform(d.min_speed, 1.0) * (1.0 if rng.random() < d.p_forward else -1.0)
+    w = (
+        0.0
+        if rng.random() < d.p_straight
+        else _sign(rng) * 10.0 ** rng.uniform(d.log10_min_turn, 0)
+    )
+    return Drive(kind="drive", v=_r4(v), w=_r4(w))
+
+
+def random_machine(
+    rng: np.random.Generator, dist: MachineDistribution = DEFAULT_DISTRIBUTION
+) -> Machine:
+    """Draw one machine from ``dist`` with ``rng``."""
+    d = dist
+    n_states = int(rng.integers(d.min_states, max(d.min_states, d.max_states) + 1))
+    names = [f"s{i}" for i in range(n_states)]
+    states = [State(name=n, instruction=_instruction(rng, d)) for n in names]
+    n_timers = int(rng.integers(0, d.max_timers + 1))
+    lo, hi = math.log(d.min_timer_s), math.log(max(d.min_timer_s, d.max_timer_s))
+    timers = [
+        Timer(name=f"t{i}", seconds=max(_r4(math.exp(rng.uniform(lo, hi))), 0.0001))
+        for i in range(n_timers)
+    ]
+    events = [("collision", d.p_collision)]
+    events += [(f"bump{i}", d.p_bump) for i in range(d.n_bumps)]
+    events += [(t.name, d.p_timer) for t in timers]
+    transitions = []
+    for src in names:
+        for ev, p in events:
+            if rng.random() >= p:
+                continue
+            k = 2 if (n_states > 1 and rng.random() < d.p_two_targets) else 1
+            picks = rng.choice(n_states, size=k, replace=False)
+            transitions.append(
+                Transition.model_validate({"from": src, "on": ev, "to": [names[i] for i in picks]})
+            )
+    return Machine(states=states, initial=names[0], timers=timers, transitions=transitions)
+
+
+def machine_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of machine ``index`` of ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence([seed, index]))
+
+
+def random_machines(
+    count: int, seed: int, start: int = 0, dist: MachineDistribution = DEFAULT_DISTRIBUTION
+) -> list[Machine]:
+    """Machines ``start .. start+count-1`` of ``seed``."""
+    return [random_machine(machine_rng(seed, i), dist) for i in range(start, start + count)]

@@ -1,0 +1,62 @@
+"""Pictures of runs from above: floor, obstacles, covered cells, the path red -> blue in time."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection
+from matplotlib.colors import ListedColormap
+
+from simulator.room import Room
+from simulator.run import RunResult
+
+_BACKGROUND = ListedColormap(["#2b2b2b", "#b9b9b9", "#f4f4f4", "#a9cdee"])
+"""0 obstacle, 1 free but unreachable, 2 floor, 3 covered floor."""
+
+
+def draw_run(
+    ax: Axes, room: Room, result: RunResult, radius2: int, title: str | None = None
+) -> None:
+    """Draw one run on ``ax`` (needs a result with its trajectory and covered grid)."""
+    g = room.geometry(radius2)
+    img = np.where(room.free, 1, 0)
+    img[g.floor] = 2
+    if result.covered is not None:
+        img[result.covered & g.floor] = 3
+    w, h = room.size_m
+    ax.imshow(img, cmap=_BACKGROUND, vmin=0, vmax=3, extent=(0, w, h, 0), interpolation="nearest")
+    trj = result.trajectory
+    if trj is not None and trj.t.size > 1:
+        pts = np.column_stack([trj.x, trj.y]) * room.cell_m
+        segs = np.stack([pts[:-1], pts[1:]], axis=1)
+        lc = LineCollection(list(segs), cmap="rainbow_r", linewidths=0.9)
+        lc.set_array(trj.t[:-1])
+        ax.add_collection(lc)
+        ax.plot(*pts[0], marker="o", color="red", markersize=5)
+    ax.set_xlim(0, w)
+    ax.set_ylim(h, 0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"coverage {result.coverage:.3f}", fontsize=9)
+
+
+def render_run(
+    room: Room, result: RunResult, radius2: int, path: str | Path, title: str | None = None
+) -> Path:
+    """Write a picture of one run to ``path`` (PNG)."""
+    w, h = room.size_m
+    aspect = h / w if w else 1.0
+    fig, ax = plt.subplots(figsize=(7.0, max(2.5, 7.0 * aspect) + 0.6), dpi=120)
+    draw_run(ax, room, result, radius2, title)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out)
+    plt.close(fig)
+    return out

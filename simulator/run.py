@@ -1,0 +1,208 @@
+"""``simulate``: one run of a state machine in a room, on the numba kernel (or its Python twin)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from simulator.footprint import footprint_offsets
+from simulator.kernel import run_kernel, splitmix64
+from simulator.machine import CompiledMachine, Machine, compile_machine
+from simulator.room import Room, RoomGeometry
+from simulator.settings import SimSettings
+
+DEFAULT_SETTINGS = SimSettings()
+TRACE_HEADER = ("t", "x", "y", "heading", "state")
+
+
+@dataclass(frozen=True)
+class StartPose:
+    """Where a run starts, in cells (x along columns, y along rows), heading in radians."""
+
+    x: float
+    y: float
+    heading: float
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The pose at every tick boundary: n_ticks + 1 rows of t (s), x, y (cells), heading, state."""
+
+    t: npt.NDArray[np.float64]
+    x: npt.NDArray[np.float64]
+    y: npt.NDArray[np.float64]
+    heading: npt.NDArray[np.float64]
+    state: npt.NDArray[np.int64]
+    cell_m: float
+
+    def cells(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """(row, column) of the centre cell at every row."""
+        return self.y.astype(np.int64), self.x.astype(np.int64)
+
+    def write_csv(self, path: str, state_names: tuple[str, ...] | None = None) -> None:
+        """Write ``t,x,y,heading,state`` with x, y in metres from the top-left corner."""
+        with open(path, "w") as fh:
+            fh.write(",".join(TRACE_HEADER) + "\n")
+            for t, x, y, h, s in zip(
+                self.t,
+                self.x * self.cell_m,
+                self.y * self.cell_m,
+                self.heading,
+                self.state,
+                strict=True,
+            ):
+                name = state_names[s] if state_names else str(int(s))
+                fh.write(f"{t:.2f},{x:.5f},{y:.5f},{h:.5f},{name}\n")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What one run measured."""
+
+    coverage: float
+    covered_cells: int
+    floor_cells: int
+    events: dict[str, int]
+    transitions: int
+    ticks: int
+    seed: int
+    start: StartPose
+    trajectory: Trajectory | None = None
+    covered: npt.NDArray[np.bool_] | None = None
+    """The covered cells as a grid, when asked for (``keep_covered``)."""
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready figures of the run (no trajectory)."""
+        return {
+            "coverage": self.coverage,
+            "covered_cells": self.covered_cells,
+            "floor_cells": self.floor_cells,
+            "events": self.events,
+            "transitions": self.transitions,
+            "ticks": self.ticks,
+            "seed": self.seed,
+        }
+
+
+def start_pose(geometry: RoomGeometry, width: int, seed: int) -> StartPose:
+    """Uniformly random pose in the pose region (a region cell, a point in it, a heading)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))
+    cell = int(geometry.start_cells[rng.integers(geometry.start_cells.size)])
+    row, col = divmod(cell, width)
+    fx, fy = rng.random(2)
+    return StartPose(
+        x=col + float(fx), y=row + float(fy), heading=float(rng.uniform(-math.pi, math.pi))
+    )
+
+
+@dataclass(frozen=True)
+class KernelInputs:
+    """Everything a kernel (numba or twin) takes for one run, prepared once per run."""
+
+    geometry: RoomGeometry
+    width: int
+    machine: CompiledMachine
+    start: StartPose
+    rng_seed: int
+    settings: SimSettings
+
+    @property
+    def probe_dist(self) -> float:
+        """Bump probe distance from the centre, cells."""
+        return self.settings.bump_distance_radii * self.settings.radius_cells
+
+    @property
+    def probe_angles(self) -> npt.NDArray[np.float64]:
+        """Bump probe angles from the heading, radians."""
+        return np.radians(np.array(self.settings.bump_angles_deg, np.float64))
+
+    @property
+    def v_max_cells(self) -> float:
+        """Maximum speed in cells per second."""
+        return self.settings.max_speed_m_s / self.settings.cell_m
+
+
+def prepare(
+    room: Room, machine: Machine | CompiledMachine, seed: int, settings: SimSettings
+) -> KernelInputs:
+    """Validate and assemble a run's inputs."""
+    geometry = room.geometry(settings.radius2_cells)
+    compiled = (
+        machine
+        if isinstance(machine, CompiledMachine)
+        else compile_machine(machine, settings.n_bumps, settings.tick_s)
+    )
+    return KernelInputs(
+        geometry=geometry,
+        width=room.shape[1],
+        machine=compiled,
+        start=start_pose(geometry, room.shape[1], seed),
+        rng_seed=splitmix64(seed),
+        settings=settings,
+    )
+
+
+KernelFn = Callable[
+    [KernelInputs, bool],
+    tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64], int, int, npt.NDArray[np.float64]],
+]
+
+
+def numba_kernel(
+    inp: KernelInputs, record: bool
+) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64], int, int, npt.NDArray[np.float64]]:
+    """Run the numba kernel on prepared inputs: (covered, event counts, n_cov, n_trans, traj)."""
+    s, m, g = inp.settings, inp.machine, inp.geometry
+    disk, edge_ptr, edge = footprint_offsets(g.radius2, inp.width)
+    covered = np.zeros(g.fits_flat.size, np.uint8)
+    events = np.zeros(m.n_events, np.int64)
+    traj = np.zeros((s.n_ticks + 1 if record else 0, 5), np.float64)
+    angles = inp.probe_angles
+    n_cov, n_trans = run_kernel(
+        g.fits_flat, inp.width, disk, edge_ptr, edge,
+        inp.start.x, inp.start.y, inp.start.heading,
+        m.kinds, m.p1, m.p2, m.timer_ticks, m.trans_ptr, m.trans_to, m.n_events, m.initial,
+        np.cos(angles), np.sin(angles), inp.probe_dist,
+        inp.v_max_cells, s.max_turn_rad_s, s.spiral_speed, s.tick_s, s.n_ticks,
+        np.array([inp.rng_seed], np.uint64), covered, events, traj,
+    )  # fmt: skip
+    return covered, events, int(n_cov), int(n_trans), traj
+
+
+def simulate(
+    room: Room,
+    machine: Machine | CompiledMachine,
+    seed: int,
+    settings: SimSettings = DEFAULT_SETTINGS,
+    *,
+    trajectory: bool = False,
+    keep_covered: bool = False,
+    kernel: KernelFn = numba_kernel,
+) -> RunResult:
+    """Run ``machine`` in ``room`` from the start pose of ``seed``; the same seed, the same run."""
+    inp = prepare(room, machine, seed, settings)
+    covered, events, n_cov, n_trans, traj = kernel(inp, trajectory)
+    floor_cells = inp.geometry.floor_cells
+    trj = None
+    if trajectory:
+        trj = Trajectory(
+            t=traj[:, 0].copy(), x=traj[:, 1].copy(), y=traj[:, 2].copy(),
+            heading=traj[:, 3].copy(), state=traj[:, 4].astype(np.int64), cell_m=settings.cell_m,
+        )  # fmt: skip
+    return RunResult(
+        coverage=n_cov / floor_cells,
+        covered_cells=n_cov,
+        floor_cells=floor_cells,
+        events={name: int(c) for name, c in zip(inp.machine.event_names, events, strict=True)},
+        transitions=n_trans,
+        ticks=settings.n_ticks,
+        seed=seed,
+        start=inp.start,
+        trajectory=trj,
+        covered=covered.reshape(room.shape).astype(bool) if keep_covered else None,
+    )

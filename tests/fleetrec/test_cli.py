@@ -1,0 +1,191 @@
+"""The command line in the exact forms the issues name, and its refusals."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from fleetrec.cli import main
+from simulator.machine import Machine
+from simulator.room import Room
+
+
+@pytest.fixture
+def machine_file(tmp_path: Path) -> Path:
+    assert (
+        main(["machines", "random", "--count", "4", "--seed", "1", "--out", str(tmp_path / "m")])
+        == 0
+    )
+    files = sorted((tmp_path / "m").glob("*.json"))
+    assert len(files) == 4
+    return files[2]
+
+
+def test_simulate_json(
+    machine_file: Path, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    trace = tmp_path / "trace.csv"
+    argv = ["simulate", "--room", "generated:0:1", "--machine", str(machine_file), "--seed", "5",
+            "--runs", "3", "--duration", "30", "--trace", str(trace), "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"coverage", "coverages", "floor_cells", "seed", "settings"} <= out.keys()
+    assert len(out["coverages"]) == 3
+    assert out["coverage"] == pytest.approx(np.mean(out["coverages"]))
+    assert out["seed"] == 5
+    assert out["settings"]["duration_s"] == 30.0
+    with trace.open() as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["t", "x", "y", "heading", "state"]
+    assert len(rows) == 1 + 600 + 1  # one row per tick boundary
+    names = {s.name for s in Machine.load(machine_file).states}
+    assert {r[4] for r in rows[1:]} <= names
+    xs = np.array([float(r[1]) for r in rows[1:]])
+    ys = np.array([float(r[2]) for r in rows[1:]])
+    room = Room.load(_saved_generated(tmp_path, 0, 1))
+    w, h = room.size_m
+    assert (xs > 0).all()
+    assert (xs < w).all()
+    assert (ys > 0).all()
+    assert (ys < h).all()
+
+
+def _saved_generated(tmp_path: Path, seed: int, index: int) -> Path:
+    out = tmp_path / "rooms"
+    assert (
+        main(
+            ["rooms", "generate", "--count", str(index + 1), "--seed", str(seed), "--out", str(out)]
+        )
+        == 0
+    )
+    return out / f"gen-{seed}-{index}.room"
+
+
+def test_simulate_same_on_a_room_file_and_an_image(
+    machine_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    room_file = _saved_generated(tmp_path, 0, 1)
+    room = Room.load(room_file)
+    png = tmp_path / "room.png"
+    Image.fromarray(np.where(room.free, 255, 0).astype(np.uint8)).save(png)
+    capsys.readouterr()
+    results = []
+    for ref in ("generated:0:1", str(room_file), str(png)):
+        assert main(["simulate", "--room", ref, "--machine", str(machine_file), "--json"]) == 0
+        results.append(json.loads(capsys.readouterr().out)["coverage"])
+    assert results[0] == results[1] == results[2]
+
+
+def test_rooms_import_and_render(machine_file: Path, tmp_path: Path, floorplans_dir: Path) -> None:
+    out = tmp_path / "house.room"
+    assert (
+        main(
+            [
+                "rooms",
+                "import",
+                str(floorplans_dir / "aws_small_house.png"),
+                "--resolution",
+                "0.05",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    room = Room.load(out)
+    assert room.origin == "imported"
+    assert room.size_m[0] == pytest.approx(379 * 0.05, abs=0.03)
+    png = tmp_path / "run.png"
+    assert (
+        main(
+            [
+                "render",
+                "--room",
+                str(out),
+                "--machine",
+                str(machine_file),
+                "--seed",
+                "3",
+                "-o",
+                str(png),
+            ]
+        )
+        == 0
+    )
+    with Image.open(png) as im:
+        assert im.width > 400
+        assert im.height > 200
+
+
+def test_bench_sim_json(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "sim", "--repeats", "1", "--parallel-runs", "8", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"ms_per_run", "ticks_per_s", "runs_per_s_all_cores", "compile_s"} <= out.keys()
+    assert out["room"]["rows"] == 180
+    assert out["room"]["cols"] == 300
+    assert out["machines"] == 20
+    assert out["settings"]["duration_s"] == 600.0
+    assert all(
+        out[k] > 0 for k in ("ms_per_run", "ticks_per_s", "runs_per_s_all_cores", "compile_s")
+    )
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["simulate", "--room", "generated:x:1", "--machine", "M"],
+            "SEED and INDEX must be integers",
+        ),
+        (["simulate", "--room", "kitchen.jpg", "--machine", "M"], "not a room reference"),
+        (["simulate", "--room", "missing.png", "--machine", "M"], "no such image"),
+        (
+            ["simulate", "--room", "generated:0:0", "--machine", "missing.json"],
+            "cannot read machine file",
+        ),
+        (
+            ["simulate", "--room", "generated:0:0", "--machine", "M", "--tick", "0.5"],
+            "tick_s: one tick",
+        ),
+        (
+            ["simulate", "--room", "generated:0:0", "--machine", "BAD"],
+            r"transitions\[0\]\.to\[0\]: unknown state",
+        ),
+        (["rooms", "import", "BADIMG", "--out", "x.room"], "not a readable PNG/PGM image"),
+    ],
+)
+def test_bad_input_is_one_clear_line(
+    argv: list[str],
+    message: str,
+    machine_file: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    bad = tmp_path / "bad.json"
+    doc = {
+        "states": [{"name": "a", "instruction": {"kind": "drive", "v": 1, "w": 0}}],
+        "initial": "a",
+        "transitions": [{"from": "a", "on": "collision", "to": ["b"]}],
+    }
+    bad.write_text(json.dumps(doc))
+    badimg = tmp_path / "bad.png"
+    badimg.write_bytes(b"garbage")
+    subst = {
+        "M": str(machine_file),
+        "BAD": str(bad),
+        "BADIMG": str(badimg),
+        "missing.png": str(tmp_path / "missing.png"),
+    }
+    capsys.readouterr()
+    assert main([subst.get(a, a) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fleetrec ")
+    assert "error:" in err
+    assert len(err.strip().splitlines()) == 1
+    assert re.search(message, err), err

@@ -7,12 +7,24 @@ import sys
 from collections.abc import Sequence
 
 from pydantic import ValidationError
+from sqlalchemy.exc import OperationalError
 
-from fleetrec.commands import bench, demo, machines, rooms, runs
+from fleetrec.build.store import BuildMismatchError
+from fleetrec.commands import bench, database, demo, machines, rooms, runs
+from server.db.engine import DatabaseURLError
 from simulator.machine import MachineError
 from simulator.room import RoomError
 
-USER_ERRORS = (RoomError, MachineError, ValidationError, FileNotFoundError, IsADirectoryError)
+USER_ERRORS = (
+    RoomError,
+    MachineError,
+    ValidationError,
+    FileNotFoundError,
+    IsADirectoryError,
+    DatabaseURLError,
+    BuildMismatchError,
+    OperationalError,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -22,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Pick a state machine for each robot vacuum of a fleet.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in (demo, runs, rooms, machines, bench):
+    for module in (demo, runs, rooms, machines, database, bench):
         module.register(sub)
     return parser
 
@@ -33,6 +45,8 @@ def _one_line(exc: Exception) -> str:
             f"{'.'.join(str(p) for p in e['loc'])}: {e['msg'].removeprefix('Value error, ')}"
             for e in exc.errors()
         )
+    if isinstance(exc, OperationalError):
+        return f"database: {str(exc.orig).strip().splitlines()[0] if exc.orig else exc}"
     return str(exc)
 
 

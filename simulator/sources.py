@@ -6,9 +6,10 @@ ours (``*.room``), or an occupancy image (``*.png``, ``*.pgm``) at a resolution 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
-from simulator.images import IMAGE_SUFFIXES, import_image
+from simulator.images import IMAGE_SUFFIXES, import_image, read_floorplan_index
 from simulator.room import Room, RoomError
 from simulator.settings import CELL_M
 
@@ -45,3 +46,32 @@ def load_room(ref: str | Path, resolution: float = CELL_M) -> Room:
     raise RoomError(
         f"{text!r}: not a room reference (generated:SEED:INDEX, a .room file, or a .png/.pgm image)"
     )
+
+
+@dataclass(frozen=True)
+class RoomRef:
+    """A room file or image of a folder, with the resolution to read it at."""
+
+    name: str
+    path: Path
+    resolution_m: float
+
+
+def folder_rooms(folder: str | Path) -> list[RoomRef]:
+    """The rooms of a folder, sorted by name.
+
+    A folder with an ``index.csv`` (as ``shared/data/floorplans``) lists its maps and their
+    resolutions there (a map of unknown scale is read at 2.54 cm per pixel); otherwise every
+    ``.room`` file and every image (at 2.54 cm per pixel) of the folder counts.
+    """
+    d = Path(folder)
+    if not d.is_dir():
+        raise RoomError(f"{d}: not a folder of rooms")
+    if (d / "index.csv").exists():
+        refs = [RoomRef(p.name, p.path, p.resolution_m or CELL_M) for p in read_floorplan_index(d)]
+    else:
+        suffixes = (ROOM_SUFFIX, *IMAGE_SUFFIXES)
+        refs = [RoomRef(p.stem, p, CELL_M) for p in d.iterdir() if p.suffix.lower() in suffixes]
+    if not refs:
+        raise RoomError(f"{d}: no .room files or PNG/PGM images")
+    return sorted(refs, key=lambda r: r.name)

@@ -1,0 +1,58 @@
+"""The parameters of a build, stored with it, and the seeds every run derives from them."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from simulator.settings import SimSettings
+
+
+class BuildParams(BaseModel):
+    """Everything that decides a build's content; the defaults are the paper's scale."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    train_rooms: int = Field(1000, ge=1, description="training rooms (columns of R)")
+    library_rooms: int = Field(200, ge=1, description="training rooms that each give a machine")
+    candidates: int = Field(700, ge=1, description="random machines tried on each library room")
+    test_rooms: int = Field(526, ge=0, description="held-out test rooms")
+    bank_runs: int = Field(10, ge=0, description="runs of every library machine on each test room")
+    rating_runs: int = Field(1, ge=1, description="runs averaged into one rating")
+    seed: int = Field(0, ge=0, description="seed of the whole build")
+    rooms_dir: str | None = Field(None, description="folder whose maps are the test rooms")
+    sim: SimSettings = Field(default_factory=SimSettings)
+
+    @model_validator(mode="after")
+    def _library_within_train(self) -> BuildParams:
+        if self.library_rooms > self.train_rooms:
+            raise ValueError(
+                f"library_rooms: {self.library_rooms} library rooms need at least as many "
+                f"training rooms (train_rooms is {self.train_rooms})"
+            )
+        return self
+
+    def canonical(self) -> str:
+        """Canonical JSON of the parameters (what is stored and compared)."""
+        return json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+
+    def digest(self) -> str:
+        """SHA-256 of the canonical JSON."""
+        return hashlib.sha256(self.canonical().encode()).hexdigest()
+
+    def differences(self, other: BuildParams) -> dict[str, tuple[Any, Any]]:
+        """Fields that differ from ``other``: name -> (ours, theirs)."""
+        a, b = self.model_dump(mode="json"), other.model_dump(mode="json")
+        return {k: (a[k], b[k]) for k in a if a[k] != b[k]}
+
+
+_PHASES = {"room": 1, "candidate": 2, "library": 3, "matrix": 4, "bank": 5}
+
+
+def derive_seed(build_seed: int, purpose: str, *keys: int) -> int:
+    """A 63-bit seed for one random thing of a build, the same in any process or order."""
+    text = ":".join(str(k) for k in (build_seed, _PHASES[purpose], *keys))
+    return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=8).digest(), "big") >> 1

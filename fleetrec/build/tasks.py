@@ -1,0 +1,182 @@
+"""The work of a build, cut into batches: pure functions of picklable jobs, run on any worker.
+
+Every random thing a job does is seeded from the build seed and the keys of what it makes
+(``derive_seed``), so a batch gives the same result in any process, on any engine, in any order.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from fleetrec.build.params import derive_seed
+from simulator.machine import CompiledMachine, Machine, compile_machine
+from simulator.randmachine import machine_rng, random_machine
+from simulator.room import Room
+from simulator.roomgen import generate_room
+from simulator.run import simulate
+from simulator.settings import SimSettings
+
+
+def room_generator_seed(build_seed: int, split: str) -> int:
+    """Train room i is ``generated:2S:i`` and test room j ``generated:2S+1:j`` for build seed S."""
+    return 2 * build_seed + (0 if split == "train" else 1)
+
+
+@dataclass(frozen=True)
+class GeneratedRoom:
+    """A room made by a worker, ready to store."""
+
+    index: int
+    name: str
+    data: bytes
+    rows: int
+    cols: int
+    floor_cells: int
+    meta: str
+
+
+@dataclass(frozen=True)
+class RoomsJob:
+    """Generate rooms ``indices`` of one split."""
+
+    batch: int
+    split: str
+    build_seed: int
+    indices: tuple[int, ...]
+    radius2: int
+
+
+def describe_room(index: int, name: str, room: Room, radius2: int) -> GeneratedRoom:
+    """Serialise a room with its floor size for storing."""
+    return GeneratedRoom(
+        index=index,
+        name=name,
+        data=room.to_bytes(),
+        rows=room.shape[0],
+        cols=room.shape[1],
+        floor_cells=room.geometry(radius2).floor_cells,
+        meta=json.dumps(room.meta, sort_keys=True),
+    )
+
+
+def rooms_task(job: RoomsJob) -> tuple[int, list[GeneratedRoom]]:
+    """Generate the rooms of a job."""
+    gen_seed = room_generator_seed(job.build_seed, job.split)
+    out = []
+    for i in job.indices:
+        room = generate_room(gen_seed, i)
+        out.append(describe_room(i, f"{job.split}-{i:04d}", room, job.radius2))
+    return job.batch, out
+
+
+@lru_cache(maxsize=512)
+def _compiled(doc: str, n_bumps: int, tick_s: float) -> CompiledMachine:
+    return compile_machine(Machine.from_json(doc), n_bumps, tick_s)
+
+
+@dataclass(frozen=True)
+class LibraryJob:
+    """Try ``candidates`` random machines on one library room; keep the best."""
+
+    batch: int
+    room_id: int
+    room: bytes
+    build_seed: int
+    candidates: int
+    settings: SimSettings
+
+
+@dataclass(frozen=True)
+class LibraryResult:
+    """The best candidate of a library room: ties go to the lowest index."""
+
+    batch: int
+    room_id: int
+    candidate_index: int
+    coverage: float
+    doc: str
+    coverages: tuple[float, ...]
+
+
+def candidate_machine(build_seed: int, room_id: int, index: int) -> Machine:
+    """Candidate ``index`` of library room ``room_id``."""
+    return random_machine(machine_rng(derive_seed(build_seed, "candidate", room_id), index))
+
+
+def library_task(job: LibraryJob) -> LibraryResult:
+    """Run every candidate once on the room and return the best."""
+    room = Room.from_bytes(job.room)
+    s = job.settings
+    best_i, best_cov, best_m = -1, -1.0, None
+    coverages = []
+    for i in range(job.candidates):
+        m = candidate_machine(job.build_seed, job.room_id, i)
+        compiled = compile_machine(m, s.n_bumps, s.tick_s)
+        cov = simulate(room, compiled, derive_seed(job.build_seed, "library", job.room_id, i), s).coverage
+        coverages.append(cov)
+        if cov > best_cov:
+            best_i, best_cov, best_m = i, cov, m
+    assert best_m is not None
+    return LibraryResult(
+        batch=job.batch,
+        room_id=job.room_id,
+        candidate_index=best_i,
+        coverage=best_cov,
+        doc=best_m.to_json(indent=None),
+        coverages=tuple(coverages),
+    )
+
+
+@dataclass(frozen=True)
+class RunsJob:
+    """Run every machine ``runs`` times on every room: a batch of the matrix or the bank."""
+
+    batch: int
+    purpose: str
+    build_seed: int
+    rooms: tuple[tuple[int, bytes], ...]
+    machines: tuple[tuple[int, str], ...]
+    runs: int
+    settings: SimSettings
+
+
+@dataclass(frozen=True)
+class RunsResult:
+    """Coverages of a ``RunsJob``: shape (rooms, machines, runs), and their seeds."""
+
+    batch: int
+    room_ids: tuple[int, ...]
+    machine_ids: tuple[int, ...]
+    coverage: np.ndarray
+    seeds: np.ndarray
+
+
+def run_seed(build_seed: int, purpose: str, room_id: int, machine_id: int, k: int) -> int:
+    """Seed of run ``k`` of a machine on a room, for the matrix or the bank."""
+    return derive_seed(build_seed, purpose, room_id, machine_id, k)
+
+
+def runs_task(job: RunsJob) -> RunsResult:
+    """Run the job's machines on its rooms."""
+    s = job.settings
+    compiled = [_compiled(doc, s.n_bumps, s.tick_s) for _, doc in job.machines]
+    cov = np.zeros((len(job.rooms), len(job.machines), job.runs))
+    seeds = np.zeros(cov.shape, np.int64)
+    for a, (room_id, data) in enumerate(job.rooms):
+        room = Room.from_bytes(data)
+        for b, (machine_id, _) in enumerate(job.machines):
+            for k in range(job.runs):
+                seed = run_seed(job.build_seed, job.purpose, room_id, machine_id, k)
+                seeds[a, b, k] = seed
+                cov[a, b, k] = simulate(room, compiled[b], seed, s).coverage
+    return RunsResult(
+        batch=job.batch,
+        room_ids=tuple(r for r, _ in job.rooms),
+        machine_ids=tuple(m for m, _ in job.machines),
+        coverage=cov,
+        seeds=seeds,
+    )

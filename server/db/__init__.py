@@ -1,0 +1,1 @@
+"""The SQL side: engine, table models and the Alembic-managed schema."""

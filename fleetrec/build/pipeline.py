@@ -90,7 +90,9 @@ def test_room_id(params: BuildParams, j: int) -> int:
     return params.train_rooms + j + 1
 
 
-def _room_row(split: str, room_id: int, origin: str, r: GeneratedRoom, cell_m: float) -> dict[str, Any]:
+def _room_row(
+    split: str, room_id: int, origin: str, r: GeneratedRoom, cell_m: float
+) -> dict[str, Any]:
     return {
         "id": room_id, "name": r.name, "split": split, "origin": origin, "rows": r.rows,
         "cols": r.cols, "cell_m": cell_m, "floor_cells": r.floor_cells, "grid": r.data,
@@ -128,7 +130,9 @@ class _Phase:
 
     def commit(self, batch: int, rows: dict[type[Any], list[dict[str, Any]]]) -> None:
         runs = self.unit_runs[batch]
-        store.commit_batch(self.engine, self.report.phase, batch, rows, runs, time.perf_counter() - self.t0)
+        store.commit_batch(
+            self.engine, self.report.phase, batch, rows, runs, time.perf_counter() - self.t0
+        )
         self.report.batches += 1
         self.report.runs += runs
         self.bar.update(runs)
@@ -145,22 +149,42 @@ def _chunks(n: int, size: int) -> list[range]:
     return [range(i, min(n, i + size)) for i in range(0, n, size)]
 
 
-def _rooms_phase(engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None) -> PhaseReport:
+def _rooms_phase(
+    engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None
+) -> PhaseReport:
     chunks = _chunks(params.train_rooms, ROOMS_PER_BATCH)
     ph = _Phase(engine, "rooms-train", [len(c) for c in chunks], progress, hook, "room")
-    jobs = [RoomsJob(b, "train", params.seed, tuple(chunks[b]), params.sim.radius2_cells) for b in ph.todo()]
+    jobs = [
+        RoomsJob(b, "train", params.seed, tuple(chunks[b]), params.sim.radius2_cells)
+        for b in ph.todo()
+    ]
     for batch, made in ph.run(ex, rooms_task, jobs):
-        ph.commit(batch, {Room: [_room_row("train", r.index + 1, "generated", r, params.sim.cell_m) for r in made]})
+        ph.commit(
+            batch,
+            {
+                Room: [
+                    _room_row("train", r.index + 1, "generated", r, params.sim.cell_m) for r in made
+                ]
+            },
+        )
     return ph.close()
 
 
-def _test_rooms_phase(engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None) -> PhaseReport:
+def _test_rooms_phase(
+    engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None
+) -> PhaseReport:
     if params.rooms_dir is None:
         chunks = _chunks(params.test_rooms, ROOMS_PER_BATCH)
         ph = _Phase(engine, "rooms-test", [len(c) for c in chunks], progress, hook, "room")
-        jobs = [RoomsJob(b, "test", params.seed, tuple(chunks[b]), params.sim.radius2_cells) for b in ph.todo()]
+        jobs = [
+            RoomsJob(b, "test", params.seed, tuple(chunks[b]), params.sim.radius2_cells)
+            for b in ph.todo()
+        ]
         for batch, made in ph.run(ex, rooms_task, jobs):
-            rows = [_room_row("test", test_room_id(params, r.index), "generated", r, params.sim.cell_m) for r in made]
+            rows = [
+                _room_row("test", test_room_id(params, r.index), "generated", r, params.sim.cell_m)
+                for r in made
+            ]
             ph.commit(batch, {Room: rows})
         return ph.close()
     maps = folder_rooms(params.rooms_dir)[: params.test_rooms]
@@ -177,11 +201,15 @@ def _test_rooms_phase(engine: Engine, params: BuildParams, ex: Executor, progres
     return ph.close()
 
 
-def _library_phase(engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None) -> PhaseReport:
+def _library_phase(
+    engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None
+) -> PhaseReport:
     ph = _Phase(engine, "library", [params.candidates] * params.library_rooms, progress, hook)
     todo = ph.todo()
     rooms = dict(store.rooms_of(engine, "train", [b + 1 for b in todo]))
-    jobs = [LibraryJob(b, b + 1, rooms[b + 1], params.seed, params.candidates, params.sim) for b in todo]
+    jobs = [
+        LibraryJob(b, b + 1, rooms[b + 1], params.seed, params.candidates, params.sim) for b in todo
+    ]
     for res in ph.run(ex, library_task, jobs):
         ph.commit(res.batch, {Machine: [_library_row(res)]})
     return ph.close()
@@ -206,7 +234,9 @@ def _runs_phase(
     ph = _Phase(engine, phase, [len(c) * len(machines) * runs for c in chunks], progress, hook)
     purpose = "matrix" if phase == "matrix" else "bank"
     jobs = [
-        RunsJob(b, purpose, params.seed, tuple(rooms[i] for i in chunks[b]), machines, runs, params.sim)
+        RunsJob(
+            b, purpose, params.seed, tuple(rooms[i] for i in chunks[b]), machines, runs, params.sim
+        )
         for b in ph.todo()
     ]
     for res in ph.run(ex, runs_task, jobs):
@@ -217,8 +247,9 @@ def _runs_phase(
 def _matrix_rows(res: RunsResult) -> dict[type[Any], list[dict[str, Any]]]:
     mean = res.coverage.mean(axis=2)
     rows = [
-        {"room_id": r, "machine_id": m, "coverage": float(mean[a, b]), "runs": res.coverage.shape[2],
-         "seed": int(res.seeds[a, b, 0]), "settings_id": store.SETTINGS_ID, "source": "build"}
+        {"room_id": r, "machine_id": m, "coverage": float(mean[a, b]),
+         "runs": res.coverage.shape[2], "seed": int(res.seeds[a, b, 0]),
+         "settings_id": store.SETTINGS_ID, "source": "build"}
         for a, r in enumerate(res.room_ids) for b, m in enumerate(res.machine_ids)
     ]  # fmt: skip
     return {Rating: rows}
@@ -249,11 +280,23 @@ def run_build(
     report.phases.append(_test_rooms_phase(*a))
     report.phases.append(_library_phase(*a))
     report.phases.append(
-        _runs_phase(*a, phase="matrix", split="train", per_batch=MATRIX_ROOMS_PER_BATCH, runs=params.rating_runs)
+        _runs_phase(
+            *a,
+            phase="matrix",
+            split="train",
+            per_batch=MATRIX_ROOMS_PER_BATCH,
+            runs=params.rating_runs,
+        )
     )
     if params.bank_runs > 0:
         report.phases.append(
-            _runs_phase(*a, phase="bank", split="test", per_batch=BANK_ROOMS_PER_BATCH, runs=params.bank_runs)
+            _runs_phase(
+                *a,
+                phase="bank",
+                split="test",
+                per_batch=BANK_ROOMS_PER_BATCH,
+                runs=params.bank_runs,
+            )
         )
     store.mark_complete(engine)
     return report

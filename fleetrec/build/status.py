@@ -25,9 +25,13 @@ def db_status(engine: Engine) -> dict[str, Any]:
     with engine.connect() as conn:
         out.update(store.counts(conn))
         params = store.stored_params(conn)
-        completed = conn.execute(select(Build.completed_at).where(Build.id == store.BUILD_ID)).scalar()
+        completed = conn.execute(
+            select(Build.completed_at).where(Build.id == store.BUILD_ID)
+        ).scalar()
         phases = conn.execute(
-            select(BuildBatch.phase, func.count(), func.sum(BuildBatch.runs)).group_by(BuildBatch.phase)
+            select(BuildBatch.phase, func.count(), func.sum(BuildBatch.runs)).group_by(
+                BuildBatch.phase
+            )
         ).all()
     out["complete"] = completed is not None
     out["build"] = None if params is None else params.model_dump(mode="json")
@@ -35,15 +39,33 @@ def db_status(engine: Engine) -> dict[str, Any]:
     return out
 
 
-def rating_matrix(engine: Engine, split: str = "train") -> tuple[list[tuple[int, str]], list[tuple[int, str]], np.ndarray]:
+def rating_matrix(
+    engine: Engine, split: str = "train"
+) -> tuple[list[tuple[int, str]], list[tuple[int, str]], np.ndarray]:
     """R as (rooms, machines, array rooms x machines) with NaN where a cell is missing."""
     with engine.connect() as conn:
-        rooms = [(int(i), str(n)) for i, n in conn.execute(select(Room.id, Room.name).where(Room.split == split).order_by(Room.id))]
-        machines = [(int(i), str(n)) for i, n in conn.execute(select(Machine.id, Machine.name).where(Machine.in_library.is_(True)).order_by(Machine.id))]
+        rooms = [
+            (int(i), str(n))
+            for i, n in conn.execute(
+                select(Room.id, Room.name).where(Room.split == split).order_by(Room.id)
+            )
+        ]
+        machines = [
+            (int(i), str(n))
+            for i, n in conn.execute(
+                select(Machine.id, Machine.name)
+                .where(Machine.in_library.is_(True))
+                .order_by(Machine.id)
+            )
+        ]
         r_index = {r: a for a, (r, _) in enumerate(rooms)}
         m_index = {m: b for b, (m, _) in enumerate(machines)}
         matrix = np.full((len(rooms), len(machines)), np.nan)
-        q = select(Rating.room_id, Rating.machine_id, Rating.coverage).join(Room, Room.id == Rating.room_id).where(Room.split == split)
+        q = (
+            select(Rating.room_id, Rating.machine_id, Rating.coverage)
+            .join(Room, Room.id == Rating.room_id)
+            .where(Room.split == split)
+        )
         for room_id, machine_id, cov in conn.execute(q):
             if machine_id in m_index:
                 matrix[r_index[room_id], m_index[machine_id]] = cov

@@ -40,7 +40,10 @@ def ensure_build(engine: Engine, params: BuildParams) -> bool:
         old = stored_params(conn)
         if old is not None:
             if old.digest() != params.digest():
-                diff = ", ".join(f"{k}: stored {a!r}, asked {b!r}" for k, (a, b) in old.differences(params).items())
+                diff = ", ".join(
+                    f"{k}: stored {a!r}, asked {b!r}"
+                    for k, (a, b) in old.differences(params).items()
+                )
                 raise BuildMismatchError(
                     "the database holds a build with other parameters; use the same arguments "
                     f"to resume it, or another database ({diff})"
@@ -108,7 +111,9 @@ def sync_sequences(conn: Connection) -> None:
         )
 
 
-def rooms_of(engine: Engine, split: str, ids: Iterable[int] | None = None) -> list[tuple[int, bytes]]:
+def rooms_of(
+    engine: Engine, split: str, ids: Iterable[int] | None = None
+) -> list[tuple[int, bytes]]:
     """(id, room bytes) of a split's rooms in id order, or of the given ids."""
     q = select(Room.id, Room.grid).where(Room.split == split).order_by(Room.id)
     if ids is not None:

@@ -116,7 +116,9 @@ def library_task(job: LibraryJob) -> LibraryResult:
     for i in range(job.candidates):
         m = candidate_machine(job.build_seed, job.room_id, i)
         compiled = compile_machine(m, s.n_bumps, s.tick_s)
-        cov = simulate(room, compiled, derive_seed(job.build_seed, "library", job.room_id, i), s).coverage
+        cov = simulate(
+            room, compiled, derive_seed(job.build_seed, "library", job.room_id, i), s
+        ).coverage
         coverages.append(cov)
         if cov > best_cov:
             best_i, best_cov, best_m = i, cov, m

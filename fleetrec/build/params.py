@@ -49,7 +49,7 @@ class BuildParams(BaseModel):
         return {k: (a[k], b[k]) for k in a if a[k] != b[k]}
 
 
-_PHASES = {"room": 1, "candidate": 2, "library": 3, "matrix": 4, "bank": 5}
+_PHASES = {"room": 1, "candidate": 2, "library": 3, "matrix": 4, "bank": 5, "noise": 6}
 
 
 def derive_seed(build_seed: int, purpose: str, *keys: int) -> int:

@@ -1,0 +1,119 @@
+"""``fleetrec evaluate``: the paper's experiment on a built database."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from server.db.engine import create_db_engine
+from server.settings import Settings
+
+
+def table_markdown(result: dict[str, Any]) -> str:
+    """Table I: final regret and standard error per strategy."""
+    lines = [
+        f"Final average accumulated fractional regret after {result['trials']} trials, "
+        f"{result['rooms']} test rooms (mean, standard error):",
+        "",
+        "| strategy | regret | s.e. |",
+        "| --- | --- | --- |",
+    ]
+    lines += [
+        f"| {r['strategy']} | {r['final_regret']:.3f} | {r['stderr']:.4f} |"
+        for r in result["table"]
+    ]
+    return "\n".join(lines)
+
+
+def split_strategies(text: str) -> tuple[str, ...]:
+    """Strategies separated by ';' when any carries parameters, else by ','."""
+    sep = ";" if ";" in text else ","
+    return tuple(s.strip() for s in text.split(sep) if s.strip())
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from fleetrec.build.executor import make_executor
+    from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
+    from fleetrec.experiment.plot import plot_regret
+
+    opts = EvaluateOptions(
+        strategies=split_strategies(args.strategies),
+        trials=args.trials, test_rooms=args.test_rooms, outcomes=args.outcomes, seed=args.seed,
+        k=args.k, c=args.c, min_overlap=args.min_overlap, noise_floor=args.noise_floor,
+    )  # fmt: skip
+    if opts.trials < 1:
+        raise ValueError("--trials must be at least 1")
+    engine = create_db_engine(str(args.db or Settings().database_url))
+    executor = make_executor(args.workers, args.scheduler)
+    try:
+        result = evaluate(engine, opts, executor, progress=not args.quiet)
+    finally:
+        executor.close()
+        engine.dispose()
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=1))
+    if args.plot:
+        plot_regret(result, args.plot)
+    print(table_markdown(result))
+    s = result["settings"]
+    print(f"\nk = {s['k']}, c = {s['c']}, outcomes from {s['outcomes']}; {result['seconds']:.1f} s")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``evaluate``."""
+    from fleetrec.experiment.evaluate import DEFAULT_STRATEGIES
+
+    p = sub.add_parser(
+        "evaluate", help="run the strategies on the test rooms: regret curves, Table I"
+    )
+    p.add_argument(
+        "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
+    )
+    p.add_argument(
+        "--strategies", default=DEFAULT_STRATEGIES, metavar="LIST",
+        help="strategies, name[:key=value,...] separated by commas, or by ';' when they carry "
+        f"parameters, e.g. 'neo;neo:c=1' (default: {DEFAULT_STRATEGIES})",
+    )  # fmt: skip
+    p.add_argument(
+        "--trials",
+        type=int,
+        default=300,
+        help="trials per room, not told to the strategies (default: 300)",
+    )
+    p.add_argument(
+        "--test-rooms", type=int, default=None, help="use the first N test rooms (default: all)"
+    )
+    p.add_argument(
+        "--outcomes", choices=("bank", "simulate"), default="bank",
+        help="each trial's coverage: a draw from the test bank or a new simulation (default: bank)",
+    )  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="seed of choices and outcomes (default: 0)")
+    p.add_argument(
+        "--k",
+        type=int,
+        default=None,
+        help="neighbours (default: chosen by leave-one-room-out on R)",
+    )
+    p.add_argument(
+        "--c", type=float, default=None, help="exploration scale (default: tuned on training rooms)"
+    )
+    p.add_argument(
+        "--min-overlap", type=int, default=1, help="machines a neighbour must share (default: 1)"
+    )
+    p.add_argument(
+        "--noise-floor", type=float, default=None,
+        help="Neo's floor under a machine's run variance (default: measured on training rooms)",
+    )  # fmt: skip
+    p.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: all cores)"
+    )
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", default=None, help="run on this Dask scheduler"
+    )
+    p.add_argument("--json", metavar="OUT.json", default=None, help="write the result document")
+    p.add_argument("--plot", metavar="OUT.png", default=None, help="write the regret plot")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_evaluate)

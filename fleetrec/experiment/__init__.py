@@ -1,0 +1,1 @@
+"""The paper's experiment: strategies on held-out rooms, regret curves, Table I."""

@@ -1,0 +1,169 @@
+"""Strategies on test rooms, trial by trial: the worker side of the experiment.
+
+A strategy sees only its room's history; it is never told the number of trials. Each trial's
+coverage is drawn from the room's bank of runs of the chosen machine, or comes from a fresh
+simulation of it. Choices and outcomes are seeded by (experiment seed, room, strategy).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from server.recommend.knn import KnnPredictor
+from server.recommend.state import RoomHistory
+from server.recommend.strategies import make_strategy
+from simulator.machine import CompiledMachine, Machine, compile_machine
+from simulator.room import Room
+from simulator.run import simulate
+from simulator.settings import SimSettings
+
+Outcomes = Literal["bank", "simulate"]
+
+
+@dataclass(frozen=True)
+class StrategySpec:
+    """A strategy by name, with parameters: ``neo``, ``neo:c=1``, ``thompson:c=0.01``."""
+
+    label: str
+    name: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def parse(cls, text: str, defaults: dict[str, Any] | None = None) -> StrategySpec:
+        """Parse ``name[:key=value,...]``; numbers become floats or ints."""
+        name, _, rest = text.strip().partition(":")
+        params: dict[str, Any] = {}
+        for item in filter(None, rest.split(",")):
+            key, eq, value = item.partition("=")
+            if not eq:
+                raise ValueError(f"strategy {text!r}: expected key=value, got {item!r}")
+            params[key.strip()] = _number(value.strip())
+        return cls(label=text.strip(), name=name, params={**(defaults or {}), **params})
+
+
+def _number(text: str) -> Any:
+    try:
+        return int(text)
+    except ValueError:
+        try:
+            return float(text)
+        except ValueError:
+            return text
+
+
+@dataclass(frozen=True)
+class TrialsJob:
+    """Every strategy for ``trials`` trials on a batch of test rooms."""
+
+    batch: int
+    room_ids: tuple[int, ...]
+    banks: npt.NDArray[np.float64]
+    grids: tuple[bytes, ...]
+    R: npt.NDArray[np.float64]
+    k: int
+    min_overlap: int
+    strategies: tuple[StrategySpec, ...]
+    trials: int
+    seed: int
+    outcomes: Outcomes
+    machine_docs: tuple[str, ...]
+    settings: SimSettings
+
+
+@dataclass(frozen=True)
+class TrialsResult:
+    """Coverage and chosen machine of every trial: arrays (rooms, strategies, trials)."""
+
+    batch: int
+    coverage: npt.NDArray[np.float64]
+    arms: npt.NDArray[np.int64]
+
+
+def trial_seed(seed: int, room_id: int, strategy: int, trial: int) -> int:
+    """Seed of a fresh simulation for one trial."""
+    text = f"{seed}:trial:{room_id}:{strategy}:{trial}"
+    return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=8).digest(), "big") >> 1
+
+
+@lru_cache(maxsize=8)
+def _library(docs: tuple[str, ...], n_bumps: int, tick_s: float) -> tuple[CompiledMachine, ...]:
+    return tuple(compile_machine(Machine.from_json(d), n_bumps, tick_s) for d in docs)
+
+
+@dataclass(frozen=True)
+class BankOutcome:
+    """A trial's coverage: one of the room's bank runs of the machine, drawn uniformly."""
+
+    bank: npt.NDArray[np.float64]
+    rng: np.random.Generator
+
+    def __call__(self, arm: int, t: int) -> float:
+        """Coverage of trial ``t`` with machine ``arm``."""
+        return float(self.bank[arm, self.rng.integers(self.bank.shape[1])])
+
+
+@dataclass(frozen=True)
+class SimulatedOutcome:
+    """A trial's coverage: a fresh simulation of the machine in the room."""
+
+    room: Room
+    library: tuple[CompiledMachine, ...]
+    seed: int
+    room_id: int
+    strategy: int
+    settings: SimSettings
+
+    def __call__(self, arm: int, t: int) -> float:
+        """Coverage of trial ``t`` with machine ``arm``."""
+        seed = trial_seed(self.seed, self.room_id, self.strategy, t)
+        return simulate(self.room, self.library[arm], seed, self.settings).coverage
+
+
+def run_room(
+    strategy: Any,
+    n_machines: int,
+    trials: int,
+    outcome: Any,
+    rng: np.random.Generator,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """Run one strategy on one room; ``outcome(arm, t)`` gives each trial's coverage."""
+    history = RoomHistory(n_machines)
+    cov = np.zeros(trials)
+    arms = np.zeros(trials, np.int64)
+    for t in range(trials):
+        arm = strategy.choose(history, rng).arm
+        c = float(outcome(arm, t))
+        history.update(arm, c)
+        cov[t], arms[t] = c, arm
+    return cov, arms
+
+
+def trials_task(job: TrialsJob) -> TrialsResult:
+    """Run the job's strategies on its rooms."""
+    predictor = KnnPredictor(job.R, job.k, job.min_overlap)
+    strategies = [make_strategy(s.name, predictor, **s.params) for s in job.strategies]
+    n_rooms, n_m = job.banks.shape[:2]
+    cov = np.zeros((n_rooms, len(strategies), job.trials))
+    arms = np.zeros(cov.shape, np.int64)
+    simulated = job.outcomes == "simulate"
+    library = (
+        _library(job.machine_docs, job.settings.n_bumps, job.settings.tick_s) if simulated else ()
+    )
+    for a, room_id in enumerate(job.room_ids):
+        room = Room.from_bytes(job.grids[a]) if simulated else None
+        for s, strategy in enumerate(strategies):
+            rng = np.random.default_rng(np.random.SeedSequence([job.seed, room_id, s]))
+            outcome: BankOutcome | SimulatedOutcome
+            if room is None:
+                draw = np.random.default_rng(np.random.SeedSequence([job.seed, room_id, s, 1]))
+                outcome = BankOutcome(job.banks[a], draw)
+            else:
+                outcome = SimulatedOutcome(room, library, job.seed, room_id, s, job.settings)
+            cov[a, s], arms[a, s] = run_room(strategy, n_m, job.trials, outcome, rng)
+    return TrialsResult(batch=job.batch, coverage=cov, arms=arms)

@@ -1,0 +1,284 @@
+"""kNN collaborative filter over the rating matrix (paper IV-C, Alg. 1; SPEC "The recommender").
+
+R has shape (rooms, machines), NaN where a room has no rating of a machine. The current room's
+observations ``obs`` have length M, NaN where the machine was not measured (several runs of one
+machine enter as their mean).
+
+Definitions used here (the team's reading, with the choices the paper leaves open):
+
+- distance(room, q) = sqrt(sum over common machines of (obs_m - R[q, m])^2 / n_common): the
+  Euclidean distance over the machines both have, normalised to an RMS difference so that rooms
+  sharing more machines are not penalised for it. Fewer than ``min_overlap`` common machines: q
+  is no neighbour.
+- neighbours: the k valid rooms of smallest distance, ties to the lower room index.
+- PredCoverage(m): mean of R[q, m] over the neighbours that rate m; PredVariance(m): their sample
+  variance (ddof=1). Fewer than 2 such neighbours: the database-wide variance of column m; none:
+  the database-wide mean of column m too.
+- obs all NaN, or no valid neighbour: the database-wide mean and variance (ddof=1) of each column.
+- The fast path is a pair of numba kernels (``_kernels``); ``predict_reference`` is their twin.
+- A column with no rating: mean 0, variance 0.25 (the largest variance of a value in [0, 1], i.e.
+  "unknown"); a column with a single rating: that rating, variance 0.25.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TypedDict
+
+import numpy as np
+from numpy.typing import NDArray
+
+from server.recommend._kernels import knn_neighbours, knn_predict
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+UNKNOWN_MEAN = 0.0
+UNKNOWN_VAR = 0.25
+
+
+@dataclass(frozen=True, slots=True)
+class Prediction:
+    """Predicted mean and variance per machine, and the neighbour rooms used (nearest first)."""
+
+    mean: FloatArray
+    var: FloatArray
+    neighbours: IntArray
+
+
+def column_stats(R: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Nan-aware mean and variance (ddof=1) per column, with the fallbacks of the module doc."""
+    mask = ~np.isnan(R)
+    cnt = mask.sum(axis=0)
+    R0 = np.where(mask, R, 0.0)
+    mean = np.divide(R0.sum(axis=0), cnt, out=np.full(R.shape[1], UNKNOWN_MEAN), where=cnt > 0)
+    dev = np.where(mask, R0 - mean, 0.0)
+    ss = (dev * dev).sum(axis=0)
+    var = np.divide(ss, cnt - 1, out=np.full(R.shape[1], UNKNOWN_VAR), where=cnt > 1)
+    return mean, var
+
+
+def _check_matrix(R: NDArray[np.floating] | FloatArray) -> FloatArray:
+    """Return a C-contiguous float64 copy of R (rooms, machines), or raise ValueError."""
+    arr = np.array(R, dtype=np.float64, order="C", copy=True)
+    if arr.ndim != 2:
+        raise ValueError(f"R must be 2-D (rooms, machines), got shape {arr.shape}")
+    if np.isinf(arr).any():
+        raise ValueError("R must not contain infinities (use NaN for missing ratings)")
+    return arr
+
+
+class KnnPredictor:
+    """The kNN predictor over one rating matrix, with per-matrix work done once.
+
+    ``KnnPredictor(R, k, min_overlap=1)`` keeps R with NaN replaced by 0, its mask, and the
+    column means and variances; ``predict(obs)`` then runs two numba kernels (``_kernels``) in
+    O(rooms * observed + k * machines). The matrix is copied: later edits of the caller's array
+    do not reach the predictor. ``k`` may be overridden per call (leave-one-out uses that).
+    """
+
+    def __init__(self, R: FloatArray, k: int, min_overlap: int = 1) -> None:
+        arr = _check_matrix(R)
+        if k < 1:
+            raise ValueError(f"k must be >= 1, got {k}")
+        if min_overlap < 1:
+            raise ValueError(f"min_overlap must be >= 1, got {min_overlap}")
+        self.k = int(k)
+        self.min_overlap = int(min_overlap)
+        self._W = ~np.isnan(arr)
+        self._R = arr
+        self._R0 = np.where(self._W, arr, 0.0)
+        self._R0T = np.ascontiguousarray(self._R0.T)
+        self._WT = np.ascontiguousarray(self._W.T, dtype=np.float64)
+        self.column_mean, self.column_var = column_stats(arr)
+        for a in (
+            self._R,
+            self._R0,
+            self._R0T,
+            self._W,
+            self._WT,
+            self.column_mean,
+            self.column_var,
+        ):
+            a.setflags(write=False)
+
+    @property
+    def ratings(self) -> FloatArray:
+        """The rating matrix (read-only, NaN where missing)."""
+        return self._R
+
+    @property
+    def n_rooms(self) -> int:
+        """Number of database rooms."""
+        return int(self._R.shape[0])
+
+    @property
+    def n_machines(self) -> int:
+        """Number of machines (columns)."""
+        return int(self._R.shape[1])
+
+    def prior(self) -> Prediction:
+        """The database-wide prediction (the C-empty case)."""
+        empty = np.empty(0, dtype=np.intp)
+        return Prediction(self.column_mean.copy(), self.column_var.copy(), empty)
+
+    def _check(self, obs: FloatArray, k: int | None) -> tuple[FloatArray, int]:
+        """Validate ``obs`` and ``k``; return obs as contiguous float64 and the k to use."""
+        o = np.array(obs, dtype=np.float64, order="C")  # fresh, writable: one numba signature
+        if o.shape != (self.n_machines,):
+            raise ValueError(f"obs must have shape ({self.n_machines},), got {o.shape}")
+        if np.isinf(o).any():
+            raise ValueError("obs must not contain infinities (NaN marks unmeasured machines)")
+        kk = self.k if k is None else int(k)
+        if kk < 1:
+            raise ValueError(f"k must be >= 1, got {kk}")
+        return o, kk
+
+    def neighbours(self, obs: FloatArray, k: int | None = None) -> IntArray:
+        """The k nearest valid rooms to ``obs``, nearest first, ties to the lower index."""
+        o, kk = self._check(obs, k)
+        nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
+        c = knn_neighbours(self._R0T, self._WT, o, kk, self.min_overlap, nb)
+        return nb[:c]
+
+    def predict(self, obs: FloatArray, k: int | None = None) -> Prediction:
+        """PredCoverage and PredVariance for every machine given the room's ``obs``."""
+        o, kk = self._check(obs, k)
+        M = self.n_machines
+        nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
+        mean = np.empty(M)
+        var = np.empty(M)
+        c = knn_predict(
+            self._R0T,
+            self._WT,
+            self._R0,
+            self._W,
+            o,
+            kk,
+            self.min_overlap,
+            self.column_mean,
+            self.column_var,
+            nb,
+            mean,
+            var,
+        )
+        return Prediction(mean, var, nb[:c])
+
+
+def predict(R: FloatArray, obs: FloatArray, k: int, min_overlap: int = 1) -> Prediction:
+    """One-off kNN prediction (builds a ``KnnPredictor``; reuse one for repeated calls)."""
+    return KnnPredictor(R, k, min_overlap).predict(obs)
+
+
+def predict_reference(R: FloatArray, obs: FloatArray, k: int, min_overlap: int = 1) -> Prediction:
+    """Slow, obviously-correct Python-loop twin of ``predict``."""
+    rooms, machines = R.shape
+    seen = [m for m in range(machines) if not np.isnan(obs[m])]
+
+    def col_stats(m: int) -> tuple[float, float]:
+        vals = [float(R[q, m]) for q in range(rooms) if not np.isnan(R[q, m])]
+        mu = sum(vals) / len(vals) if vals else UNKNOWN_MEAN
+        if len(vals) < 2:
+            return mu, UNKNOWN_VAR
+        return mu, sum((v - mu) ** 2 for v in vals) / (len(vals) - 1)
+
+    scored: list[tuple[float, int]] = []
+    for q in range(rooms):
+        common = [m for m in seen if not np.isnan(R[q, m])]
+        if len(common) < max(min_overlap, 1):
+            continue
+        total = 0.0
+        for m in common:
+            total += (float(R[q, m]) - float(obs[m])) ** 2
+        scored.append((float(np.sqrt(total / len(common))), q))
+    scored.sort()
+    nb = [q for _, q in scored[:k]]
+    mean = np.empty(machines)
+    var = np.empty(machines)
+    for m in range(machines):
+        col_mu, col_var = col_stats(m)
+        vals = [float(R[q, m]) for q in nb if not np.isnan(R[q, m])]
+        mu = sum(vals) / len(vals) if vals else col_mu
+        mean[m] = mu
+        var[m] = sum((v - mu) ** 2 for v in vals) / (len(vals) - 1) if len(vals) > 1 else col_var
+    return Prediction(mean, var, np.array(nb, dtype=np.intp))
+
+
+class LooCurve(TypedDict):
+    """Leave-one-room-out RMSE: ``rmse[i, j]`` for ``ks[i]`` after ``n_observed[j]`` machines."""
+
+    ks: list[int]
+    n_observed: list[int]
+    rmse: FloatArray
+    baseline: FloatArray
+    cells: IntArray
+    rooms: IntArray
+
+
+def leave_one_out_curve(
+    R: FloatArray,
+    ks: Sequence[int],
+    n_observed: Sequence[int] = (1, 3, 5, 10),
+    *,
+    rng: np.random.Generator,
+    rooms: int | Sequence[int] | IntArray | None = None,
+    min_overlap: int = 1,
+) -> LooCurve:
+    """Leave-one-room-out RMSE of kNN per (k, n) and of the database-mean baseline per n.
+
+    Each held-out room reveals n random machines of its measured ones as obs; the rest of its
+    measured machines are predicted from R without that room. The same reveal serves every k and
+    the baseline (paired comparison); RMSE pools all predicted cells. A room with at most n
+    measured machines is skipped for that n. ``rooms``: None = every room, an int = that many
+    rooms drawn with ``rng``, or the indices to hold out.
+    """
+    arr = _check_matrix(R)
+    n_rooms = arr.shape[0]
+    ks_l = [int(k) for k in ks]
+    ns_l = [int(n) for n in n_observed]
+    if not ks_l or not ns_l or min(ks_l) < 1 or min(ns_l) < 1:
+        raise ValueError("ks and n_observed must be non-empty lists of positive integers")
+    if n_rooms < 2:
+        raise ValueError("leave-one-out needs at least 2 rooms")
+    if rooms is None:
+        held = np.arange(n_rooms)
+    elif isinstance(rooms, int | np.integer):
+        held = np.sort(rng.choice(n_rooms, size=min(int(rooms), n_rooms), replace=False))
+    else:
+        held = np.asarray(rooms, dtype=np.intp)
+    sse = np.zeros((len(ks_l), len(ns_l)))
+    base = np.zeros(len(ns_l))
+    cells = np.zeros(len(ns_l), dtype=np.intp)
+    for i in held:
+        row = arr[i]
+        measured = np.flatnonzero(~np.isnan(row))
+        if measured.size < 2:
+            continue
+        pred = KnnPredictor(np.delete(arr, i, axis=0), max(ks_l), min_overlap)
+        for j, n in enumerate(ns_l):
+            if measured.size <= n:
+                continue
+            reveal = rng.choice(measured, size=n, replace=False)
+            obs = np.full(row.shape, np.nan)
+            obs[reveal] = row[reveal]
+            targets = np.setdiff1d(measured, reveal)
+            truth = row[targets]
+            cells[j] += targets.size
+            base[j] += float(((pred.column_mean[targets] - truth) ** 2).sum())
+            for a, k in enumerate(ks_l):
+                err = pred.predict(obs, k).mean[targets] - truth
+                sse[a, j] += float((err * err).sum())
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rmse = np.sqrt(sse / cells)
+        baseline = np.sqrt(base / cells)
+    return LooCurve(ks=ks_l, n_observed=ns_l, rmse=rmse, baseline=baseline, cells=cells, rooms=held)
+
+
+def choose_k(curve: LooCurve) -> int:
+    """The k of lowest RMSE averaged over the n of the curve (ties to the first listed)."""
+    rmse = curve["rmse"]
+    usable = curve["cells"] > 0
+    if not usable.any():
+        raise ValueError("the curve has no predicted cells")
+    return curve["ks"][int(np.argmin(rmse[:, usable].mean(axis=1)))]

@@ -1,0 +1,128 @@
+"""What a strategy sees of one room: its measured history, and what a strategy answers."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True, slots=True)
+class Choice:
+    """A strategy's pick: the machine, the index it maximised, and its estimate for that machine.
+
+    ``score`` is 0.0 for picks made without an index (random search, UCB's first round);
+    ``predicted_mean``/``predicted_sd`` are the strategy's estimate of the picked machine's
+    coverage on this room, or None if it has none.
+    """
+
+    arm: int
+    score: float
+    predicted_mean: float | None = None
+    predicted_sd: float | None = None
+
+
+A = TypeVar("A", bound=NDArray[Any])
+
+
+def _readonly(a: A) -> A:
+    """A read-only view of ``a``."""
+    v = a.view()
+    v.setflags(write=False)
+    return v
+
+
+class RoomHistory:
+    """The measured history of one room over M machines, as sufficient statistics.
+
+    Per machine: the count n_m, the sum and the sum of squares of its measured coverages; from
+    them the mean (NaN where unmeasured, the ``obs`` the recommender takes) and the sample
+    variance (ddof=1, NaN where n_m < 2). ``total`` is the number of trials so far, so the next
+    trial is t = total + 1. Build it empty and ``update``, or ``from_trials`` from the stored
+    (arm, coverage) pairs. The array properties are read-only views.
+    """
+
+    def __init__(self, n_machines: int) -> None:
+        if n_machines < 1:
+            raise ValueError(f"n_machines must be >= 1, got {n_machines}")
+        self._counts = np.zeros(n_machines, dtype=np.int64)
+        self._sums = np.zeros(n_machines)
+        self._sumsq = np.zeros(n_machines)
+
+    @classmethod
+    def from_trials(cls, n_machines: int, trials: Iterable[tuple[int, float]]) -> RoomHistory:
+        """Rebuild a history from its (arm, coverage) trials, in any order."""
+        h = cls(n_machines)
+        for arm, coverage in trials:
+            h.update(arm, coverage)
+        return h
+
+    def update(self, arm: int, coverage: float) -> None:
+        """Record one trial of ``arm`` that measured ``coverage``."""
+        if not 0 <= arm < self.n_machines:
+            raise ValueError(f"arm {arm} out of range [0, {self.n_machines})")
+        x = float(coverage)
+        if not np.isfinite(x):
+            raise ValueError(f"coverage must be finite, got {coverage}")
+        self._counts[arm] += 1
+        self._sums[arm] += x
+        self._sumsq[arm] += x * x
+
+    def copy(self) -> RoomHistory:
+        """An independent copy."""
+        h = RoomHistory(self.n_machines)
+        h._counts[:] = self._counts
+        h._sums[:] = self._sums
+        h._sumsq[:] = self._sumsq
+        return h
+
+    @property
+    def n_machines(self) -> int:
+        """M, the number of machines."""
+        return int(self._counts.size)
+
+    @property
+    def total(self) -> int:
+        """Trials so far."""
+        return int(self._counts.sum())
+
+    @property
+    def counts(self) -> IntArray:
+        """n_m: how often each machine was measured."""
+        return _readonly(self._counts)
+
+    @property
+    def sums(self) -> FloatArray:
+        """Sum of each machine's measured coverages."""
+        return _readonly(self._sums)
+
+    @property
+    def sumsq(self) -> FloatArray:
+        """Sum of squares of each machine's measured coverages."""
+        return _readonly(self._sumsq)
+
+    @property
+    def means(self) -> FloatArray:
+        """Sample mean per machine, NaN where unmeasured (the recommender's obs)."""
+        n = self._counts
+        out = np.full(n.size, np.nan)
+        np.divide(self._sums, n, out=out, where=n > 0)
+        return out
+
+    obs = means
+
+    @property
+    def variances(self) -> FloatArray:
+        """Sample variance (ddof=1) per machine, NaN where measured fewer than twice."""
+        n = self._counts
+        ss = self._sumsq - np.divide(self._sums**2, n, out=np.zeros(n.size), where=n > 0)
+        var = np.full(n.size, np.nan)
+        np.divide(ss, n - 1, out=var, where=n > 1)
+        np.maximum(var, 0.0, out=var, where=n > 1)
+        return var

@@ -1,0 +1,149 @@
+"""The experiment: statistics, strategy specs, and ``fleetrec evaluate`` on a small real build."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from fleetrec.build.executor import InlineExecutor, PoolExecutor
+from fleetrec.build.params import BuildParams
+from fleetrec.build.pipeline import run_build
+from fleetrec.cli import main
+from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
+from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
+from fleetrec.experiment.trials import StrategySpec
+from server.db.engine import create_db_engine
+from server.db.migrate import upgrade
+from simulator.settings import SimSettings
+
+PARAMS = BuildParams(
+    train_rooms=40, library_rooms=8, candidates=25, test_rooms=6, bank_runs=4, seed=5,
+    sim=SimSettings(duration_s=30.0),
+)  # fmt: skip
+FOUR = ("random", "ucb", "recommender", "neo")
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> str:
+    url = f"sqlite:///{tmp_path_factory.mktemp('exp') / 'exp.db'}"
+    engine = create_db_engine(url)
+    upgrade(engine)
+    run_build(engine, PARAMS, PoolExecutor(2), progress=False)
+    engine.dispose()
+    return url
+
+
+def run(url: str, **kw: Any) -> dict[str, Any]:
+    opts = EvaluateOptions(**{"strategies": FOUR, "trials": 20, "k": 5, "c": 0.01, **kw})
+    engine = create_db_engine(url)
+    try:
+        return evaluate(engine, opts, InlineExecutor(), progress=False)
+    finally:
+        engine.dispose()
+
+
+def test_accumulated_regret_by_hand() -> None:
+    r = fractional_regret(0.5, np.array([0.25, 0.5, 0.0, 0.5]))
+    np.testing.assert_allclose(r, [0.5, 0.0, 1.0, 0.0])
+    np.testing.assert_allclose(accumulated(r), [0.5, 0.25, 0.5, 0.375])
+
+
+def test_curve_summary_and_paired_tests() -> None:
+    curves = np.array([[0.2, 0.1], [0.4, 0.3]])
+    s = curve_summary(curves)
+    assert s["final_regret"] == pytest.approx(0.2)
+    assert s["stderr"] == pytest.approx(np.std([0.1, 0.3], ddof=1) / np.sqrt(2))
+    assert s["band_low"][1] < 0.2 < s["band_high"][1]
+    rng = np.random.default_rng(0)
+    a = rng.random(30)
+    tests = paired_tests({"a": a, "b": a + 0.1 + 0.01 * rng.random(30), "c": a.copy()})
+    ab = next(t for t in tests if (t["a"], t["b"]) == ("a", "b"))
+    assert ab["t_pvalue"] < 1e-6
+    assert ab["a_better_rooms"] == 30
+    ac = next(t for t in tests if (t["a"], t["b"]) == ("a", "c"))
+    assert ac["t_pvalue"] == 1.0
+
+
+def test_strategy_specs_parse() -> None:
+    s = StrategySpec.parse("neo:c=1,noise_floor=0.02", {"c": 0.01})
+    assert (s.label, s.name, s.params) == (
+        "neo:c=1,noise_floor=0.02",
+        "neo",
+        {"c": 1, "noise_floor": 0.02},
+    )
+    assert StrategySpec.parse("random").params == {}
+    with pytest.raises(ValueError, match="expected key=value"):
+        StrategySpec.parse("neo:c")
+
+
+def test_evaluate_bank_outcomes(built: str) -> None:
+    res = run(built)
+    assert res["trials"] == 20
+    assert res["rooms"] == 6
+    assert set(res["strategies"]) == set(FOUR)
+    for s in res["strategies"].values():
+        assert len(s["curve"]) == 20
+        assert -1 < s["final_regret"] < 1
+        assert s["stderr"] >= 0
+    assert {t["strategy"] for t in res["table"]} == set(FOUR)
+    assert len(res["paired_tests"]) == 6
+    assert res["settings"]["outcomes"] == "bank"
+    assert res["settings"]["k"] == 5
+    assert res["tuning"]["noise"]["sd"] > 0
+    assert "c_tuning" not in res["tuning"]  # c was given
+
+
+def test_evaluate_is_seeded_and_never_told_the_horizon(built: str) -> None:
+    a, b = run(built, trials=20), run(built, trials=20)
+    assert a["strategies"] == b["strategies"]
+    short = run(built, trials=8)
+    for name in FOUR:  # the first trials of a longer run are the shorter run: no horizon known
+        np.testing.assert_allclose(
+            short["strategies"][name]["curve"], a["strategies"][name]["curve"][:8]
+        )
+    other = run(built, trials=20, seed=1)
+    assert other["strategies"]["random"]["curve"] != a["strategies"]["random"]["curve"]
+
+
+def test_evaluate_with_fresh_simulations(built: str) -> None:
+    res = run(built, outcomes="simulate", trials=6, strategies=("neo", "random"))
+    assert res["settings"]["outcomes"] == "simulate"
+    assert all(len(s["curve"]) == 6 for s in res["strategies"].values())
+
+
+def test_evaluate_tunes_k_and_c_on_training_rooms(built: str) -> None:
+    res = run(built, k=None, c=None, trials=10, strategies=("neo",))
+    tuning = res["tuning"]
+    assert res["settings"]["k"] == tuning["knn_loo"]["chosen_k"]
+    assert res["settings"]["c"] == tuning["c_tuning"]["chosen_c"]
+    assert set(tuning["c_tuning"]["final_regret"]["neo"]) >= {"0.01", "1.0"}
+
+
+def test_evaluate_command(built: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out, plot = tmp_path / "r.json", tmp_path / "r.png"
+    argv = ["evaluate", "--db", built, "--strategies", "random;neo;neo:c=1", "--trials", "12",
+            "--test-rooms", "4", "--k", "5", "--c", "0.01", "--workers", "1", "--quiet",
+            "--json", str(out), "--plot", str(plot)]  # fmt: skip
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "| neo:c=1 |" in printed
+    assert "| strategy | regret | s.e. |" in printed
+    doc = json.loads(out.read_text())
+    assert {"trials", "rooms", "strategies", "settings"} <= doc.keys()
+    assert {"final_regret", "stderr", "curve"} <= doc["strategies"]["neo"].keys()
+    assert doc["rooms"] == 4
+    assert doc["strategies"]["neo:c=1"]["params"]["c"] == 1
+    assert plot.stat().st_size > 10_000
+
+
+def test_evaluate_refuses_an_empty_database(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    url = f"sqlite:///{tmp_path / 'empty.db'}"
+    assert main(["db", "upgrade", "--db", url]) == 0
+    assert main(["evaluate", "--db", url, "--quiet"]) == 2
+    assert "no build" in capsys.readouterr().err

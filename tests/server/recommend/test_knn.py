@@ -1,0 +1,208 @@
+"""The kNN predictor: hand-worked cases, the fallbacks, and agreement with the reference twin."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from server.recommend.knn import (
+    UNKNOWN_MEAN,
+    UNKNOWN_VAR,
+    KnnPredictor,
+    choose_k,
+    column_stats,
+    leave_one_out_curve,
+    predict,
+    predict_reference,
+)
+from tests.server.recommend.synthetic import make_world
+
+NAN = np.nan
+
+# 4 rooms x 3 machines with holes. Column stats (ddof=1):
+#   m0: 0.2, 0.3, 0.6 -> mean 0.36667, var ((-1/6)^2 + (-1/15)^2 + (7/30)^2) / 2 = 0.0433333
+#   m1: 0.4, 0.8, 0.5 -> mean 0.56667, var 0.0433333 (same deviations)
+#   m2: 0.9, 0.1, 0.5 -> mean 0.5, var (0.16 + 0.16 + 0) / 2 = 0.16
+R4 = np.array(
+    [
+        [0.2, 0.4, NAN],
+        [0.3, NAN, 0.9],
+        [0.6, 0.8, 0.1],
+        [NAN, 0.5, 0.5],
+    ]
+)
+COL_MEAN = np.array([1.1 / 3, 1.7 / 3, 0.5])
+COL_VAR = np.array([0.13 / 3, 0.13 / 3, 0.16])
+OBS = np.array([0.3, 0.5, NAN])
+# Distances from OBS (RMS over the common machines):
+#   q0: common {0,1}, diffs -0.1, -0.1 -> sqrt(0.02 / 2) = 0.1
+#   q1: common {0}, diff 0 -> 0;  q2: common {0,1}, diffs 0.3, 0.3 -> 0.3;  q3: common {1} -> 0
+# Order: q1, q3 (tie at 0, lower index first), q0, q2.
+
+
+def test_column_stats() -> None:
+    mean, var = column_stats(R4)
+    np.testing.assert_allclose(mean, COL_MEAN, atol=1e-12)
+    np.testing.assert_allclose(var, COL_VAR, atol=1e-12)
+
+
+def test_neighbour_order_and_ties() -> None:
+    p = KnnPredictor(R4, k=4)
+    assert p.neighbours(OBS).tolist() == [1, 3, 0, 2]
+
+
+def test_hand_worked_k2_falls_back_to_column_variance() -> None:
+    # Neighbours q1, q3. m0: only q1 rates it -> mean 0.3, var = column var (n < 2).
+    # m1: only q3 -> 0.5, column var. m2: 0.9, 0.5 -> mean 0.7, var (0.04 + 0.04) / 1 = 0.08.
+    pred = predict(R4, OBS, k=2)
+    assert pred.neighbours.tolist() == [1, 3]
+    np.testing.assert_allclose(pred.mean, [0.3, 0.5, 0.7], atol=1e-12)
+    np.testing.assert_allclose(pred.var, [COL_VAR[0], COL_VAR[1], 0.08], atol=1e-12)
+
+
+def test_hand_worked_k3() -> None:
+    # Neighbours q1, q3, q0. m0: 0.3, 0.2 -> 0.25, var 0.005; m1: 0.5, 0.4 -> 0.45, 0.005;
+    # m2: 0.9, 0.5 -> 0.7, 0.08.
+    pred = predict(R4, OBS, k=3)
+    np.testing.assert_allclose(pred.mean, [0.25, 0.45, 0.7], atol=1e-12)
+    np.testing.assert_allclose(pred.var, [0.005, 0.005, 0.08], atol=1e-12)
+
+
+def test_min_overlap_excludes_rooms() -> None:
+    # min_overlap 2: q1 and q3 share one machine only; neighbours q0, q2.
+    # m0: 0.2, 0.6 -> 0.4, var 0.08; m1: 0.4, 0.8 -> 0.6, 0.08; m2: only q2 (0.1) -> column var.
+    pred = predict(R4, OBS, k=2, min_overlap=2)
+    assert pred.neighbours.tolist() == [0, 2]
+    np.testing.assert_allclose(pred.mean, [0.4, 0.6, 0.1], atol=1e-12)
+    np.testing.assert_allclose(pred.var, [0.08, 0.08, 0.16], atol=1e-12)
+
+
+def test_no_valid_neighbour_gives_database_stats() -> None:
+    pred = predict(R4, OBS, k=2, min_overlap=3)
+    assert pred.neighbours.size == 0
+    np.testing.assert_allclose(pred.mean, COL_MEAN, atol=1e-12)
+    np.testing.assert_allclose(pred.var, COL_VAR, atol=1e-12)
+
+
+def test_empty_observation_gives_database_stats() -> None:
+    pred = KnnPredictor(R4, k=2).predict(np.full(3, NAN))
+    assert pred.neighbours.size == 0
+    np.testing.assert_allclose(pred.mean, COL_MEAN, atol=1e-12)
+    np.testing.assert_allclose(pred.var, COL_VAR, atol=1e-12)
+
+
+def test_distance_is_normalised_by_common_count() -> None:
+    # Room 0 differs by 0.1 on two machines: RMS 0.1 (plain Euclid 0.141).
+    # Room 1 differs by 0.12 on its one common machine: 0.12. Normalised, room 0 is nearer.
+    R = np.array([[0.6, 0.6, 0.0], [0.62, NAN, 1.0]])
+    obs = np.array([0.5, 0.5, NAN])
+    assert predict(R, obs, k=1).neighbours.tolist() == [0]
+    assert predict_reference(R, obs, k=1).neighbours.tolist() == [0]
+
+
+def test_exact_ties_go_to_the_lower_index() -> None:
+    # Distances 0.25, 0.25, 0.4, 0.25 (exact in binary): k=2 takes rooms 0 and 1.
+    R = np.array([[0.75, 0.0], [0.25, 1.0], [0.9, 0.5], [0.25, 0.3]])
+    obs = np.array([0.5, NAN])
+    pred = predict(R, obs, k=2)
+    assert pred.neighbours.tolist() == [0, 1]
+    np.testing.assert_allclose(pred.mean, [0.5, 0.5], atol=1e-12)
+
+
+def test_unrated_and_single_rating_columns() -> None:
+    R = np.array([[0.2, NAN, 0.4], [0.4, NAN, NAN]])
+    mean, var = column_stats(R)
+    np.testing.assert_allclose(mean, [0.3, UNKNOWN_MEAN, 0.4])
+    np.testing.assert_allclose(var, [0.02, UNKNOWN_VAR, UNKNOWN_VAR])
+    pred = predict(R, np.array([0.2, NAN, NAN]), k=2)
+    assert pred.mean[1] == UNKNOWN_MEAN
+    assert pred.var[1] == UNKNOWN_VAR
+
+
+def test_k_larger_than_database() -> None:
+    pred = predict(R4, OBS, k=50)
+    assert pred.neighbours.tolist() == [1, 3, 0, 2]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_agrees_with_reference_twin(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    rooms, machines = int(rng.integers(5, 60)), int(rng.integers(2, 25))
+    R = rng.random((rooms, machines))
+    if seed % 2:  # a coarse grid makes many exact distance ties
+        R = np.round(R * 4) / 4
+    R[rng.random(R.shape) < rng.uniform(0.0, 0.6)] = NAN
+    p_min = int(rng.integers(1, 3))
+    for k in (1, 3, 10):
+        pred = KnnPredictor(R, k, p_min)
+        for _ in range(5):
+            obs = rng.random(machines)
+            if seed % 2:
+                obs = np.round(obs * 4) / 4
+            obs[rng.random(machines) < rng.uniform(0.2, 1.0)] = NAN
+            got, ref = pred.predict(obs), predict_reference(R, obs, k, p_min)
+            assert got.neighbours.tolist() == ref.neighbours.tolist()
+            np.testing.assert_allclose(got.mean, ref.mean, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(got.var, ref.var, rtol=0, atol=1e-12)
+
+
+def test_predictor_copies_and_freezes_the_matrix() -> None:
+    R = R4.copy()
+    p = KnnPredictor(R, k=2)
+    R[:] = 0.0
+    np.testing.assert_allclose(p.column_mean, COL_MEAN, atol=1e-12)
+    assert not p.ratings.flags.writeable
+
+
+@pytest.mark.parametrize(
+    ("R", "obs", "k", "min_overlap"),
+    [
+        (R4, np.zeros(2), 2, 1),
+        (R4, OBS, 0, 1),
+        (R4, OBS, 2, 0),
+        (np.zeros(3), OBS, 2, 1),
+        (np.array([[np.inf, 0.0, 0.0]]), OBS, 1, 1),
+        (R4, np.array([np.inf, NAN, NAN]), 1, 1),
+    ],
+)
+def test_rejects_bad_input(R: np.ndarray, obs: np.ndarray, k: int, min_overlap: int) -> None:
+    with pytest.raises(ValueError, match=r"\w"):
+        predict(R, obs, k, min_overlap)
+
+
+def test_leave_one_out_hand_worked() -> None:
+    # Constant rows, so whichever machine is revealed the numbers are the same.
+    # Held out 0 (value 0): rooms 1 (dist 1), 2 (dist 0.2); k=1 predicts 0.2, error 0.2;
+    #   baseline mean(1, 0.2) = 0.6, error 0.6.
+    # Held out 1 (value 1): rooms 0 (1), 2 (0.8) -> 0.2, error 0.8; baseline 0.1, error 0.9.
+    # Held out 2 (value 0.2): rooms 0 (0.2), 1 (0.8) -> 0, error 0.2; baseline 0.5, error 0.3.
+    # RMSE k=1: sqrt((0.04 + 0.64 + 0.04) / 3) = sqrt(0.24); baseline sqrt(1.26 / 3) = sqrt(0.42).
+    # k=2 predicts the baseline.
+    R = np.array([[0.0, 0.0], [1.0, 1.0], [0.2, 0.2]])
+    curve = leave_one_out_curve(R, [1, 2], (1,), rng=np.random.default_rng(0))
+    np.testing.assert_allclose(curve["rmse"][:, 0], [np.sqrt(0.24), np.sqrt(0.42)], atol=1e-12)
+    np.testing.assert_allclose(curve["baseline"], [np.sqrt(0.42)], atol=1e-12)
+    assert curve["cells"].tolist() == [3]
+    assert choose_k(curve) == 1
+
+
+def test_leave_one_out_on_low_rank_data_beats_the_mean() -> None:
+    world = make_world(0, train_rooms=200, machines=30)
+    ks = [1, 5, 15, 40]
+    curve = leave_one_out_curve(world.R, ks, (1, 3, 10), rng=np.random.default_rng(1), rooms=40)
+    assert curve["rmse"].shape == (4, 3)
+    assert curve["rooms"].size == 40
+    assert (curve["cells"] > 0).all()
+    best = choose_k(curve)
+    assert best in (5, 15, 40)
+    row = curve["rmse"][ks.index(best)]
+    assert (row[1:] < curve["baseline"][1:]).all()
+    assert row[-1] < row[0]  # more revealed machines, better predictions
+
+
+def test_leave_one_out_skips_rooms_with_too_few_ratings() -> None:
+    R = np.array([[0.1, 0.2, NAN], [0.3, 0.4, 0.5], [0.2, NAN, NAN]])
+    curve = leave_one_out_curve(R, [1], (1, 2), rng=np.random.default_rng(0), rooms=[0, 1, 2])
+    # n=1: room 0 predicts 1 cell, room 1 predicts 2, room 2 (one rating) none.
+    # n=2: only room 1 (three ratings) predicts 1 cell.
+    assert curve["cells"].tolist() == [3, 1]

@@ -36,12 +36,13 @@ def split_strategies(text: str) -> tuple[str, ...]:
 def _evaluate(args: argparse.Namespace) -> int:
     from fleetrec.build.executor import make_executor
     from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
-    from fleetrec.experiment.plot import plot_regret
+    from fleetrec.experiment.plot import plot_regret, plot_tuning
 
     opts = EvaluateOptions(
         strategies=split_strategies(args.strategies),
         trials=args.trials, test_rooms=args.test_rooms, outcomes=args.outcomes, seed=args.seed,
         k=args.k, c=args.c, min_overlap=args.min_overlap, noise_floor=args.noise_floor,
+        tune_rooms=args.tune_rooms, tune_runs=args.tune_runs,
     )  # fmt: skip
     if opts.trials < 1:
         raise ValueError("--trials must be at least 1")
@@ -56,6 +57,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         Path(args.json).write_text(json.dumps(result, indent=1))
     if args.plot:
         plot_regret(result, args.plot)
+    if args.plot_tuning:
+        plot_tuning(result, args.plot_tuning)
     print(table_markdown(result))
     s = result["settings"]
     print(f"\nk = {s['k']}, c = {s['c']}, outcomes from {s['outcomes']}; {result['seconds']:.1f} s")
@@ -95,10 +98,17 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--k",
         type=int,
         default=None,
-        help="neighbours (default: chosen by leave-one-room-out on R)",
+        help="neighbours (default: tuned on training rooms)",
     )
     p.add_argument(
         "--c", type=float, default=None, help="exploration scale (default: tuned on training rooms)"
+    )
+    p.add_argument(
+        "--tune-rooms", type=int, default=60,
+        help="training rooms held out to tune k, c and the noise floor (default: 60)",
+    )  # fmt: skip
+    p.add_argument(
+        "--tune-runs", type=int, default=10, help="runs per machine on them (default: 10)"
     )
     p.add_argument(
         "--min-overlap", type=int, default=1, help="machines a neighbour must share (default: 1)"
@@ -115,5 +125,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--json", metavar="OUT.json", default=None, help="write the result document")
     p.add_argument("--plot", metavar="OUT.png", default=None, help="write the regret plot")
+    p.add_argument(
+        "--plot-tuning", metavar="OUT.png", default=None,
+        help="write how k and c were chosen (RMSE and held-out regret over k)",
+    )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_evaluate)

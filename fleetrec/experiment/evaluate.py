@@ -10,16 +10,14 @@ import numpy as np
 from sqlalchemy import Engine
 from tqdm import tqdm
 
-from fleetrec.build import store
 from fleetrec.build.executor import Executor
 from fleetrec.experiment.data import ExperimentData, load_experiment_data, room_grids
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
 from fleetrec.experiment.trials import Outcomes, StrategySpec, TrialsJob, TrialsResult, trials_task
-from fleetrec.experiment.tune import knn_curve, measure_noise, tune_c
+from fleetrec.experiment.tune import C_GRID, K_GRID, knn_curve, tune, validation_set
 
-DEFAULT_STRATEGIES = "random,ucb,recommender,neo,thompson,latent,gaussian"
+DEFAULT_STRATEGIES = "random,ucb,recommender,neo,thompson,latent,gaussian,mixture"
 ROOMS_PER_BATCH = 10
-NOISE_ROOMS = 20
 
 
 @dataclass(frozen=True)
@@ -35,27 +33,28 @@ class EvaluateOptions:
     c: float | None = None
     min_overlap: int = 1
     noise_floor: float | None = None
+    tune_rooms: int = 60
+    tune_runs: int = 10
 
 
 def _choose_settings(
     data: ExperimentData, opts: EvaluateOptions, executor: Executor, engine: Engine
 ) -> dict[str, Any]:
-    """k, the noise floor and c, from the training rooms (unless given)."""
-    out: dict[str, Any] = {}
-    loo = knn_curve(data.R, opts.seed)
-    out["knn_loo"] = loo
-    k = opts.k if opts.k is not None else loo["chosen_k"]
-    rooms = store.rooms_of(engine, "train", data.train_ids[:NOISE_ROOMS])
-    machines = tuple(zip(data.machine_ids, data.machine_docs, strict=True))
-    noise = measure_noise(executor, rooms, machines, data.params.sim, opts.seed)
+    """The noise floor, k and c, from training rooms (unless given)."""
+    out: dict[str, Any] = {"knn_loo": knn_curve(data.R, opts.seed)}
+    val = validation_set(engine, data, executor, opts.seed, opts.tune_rooms, opts.tune_runs)
+    noise = val.noise()
     out["noise"] = noise
     floor = opts.noise_floor if opts.noise_floor is not None else noise["variance"]
-    if opts.c is None:
-        tuning = tune_c(data.R, k, opts.min_overlap, noise["sd"], opts.trials, opts.seed)
-        out["c_tuning"] = tuning
-        c = float(tuning["chosen_c"])
-    else:
-        c = opts.c
+    k, c = opts.k, opts.c
+    if k is None or c is None:
+        tuning = tune(
+            executor, data, val, opts.trials, opts.seed, floor,
+            ks=K_GRID if k is None else (k,), cs=C_GRID if c is None else (c,),
+            min_overlap=opts.min_overlap,
+        )  # fmt: skip
+        out["tuning"] = tuning
+        k, c = tuning["chosen_k"], tuning["chosen_c"]
     out.update(k=k, c=c, noise_floor=floor)
     return out
 
@@ -66,6 +65,7 @@ def _specs(opts: EvaluateOptions, c: float, floor: float) -> tuple[StrategySpec,
         "neo": {"c": c, "noise_floor": floor},
         "thompson": {"noise_floor": floor}, "latent": {"c": c, "noise_floor": floor},
         "gaussian": {"c": c, "noise_floor": floor},
+        "mixture": {"c": c, "noise_floor": floor},
     }  # fmt: skip
     specs = []
     for text in opts.strategies:
@@ -141,7 +141,7 @@ def _result(
             "build": data.params.model_dump(mode="json"),
             "cov_o": "best library machine's mean over the test bank's runs",
         },
-        "tuning": {key: chosen[key] for key in ("knn_loo", "noise", "c_tuning") if key in chosen},
+        "tuning": {key: chosen[key] for key in ("knn_loo", "noise", "tuning") if key in chosen},
         "cov_o": {"mean": float(cov_o.mean()), "min": float(cov_o.min()),
                   "max": float(cov_o.max())},
         "seconds": round(seconds, 2),

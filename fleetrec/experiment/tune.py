@@ -1,9 +1,11 @@
-"""Settings chosen on training rooms only: k by leave-one-room-out, the noise, the exploration c.
+"""Settings chosen on training rooms only: the noise, the neighbours k and the exploration c.
 
-Test rooms never enter here. The run-to-run noise is measured by rerunning the library on a few
-training rooms; the exploration scale c is the one that gives the Neo-Bandit the lowest regret
-on training rooms held out of R one at a time, with outcomes drawn around their ratings with
-that noise.
+Test rooms never enter here. A validation set of training rooms (the last ones, never library
+rooms) gets a bank of repeated runs of every library machine, fresh simulations like the test
+bank. From it come the run-to-run noise (the Neo-Bandit's variance floor) and, with those rooms
+taken out of R, the (k, c) that give the Neo-Bandit the lowest regret on them, run through the
+very code the evaluation runs. The kNN's leave-one-room-out RMSE over k is computed and shown
+beside it: it is flat from k = 20 to 75 and does not tell which k serves the bandit best.
 """
 
 from __future__ import annotations
@@ -13,33 +15,28 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from sqlalchemy import Engine
 
+from fleetrec.build import store
 from fleetrec.build.executor import Executor
 from fleetrec.build.tasks import RunsJob, runs_task
+from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, fractional_regret
-from fleetrec.experiment.trials import run_room
-from server.recommend.knn import KnnPredictor, choose_k, leave_one_out_curve
-from server.recommend.strategies import make_strategy
-from simulator.settings import SimSettings
+from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
+from server.recommend.knn import choose_k, leave_one_out_curve
 
-K_GRID = (1, 2, 3, 5, 8, 10, 15, 20, 30, 50, 75, 100, 150)
-C_GRID = (0.0, 0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
-
-
-def knn_curve(R: npt.NDArray[np.float64], seed: int, rooms: int = 300) -> dict[str, Any]:
-    """Leave-one-room-out RMSE of the kNN for every k of ``K_GRID``, and the chosen k."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xC0]))
-    ks = tuple(k for k in K_GRID if k < R.shape[0])
-    subset = rng.choice(R.shape[0], size=min(rooms, R.shape[0]), replace=False)
-    curve = leave_one_out_curve(R, ks, rng=rng, rooms=subset)
-    return {"chosen_k": int(choose_k(curve)), "curve": _jsonable(curve)}
+K_CURVE = (1, 2, 3, 5, 8, 10, 15, 20, 30, 50, 75, 100, 150)
+K_GRID = (5, 10, 15, 20, 30, 50)
+C_GRID = (0.0, 0.001, 0.003, 0.01, 0.03, 0.1, 1.0)
+ROOMS_PER_JOB = 10
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
+    """numpy scalars and arrays, nested in dicts and lists, as plain JSON values."""
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, np.ndarray):
         return x.tolist()
     if isinstance(x, np.generic):
@@ -47,73 +44,95 @@ def _jsonable(x: Any) -> Any:
     return x
 
 
-def measure_noise(
-    executor: Executor,
-    rooms: list[tuple[int, bytes]],
-    machines: tuple[tuple[int, str], ...],
-    settings: SimSettings,
-    seed: int,
-    runs: int = 3,
-) -> dict[str, float]:
-    """Pooled run-to-run variance of the library on some training rooms (fresh simulations)."""
-    jobs = [
-        RunsJob(b, "noise", seed, (room,), machines, runs, settings) for b, room in enumerate(rooms)
-    ]
-    variances = [
-        r.coverage.var(axis=2, ddof=1).ravel() for r in executor.imap_unordered(runs_task, jobs)
-    ]
-    v = np.concatenate(variances)
-    return {
-        "variance": float(v.mean()),
-        "sd": float(np.sqrt(v.mean())),
-        "rooms": len(rooms),
-        "runs": runs,
-    }
+def knn_curve(R: npt.NDArray[np.float64], seed: int, rooms: int = 300) -> dict[str, Any]:
+    """Leave-one-room-out RMSE of the kNN for every k of ``K_CURVE``, and its best k."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xC0]))
+    ks = tuple(k for k in K_CURVE if k < R.shape[0])
+    subset = rng.choice(R.shape[0], size=min(rooms, R.shape[0]), replace=False)
+    curve = leave_one_out_curve(R, ks, rng=rng, rooms=subset)
+    return {"best_k_by_rmse": int(choose_k(curve)), "curve": jsonable(curve)}
 
 
 @dataclass(frozen=True)
-class NoisyOutcome:
-    """A held-out training room's trial: its rating plus run-to-run noise, clipped to [0, 1]."""
+class Validation:
+    """Training rooms held out for tuning, and their bank of runs (rooms x machines x runs)."""
 
-    means: npt.NDArray[np.float64]
-    sd: float
-    rng: np.random.Generator
+    rows: npt.NDArray[np.int64]
+    room_ids: tuple[int, ...]
+    bank: npt.NDArray[np.float64]
 
-    def __call__(self, arm: int, t: int) -> float:
-        """Coverage of trial ``t`` with machine ``arm``."""
-        return float(np.clip(self.means[arm] + self.rng.normal(0.0, self.sd), 0.0, 1.0))
+    def noise(self) -> dict[str, float]:
+        """Pooled run-to-run variance of a machine's coverage on a room."""
+        v = float(self.bank.var(axis=2, ddof=1).mean())
+        return {"variance": v, "sd": float(np.sqrt(v)), "rooms": len(self.room_ids),
+                "runs": int(self.bank.shape[2])}  # fmt: skip
 
 
-def tune_c(
-    R: npt.NDArray[np.float64],
-    k: int,
-    min_overlap: int,
-    noise_sd: float,
+def validation_set(
+    engine: Engine, data: ExperimentData, executor: Executor, seed: int, rooms: int, runs: int
+) -> Validation:
+    """Simulate the library ``runs`` times on the last ``rooms`` non-library training rooms."""
+    spare = len(data.train_ids) - data.params.library_rooms
+    n = max(1, min(rooms, spare, len(data.train_ids) // 2))
+    rows = np.arange(len(data.train_ids) - n, len(data.train_ids))
+    ids = tuple(data.train_ids[i] for i in rows)
+    grids = store.rooms_of(engine, "train", ids)
+    machines = tuple(zip(data.machine_ids, data.machine_docs, strict=True))
+    jobs = [
+        RunsJob(b, "noise", seed, (g,), machines, runs, data.params.sim)
+        for b, g in enumerate(grids)
+    ]
+    bank = np.zeros((n, len(machines), runs))
+    for res in executor.imap_unordered(runs_task, jobs):
+        bank[res.batch] = res.coverage[0]
+    return Validation(rows=rows, room_ids=ids, bank=bank)
+
+
+def tune(
+    executor: Executor,
+    data: ExperimentData,
+    val: Validation,
     trials: int,
     seed: int,
-    rooms: int = 40,
-    strategies: tuple[str, ...] = ("neo", "recommender"),
-    grid: tuple[float, ...] = C_GRID,
+    noise_floor: float,
+    ks: tuple[int, ...] = K_GRID,
+    cs: tuple[float, ...] = C_GRID,
+    strategy: str = "neo",
+    min_overlap: int = 1,
 ) -> dict[str, Any]:
-    """Final regret at ``trials`` for every c of the grid on held-out training rooms."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x7E]))
-    picks = rng.choice(R.shape[0], size=min(rooms, R.shape[0] - 1), replace=False)
-    table: dict[str, dict[str, float]] = {name: {} for name in strategies}
-    for q in picks:
-        truth = R[q]
-        ok = ~np.isnan(truth)
-        means = np.where(ok, truth, 0.0)
-        predictor = KnnPredictor(np.delete(R, q, axis=0), k, min_overlap)
-        cov_o = float(truth[ok].max())
-        for name in strategies:
-            extra = {"noise_floor": noise_sd**2} if name == "neo" else {}
-            for c in grid:
-                strat = make_strategy(name, predictor, c=c, **extra)
-                noise = np.random.default_rng(np.random.SeedSequence([seed, int(q), int(c * 1e6)]))
-                outcome = NoisyOutcome(means, noise_sd, noise)
-                choice_rng = np.random.default_rng(np.random.SeedSequence([seed, int(q), 1]))
-                cov, _ = run_room(strat, R.shape[1], trials, outcome, choice_rng)
-                final = float(accumulated(fractional_regret(cov_o, cov))[-1])
-                table[name][repr(c)] = table[name].get(repr(c), 0.0) + final / len(picks)
-    best = min(grid, key=lambda c: table["neo" if "neo" in table else strategies[0]][repr(c)])
-    return {"chosen_c": best, "final_regret": table, "rooms": len(picks), "trials": trials}
+    """Final regret of ``strategy`` on the validation rooms for every (k, c); the best pair."""
+    R_rest = np.delete(data.R, val.rows, axis=0)
+    ks = tuple(k for k in ks if k < R_rest.shape[0]) or (max(1, R_rest.shape[0] - 1),)
+    specs = tuple(
+        StrategySpec(f"c={c}", strategy, {"c": c, "noise_floor": noise_floor}) for c in cs
+    )
+    jobs: list[TrialsJob] = []
+    for k in ks:
+        for i in range(0, len(val.room_ids), ROOMS_PER_JOB):
+            jobs.append(TrialsJob(
+                batch=len(jobs), room_ids=val.room_ids[i : i + ROOMS_PER_JOB],
+                banks=val.bank[i : i + ROOMS_PER_JOB], grids=(), R=R_rest, k=k,
+                min_overlap=min_overlap, strategies=specs, trials=trials, seed=seed + 1,
+                outcomes="bank", machine_docs=(), settings=data.params.sim,
+            ))  # fmt: skip
+    cov_o = val.bank.mean(axis=2).max(axis=1)
+    finals: dict[tuple[int, float], list[float]] = {}
+    for res in executor.imap_unordered(trials_task, jobs):
+        job = jobs[res.batch]
+        n = res.coverage.shape[0]
+        offset = val.room_ids.index(job.room_ids[0])
+        regret = accumulated(
+            fractional_regret(cov_o[offset : offset + n, None, None], res.coverage)
+        )
+        for s, c in enumerate(cs):
+            finals.setdefault((job.k, c), []).extend(regret[:, s, -1].tolist())
+    table = {k: {repr(c): float(np.mean(finals[(k, c)])) for c in cs} for k in ks}
+    best_k, best_c = min(finals, key=lambda kc: (float(np.mean(finals[kc])), kc))
+    return {
+        "strategy": strategy,
+        "chosen_k": int(best_k),
+        "chosen_c": float(best_c),
+        "final_regret": jsonable(table),
+        "rooms": len(val.room_ids),
+        "trials": trials,
+    }

@@ -29,6 +29,7 @@ from server.recommend.base import (
 from server.recommend.gaussian import CorrelatedGaussian
 from server.recommend.knn import KnnPredictor
 from server.recommend.latent import LatentRoom
+from server.recommend.mixture import KnnGaussianMixture
 from server.recommend.state import Choice, RoomHistory
 from server.recommend.thompson import ThompsonNeo
 
@@ -115,7 +116,16 @@ class Neo(Strategy[NeoParams]):
 
 STRATEGIES: dict[str, type[Strategy[Any]]] = {
     cls.name: cls
-    for cls in (RandomSearch, Ucb, Recommender, Neo, ThompsonNeo, LatentRoom, CorrelatedGaussian)
+    for cls in (
+        RandomSearch,
+        Ucb,
+        Recommender,
+        Neo,
+        ThompsonNeo,
+        LatentRoom,
+        CorrelatedGaussian,
+        KnnGaussianMixture,
+    )
 }
 
 

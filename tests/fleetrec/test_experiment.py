@@ -38,7 +38,8 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> str:
 
 
 def run(url: str, **kw: Any) -> dict[str, Any]:
-    opts = EvaluateOptions(**{"strategies": FOUR, "trials": 20, "k": 5, "c": 0.01, **kw})
+    base = {"strategies": FOUR, "trials": 20, "k": 5, "c": 0.01, "tune_rooms": 6, "tune_runs": 3}
+    opts = EvaluateOptions(**{**base, **kw})
     engine = create_db_engine(url)
     try:
         return evaluate(engine, opts, InlineExecutor(), progress=False)
@@ -94,7 +95,7 @@ def test_evaluate_bank_outcomes(built: str) -> None:
     assert res["settings"]["outcomes"] == "bank"
     assert res["settings"]["k"] == 5
     assert res["tuning"]["noise"]["sd"] > 0
-    assert "c_tuning" not in res["tuning"]  # c was given
+    assert "tuning" not in res["tuning"]  # k and c were given
 
 
 def test_evaluate_is_seeded_and_never_told_the_horizon(built: str) -> None:
@@ -116,11 +117,16 @@ def test_evaluate_with_fresh_simulations(built: str) -> None:
 
 
 def test_evaluate_tunes_k_and_c_on_training_rooms(built: str) -> None:
-    res = run(built, k=None, c=None, trials=10, strategies=("neo",))
-    tuning = res["tuning"]
-    assert res["settings"]["k"] == tuning["knn_loo"]["chosen_k"]
-    assert res["settings"]["c"] == tuning["c_tuning"]["chosen_c"]
-    assert set(tuning["c_tuning"]["final_regret"]["neo"]) >= {"0.01", "1.0"}
+    res = run(built, k=None, c=None, trials=10, strategies=("neo",), tune_rooms=6, tune_runs=3)
+    tuning = res["tuning"]["tuning"]
+    assert (res["settings"]["k"], res["settings"]["c"]) == (tuning["chosen_k"], tuning["chosen_c"])
+    table = tuning["final_regret"]
+    assert set(table) == {"5", "10", "15", "20", "30"}  # k below the 34 training rooms left
+    best = table[str(tuning["chosen_k"])][repr(tuning["chosen_c"])]
+    assert best == min(v for row in table.values() for v in row.values())
+    assert res["tuning"]["noise"]["rooms"] == 6
+    assert res["tuning"]["noise"]["runs"] == 3
+    assert "best_k_by_rmse" in res["tuning"]["knn_loo"]
 
 
 def test_evaluate_command(built: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -42,7 +42,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         strategies=split_strategies(args.strategies),
         trials=args.trials, test_rooms=args.test_rooms, outcomes=args.outcomes, seed=args.seed,
         k=args.k, c=args.c, min_overlap=args.min_overlap, noise_floor=args.noise_floor,
-        tune_rooms=args.tune_rooms, tune_runs=args.tune_runs,
+        tune_rooms=args.tune_rooms, tune_runs=args.tune_runs, scale=args.scale_rooms,
     )  # fmt: skip
     if opts.trials < 1:
         raise ValueError("--trials must be at least 1")
@@ -128,6 +128,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--plot-tuning", metavar="OUT.png", default=None,
         help="write how k and c were chosen (RMSE and held-out regret over k)",
+    )  # fmt: skip
+    p.add_argument(
+        "--scale-rooms", action="store_true",
+        help="bring each room to the database's coverage level before the kNN (see the README)",
     )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_evaluate)

@@ -35,6 +35,7 @@ class EvaluateOptions:
     noise_floor: float | None = None
     tune_rooms: int = 60
     tune_runs: int = 10
+    scale: bool = False
 
 
 def _choose_settings(
@@ -51,7 +52,7 @@ def _choose_settings(
         tuning = tune(
             executor, data, val, opts.trials, opts.seed, floor,
             ks=K_GRID if k is None else (k,), cs=C_GRID if c is None else (c,),
-            min_overlap=opts.min_overlap,
+            min_overlap=opts.min_overlap, scale=opts.scale,
         )  # fmt: skip
         out["tuning"] = tuning
         k, c = tuning["chosen_k"], tuning["chosen_c"]
@@ -91,7 +92,7 @@ def evaluate(
             grids=tuple(grids.get(r, b"") for r in data.test_ids[i : i + ROOMS_PER_BATCH]),
             R=data.R, k=chosen["k"], min_overlap=opts.min_overlap, strategies=specs,
             trials=opts.trials, seed=opts.seed, outcomes=opts.outcomes,
-            machine_docs=data.machine_docs, settings=data.params.sim,
+            machine_docs=data.machine_docs, settings=data.params.sim, scale=opts.scale,
         )
         for b, i in enumerate(range(0, n, ROOMS_PER_BATCH))
     ]  # fmt: skip
@@ -138,6 +139,7 @@ def _result(
         "settings": {
             "outcomes": opts.outcomes, "seed": opts.seed, "k": chosen["k"], "c": chosen["c"],
             "min_overlap": opts.min_overlap, "noise_floor": chosen["noise_floor"],
+            "scale_rooms": opts.scale,
             "build": data.params.model_dump(mode="json"),
             "cov_o": "best library machine's mean over the test bank's runs",
         },

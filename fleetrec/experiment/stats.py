@@ -31,9 +31,9 @@ def curve_summary(curves: npt.NDArray[np.float64]) -> dict[str, Any]:
     return {
         "final_regret": float(mean[-1]),
         "stderr": float(se[-1]),
-        "curve": mean.tolist(),
-        "band_low": (mean - Z95 * se).tolist(),
-        "band_high": (mean + Z95 * se).tolist(),
+        "curve": np.round(mean, 6).tolist(),
+        "band_low": np.round(mean - Z95 * se, 6).tolist(),
+        "band_high": np.round(mean + Z95 * se, 6).tolist(),
     }
 
 

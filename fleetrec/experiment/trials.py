@@ -74,6 +74,7 @@ class TrialsJob:
     outcomes: Outcomes
     machine_docs: tuple[str, ...]
     settings: SimSettings
+    scale: bool = False
 
 
 @dataclass(frozen=True)
@@ -146,7 +147,7 @@ def run_room(
 
 def trials_task(job: TrialsJob) -> TrialsResult:
     """Run the job's strategies on its rooms."""
-    predictor = KnnPredictor(job.R, job.k, job.min_overlap)
+    predictor = KnnPredictor(job.R, job.k, job.min_overlap, scale=job.scale)
     strategies = [make_strategy(s.name, predictor, **s.params) for s in job.strategies]
     n_rooms, n_m = job.banks.shape[:2]
     cov = np.zeros((n_rooms, len(strategies), job.trials))

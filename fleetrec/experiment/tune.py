@@ -99,6 +99,7 @@ def tune(
     cs: tuple[float, ...] = C_GRID,
     strategy: str = "neo",
     min_overlap: int = 1,
+    scale: bool = False,
 ) -> dict[str, Any]:
     """Final regret of ``strategy`` on the validation rooms for every (k, c); the best pair."""
     R_rest = np.delete(data.R, val.rows, axis=0)
@@ -113,7 +114,7 @@ def tune(
                 batch=len(jobs), room_ids=val.room_ids[i : i + ROOMS_PER_JOB],
                 banks=val.bank[i : i + ROOMS_PER_JOB], grids=(), R=R_rest, k=k,
                 min_overlap=min_overlap, strategies=specs, trials=trials, seed=seed + 1,
-                outcomes="bank", machine_docs=(), settings=data.params.sim,
+                outcomes="bank", machine_docs=(), settings=data.params.sim, scale=scale,
             ))  # fmt: skip
     cov_o = val.bank.mean(axis=2).max(axis=1)
     finals: dict[tuple[int, float], list[float]] = {}

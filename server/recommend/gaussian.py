@@ -110,19 +110,19 @@ class CorrelatedGaussian(Strategy[GaussianParams]):
 
     def posterior(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
         """Posterior mean and variance of every machine's coverage on this room."""
-        self._predictor(history)
+        f = self._predictor(history).room_scale(history.means)  # 1 unless the predictor scales
         n = history.counts
         S = np.flatnonzero(n > 0)
         if S.size == 0:
             return self.mean.copy(), self._diag.copy()
         K = self.cov[np.ix_(S, S)]
-        K[np.diag_indices_from(K)] += self.params.noise_floor / n[S]
+        K[np.diag_indices_from(K)] += self.params.noise_floor / (f * f * n[S])
         L, _ = cho_factor(K, lower=True, check_finite=False)
-        resid = history.means[S] - self.mean[S]
+        resid = history.means[S] / f - self.mean[S]
         a = solve_triangular(L, resid, lower=True, check_finite=False)
         B = solve_triangular(L, self.cov[S], lower=True, check_finite=False)
-        mean: FloatArray = self.mean + B.T @ a
-        var: FloatArray = np.maximum(self._diag - np.einsum("ij,ij->j", B, B), 1e-12)
+        mean: FloatArray = (self.mean + B.T @ a) * f
+        var: FloatArray = np.maximum(self._diag - np.einsum("ij,ij->j", B, B), 1e-12) * f * f
         return mean, var
 
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:

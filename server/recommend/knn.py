@@ -69,8 +69,22 @@ def _check_matrix(R: NDArray[np.floating] | FloatArray) -> FloatArray:
     return arr
 
 
+SCALE_MIN, SCALE_MAX = 0.02, 50.0
+"""Bounds of a room's level."""
+LEVEL_QUANTILE = 0.05
+"""The database's range of room levels runs from this quantile to its complement."""
+
+
 class KnnPredictor:
     """The kNN predictor over one rating matrix, with per-matrix work done once.
+
+    With ``scale``, a room whose level (its measured means over the database means of the same
+    machines) lies outside the range of the database rooms' levels (5th to 95th percentile) is
+    first brought to the nearest end of that range, predicted there, and the prediction scaled
+    back (means by the factor, variances by its square): a room whose coverages all run at a
+    third of any database room's (a large real map) then finds neighbours by the shape of its
+    ratings rather than their level, as user-mean normalisation does in collaborative filtering;
+    a room within the range is predicted as it is.
 
     ``KnnPredictor(R, k, min_overlap=1)`` keeps R with NaN replaced by 0, its mask, and the
     column means and variances; ``predict(obs)`` then runs two numba kernels (``_kernels``) in
@@ -78,8 +92,9 @@ class KnnPredictor:
     do not reach the predictor. ``k`` may be overridden per call (leave-one-out uses that).
     """
 
-    def __init__(self, R: FloatArray, k: int, min_overlap: int = 1) -> None:
+    def __init__(self, R: FloatArray, k: int, min_overlap: int = 1, scale: bool = False) -> None:
         arr = _check_matrix(R)
+        self.scale = bool(scale)
         if k < 1:
             raise ValueError(f"k must be >= 1, got {k}")
         if min_overlap < 1:
@@ -92,6 +107,15 @@ class KnnPredictor:
         self._R0T = np.ascontiguousarray(self._R0.T)
         self._WT = np.ascontiguousarray(self._W.T, dtype=np.float64)
         self.column_mean, self.column_var = column_stats(arr)
+        levels = self._levels(arr)
+        self.level_range = (
+            (
+                float(np.quantile(levels, LEVEL_QUANTILE)),
+                float(np.quantile(levels, 1 - LEVEL_QUANTILE)),
+            )
+            if levels.size
+            else (1.0, 1.0)
+        )
         for a in (
             self._R,
             self._R0,
@@ -142,9 +166,36 @@ class KnnPredictor:
         c = knn_neighbours(self._R0T, self._WT, o, kk, self.min_overlap, nb)
         return nb[:c]
 
+    def _levels(self, arr: FloatArray) -> FloatArray:
+        """Each database room's level: its mean rating over the column means of the same cells."""
+        seen = ~np.isnan(arr)
+        base = np.where(seen, self.column_mean, 0.0).sum(axis=1)
+        total = np.where(seen, arr, 0.0).sum(axis=1)
+        ok = base > 0
+        return np.asarray(total[ok] / base[ok])
+
+    def room_scale(self, obs: FloatArray) -> float:
+        """How far the room's level lies outside the database's range (1 inside it, or off)."""
+        seen = ~np.isnan(obs)
+        if not self.scale or not seen.any():
+            return 1.0
+        base = float(self.column_mean[seen].mean())
+        if base <= 0:
+            return 1.0
+        level = float(np.clip(float(np.mean(obs[seen])) / base, SCALE_MIN, SCALE_MAX))
+        lo, hi = self.level_range
+        return level / min(max(level, lo), hi)
+
     def predict(self, obs: FloatArray, k: int | None = None) -> Prediction:
         """PredCoverage and PredVariance for every machine given the room's ``obs``."""
         o, kk = self._check(obs, k)
+        f = self.room_scale(o)
+        if f != 1.0:
+            p = self._predict(o / f, kk)
+            return Prediction(p.mean * f, p.var * f * f, p.neighbours)
+        return self._predict(o, kk)
+
+    def _predict(self, o: FloatArray, kk: int) -> Prediction:
         M = self.n_machines
         nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
         mean = np.empty(M)

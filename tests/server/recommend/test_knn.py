@@ -206,3 +206,28 @@ def test_leave_one_out_skips_rooms_with_too_few_ratings() -> None:
     # n=1: room 0 predicts 1 cell, room 1 predicts 2, room 2 (one rating) none.
     # n=2: only room 1 (three ratings) predicts 1 cell.
     assert curve["cells"].tolist() == [3, 1]
+
+
+def test_room_scale_brings_out_of_range_rooms_to_the_database_level() -> None:
+    rng = np.random.default_rng(3)
+    levels = np.linspace(0.6, 1.4, 80)
+    R = np.clip(levels[:, None] * (0.3 + 0.3 * rng.random(10)) + 0.01 * rng.random((80, 10)), 0, 1)
+    plain = KnnPredictor(R, 5)
+    scaled = KnnPredictor(R, 5, scale=True)
+    lo, hi = scaled.level_range
+    assert 0.6 < lo < 0.7 < 1.0 < 1.3 < hi < 1.4
+    room = R[40].copy()  # a room of middle level
+    obs = np.full(10, np.nan)
+    obs[:4] = room[:4]
+    # a room within the database's range of levels is predicted as it is
+    assert scaled.room_scale(obs) == 1.0
+    np.testing.assert_allclose(scaled.predict(obs).mean, plain.predict(obs).mean)
+    # the same room at a fifth of the level: predicted on the database's scale, scaled back
+    low = obs * 0.2
+    f = scaled.room_scale(low)
+    assert f == pytest.approx(0.2 * (obs[:4].mean() / R.mean(axis=0)[:4].mean()) / lo, rel=1e-9)
+    p = scaled.predict(low)
+    q = plain.predict(low / f)
+    np.testing.assert_allclose(p.mean, q.mean * f)
+    np.testing.assert_allclose(p.var, q.var * f * f)
+    assert plain.room_scale(low) == 1.0  # off unless asked for

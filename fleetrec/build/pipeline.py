@@ -149,44 +149,39 @@ def _chunks(n: int, size: int) -> list[range]:
     return [range(i, min(n, i + size)) for i in range(0, n, size)]
 
 
+def room_id(params: BuildParams, split: str, index: int) -> int:
+    """Id of room ``index`` of a split: training rooms first, then test rooms."""
+    return index + 1 if split == "train" else test_room_id(params, index)
+
+
+def _generated_rooms_phase(
+    engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None,
+    split: str, count: int,
+) -> PhaseReport:  # fmt: skip
+    chunks = _chunks(count, ROOMS_PER_BATCH)
+    ph = _Phase(engine, f"rooms-{split}", [len(c) for c in chunks], progress, hook, "room")
+    radius2 = params.sim.radius2_cells
+    jobs = [RoomsJob(b, split, params.seed, tuple(chunks[b]), radius2) for b in ph.todo()]
+    for batch, made in ph.run(ex, rooms_task, jobs):
+        rows = [
+            _room_row(split, room_id(params, split, r.index), "generated", r, params.sim.cell_m)
+            for r in made
+        ]
+        ph.commit(batch, {Room: rows})
+    return ph.close()
+
+
 def _rooms_phase(
     engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None
 ) -> PhaseReport:
-    chunks = _chunks(params.train_rooms, ROOMS_PER_BATCH)
-    ph = _Phase(engine, "rooms-train", [len(c) for c in chunks], progress, hook, "room")
-    jobs = [
-        RoomsJob(b, "train", params.seed, tuple(chunks[b]), params.sim.radius2_cells)
-        for b in ph.todo()
-    ]
-    for batch, made in ph.run(ex, rooms_task, jobs):
-        ph.commit(
-            batch,
-            {
-                Room: [
-                    _room_row("train", r.index + 1, "generated", r, params.sim.cell_m) for r in made
-                ]
-            },
-        )
-    return ph.close()
+    return _generated_rooms_phase(engine, params, ex, progress, hook, "train", params.train_rooms)
 
 
 def _test_rooms_phase(
     engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None
 ) -> PhaseReport:
     if params.rooms_dir is None:
-        chunks = _chunks(params.test_rooms, ROOMS_PER_BATCH)
-        ph = _Phase(engine, "rooms-test", [len(c) for c in chunks], progress, hook, "room")
-        jobs = [
-            RoomsJob(b, "test", params.seed, tuple(chunks[b]), params.sim.radius2_cells)
-            for b in ph.todo()
-        ]
-        for batch, made in ph.run(ex, rooms_task, jobs):
-            rows = [
-                _room_row("test", test_room_id(params, r.index), "generated", r, params.sim.cell_m)
-                for r in made
-            ]
-            ph.commit(batch, {Room: rows})
-        return ph.close()
+        return _generated_rooms_phase(engine, params, ex, progress, hook, "test", params.test_rooms)
     maps = folder_rooms(params.rooms_dir)[: params.test_rooms]
     chunks = _chunks(len(maps), IMPORTS_PER_BATCH)
     ph = _Phase(engine, "rooms-test", [len(c) for c in chunks], progress, hook, "room")

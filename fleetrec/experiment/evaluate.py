@@ -39,11 +39,17 @@ class EvaluateOptions:
 
 
 def _choose_settings(
-    data: ExperimentData, opts: EvaluateOptions, executor: Executor, engine: Engine
+    data: ExperimentData,
+    opts: EvaluateOptions,
+    executor: Executor,
+    engine: Engine,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """The noise floor, k and c, from training rooms (unless given)."""
     out: dict[str, Any] = {"knn_loo": knn_curve(data.R, opts.seed)}
-    val = validation_set(engine, data, executor, opts.seed, opts.tune_rooms, opts.tune_runs)
+    val = validation_set(
+        engine, data, executor, opts.seed, opts.tune_rooms, opts.tune_runs, progress
+    )
     noise = val.noise()
     out["noise"] = noise
     floor = opts.noise_floor if opts.noise_floor is not None else noise["variance"]
@@ -52,7 +58,7 @@ def _choose_settings(
         tuning = tune(
             executor, data, val, opts.trials, opts.seed, floor,
             ks=K_GRID if k is None else (k,), cs=C_GRID if c is None else (c,),
-            min_overlap=opts.min_overlap, scale=opts.scale,
+            min_overlap=opts.min_overlap, scale=opts.scale, progress=progress,
         )  # fmt: skip
         out["tuning"] = tuning
         k, c = tuning["chosen_k"], tuning["chosen_c"]
@@ -81,7 +87,7 @@ def evaluate(
     """Run the experiment; return the result document (curves, table, tests, settings)."""
     t0 = time.perf_counter()
     data = load_experiment_data(engine, opts.test_rooms)
-    chosen = _choose_settings(data, opts, executor, engine)
+    chosen = _choose_settings(data, opts, executor, engine, progress)
     specs = _specs(opts, chosen["c"], chosen["noise_floor"])
     grids = room_grids(engine, data.test_ids) if opts.outcomes == "simulate" else {}
     n = len(data.test_ids)

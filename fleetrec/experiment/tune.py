@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from sqlalchemy import Engine
+from tqdm import tqdm
 
 from fleetrec.build import store
 from fleetrec.build.executor import Executor
@@ -69,7 +70,13 @@ class Validation:
 
 
 def validation_set(
-    engine: Engine, data: ExperimentData, executor: Executor, seed: int, rooms: int, runs: int
+    engine: Engine,
+    data: ExperimentData,
+    executor: Executor,
+    seed: int,
+    rooms: int,
+    runs: int,
+    progress: bool = False,
 ) -> Validation:
     """Simulate the library ``runs`` times on the last ``rooms`` non-library training rooms."""
     spare = len(data.train_ids) - data.params.library_rooms
@@ -83,8 +90,11 @@ def validation_set(
         for b, g in enumerate(grids)
     ]
     bank = np.zeros((n, len(machines), runs))
+    bar = tqdm(total=n, desc="tune: bank", unit="room", disable=not progress)
     for res in executor.imap_unordered(runs_task, jobs):
         bank[res.batch] = res.coverage[0]
+        bar.update(1)
+    bar.close()
     return Validation(rows=rows, room_ids=ids, bank=bank)
 
 
@@ -100,6 +110,7 @@ def tune(
     strategy: str = "neo",
     min_overlap: int = 1,
     scale: bool = False,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """Final regret of ``strategy`` on the validation rooms for every (k, c); the best pair."""
     R_rest = np.delete(data.R, val.rows, axis=0)
@@ -118,7 +129,9 @@ def tune(
             ))  # fmt: skip
     cov_o = val.bank.mean(axis=2).max(axis=1)
     finals: dict[tuple[int, float], list[float]] = {}
+    bar = tqdm(total=len(jobs), desc="tune: k, c", unit="batch", disable=not progress)
     for res in executor.imap_unordered(trials_task, jobs):
+        bar.update(1)
         job = jobs[res.batch]
         n = res.coverage.shape[0]
         offset = val.room_ids.index(job.room_ids[0])
@@ -127,6 +140,7 @@ def tune(
         )
         for s, c in enumerate(cs):
             finals.setdefault((job.k, c), []).extend(regret[:, s, -1].tolist())
+    bar.close()
     table = {k: {repr(c): float(np.mean(finals[(k, c)])) for c in cs} for k in ks}
     best_k, best_c = min(finals, key=lambda kc: (float(np.mean(finals[kc])), kc))
     return {

@@ -10,7 +10,16 @@ from pydantic import ValidationError
 from sqlalchemy.exc import OperationalError
 
 from fleetrec.build.store import BuildMismatchError
-from fleetrec.commands import bench, database, demo, experiment, machines, rooms, runs
+from fleetrec.commands import (
+    bench,
+    database,
+    demo,
+    experiment,
+    machines,
+    rooms,
+    runs,
+    service,
+)
 from fleetrec.experiment.data import ExperimentDataError
 from server.db.engine import DatabaseURLError
 from simulator.machine import MachineError
@@ -36,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Pick a state machine for each robot vacuum of a fleet.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in (demo, runs, rooms, machines, database, experiment, bench):
+    for module in (demo, runs, rooms, machines, database, experiment, service, bench):
         module.register(sub)
     return parser
 

@@ -7,9 +7,10 @@ import json
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from sqlalchemy import Connection, Engine, Table, func, insert, select, text, update
+from sqlalchemy import Connection, Engine, Table, func, insert, select, update
 
 from fleetrec.build.params import BuildParams
+from server.db.engine import sync_sequences
 from server.db.models import BankRun, Build, BuildBatch, Machine, Rating, Room, RunSettings
 
 BUILD_ID = 1
@@ -96,19 +97,6 @@ def mark_complete(engine: Engine) -> None:
             .values(completed_at=func.now())
         )
         sync_sequences(conn)
-
-
-def sync_sequences(conn: Connection) -> None:
-    """On PostgreSQL, move the id sequences past the explicit ids a build inserted."""
-    if conn.dialect.name != "postgresql":
-        return
-    for table in ("rooms", "machines"):
-        conn.execute(
-            text(
-                f"SELECT setval(pg_get_serial_sequence('{table}', 'id'), "
-                f"COALESCE((SELECT MAX(id) FROM {table}), 0) + 1, false)"
-            )
-        )
 
 
 def rooms_of(

@@ -1,0 +1,69 @@
+"""``fleetrec serve`` and ``fleetrec tokens create``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from server.db.engine import create_db_engine
+from server.db.migrate import upgrade
+from server.settings import Settings
+
+
+def _url(args: argparse.Namespace) -> str:
+    return str(args.db or Settings().database_url)
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    url = _url(args)
+    engine = create_db_engine(url)
+    rev = upgrade(engine)
+    engine.dispose()
+    print(f"schema at revision {rev}; serving {url} on http://{args.host}:{args.port}")
+    os.environ["FLEETREC_DATABASE_URL"] = url  # the workers build their Settings from it
+    uvicorn.run(
+        "server.app:create_app", factory=True, host=args.host, port=args.port,
+        workers=args.workers, log_level=args.log_level, access_log=False,
+    )  # fmt: skip
+    return 0
+
+
+def _tokens_create(args: argparse.Namespace) -> int:
+    from server.services.tokens import create_token
+
+    engine = create_db_engine(_url(args))
+    upgrade(engine)
+    with engine.begin() as conn:
+        token = create_token(conn=conn, role=args.role, room_names=args.room, label=args.label)
+    engine.dispose()
+    print(token)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``serve`` and the ``tokens`` group."""
+    p = sub.add_parser("serve", help="upgrade the schema and serve the fleet API with uvicorn")
+    p.add_argument(
+        "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8000, help="port (default: 8000)")
+    p.add_argument("--workers", type=int, default=1, help="server processes (default: 1)")
+    p.add_argument("--log-level", default="warning", help="uvicorn log level (default: warning)")
+    p.set_defaults(run=_serve)
+    group = sub.add_parser("tokens", help="bearer tokens")
+    ts = group.add_subparsers(dest="tokens_command", required=True, metavar="ACTION")
+    p = ts.add_parser(
+        "create", help="print a new token (a robot token for a new room registers it)"
+    )
+    p.add_argument(
+        "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
+    )
+    p.add_argument("--role", required=True, choices=("robot", "operator"))
+    p.add_argument(
+        "--room", action="append", metavar="ID", help="room of a robot token (repeatable)"
+    )
+    p.add_argument("--label", default=None, help="a note stored with the token")
+    p.set_defaults(run=_tokens_create)

@@ -1,0 +1,59 @@
+"""``create_app(settings)``: the fleet server; no import-time globals."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI, Response
+
+from server.db.engine import create_db_engine
+from server.deps import AppState, Caller, State
+from server.errors import install_error_handlers
+from server.library import LibraryCache
+from server.metrics import Metrics, install_metrics
+from server.routes import operators, robots
+from server.settings import Settings
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The app; ``settings`` default to the ``FLEETREC_*`` environment (uvicorn --factory)."""
+    cfg = settings or Settings()
+    metrics = Metrics()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        engine = create_db_engine(cfg.database_url)
+        app.state.fleetrec = AppState(cfg, engine, LibraryCache(engine, cfg), metrics)
+        try:
+            yield
+        finally:
+            engine.dispose()
+
+    app = FastAPI(
+        title="fleetrec",
+        version="0.1.0",
+        lifespan=lifespan,
+        description="Which state machine should each robot of the fleet run next?",
+    )
+    install_error_handlers(app)
+    install_metrics(app, metrics)
+    app.include_router(robots.router)
+    app.include_router(operators.router)
+
+    @app.get("/health", tags=["service"])
+    def health(state: State) -> dict[str, str]:
+        """Alive, and the database answers."""
+        from sqlalchemy import text
+
+        with state.engine.connect() as conn:
+            conn.execute(text("SELECT 1"))
+        return {"status": "ok"}
+
+    @app.get("/metrics", tags=["service"], response_class=Response)
+    def get_metrics(state: State, caller: Caller) -> Response:
+        """Prometheus text format: requests, latencies, decisions, reports."""
+        caller.require_operator()
+        return state.metrics.render()
+
+    return app

@@ -1,0 +1,82 @@
+"""Domain errors with a code and a status, and the one handler that renders them.
+
+Every error a client sees has one shape, ``{"detail": "...", "code": "..."}``.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+
+class DomainError(Exception):
+    """An error of the service, with a machine-readable code and an HTTP status."""
+
+    status: ClassVar[int] = 400
+    code: ClassVar[str] = "error"
+
+    def __init__(self, detail: str) -> None:
+        super().__init__(detail)
+        self.detail = detail
+
+
+class UnauthorizedError(DomainError):
+    """No or an unknown bearer token."""
+
+    status, code = 401, "unauthorized"
+
+
+class ForbiddenError(DomainError):
+    """The token may not do this."""
+
+    status, code = 403, "forbidden"
+
+
+class NotFoundError(DomainError):
+    """No such room, machine, decision or token."""
+
+    status, code = 404, "not_found"
+
+
+class ConflictError(DomainError):
+    """The request contradicts what is stored."""
+
+    status, code = 409, "conflict"
+
+
+class InvalidError(DomainError):
+    """A request that is well-formed JSON but not acceptable."""
+
+    status, code = 422, "invalid"
+
+
+def _body(detail: str, code: str, status: int) -> JSONResponse:
+    headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
+    return JSONResponse({"detail": detail, "code": code}, status_code=status, headers=headers)
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Map domain errors, validation errors and HTTP errors to the one error shape."""
+
+    @app.exception_handler(DomainError)
+    async def _domain(_: Request, exc: DomainError) -> JSONResponse:
+        return _body(exc.detail, exc.code, exc.status)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+        parts = []
+        for err in exc.errors()[:5]:
+            loc = ".".join(str(p) for p in err.get("loc", ()) if p != "body")
+            parts.append(f"{loc}: {err.get('msg', 'invalid')}" if loc else str(err.get("msg")))
+        return _body("; ".join(parts) or "invalid request", "invalid", 422)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        code = {404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(
+            exc.status_code, "http_error"
+        )
+        return _body(str(exc.detail), code, exc.status_code)

@@ -1,0 +1,96 @@
+"""The library and the rating matrix R as the recommender sees them, loaded from SQL.
+
+R holds the build's ratings of the training rooms and, once a fleet room has measured at least
+``fleet_join_min`` machines, that room's measured means as a partial row: the database learns
+from its fleet. A server process keeps one ``Library`` and reloads it after ``library_ttl_s``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from sqlalchemy import Connection, Engine, func, select
+
+from server.db.models import Machine, Rating, Room, Trial
+from server.recommend.knn import KnnPredictor
+from server.settings import Settings
+
+
+@dataclass(frozen=True)
+class Library:
+    """Library machine ids (columns of R, in id order), R and its kNN predictor."""
+
+    machine_ids: tuple[int, ...]
+    column: dict[int, int]
+    R: npt.NDArray[np.float64]
+    predictor: KnnPredictor
+    fleet_rows: int
+    loaded_at: float
+
+
+def load_library(conn: Connection, settings: Settings) -> Library:
+    """Read the library, the training ratings and the fleet rooms' means into a predictor."""
+    ids = tuple(
+        int(i)
+        for i in conn.execute(
+            select(Machine.id).where(Machine.in_library.is_(True)).order_by(Machine.id)
+        ).scalars()
+    )
+    column = {m: j for j, m in enumerate(ids)}
+    rows: dict[int, dict[int, float]] = {}
+    q = (
+        select(Rating.room_id, Rating.machine_id, Rating.coverage)
+        .join(Room, Room.id == Rating.room_id)
+        .where(Room.split == "train")
+    )
+    for room_id, machine_id, cov in conn.execute(q):
+        if machine_id in column:
+            rows.setdefault(int(room_id), {})[int(machine_id)] = float(cov)
+    fleet: dict[int, dict[int, float]] = {}
+    means = (
+        select(Trial.room_id, Trial.machine_id, func.avg(Trial.coverage))
+        .join(Room, Room.id == Trial.room_id)
+        .where(Room.split == "fleet")
+        .group_by(Trial.room_id, Trial.machine_id)
+    )
+    for room_id, machine_id, mean in conn.execute(means):
+        if machine_id in column:
+            fleet.setdefault(int(room_id), {})[int(machine_id)] = float(mean)
+    joined = {r: m for r, m in fleet.items() if len(m) >= settings.fleet_join_min}
+    all_rows = list(rows.values()) + list(joined.values())
+    R = np.full((max(1, len(all_rows)), max(1, len(ids))), np.nan)
+    for a, cells in enumerate(all_rows):
+        for m, v in cells.items():
+            R[a, column[m]] = v
+    predictor = KnnPredictor(R, settings.knn_k, settings.min_overlap, scale=settings.scale_rooms)
+    return Library(ids, column, R, predictor, len(joined), time.monotonic())
+
+
+class LibraryCache:
+    """One process's library, reloaded when older than the settings' TTL."""
+
+    def __init__(self, engine: Engine, settings: Settings) -> None:
+        self.engine, self.settings = engine, settings
+        self._lock = threading.Lock()
+        self._library: Library | None = None
+
+    def get(self) -> Library:
+        """The current library, reloading it if stale."""
+        lib = self._library
+        if lib is not None and time.monotonic() - lib.loaded_at < self.settings.library_ttl_s:
+            return lib
+        with self._lock:
+            lib = self._library
+            if lib is None or time.monotonic() - lib.loaded_at >= self.settings.library_ttl_s:
+                with self.engine.connect() as conn:
+                    lib = load_library(conn, self.settings)
+                self._library = lib
+            return lib
+
+    def invalidate(self) -> None:
+        """Forget the library (after an operator uploads machines)."""
+        self._library = None

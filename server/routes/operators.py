@@ -1,0 +1,207 @@
+"""The operators' API: rooms, machines, ratings, predictions, statistics, tokens."""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, Header, Query, Response
+from sqlalchemy import func, select
+
+from server.db.models import Decision, Machine, Rating, Room, Trial
+from server.deps import Caller, State
+from server.schemas import (
+    ErrorBody,
+    MachineRead,
+    MachineStats,
+    Prediction,
+    RoomCreate,
+    RoomRead,
+    StrategyUpdate,
+    TokenCreate,
+    TokenRead,
+    TrialRead,
+)
+from server.services.decisions import room_history, strategy_params
+from server.services.rooms import create_room, get_room, history, measured, set_strategy
+from server.services.tokens import create_token
+
+router = APIRouter(tags=["operators"])
+ERRORS: dict[int | str, dict[str, Any]] = {
+    s: {"model": ErrorBody} for s in (401, 403, 404, 409, 422)
+}
+
+
+def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
+    with state.engine.connect() as conn:
+        room = get_room(conn=conn, name=name)
+        trials = history(conn=conn, room_id=room.id)
+        stats = measured(conn=conn, room_id=room.id)
+        library = state.library.get()
+        h = room_history(conn=conn, room_id=room.id, library=library)
+    strategy, _ = strategy_params(room, state.settings)
+    best = max(stats, key=lambda s: (s[2], -s[0]), default=None)
+    out = RoomRead(
+        room_id=room.name, split=room.split, origin=room.origin, strategy=strategy,
+        trials=len(trials),
+        machines=[MachineStats(machine_id=m, count=n, mean=v) for m, n, v in stats],
+    )  # fmt: skip
+    if library.machine_ids:
+        pred = library.predictor.predict(h.means)
+        j = int(np.argmax(pred.mean))
+        out.best_machine_id = library.machine_ids[j]
+        out.best_estimate = float(pred.mean[j])
+        if best is not None and pred.mean[j] > 0:
+            out.predicted_regret = float(max(0.0, (pred.mean[j] - best[2]) / pred.mean[j]))
+    if with_history:
+        out.history = [
+            TrialRead(
+                trial_id=t, room_id=room.name, machine_id=m, coverage=c, decision_id=d, report_id=r
+            )
+            for t, m, c, d, r in trials
+        ]
+    return out
+
+
+@router.get("/rooms", response_model=list[RoomRead], responses=ERRORS)
+def list_rooms(
+    state: State, caller: Caller, split: str | None = None,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100, offset: Annotated[int, Query(ge=0)] = 0,
+) -> list[RoomRead]:  # fmt: skip
+    """Rooms (optionally of one split), without their histories."""
+    caller.require_operator()
+    q = select(Room.name).order_by(Room.id).limit(limit).offset(offset)
+    if split is not None:
+        q = q.where(Room.split == split)
+    with state.engine.connect() as conn:
+        names = [str(n) for n in conn.execute(q).scalars()]
+    return [_room_read(state, n, with_history=False) for n in names]
+
+
+@router.post("/rooms", response_model=RoomRead, status_code=201, responses=ERRORS)
+def post_room(body: RoomCreate, state: State, caller: Caller) -> RoomRead:
+    """Register a fleet room."""
+    caller.require_operator()
+    with state.engine.begin() as conn:
+        create_room(conn=conn, name=body.room_id, strategy=body.strategy, meta=body.meta)
+    return _room_read(state, body.room_id)
+
+
+@router.get("/rooms/{room_id}", response_model=RoomRead, responses=ERRORS)
+def get_room_read(room_id: str, state: State, caller: Caller) -> RoomRead:
+    """A room's history, each machine's measured mean and count, its best estimate."""
+    with state.engine.connect() as conn:
+        caller.require_room(get_room(conn=conn, name=room_id).id)
+    return _room_read(state, room_id)
+
+
+@router.put("/rooms/{room_id}/strategy", response_model=RoomRead, responses=ERRORS)
+def put_strategy(room_id: str, body: StrategyUpdate, state: State, caller: Caller) -> RoomRead:
+    """Set the room's strategy (and its parameters)."""
+    caller.require_operator()
+    with state.engine.begin() as conn:
+        set_strategy(
+            conn=conn,
+            room=get_room(conn=conn, name=room_id),
+            strategy=body.strategy,
+            params=body.params,
+        )
+    return _room_read(state, room_id)
+
+
+@router.get("/rooms/{room_id}/predictions", response_model=list[Prediction], responses=ERRORS)
+def get_predictions(room_id: str, state: State, caller: Caller) -> list[Prediction]:
+    """The kNN mean and deviation of every library machine, given the room's measurements."""
+    library = state.library.get()
+    with state.engine.connect() as conn:
+        room = get_room(conn=conn, name=room_id)
+        caller.require_room(room.id)
+        h = room_history(conn=conn, room_id=room.id, library=library)
+    if not library.machine_ids:
+        return []
+    p = library.predictor.predict(h.means)
+    return [Prediction(machine_id=m, mean=float(p.mean[j]), sd=float(np.sqrt(p.var[j])))
+            for j, m in enumerate(library.machine_ids)]  # fmt: skip
+
+
+@router.get("/machines", response_model=list[MachineRead], responses=ERRORS)
+def list_machines(
+    state: State, caller: Caller, library: bool | None = None,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 200, offset: Annotated[int, Query(ge=0)] = 0,
+) -> list[MachineRead]:  # fmt: skip
+    """Machines, the library's or all."""
+    q = select(Machine.id, Machine.name, Machine.in_library, Machine.sha256).order_by(Machine.id)
+    if library is not None:
+        q = q.where(Machine.in_library.is_(library))
+    with state.engine.connect() as conn:
+        rows = conn.execute(q.limit(limit).offset(offset)).all()
+    return [
+        MachineRead(machine_id=int(i), name=n, in_library=bool(b), sha256=h) for i, n, b, h in rows
+    ]
+
+
+@router.get("/ratings", responses={200: {"content": {"text/csv": {}}}, **ERRORS})
+def list_ratings(
+    state: State, caller: Caller, room_id: str | None = None, machine_id: int | None = None,
+    limit: Annotated[int, Query(ge=1, le=100_000)] = 1000, offset: Annotated[int, Query(ge=0)] = 0,
+    accept: Annotated[str | None, Header()] = None,
+) -> Response:  # fmt: skip
+    """Cells of R (room, machine, coverage, runs, source); CSV with ``Accept: text/csv``."""
+    caller.require_operator()
+    q = (
+        select(Room.name, Rating.machine_id, Rating.coverage, Rating.runs, Rating.source)
+        .join(Room, Room.id == Rating.room_id)
+        .order_by(Rating.room_id, Rating.machine_id)
+    )
+    if room_id is not None:
+        q = q.where(Room.name == room_id)
+    if machine_id is not None:
+        q = q.where(Rating.machine_id == machine_id)
+    with state.engine.connect() as conn:
+        rows = conn.execute(q.limit(limit).offset(offset)).all()
+    keys = ("room_id", "machine_id", "coverage", "runs", "source")
+    if accept is not None and "text/csv" in accept:
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(keys)
+        w.writerows(rows)
+        return Response(buf.getvalue(), media_type="text/csv")
+    import json
+
+    return Response(
+        json.dumps([dict(zip(keys, r, strict=True)) for r in rows]), media_type="application/json"
+    )
+
+
+@router.get("/stats", responses=ERRORS)
+def get_stats(state: State, caller: Caller) -> dict[str, Any]:
+    """Fleet statistics."""
+    caller.require_operator()
+    library = state.library.get()
+    with state.engine.connect() as conn:
+        splits = dict(conn.execute(select(Room.split, func.count()).group_by(Room.split)).all())
+
+        def count(table: Any) -> int:
+            return int(conn.execute(select(func.count()).select_from(table)).scalar_one())
+
+        return {
+            "rooms": {s: int(splits.get(s, 0)) for s in ("train", "test", "fleet")},
+            "machines": count(Machine), "library": len(library.machine_ids),
+            "ratings": count(Rating), "decisions": count(Decision), "trials": count(Trial),
+            "fleet_rooms_in_R": library.fleet_rows,
+        }  # fmt: skip
+
+
+@router.post("/tokens", response_model=TokenRead, status_code=201, responses=ERRORS)
+def post_token(body: TokenCreate, state: State, caller: Caller) -> TokenRead:
+    """Create a token (a robot token for unknown rooms registers them)."""
+    caller.require_operator()
+    if body.role == "robot" and not body.room_ids:
+        from server.errors import InvalidError
+
+        raise InvalidError("a robot token needs room_ids")
+    with state.engine.begin() as conn:
+        token = create_token(conn=conn, role=body.role, room_names=body.room_ids, label=body.label)
+    return TokenRead(token=token, role=body.role, room_ids=body.room_ids)

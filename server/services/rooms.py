@@ -1,0 +1,126 @@
+"""Rooms: look-up, creation, a room's history and measured means, its strategy."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from sqlalchemy import Connection, func, insert, select, update
+from sqlalchemy.exc import IntegrityError
+
+from server.db.models import Room, Trial
+from server.errors import ConflictError, InvalidError, NotFoundError
+from server.recommend.strategies import STRATEGIES
+
+
+@dataclass(frozen=True)
+class RoomRow:
+    """What the service needs of a room."""
+
+    id: int
+    name: str
+    split: str
+    origin: str
+    strategy: str | None
+    params: dict[str, float]
+
+
+def _row(r: Any) -> RoomRow:
+    meta = json.loads(r.meta or "{}")
+    return RoomRow(int(r.id), str(r.name), str(r.split), str(r.origin), r.strategy,
+                   dict(meta.get("strategy_params", {})))  # fmt: skip
+
+
+_COLUMNS = (Room.id, Room.name, Room.split, Room.origin, Room.strategy, Room.meta)
+
+
+def get_room(*, conn: Connection, name: str) -> RoomRow:
+    """The room called ``name``, or 404."""
+    r = conn.execute(select(*_COLUMNS).where(Room.name == name)).first()
+    if r is None:
+        raise NotFoundError(f"no room {name!r}")
+    return _row(r)
+
+
+def get_room_by_id(*, conn: Connection, room_id: int) -> RoomRow:
+    """The room with id ``room_id``, or 404."""
+    r = conn.execute(select(*_COLUMNS).where(Room.id == room_id)).first()
+    if r is None:
+        raise NotFoundError(f"no room with id {room_id}")
+    return _row(r)
+
+
+def create_room(
+    *, conn: Connection, name: str, strategy: str | None = None, meta: dict[str, Any] | None = None
+) -> RoomRow:
+    """A new fleet room; 409 if the name is taken."""
+    if strategy is not None and strategy not in STRATEGIES:
+        raise InvalidError(
+            f"unknown strategy {strategy!r} (known: {', '.join(sorted(STRATEGIES))})"
+        )
+    try:
+        with conn.begin_nested():
+            conn.execute(
+                insert(Room).values(
+                    name=name, split="fleet", origin="fleet", rows=0, cols=0, cell_m=0.0254,
+                    meta=json.dumps(meta or {}), strategy=strategy,
+                )
+            )  # fmt: skip
+    except IntegrityError:
+        if conn.execute(select(Room.id).where(Room.name == name)).first() is None:
+            raise
+        raise ConflictError(f"room {name!r} exists") from None
+    return get_room(conn=conn, name=name)
+
+
+def ensure_room(*, conn: Connection, name: str) -> int:
+    """The id of room ``name``, registering it as a fleet room if it is new."""
+    found = conn.execute(select(Room.id).where(Room.name == name)).scalar_one_or_none()
+    if found is not None:
+        return int(found)
+    return create_room(conn=conn, name=name).id
+
+
+def set_strategy(
+    *, conn: Connection, room: RoomRow, strategy: str, params: dict[str, float]
+) -> None:
+    """Set a room's strategy (validated by building it)."""
+    if strategy not in STRATEGIES:
+        raise InvalidError(
+            f"unknown strategy {strategy!r} (known: {', '.join(sorted(STRATEGIES))})"
+        )
+    try:
+        STRATEGIES[strategy].params_type(**params)
+    except (TypeError, ValueError) as exc:
+        raise InvalidError(f"bad parameters for {strategy!r}: {exc}") from None
+    meta = json.loads(
+        conn.execute(select(Room.meta).where(Room.id == room.id)).scalar_one() or "{}"
+    )
+    meta["strategy_params"] = params
+    conn.execute(
+        update(Room).where(Room.id == room.id).values(strategy=strategy, meta=json.dumps(meta))
+    )
+
+
+def history(
+    *, conn: Connection, room_id: int
+) -> list[tuple[int, int, float, str | None, str | None]]:
+    """The room's trials in order: (trial id, machine id, coverage, decision id, report id)."""
+    q = (
+        select(Trial.id, Trial.machine_id, Trial.coverage, Trial.decision_id, Trial.report_id)
+        .where(Trial.room_id == room_id)
+        .order_by(Trial.id)
+    )
+    return [(int(a), int(b), float(c), d, e) for a, b, c, d, e in conn.execute(q)]
+
+
+def measured(*, conn: Connection, room_id: int) -> list[tuple[int, int, float]]:
+    """Per machine measured in the room: (machine id, count, mean)."""
+    q = (
+        select(Trial.machine_id, func.count(), func.avg(Trial.coverage))
+        .where(Trial.room_id == room_id)
+        .group_by(Trial.machine_id)
+        .order_by(Trial.machine_id)
+    )
+    return [(int(m), int(n), float(v)) for m, n, v in conn.execute(q)]

@@ -8,6 +8,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.:\-]{0,127}$"
+MAX_ID = 2**31 - 1
+"""Ids are SQL integers: larger numbers name nothing."""
 
 
 class _In(BaseModel):

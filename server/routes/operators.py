@@ -13,6 +13,7 @@ from sqlalchemy import func, select
 from server.db.models import Decision, Machine, Rating, Room, Trial
 from server.deps import Caller, State
 from server.schemas import (
+    MAX_ID,
     ErrorBody,
     MachineRead,
     MachineStats,
@@ -29,6 +30,7 @@ from server.services.rooms import create_room, get_room, history, measured, set_
 from server.services.tokens import create_token
 
 router = APIRouter(tags=["operators"])
+Offset = Annotated[int, Query(ge=0, le=MAX_ID)]
 ERRORS: dict[int | str, dict[str, Any]] = {
     s: {"model": ErrorBody} for s in (401, 403, 404, 409, 422)
 }
@@ -68,7 +70,8 @@ def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
 @router.get("/rooms", response_model=list[RoomRead], responses=ERRORS)
 def list_rooms(
     state: State, caller: Caller, split: str | None = None,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 100, offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Offset = 0,
 ) -> list[RoomRead]:  # fmt: skip
     """Rooms (optionally of one split), without their histories."""
     caller.require_operator()
@@ -129,7 +132,8 @@ def get_predictions(room_id: str, state: State, caller: Caller) -> list[Predicti
 @router.get("/machines", response_model=list[MachineRead], responses=ERRORS)
 def list_machines(
     state: State, caller: Caller, library: bool | None = None,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 200, offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 200,
+    offset: Offset = 0,
 ) -> list[MachineRead]:  # fmt: skip
     """Machines, the library's or all."""
     q = select(Machine.id, Machine.name, Machine.in_library, Machine.sha256).order_by(Machine.id)
@@ -144,8 +148,10 @@ def list_machines(
 
 @router.get("/ratings", responses={200: {"content": {"text/csv": {}}}, **ERRORS})
 def list_ratings(
-    state: State, caller: Caller, room_id: str | None = None, machine_id: int | None = None,
-    limit: Annotated[int, Query(ge=1, le=100_000)] = 1000, offset: Annotated[int, Query(ge=0)] = 0,
+    state: State, caller: Caller, room_id: str | None = None,
+    machine_id: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
+    limit: Annotated[int, Query(ge=1, le=100_000)] = 1000,
+    offset: Offset = 0,
     accept: Annotated[str | None, Header()] = None,
 ) -> Response:  # fmt: skip
     """Cells of R (room, machine, coverage, runs, source); CSV with ``Accept: text/csv``."""

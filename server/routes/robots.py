@@ -6,14 +6,21 @@ import json
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Header, Response
+from fastapi import APIRouter, Header, Path, Response
 from fastapi.responses import JSONResponse
 from sqlalchemy import select
 
 from server.db.models import Machine
 from server.deps import Caller, State
 from server.errors import NotFoundError
-from server.schemas import ErrorBody, RecommendRequest, RecommendResponse, ReportCreate, TrialRead
+from server.schemas import (
+    MAX_ID,
+    ErrorBody,
+    RecommendRequest,
+    RecommendResponse,
+    ReportCreate,
+    TrialRead,
+)
 from server.services.decisions import recommend
 from server.services.reports import record_report
 from server.services.rooms import get_room
@@ -53,7 +60,7 @@ def post_report(body: ReportCreate, state: State, caller: Caller) -> JSONRespons
 
 @router.get("/machines/{machine_id}", responses={304: {"description": "not modified"}, **ERRORS})
 def get_machine(
-    machine_id: int, state: State, caller: Caller,
+    machine_id: Annotated[int, Path(ge=1, le=MAX_ID)], state: State, caller: Caller,
     if_none_match: Annotated[str | None, Header()] = None,
 ) -> Response:  # fmt: skip
     """A machine's JSON document (SPEC format), with its ETag."""

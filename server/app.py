@@ -8,7 +8,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Response
 
 from server.db.engine import create_db_engine
-from server.deps import AppState, Caller, State
+from server.deps import AppState, Caller, State, TokenCache
 from server.errors import install_error_handlers
 from server.library import LibraryCache
 from server.metrics import Metrics, install_metrics
@@ -24,7 +24,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         engine = create_db_engine(cfg.database_url)
-        app.state.fleetrec = AppState(cfg, engine, LibraryCache(engine, cfg), metrics)
+        tokens = TokenCache(cfg.token_cache_s)
+        app.state.fleetrec = AppState(cfg, engine, LibraryCache(engine, cfg), metrics, tokens)
         try:
             yield
         finally:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -14,6 +15,31 @@ from server.services.tokens import Principal, authenticate
 from server.settings import Settings
 
 
+class TokenCache:
+    """Principals of recently seen tokens, for ``ttl_s`` seconds (a revocation takes that long)."""
+
+    def __init__(self, ttl_s: float, size: int = 10_000) -> None:
+        self.ttl_s, self.size = ttl_s, size
+        self._seen: dict[str, tuple[float, Principal]] = {}
+
+    def get(self, authorization: str | None) -> Principal | None:
+        """The cached principal of a header, if fresh."""
+        if authorization is None or self.ttl_s <= 0:
+            return None
+        hit = self._seen.get(authorization)
+        if hit is None or time.monotonic() - hit[0] > self.ttl_s:
+            return None
+        return hit[1]
+
+    def put(self, authorization: str | None, principal: Principal) -> None:
+        """Remember a header's principal."""
+        if authorization is None or self.ttl_s <= 0:
+            return
+        if len(self._seen) >= self.size:
+            self._seen.clear()
+        self._seen[authorization] = (time.monotonic(), principal)
+
+
 @dataclass
 class AppState:
     """Everything one app instance owns, built in its lifespan."""
@@ -22,6 +48,7 @@ class AppState:
     engine: Engine
     library: LibraryCache
     metrics: Metrics
+    tokens: TokenCache
 
 
 def get_state(request: Request) -> AppState:
@@ -34,9 +61,14 @@ State = Annotated[AppState, Depends(get_state)]
 
 
 def get_principal(state: State, authorization: Annotated[str | None, Header()] = None) -> Principal:
-    """The caller, from its bearer token (401 without a valid one)."""
+    """The caller, from its bearer token (401 without a valid one); known tokens are cached."""
+    hit = state.tokens.get(authorization)
+    if hit is not None:
+        return hit
     with state.engine.connect() as conn:
-        return authenticate(conn=conn, authorization=authorization)
+        principal = authenticate(conn=conn, authorization=authorization)
+    state.tokens.put(authorization, principal)
+    return principal
 
 
 Caller = Annotated[Principal, Depends(get_principal)]

@@ -30,6 +30,9 @@ class Settings(BaseSettings):
     fleet_join_min: int = Field(
         5, ge=1, description="measured machines after which a fleet room joins R"
     )
+    token_cache_s: float = Field(
+        30.0, ge=0, description="seconds a server trusts a token it has checked (revocation lag)"
+    )
     library_ttl_s: float = Field(
         10.0, ge=0, description="seconds a server keeps R before reloading it"
     )

@@ -21,6 +21,27 @@ def _sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _server(args: argparse.Namespace) -> int:
+    from fleetrec.bench_server import bench_server
+
+    out = bench_server(
+        seconds=args.seconds, workers=tuple(int(w) for w in args.workers.split(",")),
+        clients=tuple(int(c) for c in args.clients.split(",")),
+        engines=tuple(args.engines.split(",")), pg_admin=args.pg,
+    )  # fmt: skip
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{'engine':<11}{'workers':>8}{'clients':>8}{'trials/s':>10}{'req/s':>8}{'p50':>7}"
+              f"{'p99':>7} | {'echo/s':>7}{'p50':>7}{'p99':>7}")  # fmt: skip
+        for r in out["results"]:
+            t, e = r["trial"], r["echo"]
+            print(f"{r['engine']:<11}{r['workers']:>8}{r['clients']:>8}{t['trials_per_s']:>10.0f}"
+                  f"{t['rps']:>8.0f}{t['p50_ms']:>7.1f}{t['p99_ms']:>7.1f} | {e['rps']:>7.0f}"
+                  f"{e['p50_ms']:>7.1f}{e['p99_ms']:>7.1f}")  # fmt: skip
+    return 0
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``bench`` group."""
     group = sub.add_parser("bench", help="benchmarks")
@@ -32,3 +53,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=_sim)
+    p = bs.add_parser("server", help="a robot trial against a bare echo on uvicorn, side by side")
+    p.add_argument("--seconds", type=float, default=5.0, help="load per configuration (default: 5)")
+    p.add_argument("--workers", default="1,2", help="server processes to try (default: 1,2)")
+    p.add_argument("--clients", default="1,16,64", help="concurrent clients (default: 1,16,64)")
+    p.add_argument("--engines", default="sqlite,postgresql", help="databases (default: both)")
+    p.add_argument(
+        "--pg", default="postgresql://postgres@127.0.0.1:5432/postgres",
+        help="PostgreSQL server to create the benchmark database on",
+    )  # fmt: skip
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=_server)

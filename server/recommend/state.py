@@ -63,6 +63,20 @@ class RoomHistory:
             h.update(arm, coverage)
         return h
 
+    @classmethod
+    def from_sums(
+        cls, n_machines: int, rows: Iterable[tuple[int, int, float, float]]
+    ) -> RoomHistory:
+        """Rebuild a history from per-machine (arm, count, sum, sum of squares), as SQL gives."""
+        h = cls(n_machines)
+        for arm, count, total, total_sq in rows:
+            if not 0 <= arm < n_machines:
+                raise ValueError(f"arm {arm} out of range [0, {n_machines})")
+            h._counts[arm] += int(count)
+            h._sums[arm] += float(total)
+            h._sumsq[arm] += float(total_sq)
+        return h
+
     def update(self, arm: int, coverage: float) -> None:
         """Record one trial of ``arm`` that measured ``coverage``."""
         if not 0 <= arm < self.n_machines:

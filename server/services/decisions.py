@@ -10,29 +10,37 @@ from __future__ import annotations
 import uuid
 
 import numpy as np
-from sqlalchemy import Connection, Engine, func, insert, select
+from sqlalchemy import Connection, Engine, bindparam, func, insert, select
 from sqlalchemy.exc import IntegrityError
 
-from server.db.models import Decision
+from server.db.models import Decision, Trial
 from server.errors import ConflictError, InvalidError
 from server.library import Library
 from server.recommend.state import RoomHistory
 from server.recommend.strategies import make_strategy
 from server.schemas import RecommendResponse
-from server.services.rooms import RoomRow, get_room, history
+from server.services.rooms import RoomRow, get_room
 from server.settings import Settings
 
 RETRIES = 20
 
 
 def room_history(*, conn: Connection, room_id: int, library: Library) -> RoomHistory:
-    """The room's trials of library machines as a ``RoomHistory``."""
-    h = RoomHistory(len(library.machine_ids))
-    for _, machine_id, cov, _, _ in history(conn=conn, room_id=room_id):
-        col = library.column.get(machine_id)
-        if col is not None:
-            h.update(col, cov)
-    return h
+    """The room's trials of library machines as a ``RoomHistory`` (summed in SQL)."""
+    rows = conn.execute(_SUMS, {"room_id": room_id})
+    return RoomHistory.from_sums(
+        len(library.machine_ids),
+        ((library.column[m], n, s, ss) for m, n, s, ss in rows if m in library.column),
+    )
+
+
+_SUMS = (
+    select(Trial.machine_id, func.count(), func.sum(Trial.coverage),
+           func.sum(Trial.coverage * Trial.coverage))
+    .where(Trial.room_id == bindparam("room_id"))
+    .group_by(Trial.machine_id)
+)  # fmt: skip
+"""Per machine of a room: count, sum and sum of squares of its coverages (built once)."""
 
 
 def strategy_params(room: RoomRow, settings: Settings) -> tuple[str, dict[str, float]]:

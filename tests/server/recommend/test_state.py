@@ -57,3 +57,12 @@ def test_update_rejects_bad_trials(arm: int, cov: float) -> None:
 def test_needs_a_machine() -> None:
     with pytest.raises(ValueError, match="n_machines"):
         RoomHistory(0)
+
+
+def test_from_sums_equals_from_trials() -> None:
+    trials = [(0, 0.2), (2, 0.5), (0, 0.4), (2, 0.1), (1, 0.9)]
+    a = RoomHistory.from_trials(3, trials)
+    b = RoomHistory.from_sums(3, [(0, 2, 0.6, 0.2), (1, 1, 0.9, 0.81), (2, 2, 0.6, 0.26)])
+    np.testing.assert_allclose(a.means, b.means)
+    np.testing.assert_allclose(a.variances, b.variances, equal_nan=True)
+    assert a.total == b.total == 5

@@ -1,0 +1,164 @@
+"""The server benchmark: a full robot trial against a bare echo, side by side, on real uvicorn.
+
+For each engine (SQLite, PostgreSQL) and number of server processes, one ``fleetrec serve`` and
+one echo app run on loopback with the same uvicorn settings; a separate load-generator process
+(``fleetrec.loadgen``) drives 1, 16 and 64 concurrent clients against each. A trial is
+``POST /recommend`` then ``POST /report`` for the decision, each client in a room of its own,
+with a library of 200 machines over 1,000 training rooms.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+from sqlalchemy import Engine, insert
+
+from server.db.engine import create_db_engine, sync_sequences
+from server.db.migrate import upgrade
+from server.db.models import Machine, Rating, Room
+from server.services.tokens import create_token
+from simulator.randmachine import random_machines
+
+
+def seed_synthetic(engine: Engine, rooms: int = 1000, machines: int = 200, seed: int = 0) -> None:
+    """A library of random machines and a low-rank R over generated-looking training rooms."""
+    rng = np.random.default_rng(seed)
+    R = np.clip(rng.random((rooms, 3)) @ rng.random((3, machines)) * 0.4 + 0.05, 0, 1)
+    docs = [m.to_json(indent=None) for m in random_machines(machines, seed)]
+    with engine.begin() as conn:
+        conn.execute(insert(Room), [
+            {"id": i + 1, "name": f"train-{i:04d}", "split": "train", "origin": "generated",
+             "rows": 0, "cols": 0, "cell_m": 0.0254, "meta": "{}"} for i in range(rooms)
+        ])  # fmt: skip
+        conn.execute(insert(Machine), [
+            {"id": j + 1, "name": f"lib-{j:03d}", "doc": d, "in_library": True,
+             "sha256": hashlib.sha256(d.encode()).hexdigest()} for j, d in enumerate(docs)
+        ])  # fmt: skip
+        conn.execute(insert(Rating), [
+            {"room_id": i + 1, "machine_id": j + 1, "coverage": float(R[i, j]), "runs": 1,
+             "seed": 0}
+            for i in range(rooms) for j in range(machines)
+        ])  # fmt: skip
+        sync_sequences(conn)
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@contextmanager
+def _serve(cmd: list[str], port: int, log: Path) -> Iterator[str]:
+    with log.open("ab") as out:
+        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            if proc.poll() is not None:
+                raise RuntimeError(f"{cmd[3]} exited; see {log}")
+            try:
+                if httpx.get(f"{base}/health", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{cmd[3]} did not start; see {log}")
+            time.sleep(0.1)
+        yield base
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+def _load(base: str, mode: str, clients: int, seconds: float, tokens: list[str]) -> dict[str, Any]:
+    out = subprocess.run(
+        [sys.executable, "-m", "fleetrec.loadgen", "--base", base, "--mode", mode, "--clients",
+         str(clients), "--seconds", str(seconds), "--tokens", ",".join(tokens)],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    result: dict[str, Any] = json.loads(out.stdout)
+    return result
+
+
+@contextmanager
+def _database(engine_name: str, pg_admin: str, tmp: Path) -> Iterator[str]:
+    if engine_name == "sqlite":
+        yield f"sqlite:///{tmp / f'bench-{uuid.uuid4().hex[:6]}.db'}"
+        return
+    import psycopg
+
+    name = f"fleetrec_bench_{uuid.uuid4().hex[:8]}"
+    with psycopg.connect(pg_admin, autocommit=True) as conn:
+        conn.execute(f'CREATE DATABASE "{name}"')
+    try:
+        yield pg_admin.rsplit("/", 1)[0] + f"/{name}"
+    finally:
+        with psycopg.connect(pg_admin, autocommit=True) as conn:
+            conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+
+def bench_server(
+    *, seconds: float = 5.0, workers: tuple[int, ...] = (1, 2),
+    clients: tuple[int, ...] = (1, 16, 64),
+    engines: tuple[str, ...] = ("sqlite", "postgresql"),
+    pg_admin: str = "postgresql://postgres@127.0.0.1:5432/postgres",
+) -> dict[str, Any]:  # fmt: skip
+    """Every (engine, workers, clients) for the trial and the echo; a JSON-ready dict."""
+    results = []
+    n_tokens = max(clients)
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        for engine_name in engines:
+            with _database(engine_name, pg_admin, tmp) as url:
+                engine = create_db_engine(url)
+                upgrade(engine)
+                seed_synthetic(engine)
+                with engine.begin() as conn:
+                    tokens = [create_token(conn=conn, role="robot", room_names=[f"bench-{i}"])
+                              for i in range(n_tokens)]  # fmt: skip
+                engine.dispose()
+                for w in workers:
+                    api_port, echo_port = _port(), _port()
+                    api = [sys.executable, "-m", "fleetrec.cli", "serve", "--db", url, "--port",
+                           str(api_port), "--workers", str(w)]  # fmt: skip
+                    echo = [sys.executable, "-m", "uvicorn", "server.echo:create_echo_app",
+                            "--factory", "--port", str(echo_port), "--workers", str(w),
+                            "--log-level", "warning", "--no-access-log"]  # fmt: skip
+                    with _serve(api, api_port, tmp / "api.log") as api_base, \
+                            _serve(echo, echo_port, tmp / "echo.log") as echo_base:  # fmt: skip
+                        for c in clients:
+                            trial = _load(api_base, "trial", c, seconds, tokens)
+                            bare = _load(echo_base, "echo", c, seconds, tokens)
+                            results.append({
+                                "engine": engine_name, "workers": w, "clients": c,
+                                "trial": trial, "echo": bare,
+                                "trial_rate_over_echo_rps": trial["trials_per_s"] / bare["rps"]
+                                if bare["rps"] else None,
+                            })  # fmt: skip
+    return {
+        "results": results,
+        "settings": {"seconds": seconds, "library_machines": 200, "training_rooms": 1000,
+                     "load_generator": "fleetrec.loadgen (httpx, one process)",
+                     "cores": os.cpu_count()},
+    }  # fmt: skip

@@ -12,22 +12,19 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
-import time
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-import httpx
 import numpy as np
 from sqlalchemy import Engine, insert
 
+from fleetrec.live import free_port, running, serve_command
 from server.db.engine import create_db_engine, sync_sequences
 from server.db.migrate import upgrade
 from server.db.models import Machine, Rating, Room
@@ -55,40 +52,6 @@ def seed_synthetic(engine: Engine, rooms: int = 1000, machines: int = 200, seed:
             for i in range(rooms) for j in range(machines)
         ])  # fmt: skip
         sync_sequences(conn)
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-@contextmanager
-def _serve(cmd: list[str], port: int, log: Path) -> Iterator[str]:
-    with log.open("ab") as out:
-        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            if proc.poll() is not None:
-                raise RuntimeError(f"{cmd[3]} exited; see {log}")
-            try:
-                if httpx.get(f"{base}/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"{cmd[3]} did not start; see {log}")
-            time.sleep(0.1)
-        yield base
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
 
 
 def _load(base: str, mode: str, clients: int, seconds: float, tokens: list[str]) -> dict[str, Any]:
@@ -139,14 +102,13 @@ def bench_server(
                               for i in range(n_tokens)]  # fmt: skip
                 engine.dispose()
                 for w in workers:
-                    api_port, echo_port = _port(), _port()
-                    api = [sys.executable, "-m", "fleetrec.cli", "serve", "--db", url, "--port",
-                           str(api_port), "--workers", str(w)]  # fmt: skip
+                    api_port, echo_port = free_port(), free_port()
+                    api = serve_command(url, api_port, w)
                     echo = [sys.executable, "-m", "uvicorn", "server.echo:create_echo_app",
                             "--factory", "--port", str(echo_port), "--workers", str(w),
                             "--log-level", "warning", "--no-access-log"]  # fmt: skip
-                    with _serve(api, api_port, tmp / "api.log") as api_base, \
-                            _serve(echo, echo_port, tmp / "echo.log") as echo_base:  # fmt: skip
+                    with running(api, api_port, tmp / "api.log") as api_base, \
+                            running(echo, echo_port, tmp / "echo.log") as echo_base:  # fmt: skip
                         for c in clients:
                             trial = _load(api_base, "trial", c, seconds, tokens)
                             bare = _load(echo_base, "echo", c, seconds, tokens)

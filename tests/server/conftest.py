@@ -2,48 +2,27 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-from sqlalchemy import Engine, insert
+from sqlalchemy import Engine
 
+from fleetrec.bench_server import seed_synthetic
 from server.app import create_app
-from server.db.engine import create_db_engine, sync_sequences
+from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
-from server.db.models import Machine, Rating, Room
 from server.services.tokens import create_token
 from server.settings import Settings
-from simulator.randmachine import random_machines
 
 N_TRAIN, N_MACHINES = 40, 10
 
 
-def seed_database(engine: Engine, seed: int = 0) -> np.ndarray:
-    """Training rooms with a low-rank R over a library of random machines; returns R."""
-    rng = np.random.default_rng(seed)
-    R = np.clip(rng.random((N_TRAIN, 2)) @ rng.random((2, N_MACHINES)) * 0.6 + 0.05, 0, 1)
-    with engine.begin() as conn:
-        conn.execute(insert(Room), [
-            {"id": i + 1, "name": f"train-{i:04d}", "split": "train", "origin": "generated",
-             "rows": 0, "cols": 0, "cell_m": 0.0254, "meta": "{}"} for i in range(N_TRAIN)
-        ])  # fmt: skip
-        docs = [m.to_json(indent=None) for m in random_machines(N_MACHINES, seed)]
-        conn.execute(insert(Machine), [
-            {"id": j + 1, "name": f"lib-{j:03d}", "doc": d, "in_library": True,
-             "sha256": hashlib.sha256(d.encode()).hexdigest()} for j, d in enumerate(docs)
-        ])  # fmt: skip
-        conn.execute(insert(Rating), [
-            {"room_id": i + 1, "machine_id": j + 1, "coverage": float(R[i, j]), "runs": 1,
-             "seed": 0}
-            for i in range(N_TRAIN) for j in range(N_MACHINES)
-        ])  # fmt: skip
-        sync_sequences(conn)
-    return R
+def seed_database(engine: Engine, seed: int = 0) -> None:
+    """Training rooms with a low-rank R over a small library of random machines."""
+    seed_synthetic(engine, rooms=N_TRAIN, machines=N_MACHINES, seed=seed)
 
 
 @dataclass

@@ -31,3 +31,29 @@ def test_ruff_format_is_clean() -> None:
 def test_mypy_is_clean() -> None:
     out = subprocess.run([_tool("mypy")], cwd=REPO, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+FORBIDDEN = {
+    "simulator": ("server", "robot_client", "fleetrec"),
+    "server": ("simulator", "robot_client", "fleetrec"),
+    "migrations": ("simulator", "robot_client", "fleetrec"),
+}
+
+
+def test_imports_flow_one_way() -> None:
+    """simulator and server import nothing of the other packages (ARCHITECTURE.md)."""
+    import ast
+
+    bad = []
+    for package, banned in FORBIDDEN.items():
+        for path in (REPO / package).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                names = []
+                if isinstance(node, ast.Import):
+                    names = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    names = [node.module]
+                bad += [
+                    f"{path.relative_to(REPO)}: {n}" for n in names if n.split(".")[0] in banned
+                ]
+    assert bad == []

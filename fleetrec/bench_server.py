@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -54,6 +55,30 @@ def seed_synthetic(engine: Engine, rooms: int = 1000, machines: int = 200, seed:
         sync_sequences(conn)
 
 
+WRK_SCRIPT = Path(__file__).with_name("lua") / "trial.lua"
+
+
+def _wrk(
+    base: str, mode: str, clients: int, seconds: float, token: str, rooms: int
+) -> dict[str, Any]:
+    env = {
+        **os.environ,
+        "FLEETREC_TOKEN": token,
+        "FLEETREC_ROOMS": str(rooms),
+        "FLEETREC_MODE": mode,
+    }
+    threads = min(clients, 2)
+    out = subprocess.run(
+        ["wrk", "-t", str(threads), "-c", str(clients), "-d", f"{max(1, round(seconds))}s",
+         "--timeout", "10s", "-s", str(WRK_SCRIPT), base],
+        capture_output=True, text=True, check=True, env=env,
+    )  # fmt: skip
+    line = next(ln for ln in out.stdout.splitlines() if ln.startswith("{"))
+    result: dict[str, Any] = json.loads(line)
+    result.update(mode=mode, clients=clients, generator="wrk")
+    return result
+
+
 def _load(base: str, mode: str, clients: int, seconds: float, tokens: list[str]) -> dict[str, Any]:
     out = subprocess.run(
         [sys.executable, "-m", "fleetrec.loadgen", "--base", base, "--mode", mode, "--clients",
@@ -85,11 +110,12 @@ def bench_server(
     *, seconds: float = 5.0, workers: tuple[int, ...] = (1, 2),
     clients: tuple[int, ...] = (1, 16, 64),
     engines: tuple[str, ...] = ("sqlite", "postgresql"),
-    pg_admin: str = "postgresql://postgres@127.0.0.1:5432/postgres",
+    pg_admin: str = "postgresql://postgres@127.0.0.1:5432/postgres", generator: str = "auto",
 ) -> dict[str, Any]:  # fmt: skip
     """Every (engine, workers, clients) for the trial and the echo; a JSON-ready dict."""
     results = []
     n_tokens = max(clients)
+    use_wrk = generator == "wrk" or (generator == "auto" and shutil.which("wrk") is not None)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         for engine_name in engines:
@@ -100,6 +126,9 @@ def bench_server(
                 with engine.begin() as conn:
                     tokens = [create_token(conn=conn, role="robot", room_names=[f"bench-{i}"])
                               for i in range(n_tokens)]  # fmt: skip
+                    fleet_token = create_token(
+                        conn=conn, role="robot", room_names=[f"bench-{i}" for i in range(n_tokens)]
+                    )
                 engine.dispose()
                 for w in workers:
                     api_port, echo_port = free_port(), free_port()
@@ -110,8 +139,12 @@ def bench_server(
                     with running(api, api_port, tmp / "api.log") as api_base, \
                             running(echo, echo_port, tmp / "echo.log") as echo_base:  # fmt: skip
                         for c in clients:
-                            trial = _load(api_base, "trial", c, seconds, tokens)
-                            bare = _load(echo_base, "echo", c, seconds, tokens)
+                            if use_wrk:
+                                trial = _wrk(api_base, "trial", c, seconds, fleet_token, c)
+                                bare = _wrk(echo_base, "echo", c, seconds, fleet_token, c)
+                            else:
+                                trial = _load(api_base, "trial", c, seconds, tokens)
+                                bare = _load(echo_base, "echo", c, seconds, tokens)
                             results.append({
                                 "engine": engine_name, "workers": w, "clients": c,
                                 "trial": trial, "echo": bare,
@@ -121,6 +154,7 @@ def bench_server(
     return {
         "results": results,
         "settings": {"seconds": seconds, "library_machines": 200, "training_rooms": 1000,
-                     "load_generator": "fleetrec.loadgen (httpx, one process)",
+                     "load_generator": "wrk (fleetrec/lua/trial.lua)" if use_wrk
+                     else "fleetrec.loadgen (httpx, one process)",
                      "cores": os.cpu_count()},
     }  # fmt: skip

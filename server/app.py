@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 from fastapi import FastAPI, Response
+from sqlalchemy.exc import SQLAlchemyError
+from sqlalchemy.pool import NullPool
 
 from server.db.engine import create_db_engine
 from server.deps import AppState, Caller, State, TokenCache
@@ -16,6 +20,13 @@ from server.routes import operators, robots
 from server.settings import Settings
 
 
+def _pool_for(url: str) -> dict[str, Any]:
+    """SQLite: one connection per process (more would only queue on its one write lock)."""
+    if url.startswith("sqlite"):
+        return {"pool_size": 1, "max_overflow": 0, "pool_timeout": 60}
+    return {"pool_size": 10, "max_overflow": 20}
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The app; ``settings`` default to the ``FLEETREC_*`` environment (uvicorn --factory)."""
     cfg = settings or Settings()
@@ -23,13 +34,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        engine = create_db_engine(cfg.database_url)
+        engine = create_db_engine(cfg.database_url, **_pool_for(cfg.database_url))
+        loader = create_db_engine(cfg.database_url, poolclass=NullPool)  # R's reloads, apart
         tokens = TokenCache(cfg.token_cache_s)
-        app.state.fleetrec = AppState(cfg, engine, LibraryCache(engine, cfg), metrics, tokens)
+        library = LibraryCache(loader, cfg)
+        app.state.fleetrec = AppState(cfg, engine, library, metrics, tokens)
+        with contextlib.suppress(SQLAlchemyError):
+            library.get()  # load R before the first request (a database not built yet: later)
         try:
             yield
         finally:
             engine.dispose()
+            loader.dispose()
 
     app = FastAPI(
         title="fleetrec",

@@ -71,25 +71,46 @@ def load_library(conn: Connection, settings: Settings) -> Library:
 
 
 class LibraryCache:
-    """One process's library, reloaded when older than the settings' TTL."""
+    """One process's library; once older than the settings' TTL it is reloaded in the background.
+
+    The first load happens on the first request; later reloads run on a thread of their own, on
+    a connection of their own, while requests go on with the library they have.
+    """
 
     def __init__(self, engine: Engine, settings: Settings) -> None:
         self.engine, self.settings = engine, settings
         self._lock = threading.Lock()
         self._library: Library | None = None
+        self._reloading = False
+
+    def _load(self) -> Library:
+        with self.engine.connect() as conn:
+            return load_library(conn, self.settings)
+
+    def _reload(self) -> None:
+        try:
+            self._library = self._load()
+        finally:
+            self._reloading = False
 
     def get(self) -> Library:
-        """The current library, reloading it if stale."""
+        """The current library (a stale one starts a reload and is still returned)."""
         lib = self._library
-        if lib is not None and time.monotonic() - lib.loaded_at < self.settings.library_ttl_s:
-            return lib
-        with self._lock:
-            lib = self._library
-            if lib is None or time.monotonic() - lib.loaded_at >= self.settings.library_ttl_s:
-                with self.engine.connect() as conn:
-                    lib = load_library(conn, self.settings)
-                self._library = lib
-            return lib
+        if lib is None:
+            with self._lock:
+                if self._library is None:
+                    self._library = self._load()
+                return self._library
+        if time.monotonic() - lib.loaded_at >= self.settings.library_ttl_s:
+            with self._lock:
+                start = not self._reloading
+                self._reloading = True
+            if start:
+                if self.settings.library_ttl_s <= 0:
+                    self._reload()  # no TTL: always current (tests)
+                    return self._library or lib
+                threading.Thread(target=self._reload, name="library-reload", daemon=True).start()
+        return lib
 
     def invalidate(self) -> None:
         """Forget the library (after an operator uploads machines)."""

@@ -27,7 +27,7 @@ def _server(args: argparse.Namespace) -> int:
     out = bench_server(
         seconds=args.seconds, workers=tuple(int(w) for w in args.workers.split(",")),
         clients=tuple(int(c) for c in args.clients.split(",")),
-        engines=tuple(args.engines.split(",")), pg_admin=args.pg,
+        engines=tuple(args.engines.split(",")), pg_admin=args.pg, generator=args.generator,
     )  # fmt: skip
     if args.json:
         print(json.dumps(out))
@@ -61,6 +61,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--pg", default="postgresql://postgres@127.0.0.1:5432/postgres",
         help="PostgreSQL server to create the benchmark database on",
+    )  # fmt: skip
+    p.add_argument(
+        "--generator", choices=("auto", "wrk", "python"), default="auto",
+        help="load generator: wrk if installed (Debian package wrk), else our Python one",
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=_server)

@@ -37,11 +37,11 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 
 
 def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
+    library = state.library.get()
     with state.engine.connect() as conn:
         room = get_room(conn=conn, name=name)
         trials = history(conn=conn, room_id=room.id)
         stats = measured(conn=conn, room_id=room.id)
-        library = state.library.get()
         h = room_history(conn=conn, room_id=room.id, library=library)
     strategy, _ = strategy_params(room, state.settings)
     best = max(stats, key=lambda s: (s[2], -s[0]), default=None)

@@ -34,10 +34,11 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 @router.post("/recommend", response_model=RecommendResponse, responses=ERRORS)
 def post_recommend(body: RecommendRequest, state: State, caller: Caller) -> RecommendResponse:
     """The next machine for a room, chosen by its strategy; the decision is stored first."""
+    library = state.library.get()
     with state.engine.connect() as conn:
         caller.require_room(get_room(conn=conn, name=body.room_id).id)
     out = recommend(
-        engine=state.engine, library=state.library.get(), settings=state.settings,
+        engine=state.engine, library=library, settings=state.settings,
         room_name=body.room_id, rng=np.random.default_rng(),
     )  # fmt: skip
     state.metrics.decisions.inc()

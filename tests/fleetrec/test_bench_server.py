@@ -11,7 +11,7 @@ from fleetrec.cli import main
 
 def test_bench_server_json(capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["bench", "server", "--seconds", "0.5", "--workers", "1", "--clients", "1,4",
-            "--engines", "sqlite", "--json"]  # fmt: skip
+            "--engines", "sqlite", "--generator", "python", "--json"]  # fmt: skip
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert [(r["engine"], r["workers"], r["clients"]) for r in out["results"]] == [

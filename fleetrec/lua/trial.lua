@@ -1,0 +1,64 @@
+-- wrk script: robots doing trials. Each thread rotates /recommend over the rooms bench-0 ..
+-- bench-(N-1) and reports every decision it gets back; done() prints one JSON line.
+-- Environment: FLEETREC_TOKEN (a robot token of those rooms), FLEETREC_ROOMS (N),
+-- FLEETREC_MODE ("trial" or "echo").
+local token = os.getenv("FLEETREC_TOKEN") or ""
+local rooms = tonumber(os.getenv("FLEETREC_ROOMS") or "1")
+local mode = os.getenv("FLEETREC_MODE") or "trial"
+local headers = {["Content-Type"] = "application/json", ["Authorization"] = "Bearer " .. token}
+local queue = {}
+local n = 0
+local threads = {}
+
+function setup(thread)
+  table.insert(threads, thread)
+end
+
+function init(args)
+  errors = 0
+  trials = 0
+end
+
+request = function()
+  if mode == "echo" then
+    return wrk.format("POST", "/echo", headers, '{"room_id": "bench-0", "coverage": 0.5}')
+  end
+  if #queue > 0 then
+    local d = table.remove(queue, 1)
+    return wrk.format("POST", "/report", headers,
+      '{"decision_id": "' .. d .. '", "coverage": ' .. string.format("%.4f", math.random()) .. '}')
+  end
+  n = n + 1
+  return wrk.format("POST", "/recommend", headers, '{"room_id": "bench-' .. (n % rooms) .. '"}')
+end
+
+response = function(status, hdrs, body)
+  if status >= 400 then
+    errors = errors + 1
+    return
+  end
+  if mode == "trial" then
+    if body:find('"strategy"', 1, true) then
+      local d = body:match('"decision_id":"([^"]+)"')
+      if d then table.insert(queue, d) end
+    elseif status == 201 then
+      trials = trials + 1
+    end
+  end
+end
+
+done = function(summary, latency, requests)
+  local errs, tr = 0, 0
+  for _, t in ipairs(threads) do
+    errs = errs + (t:get("errors") or 0)
+    tr = tr + (t:get("trials") or 0)
+  end
+  local secs = summary.duration / 1e6
+  io.write(string.format(
+    '{"requests": %d, "trials": %d, "errors": %d, "socket_errors": %d, "seconds": %.3f, ' ..
+    '"rps": %.1f, "trials_per_s": %.1f, "p50_ms": %.3f, "p99_ms": %.3f}\n',
+    summary.requests, tr, errs + summary.errors.status,
+    summary.errors.connect + summary.errors.read + summary.errors.write + summary.errors.timeout,
+    secs, summary.requests / secs, tr / secs, latency:percentile(50) / 1000,
+    latency:percentile(99) / 1000))
+end

@@ -2,7 +2,8 @@
 
 R holds the build's ratings of the training rooms and, once a fleet room has measured at least
 ``fleet_join_min`` machines, that room's measured means as a partial row: the database learns
-from its fleet. A server process keeps one ``Library`` and reloads it after ``library_ttl_s``.
+from its fleet. A server process reads the training part once and rebuilds R with the fleet's
+part, in the background, once its library is older than ``library_ttl_s``.
 """
 
 from __future__ import annotations
@@ -32,8 +33,17 @@ class Library:
     loaded_at: float
 
 
-def load_library(conn: Connection, settings: Settings) -> Library:
-    """Read the library, the training ratings and the fleet rooms' means into a predictor."""
+@dataclass(frozen=True)
+class TrainingMatrix:
+    """The build's part of R: library machine ids and the training rooms' ratings (fixed)."""
+
+    machine_ids: tuple[int, ...]
+    column: dict[int, int]
+    R: npt.NDArray[np.float64]
+
+
+def load_training(conn: Connection) -> TrainingMatrix:
+    """The library and the training ratings, as the build stored them."""
     ids = tuple(
         int(i)
         for i in conn.execute(
@@ -41,15 +51,30 @@ def load_library(conn: Connection, settings: Settings) -> Library:
         ).scalars()
     )
     column = {m: j for j, m in enumerate(ids)}
-    rows: dict[int, dict[int, float]] = {}
+    rooms = [
+        int(r)
+        for r in conn.execute(select(Room.id).where(Room.split == "train").order_by(Room.id))
+        .scalars()
+    ]  # fmt: skip
+    row = {r: a for a, r in enumerate(rooms)}
+    R = np.full((len(rooms), len(ids)), np.nan)
     q = (
         select(Rating.room_id, Rating.machine_id, Rating.coverage)
         .join(Room, Room.id == Rating.room_id)
         .where(Room.split == "train")
     )
     for room_id, machine_id, cov in conn.execute(q):
-        if machine_id in column:
-            rows.setdefault(int(room_id), {})[int(machine_id)] = float(cov)
+        j = column.get(int(machine_id))
+        if j is not None:
+            R[row[int(room_id)], j] = cov
+    return TrainingMatrix(ids, column, R)
+
+
+def load_library(
+    conn: Connection, settings: Settings, training: TrainingMatrix | None = None
+) -> Library:
+    """R = the training ratings and the means of fleet rooms that measured enough machines."""
+    train = training if training is not None else load_training(conn)
     fleet: dict[int, dict[int, float]] = {}
     means = (
         select(Trial.room_id, Trial.machine_id, func.avg(Trial.coverage))
@@ -58,16 +83,18 @@ def load_library(conn: Connection, settings: Settings) -> Library:
         .group_by(Trial.room_id, Trial.machine_id)
     )
     for room_id, machine_id, mean in conn.execute(means):
-        if machine_id in column:
+        if int(machine_id) in train.column:
             fleet.setdefault(int(room_id), {})[int(machine_id)] = float(mean)
-    joined = {r: m for r, m in fleet.items() if len(m) >= settings.fleet_join_min}
-    all_rows = list(rows.values()) + list(joined.values())
-    R = np.full((max(1, len(all_rows)), max(1, len(ids))), np.nan)
-    for a, cells in enumerate(all_rows):
+    joined = [m for m in fleet.values() if len(m) >= settings.fleet_join_min]
+    extra = np.full((len(joined), len(train.machine_ids)), np.nan)
+    for a, cells in enumerate(joined):
         for m, v in cells.items():
-            R[a, column[m]] = v
+            extra[a, train.column[m]] = v
+    R = np.vstack([train.R, extra]) if joined else train.R
+    if R.size == 0:
+        R = np.full((1, max(1, len(train.machine_ids))), np.nan)
     predictor = KnnPredictor(R, settings.knn_k, settings.min_overlap, scale=settings.scale_rooms)
-    return Library(ids, column, R, predictor, len(joined), time.monotonic())
+    return Library(train.machine_ids, train.column, R, predictor, len(joined), time.monotonic())
 
 
 class LibraryCache:
@@ -81,11 +108,14 @@ class LibraryCache:
         self.engine, self.settings = engine, settings
         self._lock = threading.Lock()
         self._library: Library | None = None
+        self._training: TrainingMatrix | None = None
         self._reloading = False
 
     def _load(self) -> Library:
         with self.engine.connect() as conn:
-            return load_library(conn, self.settings)
+            if self._training is None:  # the build's ratings do not change: read them once
+                self._training = load_training(conn)
+            return load_library(conn, self.settings, self._training)
 
     def _reload(self) -> None:
         try:
@@ -113,5 +143,6 @@ class LibraryCache:
         return lib
 
     def invalidate(self) -> None:
-        """Forget the library (after an operator uploads machines)."""
+        """Forget the library and the training matrix (after an operator uploads machines)."""
         self._library = None
+        self._training = None

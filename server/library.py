@@ -39,7 +39,9 @@ class TrainingMatrix:
 
     machine_ids: tuple[int, ...]
     column: dict[int, int]
+    room_ids: tuple[int, ...]
     R: npt.NDArray[np.float64]
+    """Training rooms (rows, in ``room_ids`` order) x library machines; NaN where missing."""
 
 
 def load_training(conn: Connection) -> TrainingMatrix:
@@ -67,7 +69,7 @@ def load_training(conn: Connection) -> TrainingMatrix:
         j = column.get(int(machine_id))
         if j is not None:
             R[row[int(room_id)], j] = cov
-    return TrainingMatrix(ids, column, R)
+    return TrainingMatrix(ids, column, tuple(rooms), R)
 
 
 def load_library(

@@ -10,7 +10,8 @@ from sqlalchemy import Engine, select
 
 from fleetrec.build import store
 from fleetrec.build.params import BuildParams
-from server.db.models import BankRun, Machine, Rating, Room
+from server.db.models import BankRun, Machine, Room
+from server.library import load_training
 
 
 class ExperimentDataError(ValueError):
@@ -47,11 +48,8 @@ def load_experiment_data(engine: Engine, test_rooms: int | None = None) -> Exper
         lib = conn.execute(
             select(Machine.id, Machine.doc).where(Machine.in_library.is_(True)).order_by(Machine.id)
         ).all()
-        train = (
-            conn.execute(select(Room.id).where(Room.split == "train").order_by(Room.id))
-            .scalars()
-            .all()
-        )
+        training = load_training(conn)
+        train = training.room_ids
         tests = conn.execute(
             select(Room.id, Room.name).where(Room.split == "test").order_by(Room.id)
         ).all()
@@ -59,17 +57,8 @@ def load_experiment_data(engine: Engine, test_rooms: int | None = None) -> Exper
             raise ExperimentDataError("the build is incomplete: no library, training or test rooms")
         if test_rooms is not None:
             tests = tests[:test_rooms]
-        m_index = {int(m): b for b, (m, _) in enumerate(lib)}
-        r_index = {int(r): a for a, r in enumerate(train)}
-        R = np.full((len(train), len(lib)), np.nan)
-        q = (
-            select(Rating.room_id, Rating.machine_id, Rating.coverage)
-            .join(Room, Room.id == Rating.room_id)
-            .where(Room.split == "train")
-        )
-        for room_id, machine_id, cov in conn.execute(q):
-            if machine_id in m_index:
-                R[r_index[room_id], m_index[machine_id]] = cov
+        m_index = training.column
+        R = training.R
         t_index = {int(r): a for a, (r, _) in enumerate(tests)}
         bank = np.full((len(tests), len(lib), max(params.bank_runs, 1)), np.nan)
         q2 = select(BankRun.room_id, BankRun.machine_id, BankRun.rep, BankRun.coverage).where(

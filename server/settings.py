@@ -23,12 +23,14 @@ class Settings(BaseSettings):
     )
     strategy: str = Field("neo", description="strategy of a room no operator has set one for")
     knn_k: int = Field(50, ge=1, description="neighbours of the kNN recommender")
-    min_overlap: int = Field(1, ge=1, description="machines a neighbour must share with the room")
+    min_overlap: int = Field(
+        10, ge=1, description="machines a neighbour must share with the room (docs/results/fleet)"
+    )
     exploration_c: float = Field(0.0, ge=0, description="exploration scale c of the bandits")
     noise_floor: float = Field(0.024, gt=0, description="floor under a machine's run variance")
     scale_rooms: bool = Field(True, description="bring rooms outside R's level range to it")
     fleet_join_min: int = Field(
-        5, ge=1, description="measured machines after which a fleet room joins R"
+        30, ge=1, description="measured machines after which a fleet room joins R"
     )
     token_cache_s: float = Field(
         30.0, ge=0, description="seconds a server trusts a token it has checked (revocation lag)"

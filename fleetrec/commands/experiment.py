@@ -65,8 +65,35 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fleet_learning(args: argparse.Namespace) -> int:
+    from fleetrec.experiment.data import load_experiment_data
+    from fleetrec.experiment.fleet_learning import fleet_learning
+
+    engine = create_db_engine(str(args.db or Settings().database_url))
+    try:
+        data = load_experiment_data(engine, args.test_rooms)
+    finally:
+        engine.dispose()
+    params = {"c": args.c, "noise_floor": args.noise_floor}
+    result = fleet_learning(
+        data, strategy=args.strategy, params=params, k=args.k, min_overlap=args.min_overlap,
+        trials=args.trials, join_min=args.join_min, seed=args.seed, progress=not args.quiet,
+    )  # fmt: skip
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=1))
+    h = result["by_half"]
+    test = next(t for t in result["paired_tests_second_half"])
+    print(f"{result['joined']} of {result['rooms']} rooms joined R")
+    print(f"{'rooms':<14}{'fixed R':>9}{'learning R':>12}")
+    for half in ("first_half", "second_half"):
+        print(f"{half:<14}{h[half]['fixed']:>9.4f}{h[half]['learning']:>12.4f}")
+    ratio = 1 / test["ratio"]
+    print(f"second half: learning / fixed = {ratio:.3f}, paired t p = {test['t_pvalue']:.2g}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    """Add ``evaluate``."""
+    """Add ``evaluate`` and ``fleet-learning``."""
     from fleetrec.experiment.evaluate import DEFAULT_STRATEGIES
 
     p = sub.add_parser(
@@ -135,3 +162,27 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_evaluate)
+
+    p = sub.add_parser(
+        "fleet-learning",
+        help="regret of later rooms when the fleet's rooms join R, against a fixed R",
+    )
+    p.add_argument(
+        "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
+    )
+    p.add_argument("--strategy", default="neo", help="strategy of every room (default: neo)")
+    p.add_argument("--trials", type=int, default=300, help="trials per room (default: 300)")
+    p.add_argument("--test-rooms", type=int, default=None, help="the first N test rooms, in order")
+    p.add_argument(
+        "--join-min", type=int, default=30, help="measured machines to join R (default: 30)"
+    )
+    p.add_argument(
+        "--min-overlap", type=int, default=10, help="machines a neighbour must share (default: 10)"
+    )
+    p.add_argument("--k", type=int, default=50, help="neighbours (default: 50)")
+    p.add_argument("--c", type=float, default=0.0, help="exploration scale (default: 0)")
+    p.add_argument("--noise-floor", type=float, default=0.024, help="noise floor (default: 0.024)")
+    p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
+    p.add_argument("--json", metavar="OUT.json", default=None, help="write the result document")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_fleet_learning)

@@ -153,3 +153,21 @@ def test_evaluate_refuses_an_empty_database(
     assert main(["db", "upgrade", "--db", url]) == 0
     assert main(["evaluate", "--db", url, "--quiet"]) == 2
     assert "no build" in capsys.readouterr().err
+
+
+def test_fleet_learning_runs_both_arms_on_the_same_rooms(built: str) -> None:
+    from fleetrec.experiment.data import load_experiment_data
+    from fleetrec.experiment.fleet_learning import fleet_learning
+
+    engine = create_db_engine(built)
+    data = load_experiment_data(engine)
+    engine.dispose()
+    kw = {"params": {"c": 0.01, "noise_floor": 0.02}, "k": 5, "trials": 15, "progress": False}
+    never = fleet_learning(data, join_min=999, **kw)
+    assert never["joined"] == 0
+    # nobody joins: the learning arm is the fixed arm, room for room
+    assert never["arms"]["learning"]["curve"] == never["arms"]["fixed"]["curve"]
+    always = fleet_learning(data, join_min=1, **kw)
+    assert always["joined"] == data.bank.shape[0]
+    assert always["arms"]["fixed"]["curve"] == never["arms"]["fixed"]["curve"]
+    assert set(always["by_half"]) == {"first_half", "second_half"}

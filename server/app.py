@@ -8,6 +8,7 @@ from contextlib import asynccontextmanager
 from typing import Any
 
 from fastapi import FastAPI, Response
+from sqlalchemy import text
 from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.pool import NullPool
 
@@ -61,8 +62,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.get("/health", tags=["service"])
     def health(state: State) -> dict[str, str]:
         """Alive, and the database answers."""
-        from sqlalchemy import text
-
         with state.engine.connect() as conn:
             conn.execute(text("SELECT 1"))
         return {"status": "ok"}

@@ -10,14 +10,17 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from sqlalchemy import Connection, Engine, func, select
 
 from server.db.models import Machine, Rating, Room, Trial
+from server.recommend.base import Strategy
 from server.recommend.knn import KnnPredictor
+from server.recommend.strategies import make_strategy
 from server.settings import Settings
 
 
@@ -31,6 +34,17 @@ class Library:
     predictor: KnnPredictor
     fleet_rows: int
     loaded_at: float
+    _strategies: dict[tuple[str, tuple[tuple[str, float], ...]], Strategy[Any]] = field(
+        default_factory=dict, repr=False, compare=False
+    )
+
+    def strategy(self, name: str, params: dict[str, float]) -> Strategy[Any]:
+        """The strategy ``name`` with ``params`` on this R, built once (it keeps no state)."""
+        key = (name, tuple(sorted(params.items())))
+        built = self._strategies.get(key)
+        if built is None:
+            built = self._strategies[key] = make_strategy(name, self.predictor, **params)
+        return built
 
 
 @dataclass(frozen=True)

@@ -40,10 +40,8 @@ def footprint_offsets(
                 gained = [(dy, dx) for dy, dx in cells if (dy + my, dx + mx) not in disk_set]
                 edge.extend(dy * width + dx for dy, dx in gained)
             ptr.append(len(edge))
-    for arr in (disk,):
-        arr.setflags(write=False)
     e = np.array(edge, np.int64)
     p = np.array(ptr, np.int64)
-    e.setflags(write=False)
-    p.setflags(write=False)
+    for arr in (disk, e, p):  # cached and shared: nobody may write to them
+        arr.setflags(write=False)
     return disk, p, e

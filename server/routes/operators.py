@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from typing import Annotated, Any
 
 import numpy as np
@@ -12,6 +13,7 @@ from sqlalchemy import func, select
 
 from server.db.models import Decision, Machine, Rating, Room, Trial
 from server.deps import Caller, State
+from server.errors import InvalidError
 from server.schemas import (
     MAX_ID,
     ErrorBody,
@@ -174,7 +176,6 @@ def list_ratings(
         w.writerow(keys)
         w.writerows(rows)
         return Response(buf.getvalue(), media_type="text/csv")
-    import json
 
     return Response(
         json.dumps([dict(zip(keys, r, strict=True)) for r in rows]), media_type="application/json"
@@ -205,8 +206,6 @@ def post_token(body: TokenCreate, state: State, caller: Caller) -> TokenRead:
     """Create a token (a robot token for unknown rooms registers them)."""
     caller.require_operator()
     if body.role == "robot" and not body.room_ids:
-        from server.errors import InvalidError
-
         raise InvalidError("a robot token needs room_ids")
     with state.engine.begin() as conn:
         token = create_token(conn=conn, role=body.role, room_names=body.room_ids, label=body.label)

@@ -17,7 +17,7 @@ from server.db.models import Decision, Trial
 from server.errors import ConflictError, InvalidError
 from server.library import Library
 from server.recommend.state import RoomHistory
-from server.recommend.strategies import make_strategy
+from server.recommend.strategies import STRATEGIES
 from server.schemas import RecommendResponse
 from server.services.rooms import RoomRow, get_room
 from server.settings import Settings
@@ -47,8 +47,6 @@ def strategy_params(room: RoomRow, settings: Settings) -> tuple[str, dict[str, f
     """The room's strategy and its parameters (the settings' defaults under the room's own)."""
     name = room.strategy or settings.strategy
     defaults: dict[str, float] = {"c": settings.exploration_c, "noise_floor": settings.noise_floor}
-    from server.recommend.strategies import STRATEGIES
-
     fields = getattr(STRATEGIES[name].params_type, "__dataclass_fields__", {})
     params = {k: v for k, v in defaults.items() if k in fields}
     params.update(room.params)
@@ -66,7 +64,7 @@ def recommend(
         with engine.begin() as conn:
             room = get_room(conn=conn, name=room_name)
             name, params = strategy_params(room, settings)
-            strategy = make_strategy(name, library.predictor, **params)
+            strategy = library.strategy(name, params)
             h = room_history(conn=conn, room_id=room.id, library=library)
             choice = strategy.choose(h, rng)
             trial = 1 + int(

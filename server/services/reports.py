@@ -7,16 +7,15 @@ from typing import Any
 from sqlalchemy import Connection, insert, select
 from sqlalchemy.exc import IntegrityError
 
-from server.db.models import Decision, Machine, Trial
+from server.db.models import Decision, Machine, Room, Trial
 from server.errors import ConflictError, NotFoundError
 from server.schemas import ReportCreate, TrialRead
-from server.services.rooms import get_room, get_room_by_id
+from server.services.rooms import get_room
 from server.services.tokens import Principal
 
 
-def _read(conn: Connection, row: Any) -> TrialRead:
-    room = get_room_by_id(conn=conn, room_id=int(row.room_id))
-    return TrialRead(trial_id=int(row.id), room_id=room.name, machine_id=int(row.machine_id),
+def _read(row: Any) -> TrialRead:
+    return TrialRead(trial_id=int(row.id), room_id=row.room_name, machine_id=int(row.machine_id),
                      coverage=float(row.coverage), decision_id=row.decision_id,
                      report_id=row.report_id)  # fmt: skip
 
@@ -28,6 +27,7 @@ _TRIAL = (
     Trial.coverage,
     Trial.decision_id,
     Trial.report_id,
+    Room.name.label("room_name"),
 )
 
 
@@ -43,7 +43,11 @@ def record_report(
             raise NotFoundError(f"no decision {report.decision_id!r}")
         principal.require_room(int(d.room_id))
         room_id, machine_id = int(d.room_id), int(d.machine_id)
-        existing = select(*_TRIAL).where(Trial.decision_id == report.decision_id)
+        existing = (
+            select(*_TRIAL)
+            .join(Room, Room.id == Trial.room_id)
+            .where(Trial.decision_id == report.decision_id)
+        )
         values: dict[str, str | None] = {"decision_id": report.decision_id}
     else:
         assert report.room_id is not None
@@ -53,8 +57,10 @@ def record_report(
         if conn.execute(select(Machine.id).where(Machine.id == report.machine_id)).first() is None:
             raise NotFoundError(f"no machine {report.machine_id}")
         room_id, machine_id = room.id, report.machine_id
-        existing = select(*_TRIAL).where(
-            Trial.room_id == room_id, Trial.report_id == report.report_id
+        existing = (
+            select(*_TRIAL)
+            .join(Room, Room.id == Trial.room_id)
+            .where(Trial.room_id == room_id, Trial.report_id == report.report_id)
         )
         values = {"report_id": report.report_id}
     for _ in range(2):
@@ -64,7 +70,7 @@ def record_report(
                 raise ConflictError(
                     "this run was already reported with another coverage or machine"
                 )
-            return _read(conn, old), False
+            return _read(old), False
         try:
             with conn.begin_nested():
                 conn.execute(
@@ -74,5 +80,5 @@ def record_report(
         except IntegrityError:
             continue  # the same report arrived twice at once: read the one stored
         row = conn.execute(existing).first()
-        return _read(conn, row), True
+        return _read(row), True
     raise ConflictError("could not store the report")

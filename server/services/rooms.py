@@ -43,14 +43,6 @@ def get_room(*, conn: Connection, name: str) -> RoomRow:
     return _row(r)
 
 
-def get_room_by_id(*, conn: Connection, room_id: int) -> RoomRow:
-    """The room with id ``room_id``, or 404."""
-    r = conn.execute(select(*_COLUMNS).where(Room.id == room_id)).first()
-    if r is None:
-        raise NotFoundError(f"no room with id {room_id}")
-    return _row(r)
-
-
 def create_room(
     *, conn: Connection, name: str, strategy: str | None = None, meta: dict[str, Any] | None = None
 ) -> RoomRow:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -61,8 +60,3 @@ def world(db_url: str) -> Iterator[World]:
     with TestClient(create_app(settings)) as client:
         yield World(client, engine, operator, robot)
     engine.dispose()
-
-
-def body(r: object) -> dict[str, object]:
-    """The JSON of a response."""
-    return json.loads(r.content)  # type: ignore[attr-defined, no-any-return]

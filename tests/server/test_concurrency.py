@@ -9,12 +9,12 @@ from pathlib import Path
 import httpx
 from sqlalchemy import func, select
 
+from fleetrec.live import live_server
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.db.models import Decision, Room, Trial
 from server.services.tokens import create_token
 from tests.server.conftest import seed_database
-from tests.server.live import live_server
 
 ROOMS = ["busy", "a", "b", "c"]
 ROBOTS_PER_ROOM = {"busy": 12, "a": 3, "b": 3, "c": 3}

@@ -9,11 +9,11 @@ import pytest
 import schemathesis
 from hypothesis import HealthCheck, given, settings
 
+from fleetrec.live import live_server
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.services.tokens import create_token
 from tests.server.conftest import seed_database
-from tests.server.live import live_server
 
 
 @pytest.fixture(scope="module")

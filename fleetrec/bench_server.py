@@ -111,6 +111,7 @@ def bench_server(
     clients: tuple[int, ...] = (1, 16, 64),
     engines: tuple[str, ...] = ("sqlite", "postgresql"),
     pg_admin: str = "postgresql://postgres@127.0.0.1:5432/postgres", generator: str = "auto",
+    loop: str = "asyncio",
 ) -> dict[str, Any]:  # fmt: skip
     """Every (engine, workers, clients) for the trial and the echo; a JSON-ready dict."""
     results = []
@@ -132,10 +133,10 @@ def bench_server(
                 engine.dispose()
                 for w in workers:
                     api_port, echo_port = free_port(), free_port()
-                    api = serve_command(url, api_port, w)
+                    api = serve_command(url, api_port, w, loop)
                     echo = [sys.executable, "-m", "uvicorn", "server.echo:create_echo_app",
-                            "--factory", "--port", str(echo_port), "--workers", str(w),
-                            "--log-level", "warning", "--no-access-log"]  # fmt: skip
+                            "--factory", "--port", str(echo_port), "--workers", str(w), "--loop",
+                            loop, "--log-level", "warning", "--no-access-log"]  # fmt: skip
                     with running(api, api_port, tmp / "api.log") as api_base, \
                             running(echo, echo_port, tmp / "echo.log") as echo_base:  # fmt: skip
                         for c in clients:
@@ -156,5 +157,5 @@ def bench_server(
         "settings": {"seconds": seconds, "library_machines": 200, "training_rooms": 1000,
                      "load_generator": "wrk (fleetrec/lua/trial.lua)" if use_wrk
                      else "fleetrec.loadgen (httpx, one process)",
-                     "cores": os.cpu_count()},
+                     "cores": os.cpu_count(), "loop": loop},
     }  # fmt: skip

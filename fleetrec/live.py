@@ -55,10 +55,10 @@ def running(
                 proc.wait()
 
 
-def serve_command(db_url: str, port: int, workers: int = 1) -> list[str]:
+def serve_command(db_url: str, port: int, workers: int = 1, loop: str = "asyncio") -> list[str]:
     """``fleetrec serve`` of a database on a port."""
     return [sys.executable, "-m", "fleetrec.cli", "serve", "--db", db_url, "--port", str(port),
-            "--workers", str(workers)]  # fmt: skip
+            "--workers", str(workers), "--loop", loop]  # fmt: skip
 
 
 @contextmanager

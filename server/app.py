@@ -18,14 +18,19 @@ from server.errors import install_error_handlers
 from server.library import LibraryCache
 from server.metrics import Metrics, install_metrics
 from server.routes import operators, robots
+from server.services.decisions import warm_up
 from server.settings import Settings
 
 
 def _pool_for(url: str) -> dict[str, Any]:
-    """SQLite: one connection per process (more would only queue on its one write lock)."""
+    """SQLite: one connection per process (more would only queue on its one write lock).
+
+    PostgreSQL: no ping before each checkout (a round trip per request); a connection that broke
+    (a database restart) fails its request with a 503, which robots retry, and is replaced.
+    """
     if url.startswith("sqlite"):
         return {"pool_size": 1, "max_overflow": 0, "pool_timeout": 60}
-    return {"pool_size": 10, "max_overflow": 20}
+    return {"pool_size": 10, "max_overflow": 20, "pool_pre_ping": False}
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -40,8 +45,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         tokens = TokenCache(cfg.token_cache_s)
         library = LibraryCache(loader, cfg)
         app.state.fleetrec = AppState(cfg, engine, library, metrics, tokens)
-        with contextlib.suppress(SQLAlchemyError):
-            library.get()  # load R before the first request (a database not built yet: later)
+        with contextlib.suppress(SQLAlchemyError):  # a database not built yet: on first use
+            warm_up(library.get(), cfg)  # R and the kNN's kernels, before the first request
         try:
             yield
         finally:

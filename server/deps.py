@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated
 
 from fastapi import Depends, Header, Request
@@ -11,6 +11,7 @@ from sqlalchemy import Engine
 
 from server.library import LibraryCache
 from server.metrics import Metrics
+from server.services.rooms import RoomNames
 from server.services.tokens import Principal, authenticate
 from server.settings import Settings
 
@@ -49,9 +50,10 @@ class AppState:
     library: LibraryCache
     metrics: Metrics
     tokens: TokenCache
+    names: RoomNames = field(default_factory=RoomNames)
 
 
-def get_state(request: Request) -> AppState:
+async def get_state(request: Request) -> AppState:
     """The app's state."""
     state: AppState = request.app.state.fleetrec
     return state
@@ -60,8 +62,14 @@ def get_state(request: Request) -> AppState:
 State = Annotated[AppState, Depends(get_state)]
 
 
-def get_principal(state: State, authorization: Annotated[str | None, Header()] = None) -> Principal:
-    """The caller, from its bearer token (401 without a valid one); known tokens are cached."""
+async def get_principal(
+    state: State, authorization: Annotated[str | None, Header()] = None
+) -> Principal:
+    """The caller, from its bearer token (401 without a valid one); known tokens are cached.
+
+    A coroutine, so that FastAPI does not send it to the thread pool: a hit costs a dict look-up
+    and a miss one indexed query, which may as well run on the event loop.
+    """
     hit = state.tokens.get(authorization)
     if hit is not None:
         return hit

@@ -10,6 +10,7 @@ from typing import ClassVar
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 
@@ -80,3 +81,14 @@ def install_error_handlers(app: FastAPI) -> None:
             exc.status_code, "http_error"
         )
         return _body(str(exc.detail), code, exc.status_code)
+
+    @app.exception_handler(OperationalError)
+    async def _unavailable(_: Request, exc: OperationalError) -> JSONResponse:
+        # the database is down, restarting or locked: the client retries (a report is idempotent,
+        # so a retry of one that did reach the database stores nothing twice); a broken
+        # connection is dropped from the pool, and the next request opens a new one
+        response = _body(
+            f"the database is unavailable, retry: {type(exc.orig).__name__}", "unavailable", 503
+        )
+        response.headers["Retry-After"] = "1"
+        return response

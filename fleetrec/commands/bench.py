@@ -28,6 +28,7 @@ def _server(args: argparse.Namespace) -> int:
         seconds=args.seconds, workers=tuple(int(w) for w in args.workers.split(",")),
         clients=tuple(int(c) for c in args.clients.split(",")),
         engines=tuple(args.engines.split(",")), pg_admin=args.pg, generator=args.generator,
+        loop=args.loop,
     )  # fmt: skip
     if args.json:
         print(json.dumps(out))
@@ -65,6 +66,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--generator", choices=("auto", "wrk", "python"), default="auto",
         help="load generator: wrk if installed (Debian package wrk), else our Python one",
+    )  # fmt: skip
+    p.add_argument(
+        "--loop", choices=("asyncio", "uvloop"), default="asyncio",
+        help="uvicorn event loop of both servers (default: asyncio, as fleetrec serve)",
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=_server)

@@ -25,7 +25,7 @@ def _serve(args: argparse.Namespace) -> int:
     os.environ["FLEETREC_DATABASE_URL"] = url  # the workers build their Settings from it
     uvicorn.run(
         "server.app:create_app", factory=True, host=args.host, port=args.port,
-        workers=args.workers, log_level=args.log_level, access_log=False,
+        workers=args.workers, log_level=args.log_level, access_log=False, loop=args.loop,
     )  # fmt: skip
     return 0
 
@@ -52,6 +52,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--port", type=int, default=8000, help="port (default: 8000)")
     p.add_argument("--workers", type=int, default=1, help="server processes (default: 1)")
     p.add_argument("--log-level", default="warning", help="uvicorn log level (default: warning)")
+    p.add_argument(
+        "--loop",
+        choices=("asyncio", "uvloop", "auto"),
+        default="asyncio",
+        help="event loop (default: asyncio, which serves the queue fairly under load; uvloop is "
+        "faster per request but lets a busy worker starve some requests)",
+    )
     p.set_defaults(run=_serve)
     group = sub.add_parser("tokens", help="bearer tokens")
     ts = group.add_subparsers(dest="tokens_command", required=True, metavar="ACTION")

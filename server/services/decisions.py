@@ -1,38 +1,33 @@
 """``POST /recommend``: the room's strategy chooses from its whole history; stored, then returned.
 
-Concurrency: a decision takes the next trial number of its room under the unique constraint
-(room, trial); two robots of one room deciding at once collide there and the later one decides
-again on the history as it now stands, so every decision is made from a consistent history.
+The hot path costs two round trips to the database, both outside any explicit transaction: one
+statement reads the room, its last trial number and its history summed per machine (one snapshot,
+so a consistent history), one inserts the decision with the next trial number. Two robots of one
+room deciding at once collide on the unique constraint (room, trial); the later one reads again
+and decides on the history as it now stands.
 """
 
 from __future__ import annotations
 
 import uuid
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
-from sqlalchemy import Connection, Engine, bindparam, func, insert, select
+from sqlalchemy import Connection, Engine, bindparam, func, insert, select, true
 from sqlalchemy.exc import IntegrityError
 
-from server.db.models import Decision, Trial
-from server.errors import ConflictError, InvalidError
+from server.db.models import Decision, Room, Trial
+from server.errors import ConflictError, InvalidError, NotFoundError
 from server.library import Library
 from server.recommend.state import RoomHistory
 from server.recommend.strategies import STRATEGIES
 from server.schemas import RecommendResponse
-from server.services.rooms import RoomRow, get_room
+from server.services.rooms import RoomRow, room_row
+from server.services.tokens import Principal
 from server.settings import Settings
 
 RETRIES = 20
-
-
-def room_history(*, conn: Connection, room_id: int, library: Library) -> RoomHistory:
-    """The room's trials of library machines as a ``RoomHistory`` (summed in SQL)."""
-    rows = conn.execute(_SUMS, {"room_id": room_id})
-    return RoomHistory.from_sums(
-        len(library.machine_ids),
-        ((library.column[m], n, s, ss) for m, n, s, ss in rows if m in library.column),
-    )
-
 
 _SUMS = (
     select(Trial.machine_id, func.count(), func.sum(Trial.coverage),
@@ -41,6 +36,46 @@ _SUMS = (
     .group_by(Trial.machine_id)
 )  # fmt: skip
 """Per machine of a room: count, sum and sum of squares of its coverages (built once)."""
+
+_LAST_TRIAL = (
+    select(func.coalesce(func.max(Decision.trial), 0))
+    .where(Decision.room_id == Room.id)
+    .scalar_subquery()
+)
+_ROOM_ID = select(Room.id).where(Room.name == bindparam("name")).scalar_subquery()
+_sums = (
+    select(Trial.machine_id, func.count().label("n"), func.sum(Trial.coverage).label("s"),
+           func.sum(Trial.coverage * Trial.coverage).label("ss"))
+    .where(Trial.room_id == _ROOM_ID)
+    .group_by(Trial.machine_id)
+    .subquery()
+)  # fmt: skip
+_STATE = (
+    select(Room.id, Room.name, Room.split, Room.origin, Room.strategy, Room.meta,
+           _LAST_TRIAL.label("last_trial"), _sums.c.machine_id, _sums.c.n, _sums.c.s, _sums.c.ss)
+    .outerjoin(_sums, true())
+    .where(Room.name == bindparam("name"))
+)  # fmt: skip
+"""A room, its last trial number and its history per machine, in one statement (built once)."""
+
+_INSERT = insert(Decision).values(
+    id=bindparam("id"), room_id=bindparam("room_id"), machine_id=bindparam("machine_id"),
+    trial=bindparam("trial"), strategy=bindparam("strategy"),
+    predicted_coverage=bindparam("predicted_coverage"), score=bindparam("score"),
+)  # fmt: skip
+
+
+def room_history(*, conn: Connection, room_id: int, library: Library) -> RoomHistory:
+    """The room's trials of library machines as a ``RoomHistory`` (summed in SQL)."""
+    rows = conn.execute(_SUMS, {"room_id": room_id})
+    return _history(library, ((m, n, s, ss) for m, n, s, ss in rows))
+
+
+def _history(library: Library, rows: Any) -> RoomHistory:
+    return RoomHistory.from_sums(
+        len(library.machine_ids),
+        ((library.column[m], n, s, ss) for m, n, s, ss in rows if m in library.column),
+    )
 
 
 def strategy_params(room: RoomRow, settings: Settings) -> tuple[str, dict[str, float]]:
@@ -53,40 +88,58 @@ def strategy_params(room: RoomRow, settings: Settings) -> tuple[str, dict[str, f
     return name, params
 
 
+def warm_up(library: Library, settings: Settings) -> None:
+    """Run the default strategy once on an empty and on a one-trial history.
+
+    The first call of a numba kernel in a process loads it from numba's cache (about half a
+    second here); done at start-up, no robot's request waits for it.
+    """
+    if not library.machine_ids:
+        return
+    strategy = library.strategy(*strategy_params(_DEFAULT_ROOM, settings))
+    h = RoomHistory(len(library.machine_ids))
+    rng = np.random.default_rng(0)
+    strategy.choose(h, rng)
+    h.update(0, 0.5)
+    strategy.choose(h, rng)
+
+
+_DEFAULT_ROOM = RoomRow(0, "", "fleet", "fleet", None, {})
+
+
+def _state(conn: Connection, room_name: str, library: Library) -> tuple[RoomRow, int, RoomHistory]:
+    rows: Sequence[Any] = conn.execute(_STATE, {"name": room_name}).all()
+    if not rows:
+        raise NotFoundError(f"no room {room_name!r}")
+    measured = [(r.machine_id, r.n, r.s, r.ss) for r in rows if r.machine_id is not None]
+    return room_row(rows[0]), int(rows[0].last_trial), _history(library, measured)
+
+
 def recommend(
     *, engine: Engine, library: Library, settings: Settings, room_name: str,
-    rng: np.random.Generator,
+    principal: Principal, rng: np.random.Generator,
 ) -> RecommendResponse:  # fmt: skip
-    """Choose, store and return the next decision for a room."""
+    """Choose, store and return the next decision for a room (403 outside a robot's rooms)."""
     if not library.machine_ids:
         raise InvalidError("the database has no library machines: build it first (fleetrec build)")
-    for _ in range(RETRIES):
-        with engine.begin() as conn:
-            room = get_room(conn=conn, name=room_name)
+    with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+        for _ in range(RETRIES):
+            room, last, h = _state(conn, room_name, library)
+            principal.require_room(room.id)
             name, params = strategy_params(room, settings)
-            strategy = library.strategy(name, params)
-            h = room_history(conn=conn, room_id=room.id, library=library)
-            choice = strategy.choose(h, rng)
-            trial = 1 + int(
-                conn.execute(
-                    select(func.count()).select_from(Decision).where(Decision.room_id == room.id)
-                ).scalar_one()
-            )
-            decision_id = str(uuid.uuid4())
-            machine_id = library.machine_ids[choice.arm]
+            choice = library.strategy(name, params).choose(h, rng)
+            out = RecommendResponse(
+                decision_id=str(uuid.uuid4()), room_id=room.name,
+                machine_id=library.machine_ids[choice.arm], trial=last + 1, strategy=name,
+                predicted_coverage=choice.predicted_mean, score=choice.score,
+            )  # fmt: skip
             try:
-                with conn.begin_nested():
-                    conn.execute(
-                        insert(Decision).values(
-                            id=decision_id, room_id=room.id, machine_id=machine_id, trial=trial,
-                            strategy=name, predicted_coverage=choice.predicted_mean,
-                            score=choice.score,
-                        )
-                    )  # fmt: skip
+                conn.execute(_INSERT, {
+                    "id": out.decision_id, "room_id": room.id, "machine_id": out.machine_id,
+                    "trial": out.trial, "strategy": name,
+                    "predicted_coverage": out.predicted_coverage, "score": out.score,
+                })  # fmt: skip
             except IntegrityError:
                 continue  # another robot of the room took this trial number: decide again
-            return RecommendResponse(
-                decision_id=decision_id, room_id=room.name, machine_id=machine_id, trial=trial,
-                strategy=name, predicted_coverage=choice.predicted_mean, score=choice.score,
-            )  # fmt: skip
+            return out
     raise ConflictError(f"room {room_name!r} is too busy: could not take a trial number")

@@ -6,7 +6,7 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import Connection, func, insert, select, update
+from sqlalchemy import Connection, bindparam, func, insert, select, update
 from sqlalchemy.exc import IntegrityError
 
 from server.db.models import Room, Trial
@@ -26,21 +26,23 @@ class RoomRow:
     params: dict[str, float]
 
 
-def _row(r: Any) -> RoomRow:
+def room_row(r: Any) -> RoomRow:
+    """A ``RoomRow`` from a result row with the room's columns."""
     meta = json.loads(r.meta or "{}")
     return RoomRow(int(r.id), str(r.name), str(r.split), str(r.origin), r.strategy,
                    dict(meta.get("strategy_params", {})))  # fmt: skip
 
 
 _COLUMNS = (Room.id, Room.name, Room.split, Room.origin, Room.strategy, Room.meta)
+_BY_NAME = select(*_COLUMNS).where(Room.name == bindparam("name"))
 
 
 def get_room(*, conn: Connection, name: str) -> RoomRow:
     """The room called ``name``, or 404."""
-    r = conn.execute(select(*_COLUMNS).where(Room.name == name)).first()
+    r = conn.execute(_BY_NAME, {"name": name}).first()
     if r is None:
         raise NotFoundError(f"no room {name!r}")
-    return _row(r)
+    return room_row(r)
 
 
 def create_room(
@@ -116,3 +118,24 @@ def measured(*, conn: Connection, room_id: int) -> list[tuple[int, int, float]]:
         .order_by(Trial.machine_id)
     )
     return [(int(m), int(n), float(v)) for m, n, v in conn.execute(q)]
+
+
+class RoomNames:
+    """Room names by id, remembered (a room keeps its name for ever)."""
+
+    def __init__(self, size: int = 100_000) -> None:
+        self.size = size
+        self._names: dict[int, str] = {}
+
+    def get(self, conn: Connection, room_id: int) -> str:
+        """The name of room ``room_id`` (one query the first time)."""
+        name = self._names.get(room_id)
+        if name is None:
+            name = str(conn.execute(_NAME, {"room_id": room_id}).scalar_one())
+            if len(self._names) >= self.size:
+                self._names.clear()
+            self._names[room_id] = name
+        return name
+
+
+_NAME = select(Room.name).where(Room.id == bindparam("room_id"))

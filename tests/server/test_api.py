@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
+from server.app import create_app
 from server.db.models import Decision, Trial
+from server.settings import Settings
 from tests.server.conftest import N_MACHINES, World
 
 
@@ -259,3 +262,30 @@ def test_unknown_routes_and_methods_have_the_error_shape(world: World) -> None:
     r = world.client.get("/recommend", headers=world.op)
     assert r.status_code == 405
     assert r.json()["code"] == "method_not_allowed"
+
+
+def test_a_robot_cannot_report_another_rooms_decision(world: World) -> None:
+    world.client.post("/rooms", json={"room_id": "r3"}, headers=world.op)
+    d = world.client.post("/recommend", json={"room_id": "r3"}, headers=world.op).json()
+    r = world.client.post(
+        "/report", json={"decision_id": d["decision_id"], "coverage": 0.4}, headers=world.bot
+    )
+    assert r.status_code == 403
+    assert r.json()["code"] == "forbidden"
+    assert trials_stored(world) == 0
+    ok = world.client.post(
+        "/report", json={"decision_id": d["decision_id"], "coverage": 0.4}, headers=world.op
+    )
+    assert ok.status_code == 201
+    assert ok.json()["room_id"] == "r3"
+
+
+def test_a_database_that_is_down_gives_503_in_the_error_shape() -> None:
+    dead = "postgresql://postgres@127.0.0.1:9/nowhere"  # nothing listens on port 9
+    with TestClient(create_app(Settings(database_url=dead))) as client:
+        r = client.post(
+            "/recommend", json={"room_id": "r1"}, headers={"Authorization": "Bearer frt_x"}
+        )
+    assert r.status_code == 503
+    assert r.json()["code"] == "unavailable"
+    assert r.headers["Retry-After"] == "1"

@@ -119,6 +119,13 @@ class MachineRead(BaseModel):
     sha256: str
 
 
+class MachineCreate(_In):
+    """An operator uploads a state machine (SPEC's ``fleetrec.machine/1`` document)."""
+
+    name: str = Field(pattern=ID_PATTERN)
+    machine: dict[str, Any] = Field(description="the machine document, validated before storing")
+
+
 class TokenCreate(_In):
     """An operator creates a token."""
 

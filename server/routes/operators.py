@@ -17,6 +17,7 @@ from server.errors import InvalidError
 from server.schemas import (
     MAX_ID,
     ErrorBody,
+    MachineCreate,
     MachineRead,
     MachineStats,
     Prediction,
@@ -28,6 +29,7 @@ from server.schemas import (
     TrialRead,
 )
 from server.services.decisions import room_history, strategy_params
+from server.services.machines import create_machine
 from server.services.rooms import create_room, get_room, history, measured, set_strategy
 from server.services.tokens import create_token
 
@@ -146,6 +148,14 @@ def list_machines(
     return [
         MachineRead(machine_id=int(i), name=n, in_library=bool(b), sha256=h) for i, n, b, h in rows
     ]
+
+
+@router.post("/machines", response_model=MachineRead, status_code=201, responses=ERRORS)
+def upload_machine(body: MachineCreate, state: State, caller: Caller) -> MachineRead:
+    """Store a new state machine after validating it (422 names the bad field; 409: name taken)."""
+    caller.require_operator()
+    with state.engine.begin() as conn:
+        return create_machine(conn=conn, name=body.name, doc=body.machine)
 
 
 @router.get("/ratings", responses={200: {"content": {"text/csv": {}}}, **ERRORS})

@@ -15,12 +15,14 @@ from fleetrec.commands import (
     database,
     demo,
     experiment,
+    fleet,
     machines,
     rooms,
     runs,
     service,
 )
 from fleetrec.experiment.data import ExperimentDataError
+from robot_client.api import ApiError
 from server.db.engine import DatabaseURLError
 from simulator.machine import MachineError
 from simulator.room import RoomError
@@ -35,6 +37,7 @@ USER_ERRORS = (
     BuildMismatchError,
     OperationalError,
     ExperimentDataError,
+    ApiError,
 )
 
 
@@ -45,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Pick a state machine for each robot vacuum of a fleet.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in (demo, runs, rooms, machines, database, experiment, service, bench):
+    for module in (demo, runs, rooms, machines, database, experiment, service, fleet, bench):
         module.register(sub)
     return parser
 

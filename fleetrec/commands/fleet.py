@@ -1,0 +1,130 @@
+"""``fleetrec fleet`` and ``fleetrec loadtest``: robots against a running server, over HTTP."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import statistics
+import sys
+import uuid
+from pathlib import Path
+from typing import Any
+
+import httpx
+from tqdm import tqdm
+
+from fleetrec.options import add_sim_settings, sim_settings_from
+
+
+def _http(server: str, connections: int) -> httpx.AsyncClient:
+    limits = httpx.Limits(max_connections=connections, max_keepalive_connections=connections)
+    return httpx.AsyncClient(base_url=server, timeout=httpx.Timeout(60.0), limits=limits)
+
+
+def print_fleet_table(rows: list[dict[str, Any]], out: Any = sys.stdout) -> None:
+    """Each room: strategy, trials, best machine so far, its mean, the regret (with a bank)."""
+    print(f"{'room':<28}{'strategy':>12}{'trials':>8}{'best':>6}{'mean':>7}{'regret':>8}", file=out)
+    for r in rows:
+        best = "-" if r["best_machine_id"] is None else str(r["best_machine_id"])
+        mean = "-" if r["best_mean"] is None else f"{r['best_mean']:.3f}"
+        regret = "-" if r["regret"] is None else f"{r['regret']:.3f}"
+        print(f"{r['room_id']:<28}{r['strategy']:>12}{r['trials']:>8}{best:>6}{mean:>7}"
+              f"{regret:>8}", file=out)  # fmt: skip
+    regrets = [r["regret"] for r in rows if r["regret"] is not None]
+    if regrets:
+        se = statistics.stdev(regrets) / len(regrets) ** 0.5 if len(regrets) > 1 else 0.0
+        print(f"mean regret over {len(regrets)} rooms: {statistics.fmean(regrets):.3f} "
+              f"(s.e. {se:.3f})", file=out)  # fmt: skip
+
+
+async def _fleet(args: argparse.Namespace) -> dict[str, Any]:
+    from robot_client.fleet import folder_fleet_rooms, generated_rooms, run_fleet
+    from robot_client.sim import SimPool
+
+    name = args.name or f"fleet-{uuid.uuid4().hex[:6]}"
+    if args.rooms:
+        rooms = folder_fleet_rooms(args.rooms, args.robots, prefix=name)
+    else:
+        rooms = generated_rooms(args.robots, seed=args.room_seed, prefix=name)
+    print(f"fleet {name}: {len(rooms)} robots, {args.trials} trials each, on {args.server}",
+          file=sys.stderr)  # fmt: skip
+    bar = tqdm(total=len(rooms) * args.trials, desc="trials", unit="trial", file=sys.stderr,
+               disable=args.quiet)  # fmt: skip
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    with SimPool(sim_settings_from(args), workers=workers) as sim:
+        async with _http(args.server, max(8, args.concurrency)) as http:
+            result = await run_fleet(
+                http, args.token, rooms, args.trials, sim=sim, strategy=args.strategy,
+                state_dir=Path(args.state) / name, concurrency=args.concurrency,
+                bank_runs=args.bank_runs, seed=args.seed, on_trial=lambda *_: bar.update(),
+            )  # fmt: skip
+    bar.close()
+    return {"name": name, **result.to_json()}
+
+
+def _run_fleet(args: argparse.Namespace) -> int:
+    out = asyncio.run(_fleet(args))
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print_fleet_table(out["rooms"])
+        print(f"{out['acked']} reports acknowledged in {out['seconds']:.1f} s, "
+              f"{out['retries']} retries")  # fmt: skip
+    return 0
+
+
+def _run_loadtest(args: argparse.Namespace) -> int:
+    from robot_client.loadtest import loadtest
+
+    async def go() -> dict[str, Any]:
+        async with _http(args.server, args.clients) as http:
+            return await loadtest(http, args.token, args.clients, args.duration, seed=args.seed)
+
+    out = asyncio.run(go())
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for k in ("requests", "rps", "p50_ms", "p99_ms", "errors", "reports_acked",
+                  "reports_stored", "lost", "retries"):  # fmt: skip
+            print(f"{k:>15}: {out[k]}")
+    return 0 if out["lost"] == 0 else 1
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``fleet`` and ``loadtest``."""
+    p = sub.add_parser("fleet", help="run a fleet of simulated robots against a server")
+    p.add_argument("--server", required=True, metavar="URL", help="the fleet server's base URL")
+    p.add_argument("--token", required=True, help="an operator token (fleetrec tokens create)")
+    p.add_argument("--robots", type=int, default=8, help="robots, one per room (default: 8)")
+    p.add_argument("--trials", type=int, default=20, help="trials per robot (default: 20)")
+    p.add_argument("--rooms", metavar="DIR", help="rooms of a folder (default: generated ones)")
+    p.add_argument("--room-seed", type=int, default=7, help="seed of generated rooms (default: 7)")
+    p.add_argument("--concurrency", type=int, default=64, help="trials at once (default: 64)")
+    p.add_argument("--strategy", help="strategy of the new rooms (default: the server's)")
+    p.add_argument(
+        "--bank-runs", type=int, default=0, metavar="N",
+        help="run every library machine N times in each room to know its regret (default: 0)",
+    )  # fmt: skip
+    p.add_argument(
+        "--name", help="rooms are NAME-...; the same name and --state resume (default: random)"
+    )
+    p.add_argument(
+        "--state", default="fleetrec-fleet", metavar="DIR",
+        help="robots' outboxes and banks (default: fleetrec-fleet)",
+    )  # fmt: skip
+    p.add_argument("--workers", type=int, help="simulation processes (default: all cores)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the runs (default: 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_sim_settings(p)
+    p.set_defaults(run=_run_fleet)
+    p = sub.add_parser("loadtest", help="many robots without simulation hammer a server")
+    p.add_argument("--server", required=True, metavar="URL", help="the fleet server's base URL")
+    p.add_argument("--token", required=True, help="an operator token (fleetrec tokens create)")
+    p.add_argument("--clients", type=int, default=64, help="concurrent robots (default: 64)")
+    p.add_argument("--duration", type=float, default=10.0, help="seconds of load (default: 10)")
+    p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=_run_loadtest)

@@ -1,0 +1,178 @@
+"""The fleet runner: rooms and robot tokens made through the API, then one robot per room.
+
+HTTP runs on one asyncio loop (one httpx client, its connections shared by all robots); the runs
+are simulated in a pool of processes. At the end each room's trials come from the server, with
+its best machine so far and, where the room's bank was computed (``bank_runs``: every library
+machine run that many times in the room), its average fractional regret.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import statistics
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from robot_client.api import Decision, FleetClient
+from robot_client.outbox import Outbox, PendingReport
+from robot_client.retry import RetryPolicy
+from robot_client.robot import Robot
+from robot_client.sim import SimPool
+from simulator.settings import CELL_M
+from simulator.sources import folder_rooms
+
+
+@dataclass(frozen=True)
+class FleetRoom:
+    """A room of the fleet: its name on the server and where its grid comes from."""
+
+    room_id: str
+    ref: str
+    """``generated:SEED:INDEX``, or the path of a ``.room`` file or a PNG/PGM map."""
+    resolution_m: float = CELL_M
+
+
+def generated_rooms(n: int, *, seed: int = 7, prefix: str = "fleet") -> list[FleetRoom]:
+    """``n`` generated rooms (seed ``seed``), named ``PREFIX-0000`` ..."""
+    return [FleetRoom(f"{prefix}-{i:04d}", f"generated:{seed}:{i}") for i in range(n)]
+
+
+def folder_fleet_rooms(folder: str | Path, n: int, *, prefix: str = "fleet") -> list[FleetRoom]:
+    """The first ``n`` rooms of a folder (``.room`` files, PNG/PGM maps; an ``index.csv``)."""
+    refs = folder_rooms(folder)[:n]
+    return [FleetRoom(f"{prefix}-{r.name}".replace(" ", "_")[:128], str(r.path), r.resolution_m)
+            for r in refs]  # fmt: skip
+
+
+@dataclass
+class RoomOutcome:
+    """One room at the end of a fleet run."""
+
+    room_id: str
+    strategy: str
+    trials: int
+    best_machine_id: int | None
+    best_mean: float | None
+    regret: float | None = None
+    """Average accumulated fractional regret over the room's trials (with a bank)."""
+    curve: list[float] = field(default_factory=list, repr=False)
+    """Average accumulated fractional regret after each trial (with a bank)."""
+
+
+@dataclass
+class FleetResult:
+    """The fleet run: rooms, the reports the server acknowledged, and the retries it took."""
+
+    rooms: list[RoomOutcome]
+    acked: int
+    retries: int
+    seconds: float
+    acked_ids: list[str] = field(default_factory=list, repr=False)
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict (without the regret curves)."""
+        rooms = [{k: v for k, v in asdict(r).items() if k != "curve"} for r in self.rooms]
+        return {"rooms": rooms, "acked": self.acked, "retries": self.retries,
+                "seconds": round(self.seconds, 3)}  # fmt: skip
+
+
+def trial_seed(seed: int, room_id: str, trial: int) -> int:
+    """The start pose of a room's trial: the same room, trial and seed give the same run."""
+    h = 0
+    for ch in room_id:
+        h = (h * 131 + ord(ch)) % (2**31)
+    return (seed * 1_000_003 + h * 7919 + trial) % (2**63)
+
+
+async def room_bank(
+    room: FleetRoom, library: dict[int, dict[str, Any]], sim: SimPool, runs: int, cache: Path
+) -> dict[int, float]:
+    """Each library machine's mean coverage over ``runs`` runs in the room (kept in ``cache``)."""
+    if cache.exists():
+        stored = json.loads(cache.read_text())
+        if stored.get("runs") == runs and len(stored["means"]) == len(library):
+            return {int(k): float(v) for k, v in stored["means"].items()}
+    seeds = range(10**9, 10**9 + runs)  # apart from the trials' start poses
+    jobs = [sim.coverage(room.ref, room.resolution_m, doc, s) for doc in library.values()
+            for s in seeds]  # fmt: skip
+    covs = await asyncio.gather(*jobs)
+    means = {m: statistics.fmean(covs[i * runs : (i + 1) * runs]) for i, m in enumerate(library)}
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    cache.write_text(json.dumps({"runs": runs, "means": means}))
+    return means
+
+
+def outcome(room: dict[str, Any], bank: dict[int, float] | None) -> RoomOutcome:
+    """A room's outcome from ``GET /rooms/{id}`` (and its bank, if any)."""
+    stats = room.get("machines", [])
+    best = max(stats, key=lambda m: m["mean"], default=None)
+    out = RoomOutcome(
+        room_id=room["room_id"], strategy=room["strategy"], trials=int(room["trials"]),
+        best_machine_id=None if best is None else int(best["machine_id"]),
+        best_mean=None if best is None else float(best["mean"]),
+    )  # fmt: skip
+    if bank:
+        cov_o = max(bank.values())
+        total = 0.0
+        for t, trial in enumerate(room.get("history", []), start=1):
+            total += (cov_o - float(trial["coverage"])) / cov_o
+            out.curve.append(total / t)
+        out.regret = out.curve[-1] if out.curve else None
+    return out
+
+
+async def run_fleet(
+    http: httpx.AsyncClient, operator_token: str, rooms: list[FleetRoom], trials: int, *,
+    sim: SimPool, state_dir: str | Path, strategy: str | None = None, concurrency: int = 64,
+    bank_runs: int = 0, seed: int = 0, retry: RetryPolicy | None = None,
+    on_trial: Callable[[str, PendingReport], None] | None = None,
+) -> FleetResult:  # fmt: skip
+    """Register the rooms, run one robot per room for ``trials`` trials, and sum up."""
+    loop = asyncio.get_running_loop()
+    t0 = loop.time()
+    state = Path(state_dir)
+    op = FleetClient(http, operator_token, retry=retry, seed=seed)
+    await op.health()
+    tokens = {}
+    for room in rooms:
+        meta = {"ref": room.ref, "resolution_m": room.resolution_m}
+        await op.create_room(room.room_id, strategy=strategy, meta=meta, exist_ok=True)
+        tokens[room.room_id] = await op.create_token("robot", [room.room_id])
+    gate = asyncio.Semaphore(max(1, concurrency))
+
+    def runner(room: FleetRoom) -> Callable[[Decision, dict[str, Any]], Any]:
+        async def run(d: Decision, machine: dict[str, Any]) -> float:
+            return await sim.coverage(
+                room.ref, room.resolution_m, machine, trial_seed(seed, room.room_id, d.trial)
+            )
+
+        return run
+
+    robots = [
+        Robot(FleetClient(http, tokens[r.room_id], retry=retry, seed=seed * 7919 + i),
+              r.room_id, runner(r), Outbox(state / "outbox" / r.room_id), trials, on_trial)
+        for i, r in enumerate(rooms)
+    ]  # fmt: skip
+
+    await asyncio.gather(*(r.run(gate) for r in robots))
+    library: dict[int, dict[str, Any]] = {}
+    if bank_runs > 0:
+        for m in await op.machines(library=True):
+            library[m.machine_id] = await op.machine(m.machine_id)
+    outcomes = []
+    for room in rooms:
+        bank = None
+        if library:
+            cache = state / "bank" / f"{room.room_id}.json"
+            bank = await room_bank(room, library, sim, bank_runs, cache)
+        outcomes.append(outcome(await op.room(room.room_id), bank))
+    acked = [d for r in robots for d, _, _ in r.log.acked]
+    return FleetResult(
+        rooms=outcomes, acked=len(acked), seconds=loop.time() - t0, acked_ids=acked,
+        retries=op.retries + sum(r.client.retries for r in robots),
+    )  # fmt: skip

@@ -1,0 +1,113 @@
+"""The load test: many robots that skip the simulation hammer ``/recommend`` and ``/report``.
+
+Each client is a robot of a room of its own whose runs' coverages are drawn from a Beta
+distribution. Every attempt is timed; at the end the trials the server stored are counted
+through the operators' API, room by room, and compared with the reports it acknowledged.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import random
+import time
+import uuid
+from typing import Any
+
+import httpx
+import numpy as np
+
+from robot_client.api import ApiError, Decision, FleetClient
+from robot_client.outbox import MemoryOutbox
+from robot_client.retry import RetryPolicy
+from robot_client.robot import Robot
+
+
+class Timings:
+    """Every attempt's route, status and seconds."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[str, int, float]] = []
+
+    def __call__(self, route: str, status: int, seconds: float) -> None:
+        self.rows.append((route, status, seconds))
+
+    def summary(self, seconds: float) -> dict[str, Any]:
+        """Requests, their rate, latency percentiles (ms) and the failed attempts."""
+        ok = np.array([s for _, st, s in self.rows if 200 <= st < 400]) * 1000
+        errors = sum(1 for _, st, _ in self.rows if st == 0 or st >= 400)
+        pct = (lambda q: round(float(np.percentile(ok, q)), 3)) if ok.size else (lambda q: None)
+        routes: dict[str, dict[str, Any]] = {}
+        for route in sorted({r for r, _, _ in self.rows}):
+            lat = np.array([s for r, st, s in self.rows if r == route and 200 <= st < 400]) * 1000
+            routes[route] = {
+                "requests": int(sum(1 for r, _, _ in self.rows if r == route)),
+                "p50_ms": round(float(np.percentile(lat, 50)), 3) if lat.size else None,
+                "p99_ms": round(float(np.percentile(lat, 99)), 3) if lat.size else None,
+            }
+        return {
+            "requests": len(self.rows), "rps": round(len(self.rows) / seconds, 1),
+            "p50_ms": pct(50), "p90_ms": pct(90), "p99_ms": pct(99),
+            "max_ms": round(float(ok.max()), 3) if ok.size else None,
+            "errors": errors, "routes": routes,
+        }  # fmt: skip
+
+
+async def _gather_bounded(jobs: list[Any], limit: int) -> list[Any]:
+    gate = asyncio.Semaphore(limit)
+
+    async def one(job: Any) -> Any:
+        async with gate:
+            return await job
+
+    return list(await asyncio.gather(*(one(j) for j in jobs)))
+
+
+async def loadtest(
+    http: httpx.AsyncClient, operator_token: str, clients: int, duration_s: float, *,
+    seed: int = 0, name: str | None = None, retry: RetryPolicy | None = None,
+) -> dict[str, Any]:  # fmt: skip
+    """Run ``clients`` robots for ``duration_s`` seconds; the figures as a JSON-ready dict."""
+    name = name or f"load-{uuid.uuid4().hex[:6]}"
+    op = FleetClient(http, operator_token, retry=retry, seed=seed)
+    await op.health()
+    rooms = [f"{name}-{i:05d}" for i in range(clients)]
+    await _gather_bounded([op.create_room(r) for r in rooms], 16)
+    tokens = await _gather_bounded([op.create_token("robot", [r]) for r in rooms], 16)
+    timings = Timings()
+    rng = random.Random(seed)
+
+    async def draw(_: Decision, __: dict[str, Any]) -> float:
+        return round(rng.betavariate(2.0, 5.0), 4)
+
+    robots = [
+        Robot(FleetClient(http, tok, retry=retry, seed=seed + i, observer=timings), room, draw,
+              MemoryOutbox(), trials=0, fetch_machines=False)
+        for i, (room, tok) in enumerate(zip(rooms, tokens, strict=True))
+    ]  # fmt: skip
+    failed = 0
+    t0 = time.monotonic()
+    deadline = t0 + duration_s
+
+    async def hammer(robot: Robot) -> None:
+        nonlocal failed
+        await asyncio.sleep(rng.uniform(0, min(1.0, duration_s / 10)))  # no thundering herd
+        while time.monotonic() < deadline:
+            try:
+                await robot.step()
+            except ApiError:  # refused, or given up after retries: counted, the robot goes on
+                failed += 1
+
+    await asyncio.gather(*(hammer(r) for r in robots))
+    seconds = time.monotonic() - t0
+    acked = {d for r in robots for d, _, _ in r.log.acked}
+    stored: list[str] = []
+    for room in await _gather_bounded([op.room(r) for r in rooms], 16):
+        stored += [t["decision_id"] for t in room["history"]]
+    out = timings.summary(seconds)
+    out.update(
+        clients=clients, seconds=round(seconds, 3), failed=failed, reports_acked=len(acked),
+        reports_stored=len(stored), lost=len(acked - set(stored)),
+        stored_twice=len(stored) - len(set(stored)), retries=sum(r.client.retries for r in robots),
+        rooms_prefix=name,
+    )  # fmt: skip
+    return out

@@ -1,0 +1,93 @@
+"""A robot of one room: recommend, fetch the machine, run it, report; until its trials are done.
+
+Every run's result goes into the outbox before it is reported and leaves it only once the server
+acknowledged it, so neither a robot killed nor a server down loses a run; reports left pending
+are sent first when the robot starts again.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from robot_client.api import Decision, FleetClient
+from robot_client.outbox import PendingReport
+
+RunFn = Callable[[Decision, dict[str, Any]], Awaitable[float]]
+"""Runs a decision's machine (its document) in the robot's room; returns the coverage."""
+
+
+class OutboxLike(Protocol):
+    """What a robot needs of its outbox (``Outbox`` on disk, ``MemoryOutbox``)."""
+
+    def put(self, report: PendingReport) -> None: ...
+    def ack(self, decision_id: str) -> None: ...
+    def pending(self) -> list[PendingReport]: ...
+    @property
+    def acked_count(self) -> int: ...
+
+
+@dataclass
+class RobotLog:
+    """What a robot did: its acknowledged reports (decision id, machine, coverage)."""
+
+    room_id: str
+    acked: list[tuple[str, int, float]] = field(default_factory=list)
+    stored_new: int = 0
+
+    @property
+    def trials(self) -> int:
+        """Runs the server acknowledged."""
+        return len(self.acked)
+
+
+class Robot:
+    """One room's robot; ``run()`` goes on until ``trials`` of its reports were acknowledged.
+
+    ``fetch_machines=False`` skips fetching the machine's document (a load test's robot, which
+    does not simulate).
+    """
+
+    def __init__(
+        self, client: FleetClient, room_id: str, run: RunFn, outbox: OutboxLike, trials: int,
+        on_trial: Callable[[str, PendingReport], None] | None = None, fetch_machines: bool = True,
+    ) -> None:  # fmt: skip
+        self.client, self.room_id, self._run = client, room_id, run
+        self.fetch_machines = fetch_machines
+        self.outbox, self.trials, self._on_trial = outbox, trials, on_trial
+        self.log = RobotLog(room_id)
+
+    async def _deliver(self, report: PendingReport) -> None:
+        stored = await self.client.report(report.decision_id, report.coverage)
+        self.outbox.ack(report.decision_id)
+        self.log.acked.append((report.decision_id, report.machine_id, report.coverage))
+        self.log.stored_new += int(stored.new)
+        if self._on_trial is not None:
+            self._on_trial(self.room_id, report)
+
+    async def run(self, gate: asyncio.Semaphore | None = None) -> RobotLog:
+        """Send what is pending, then run trials until enough were acknowledged.
+
+        ``gate`` bounds how many robots are in a trial at once (the fleet's concurrency).
+        """
+        for report in self.outbox.pending():
+            await self._deliver(report)
+        while self.outbox.acked_count < self.trials:
+            if gate is None:
+                await self.step()
+            else:
+                async with gate:
+                    await self.step()
+        return self.log
+
+    async def step(self) -> PendingReport:
+        """One trial: recommend, fetch the machine (cached), run it, keep the result, report."""
+        d = await self.client.recommend(self.room_id)
+        machine = await self.client.machine(d.machine_id) if self.fetch_machines else {}
+        coverage = await self._run(d, machine)
+        report = PendingReport(d.decision_id, d.machine_id, d.trial, float(coverage))
+        self.outbox.put(report)
+        await self._deliver(report)
+        return report

@@ -1,0 +1,49 @@
+"""The robots' world: the real app in-process on a seeded database, and an operator token."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator, Iterator
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
+
+import httpx
+import pytest
+from sqlalchemy import Engine
+
+from server.app import create_app
+from server.db.engine import create_db_engine
+from server.db.migrate import upgrade
+from server.services.tokens import create_token
+from server.settings import Settings
+from tests.server.conftest import seed_database
+
+
+@dataclass
+class Server:
+    """A seeded database, the app's settings and an operator token."""
+
+    engine: Engine
+    settings: Settings
+    operator: str
+
+    @asynccontextmanager
+    async def http(self, transport: httpx.AsyncBaseTransport | None = None) -> AsyncIterator[
+        httpx.AsyncClient
+    ]:  # fmt: skip
+        """An httpx client on the app in-process (its lifespan run), or on ``transport``."""
+        app = create_app(self.settings)
+        async with app.router.lifespan_context(app):
+            t = transport or httpx.ASGITransport(app=app)
+            async with httpx.AsyncClient(transport=t, base_url="http://fleet") as client:
+                yield client
+
+
+@pytest.fixture
+def server(db_url: str) -> Iterator[Server]:
+    engine = create_db_engine(db_url)
+    upgrade(engine)
+    seed_database(engine)
+    with engine.begin() as conn:
+        operator = create_token(conn=conn, role="operator")
+    yield Server(engine, Settings(database_url=db_url, library_ttl_s=0.0), operator)
+    engine.dispose()

@@ -1,0 +1,86 @@
+"""A robot runs its trials through the real app and the real simulator; its outbox survives."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+from sqlalchemy import select
+
+from robot_client.api import FleetClient
+from robot_client.fleet import generated_rooms, run_fleet, trial_seed
+from robot_client.outbox import Outbox, PendingReport
+from robot_client.robot import Robot
+from robot_client.sim import SimPool
+from server.db.models import Trial
+from simulator.settings import SimSettings
+from tests.robot_client.conftest import Server
+
+QUICK = SimSettings(duration_s=20.0)
+
+
+def test_a_robot_runs_its_trials_and_its_pending_reports_first(
+    server: Server, tmp_path: Path
+) -> None:
+    room = generated_rooms(1, seed=3)[0]
+
+    async def go() -> None:
+        with SimPool(QUICK, workers=0) as sim:
+            async with server.http() as http:
+                op = FleetClient(http, server.operator)
+                await op.create_room(room.room_id)
+                token = await op.create_token("robot", [room.room_id])
+                bot = FleetClient(http, token)
+                # a previous life of the robot: a run done, its report never acknowledged
+                d = await bot.recommend(room.room_id)
+                box = Outbox(tmp_path / "robot")
+                box.put(PendingReport(d.decision_id, d.machine_id, d.trial, 0.123))
+
+                async def run(dec: object, machine: dict) -> float:
+                    seed = trial_seed(0, room.room_id, getattr(dec, "trial", 0))
+                    return await sim.coverage(room.ref, room.resolution_m, machine, seed)
+
+                log = await Robot(bot, room.room_id, run, Outbox(tmp_path / "robot"), 4).run()
+                assert log.trials == 4
+                assert log.acked[0] == (d.decision_id, d.machine_id, 0.123)
+                assert all(0.0 < c <= 1.0 for _, _, c in log.acked[1:])
+
+    asyncio.run(go())
+    box = Outbox(tmp_path / "robot")
+    assert box.pending() == []
+    assert box.acked_count == 4
+    with server.engine.connect() as conn:
+        stored = conn.execute(select(Trial.decision_id, Trial.coverage)).all()
+    assert sorted(d for d, _ in stored) == sorted(r.decision_id for r in box.acked())
+
+
+def test_a_fleet_run_registers_rooms_runs_robots_and_sums_up(
+    server: Server, tmp_path: Path
+) -> None:
+    rooms = generated_rooms(3, seed=5, prefix="f")
+    seen: list[str] = []
+
+    async def go() -> None:
+        with SimPool(QUICK, workers=0) as sim:
+            async with server.http() as http:
+                return await run_fleet(
+                    http, server.operator, rooms, 5, sim=sim, state_dir=tmp_path, bank_runs=2,
+                    strategy="ucb", concurrency=2, on_trial=lambda room, _: seen.append(room),
+                )  # fmt: skip
+
+    result = asyncio.run(go())
+    assert result is not None
+    assert result.acked == 15
+    assert len(seen) == 15
+    assert [r.room_id for r in result.rooms] == ["f-0000", "f-0001", "f-0002"]
+    for r in result.rooms:
+        assert r.trials == 5
+        assert r.strategy == "ucb"
+        assert r.best_machine_id is not None
+        assert r.regret is not None
+        assert len(r.curve) == 5
+        assert -1.0 < r.regret < 1.0
+    assert (tmp_path / "bank" / "f-0000.json").exists()
+    with server.engine.connect() as conn:
+        stored = sorted(conn.execute(select(Trial.decision_id)).scalars())
+    assert stored == sorted(result.acked_ids)

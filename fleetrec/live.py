@@ -22,37 +22,62 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+class ServerProcess:
+    """A server on ``port`` in a process group of its own: started, killed, started again."""
+
+    def __init__(
+        self, cmd: list[str], port: int, log: Path, env: Mapping[str, str] | None = None
+    ) -> None:
+        self.cmd, self.port, self.log = cmd, port, log
+        self.env = {**os.environ, **(env or {})}
+        self.base = f"http://127.0.0.1:{port}"
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    def start(self, start_s: float = 60) -> str:
+        """Start the server and wait for its ``/health``; returns its base URL."""
+        with self.log.open("ab") as out:
+            self.proc = subprocess.Popen(self.cmd, stdout=out, stderr=subprocess.STDOUT,
+                                         start_new_session=True, env=self.env)  # fmt: skip
+        deadline = time.monotonic() + start_s
+        while True:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited: {self.log.read_text()[-2000:]}")
+            try:
+                if httpx.get(f"{self.base}/health", timeout=1).status_code == 200:
+                    return self.base
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"server did not start: {self.log.read_text()[-2000:]}")
+            time.sleep(0.1)
+
+    def kill(self, sig: int = signal.SIGKILL) -> None:
+        """Send ``sig`` to the whole process group (kill -9 by default) and reap it."""
+        if self.proc is not None and self.proc.poll() is None:
+            os.killpg(self.proc.pid, sig)
+            self.proc.wait()
+
+    def stop(self) -> None:
+        """SIGTERM, then SIGKILL after 20 s."""
+        if self.proc is None or self.proc.poll() is not None:
+            return
+        os.killpg(self.proc.pid, signal.SIGTERM)
+        try:
+            self.proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.kill()
+
+
 @contextmanager
 def running(
     cmd: list[str], port: int, log: Path, env: Mapping[str, str] | None = None, start_s: float = 60
 ) -> Iterator[str]:
     """Start ``cmd`` (a server on ``port``), wait for ``/health``, yield its URL, then stop it."""
-    with log.open("ab") as out:
-        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
-                                env={**os.environ, **(env or {})})  # fmt: skip
-    base = f"http://127.0.0.1:{port}"
+    server = ServerProcess(cmd, port, log, env)
     try:
-        deadline = time.monotonic() + start_s
-        while True:
-            if proc.poll() is not None:
-                raise RuntimeError(f"server exited: {log.read_text()[-2000:]}")
-            try:
-                if httpx.get(f"{base}/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"server did not start: {log.read_text()[-2000:]}")
-            time.sleep(0.1)
-        yield base
+        yield server.start(start_s)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+        server.stop()
 
 
 def serve_command(db_url: str, port: int, workers: int = 1, loop: str = "asyncio") -> list[str]:

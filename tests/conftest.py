@@ -71,3 +71,13 @@ def db_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
         yield url
     finally:
         drop_pg_database(admin, url)
+
+
+@pytest.fixture
+def pg_url(pg_admin: str) -> Iterator[str]:
+    """A fresh, empty PostgreSQL database (for what only PostgreSQL has)."""
+    url = new_pg_database(pg_admin)
+    try:
+        yield url
+    finally:
+        drop_pg_database(pg_admin, url)

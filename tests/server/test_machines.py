@@ -87,12 +87,15 @@ def test_operators_upload_machines_that_robots_can_run(world: World) -> None:
     r = world.client.post("/machines", json={"name": "mine-1", "machine": doc}, headers=world.op)
     assert r.status_code == 201, r.text
     body = r.json()
-    assert body["name"] == "mine-1" and body["in_library"] is False
+    assert body["name"] == "mine-1"
+    assert body["in_library"] is False
     fetched = world.client.get(f"/machines/{body['machine_id']}", headers=world.bot)
     assert fetched.status_code == 200
     assert Machine.from_dict(fetched.json()) == Machine.from_dict(doc)
     assert fetched.headers["ETag"] == f'"{body["sha256"]}"'
-    again = world.client.post("/machines", json={"name": "mine-1", "machine": doc}, headers=world.op)
+    again = world.client.post(
+        "/machines", json={"name": "mine-1", "machine": doc}, headers=world.op
+    )
     assert again.status_code == 409
     assert again.json()["code"] == "conflict"
 

@@ -1,0 +1,150 @@
+"""Faults against a real uvicorn on loopback: the server killed with kill -9 in the middle of a
+fleet run and started again; PostgreSQL restarted under load. The robots finish, and every report
+the server acknowledged is stored exactly once."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import shutil
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+from sqlalchemy import select
+
+from fleetrec.live import ServerProcess, free_port, serve_command
+from robot_client.fleet import FleetResult, generated_rooms, run_fleet
+from robot_client.retry import RetryPolicy
+from robot_client.sim import SimPool
+from server.db.engine import create_db_engine
+from server.db.migrate import upgrade
+from server.db.models import Trial
+from server.services.tokens import create_token
+from simulator.settings import SimSettings
+from tests.server.conftest import seed_database
+
+QUICK = SimSettings(duration_s=20.0)
+PATIENT = RetryPolicy(base_s=0.02, cap_s=0.5, give_up_s=120.0)
+
+
+class FleetInBackground:
+    """A fleet run on a thread of its own, counting the reports acknowledged so far."""
+
+    def __init__(self, base: str, operator: str, robots: int, trials: int, state: Path) -> None:
+        self.acked = 0
+        self.result: FleetResult | None = None
+        self.error: BaseException | None = None
+        rooms = generated_rooms(robots, seed=11, prefix="fault")
+
+        def count(*_: object) -> None:
+            self.acked += 1
+
+        async def go() -> FleetResult:
+            with SimPool(QUICK, workers=0) as sim:
+                async with httpx.AsyncClient(base_url=base, timeout=30) as http:
+                    return await run_fleet(
+                        http, operator, rooms, trials, sim=sim, state_dir=state,
+                        concurrency=robots, retry=PATIENT, on_trial=count,
+                    )  # fmt: skip
+
+        def main() -> None:
+            try:
+                self.result = asyncio.run(go())
+            except BaseException as exc:
+                self.error = exc
+
+        self.thread = threading.Thread(target=main, daemon=True)
+        self.thread.start()
+
+    def wait_for(self, acked: int, timeout_s: float = 120) -> None:
+        """Until ``acked`` reports were acknowledged."""
+        deadline = time.monotonic() + timeout_s
+        while self.acked < acked:
+            assert self.error is None, self.error
+            assert time.monotonic() < deadline, f"only {self.acked} reports in {timeout_s} s"
+            time.sleep(0.02)
+
+    def finish(self, timeout_s: float = 180) -> FleetResult:
+        """The fleet's result, once it has finished."""
+        self.thread.join(timeout_s)
+        assert not self.thread.is_alive(), "the fleet did not finish"
+        if self.error is not None:
+            raise self.error
+        assert self.result is not None
+        return self.result
+
+
+def prepared(db_url: str) -> str:
+    """Seed the database; an operator token."""
+    engine = create_db_engine(db_url)
+    upgrade(engine)
+    seed_database(engine)
+    with engine.begin() as conn:
+        operator = create_token(conn=conn, role="operator")
+    engine.dispose()
+    return operator
+
+
+def stored(db_url: str) -> list[str]:
+    """The decision ids of the stored trials."""
+    engine = create_db_engine(db_url)
+    try:
+        with engine.connect() as conn:
+            return sorted(str(d) for d in conn.execute(select(Trial.decision_id)).scalars())
+    finally:
+        engine.dispose()
+
+
+def test_the_server_killed_mid_run_and_restarted_loses_no_report(
+    db_url: str, tmp_path: Path
+) -> None:
+    operator = prepared(db_url)
+    port = free_port()
+    server = ServerProcess(serve_command(db_url, port, workers=2), port, tmp_path / "server.log")
+    base = server.start()
+    try:
+        fleet = FleetInBackground(base, operator, robots=4, trials=12, state=tmp_path / "fleet")
+        fleet.wait_for(8)
+        server.kill()  # kill -9, in the middle of the robots' requests
+        assert fleet.acked < 48
+        time.sleep(1.0)  # robots meet refused connections meanwhile
+        server.start()
+        result = fleet.finish()
+    finally:
+        server.stop()
+    assert result.acked == 48
+    assert result.retries > 0
+    assert [r.trials for r in result.rooms] == [12, 12, 12, 12]
+    assert stored(db_url) == sorted(result.acked_ids)  # every acknowledged report, each once
+
+
+def _pg_restart() -> None:
+    version = sorted(os.listdir("/etc/postgresql"))[-1]
+    subprocess.run(
+        ["pg_ctlcluster", "--skip-systemctl-redirect", version, "main", "restart", "-m", "fast"],
+        check=True, capture_output=True, timeout=120,
+    )  # fmt: skip
+
+
+def test_postgresql_restarted_under_load_loses_no_report(pg_url: str, tmp_path: Path) -> None:
+    if shutil.which("pg_ctlcluster") is None or not Path("/etc/postgresql").is_dir():
+        pytest.fail("this test restarts the local PostgreSQL cluster with pg_ctlcluster")
+    operator = prepared(pg_url)
+    port = free_port()
+    server = ServerProcess(serve_command(pg_url, port, workers=2), port, tmp_path / "server.log")
+    base = server.start()
+    try:
+        fleet = FleetInBackground(base, operator, robots=8, trials=15, state=tmp_path / "fleet")
+        fleet.wait_for(20)
+        _pg_restart()
+        during = fleet.acked
+        result = fleet.finish()
+    finally:
+        server.stop()
+    assert during < 120
+    assert result.acked == 120
+    assert stored(pg_url) == sorted(result.acked_ids)

@@ -9,6 +9,7 @@ machine run that many times in the room), its average fractional regret.
 from __future__ import annotations
 
 import asyncio
+import hashlib
 import json
 import statistics
 from collections.abc import Callable
@@ -129,10 +130,15 @@ def outcome(room: dict[str, Any], bank: dict[int, float] | None) -> RoomOutcome:
 async def run_fleet(
     http: httpx.AsyncClient, operator_token: str, rooms: list[FleetRoom], trials: int, *,
     sim: SimPool, state_dir: str | Path, strategy: str | None = None, concurrency: int = 64,
-    bank_runs: int = 0, seed: int = 0, retry: RetryPolicy | None = None,
+    bank_runs: int = 0, bank_dir: str | Path | None = None, seed: int = 0,
+    retry: RetryPolicy | None = None,
     on_trial: Callable[[str, PendingReport], None] | None = None,
 ) -> FleetResult:  # fmt: skip
-    """Register the rooms, run one robot per room for ``trials`` trials, and sum up."""
+    """Register the rooms, run one robot per room for ``trials`` trials, and sum up.
+
+    ``state_dir`` keeps the robots' outboxes; banks are kept in ``bank_dir`` (default: under
+    ``state_dir``), one per room grid, so fleets on the same rooms share them.
+    """
     loop = asyncio.get_running_loop()
     t0 = loop.time()
     state = Path(state_dir)
@@ -167,8 +173,9 @@ async def run_fleet(
     outcomes = []
     for room in rooms:
         bank = None
-        if library:
-            cache = state / "bank" / f"{room.room_id}.json"
+        if library:  # a bank belongs to the room's grid: rooms of one grid share it
+            key = hashlib.sha256(f"{room.ref}@{room.resolution_m}".encode()).hexdigest()[:16]
+            cache = Path(bank_dir or state / "banks") / f"{key}.json"
             bank = await room_bank(room, library, sim, bank_runs, cache)
         outcomes.append(outcome(await op.room(room.room_id), bank))
     acked = [d for r in robots for d, _, _ in r.log.acked]

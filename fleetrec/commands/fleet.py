@@ -23,8 +23,9 @@ def _http(server: str, connections: int) -> httpx.AsyncClient:
     return httpx.AsyncClient(base_url=server, timeout=httpx.Timeout(60.0), limits=limits)
 
 
-def print_fleet_table(rows: list[dict[str, Any]], out: Any = sys.stdout) -> None:
+def print_fleet_table(rows: list[dict[str, Any]], out: Any = None) -> None:
     """Each room: strategy, trials, best machine so far, its mean, the regret (with a bank)."""
+    out = out or sys.stdout
     print(f"{'room':<28}{'strategy':>12}{'trials':>8}{'best':>6}{'mean':>7}{'regret':>8}", file=out)
     for r in rows:
         best = "-" if r["best_machine_id"] is None else str(r["best_machine_id"])
@@ -50,17 +51,18 @@ async def _fleet(args: argparse.Namespace) -> dict[str, Any]:
         rooms = generated_rooms(args.robots, seed=args.room_seed, prefix=name)
     print(f"fleet {name}: {len(rooms)} robots, {args.trials} trials each, on {args.server}",
           file=sys.stderr)  # fmt: skip
-    bar = tqdm(total=len(rooms) * args.trials, desc="trials", unit="trial", file=sys.stderr,
-               disable=args.quiet)  # fmt: skip
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
-    with SimPool(sim_settings_from(args), workers=workers) as sim:
+    with (
+        tqdm(total=len(rooms) * args.trials, desc="trials", unit="trial", file=sys.stderr,
+             disable=args.quiet) as bar,
+        SimPool(sim_settings_from(args), workers=workers) as sim,
+    ):  # fmt: skip
         async with _http(args.server, max(8, args.concurrency)) as http:
             result = await run_fleet(
                 http, args.token, rooms, args.trials, sim=sim, strategy=args.strategy,
                 state_dir=Path(args.state) / name, concurrency=args.concurrency,
                 bank_runs=args.bank_runs, seed=args.seed, on_trial=lambda *_: bar.update(),
             )  # fmt: skip
-    bar.close()
     return {"name": name, **result.to_json()}
 
 

@@ -80,7 +80,7 @@ def test_a_fleet_run_registers_rooms_runs_robots_and_sums_up(
         assert r.regret is not None
         assert len(r.curve) == 5
         assert -1.0 < r.regret < 1.0
-    assert (tmp_path / "bank" / "f-0000.json").exists()
+    assert len(list((tmp_path / "banks").glob("*.json"))) == 3
     with server.engine.connect() as conn:
         stored = sorted(conn.execute(select(Trial.decision_id)).scalars())
     assert stored == sorted(result.acked_ids)

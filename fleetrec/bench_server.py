@@ -159,3 +159,33 @@ def bench_server(
                      else "fleetrec.loadgen (httpx, one process)",
                      "cores": os.cpu_count(), "loop": loop},
     }  # fmt: skip
+
+
+def bench_load(
+    *, engine_name: str = "postgresql", clients: int = 1000, seconds: float = 60.0,
+    workers: int = 2, pg_admin: str = "postgresql://postgres@127.0.0.1:5432/postgres",
+    pace_s: float = 0.0,
+) -> dict[str, Any]:  # fmt: skip
+    """``fleetrec loadtest`` (its own process) against ``fleetrec serve`` on a fresh database
+    with the paper-sized synthetic library; the load test's figures and the setting."""
+    with tempfile.TemporaryDirectory() as d, _database(engine_name, pg_admin, Path(d)) as url:
+        engine = create_db_engine(url)
+        upgrade(engine)
+        seed_synthetic(engine)
+        with engine.begin() as conn:
+            operator = create_token(conn=conn, role="operator", label="bench")
+        engine.dispose()
+        port = free_port()
+        with running(serve_command(url, port, workers), port, Path(d) / "api.log") as base:
+            out = subprocess.run(
+                [sys.executable, "-m", "fleetrec.cli", "loadtest", "--server", base, "--token",
+                 operator, "--clients", str(clients), "--duration", str(seconds), "--pace",
+                 str(pace_s), "--json"],
+                capture_output=True, text=True, check=False,
+            )  # fmt: skip
+        if not out.stdout.strip():
+            raise RuntimeError(f"loadtest failed: {out.stderr[-2000:]}")
+        result: dict[str, Any] = json.loads(out.stdout)
+    result.update(engine=engine_name, workers=workers, library_machines=200,
+                  training_rooms=1000, cores=os.cpu_count())  # fmt: skip
+    return result

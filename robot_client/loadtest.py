@@ -11,6 +11,7 @@ import asyncio
 import random
 import time
 import uuid
+from collections.abc import Sequence
 from typing import Any
 
 import httpx
@@ -65,8 +66,16 @@ async def _gather_bounded(jobs: list[Any], limit: int) -> list[Any]:
 async def loadtest(
     http: httpx.AsyncClient, operator_token: str, clients: int, duration_s: float, *,
     seed: int = 0, name: str | None = None, retry: RetryPolicy | None = None,
+    robot_http: Sequence[httpx.AsyncClient] = (), pace_s: float = 0.0,
 ) -> dict[str, Any]:  # fmt: skip
-    """Run ``clients`` robots for ``duration_s`` seconds; the figures as a JSON-ready dict."""
+    """Run ``clients`` robots for ``duration_s`` seconds; the figures as a JSON-ready dict.
+
+    ``http`` serves the operator's calls and, unless ``robot_http`` is given, the robots'; with
+    ``robot_http`` the robots are dealt out over those clients in turn (httpx's connection pool
+    gets slow past a few hundred connections, so a thousand robots want several pools).
+    ``pace_s`` > 0: a robot waits an exponential time of that mean between its trials (its
+    cleaning run); 0: it asks again at once, which is the hardest load.
+    """
     name = name or f"load-{uuid.uuid4().hex[:6]}"
     op = FleetClient(http, operator_token, retry=retry, seed=seed)
     await op.health()
@@ -74,14 +83,16 @@ async def loadtest(
     await _gather_bounded([op.create_room(r) for r in rooms], 16)
     tokens = await _gather_bounded([op.create_token("robot", [r]) for r in rooms], 16)
     timings = Timings()
+    pools = list(robot_http) or [http]
     rng = random.Random(seed)
 
     async def draw(_: Decision, __: dict[str, Any]) -> float:
         return round(rng.betavariate(2.0, 5.0), 4)
 
     robots = [
-        Robot(FleetClient(http, tok, retry=retry, seed=seed + i, observer=timings), room, draw,
-              MemoryOutbox(), trials=0, fetch_machines=False)
+        Robot(FleetClient(pools[i % len(pools)], tok, retry=retry, seed=seed + i,
+                          observer=timings),
+              room, draw, MemoryOutbox(), trials=0, fetch_machines=False)
         for i, (room, tok) in enumerate(zip(rooms, tokens, strict=True))
     ]  # fmt: skip
     failed = 0
@@ -90,12 +101,16 @@ async def loadtest(
 
     async def hammer(robot: Robot) -> None:
         nonlocal failed
-        await asyncio.sleep(rng.uniform(0, min(1.0, duration_s / 10)))  # no thundering herd
+        start = pace_s if pace_s > 0 else min(1.0, duration_s / 10)
+        await asyncio.sleep(rng.uniform(0, start))  # no thundering herd
         while time.monotonic() < deadline:
             try:
                 await robot.step()
             except ApiError:  # refused, or given up after retries: counted, the robot goes on
                 failed += 1
+            if pace_s > 0:  # the robot cleans for a while before its next trial
+                left = deadline - time.monotonic()
+                await asyncio.sleep(max(0.0, min(rng.expovariate(1.0 / pace_s), left)))
 
     await asyncio.gather(*(hammer(r) for r in robots))
     seconds = time.monotonic() - t0
@@ -108,6 +123,6 @@ async def loadtest(
         clients=clients, seconds=round(seconds, 3), failed=failed, reports_acked=len(acked),
         reports_stored=len(stored), lost=len(acked - set(stored)),
         stored_twice=len(stored) - len(set(stored)), retries=sum(r.client.retries for r in robots),
-        rooms_prefix=name,
+        rooms_prefix=name, pace_s=pace_s,
     )  # fmt: skip
     return out

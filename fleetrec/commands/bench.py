@@ -43,6 +43,39 @@ def _server(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load(args: argparse.Namespace) -> int:
+    from fleetrec.bench_server import bench_load
+
+    results = [
+        bench_load(engine_name=e, clients=args.clients, seconds=args.seconds,
+                   workers=args.workers, pg_admin=args.pg, pace_s=args.pace)
+        for e in args.engines.split(",")
+    ]  # fmt: skip
+    if args.json:
+        print(json.dumps({"results": results}))
+    else:
+        for r in results:
+            print(f"{r['engine']:<11} {r['clients']} clients, {r['workers']} workers: "
+                  f"{r['rps']:.0f} req/s, p50 {r['p50_ms']} ms, p99 {r['p99_ms']} ms, "
+                  f"errors {r['errors']}, acked {r['reports_acked']}, stored "
+                  f"{r['reports_stored']}, lost {r['lost']}")  # fmt: skip
+    return 0 if all(r["lost"] == 0 for r in results) else 1
+
+
+def _knn(args: argparse.Namespace) -> int:
+    from fleetrec.bench_knn import bench_knn
+
+    out = bench_knn(rooms=tuple(int(n) for n in args.rooms.split(",")), repeats=args.repeats)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{'rooms in R':>11}{'measured':>10}{'predict ms':>12}{'build s':>9}")
+        for r in out["results"]:
+            print(f"{r['rooms']:>11}{r['observed']:>10}{r['predict_ms']:>12.3f}"
+                  f"{r['build_s']:>9.3f}")  # fmt: skip
+    return 0
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``bench`` group."""
     group = sub.add_parser("bench", help="benchmarks")
@@ -73,3 +106,23 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=_server)
+    p = bs.add_parser("knn", help="the kNN's prediction time as R grows")
+    p.add_argument("--rooms", default="1000,10000,100000", help="rows of R to try")
+    p.add_argument("--repeats", type=int, default=20, help="calls per figure (default: 20)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=_knn)
+    p = bs.add_parser("load", help="fleetrec loadtest against fleetrec serve on a fresh database")
+    p.add_argument("--clients", type=int, default=1000, help="robots (default: 1000)")
+    p.add_argument("--seconds", type=float, default=60.0, help="seconds of load (default: 60)")
+    p.add_argument("--workers", type=int, default=2, help="server processes (default: 2)")
+    p.add_argument("--engines", default="postgresql,sqlite", help="databases (default: both)")
+    p.add_argument(
+        "--pace", type=float, default=0.0, metavar="S",
+        help="mean seconds between a robot's trials (default: 0, as fast as served)",
+    )  # fmt: skip
+    p.add_argument(
+        "--pg", default="postgresql://postgres@127.0.0.1:5432/postgres",
+        help="PostgreSQL server to create the benchmark database on",
+    )  # fmt: skip
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=_load)

@@ -81,8 +81,15 @@ def _run_loadtest(args: argparse.Namespace) -> int:
     from robot_client.loadtest import loadtest
 
     async def go() -> dict[str, Any]:
-        async with _http(args.server, args.clients) as http:
-            return await loadtest(http, args.token, args.clients, args.duration, seed=args.seed)
+        shards = [_http(args.server, 50) for _ in range(-(-args.clients // 50))]
+        try:
+            async with _http(args.server, 16) as http:
+                return await loadtest(http, args.token, args.clients, args.duration,
+                                      seed=args.seed, robot_http=shards,
+                                      pace_s=args.pace)  # fmt: skip
+        finally:
+            for c in shards:
+                await c.aclose()
 
     out = asyncio.run(go())
     if args.json:
@@ -127,6 +134,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--token", required=True, help="an operator token (fleetrec tokens create)")
     p.add_argument("--clients", type=int, default=64, help="concurrent robots (default: 64)")
     p.add_argument("--duration", type=float, default=10.0, help="seconds of load (default: 10)")
+    p.add_argument(
+        "--pace", type=float, default=0.0, metavar="S",
+        help="mean seconds a robot cleans between trials (default: 0, no pause: the hardest load)",
+    )  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=_run_loadtest)

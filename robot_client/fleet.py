@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import hashlib
 import json
+import re
 import statistics
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -46,8 +47,8 @@ def generated_rooms(n: int, *, seed: int = 7, prefix: str = "fleet") -> list[Fle
 def folder_fleet_rooms(folder: str | Path, n: int, *, prefix: str = "fleet") -> list[FleetRoom]:
     """The first ``n`` rooms of a folder (``.room`` files, PNG/PGM maps; an ``index.csv``)."""
     refs = folder_rooms(folder)[:n]
-    return [FleetRoom(f"{prefix}-{r.name}".replace(" ", "_")[:128], str(r.path), r.resolution_m)
-            for r in refs]  # fmt: skip
+    return [FleetRoom(re.sub(r"[^A-Za-z0-9_.:\-]", "_", f"{prefix}-{r.name}")[:128], str(r.path),
+                      r.resolution_m) for r in refs]  # fmt: skip
 
 
 @dataclass

@@ -8,7 +8,13 @@ from pathlib import Path
 from sqlalchemy import select
 
 from robot_client.api import FleetClient
-from robot_client.fleet import generated_rooms, run_fleet, trial_seed
+from robot_client.fleet import (
+    FleetResult,
+    folder_fleet_rooms,
+    generated_rooms,
+    run_fleet,
+    trial_seed,
+)
 from robot_client.outbox import Outbox, PendingReport
 from robot_client.robot import Robot
 from robot_client.sim import SimPool
@@ -84,3 +90,18 @@ def test_a_fleet_run_registers_rooms_runs_robots_and_sums_up(
     with server.engine.connect() as conn:
         stored = sorted(conn.execute(select(Trial.decision_id)).scalars())
     assert stored == sorted(result.acked_ids)
+
+
+def test_a_fleet_runs_in_real_maps(server: Server, tmp_path: Path, floorplans_dir: Path) -> None:
+    rooms = folder_fleet_rooms(floorplans_dir, 2, prefix="map")
+    assert all(r.room_id.startswith("map-") for r in rooms)
+
+    async def go() -> FleetResult:
+        with SimPool(QUICK, workers=0) as sim:
+            async with server.http() as http:
+                return await run_fleet(http, server.operator, rooms, 3, sim=sim,
+                                       state_dir=tmp_path)  # fmt: skip
+
+    result = asyncio.run(go())
+    assert result.acked == 6
+    assert [r.trials for r in result.rooms] == [3, 3]

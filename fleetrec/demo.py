@@ -89,7 +89,7 @@ def run_demo(
               file=sys.stderr)  # fmt: skip
 
         async def fleets() -> None:
-            limits = httpx.Limits(max_connections=64)
+            limits = httpx.Limits(max_connections=64, keepalive_expiry=30.0)
             async with httpx.AsyncClient(base_url=base, timeout=60, limits=limits) as http:
                 for name in STRATEGIES:
                     with tqdm(total=robots * trials, desc=f"{name:>11}", unit="trial") as bar:

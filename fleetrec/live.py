@@ -103,7 +103,8 @@ class InProcessServer:
 
         self.port = port or free_port()
         config = uvicorn.Config(app, host="127.0.0.1", port=self.port, loop="asyncio",  # type: ignore[arg-type]
-                                log_level="warning", access_log=False, lifespan="on")  # fmt: skip
+                                log_level="warning", access_log=False, lifespan="on",
+                                timeout_keep_alive=75)  # fmt: skip
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self._server.run, name="fleet-server", daemon=True)
         self.base = f"http://127.0.0.1:{self.port}"

@@ -81,6 +81,8 @@ class FleetClient:
         self._observer = observer
         self._machines: dict[int, tuple[str, dict[str, Any]]] = {}
         self.retries = 0
+        self.last_error: str | None = None
+        """The last network error seen (for reports of what went wrong)."""
 
     async def _send(
         self, method: str, path: str, *, route: str | None = None, json: Any = None,
@@ -96,7 +98,7 @@ class FleetClient:
                     headers={**self._headers, **(headers or {})},
                 )  # fmt: skip
             except httpx.TransportError as exc:
-                self._observe(route or path, 0, time.perf_counter() - t0)
+                self._observe(route or path, 0, time.perf_counter() - t0, exc)
                 if not retryable_error(exc) or time.monotonic() - first > self.retry.give_up_s:
                     raise ApiError(0, "network", f"{method} {path}: {exc!r}") from exc
                 wait = self.retry.delay(attempt, self._rng)
@@ -113,7 +115,11 @@ class FleetClient:
             self.retries += 1
             await asyncio.sleep(wait)
 
-    def _observe(self, route: str, status: int, seconds: float) -> None:
+    def _observe(
+        self, route: str, status: int, seconds: float, exc: Exception | None = None
+    ) -> None:
+        if exc is not None:
+            self.last_error = repr(exc)
         if self._observer is not None:
             self._observer(route, status, seconds)
 

@@ -35,7 +35,11 @@ class Timings:
     def summary(self, seconds: float) -> dict[str, Any]:
         """Requests, their rate, latency percentiles (ms) and the failed attempts."""
         ok = np.array([s for _, st, s in self.rows if 200 <= st < 400]) * 1000
-        errors = sum(1 for _, st, _ in self.rows if st == 0 or st >= 400)
+        failed = [st for _, st, _ in self.rows if st == 0 or st >= 400]
+        by_status: dict[str, int] = {}
+        for st in failed:
+            key = "network" if st == 0 else str(st)
+            by_status[key] = by_status.get(key, 0) + 1
         pct = (lambda q: round(float(np.percentile(ok, q)), 3)) if ok.size else (lambda q: None)
         routes: dict[str, dict[str, Any]] = {}
         for route in sorted({r for r, _, _ in self.rows}):
@@ -49,7 +53,7 @@ class Timings:
             "requests": len(self.rows), "rps": round(len(self.rows) / seconds, 1),
             "p50_ms": pct(50), "p90_ms": pct(90), "p99_ms": pct(99),
             "max_ms": round(float(ok.max()), 3) if ok.size else None,
-            "errors": errors, "routes": routes,
+            "errors": len(failed), "errors_by_status": by_status, "routes": routes,
         }  # fmt: skip
 
 
@@ -124,5 +128,6 @@ async def loadtest(
         reports_stored=len(stored), lost=len(acked - set(stored)),
         stored_twice=len(stored) - len(set(stored)), retries=sum(r.client.retries for r in robots),
         rooms_prefix=name, pace_s=pace_s,
+        network_errors=sorted({r.client.last_error for r in robots if r.client.last_error})[:5],
     )  # fmt: skip
     return out

@@ -17,9 +17,14 @@ from tqdm import tqdm
 
 from fleetrec.options import add_sim_settings, sim_settings_from
 
+KEEPALIVE_S = 30.0
+"""Idle connections are closed by the robots before the server's keep-alive (75 s) runs out, so
+that no request is sent on a connection the server is closing."""
+
 
 def _http(server: str, connections: int) -> httpx.AsyncClient:
-    limits = httpx.Limits(max_connections=connections, max_keepalive_connections=connections)
+    limits = httpx.Limits(max_connections=connections, max_keepalive_connections=connections,
+                          keepalive_expiry=KEEPALIVE_S)  # fmt: skip
     return httpx.AsyncClient(base_url=server, timeout=httpx.Timeout(60.0), limits=limits)
 
 

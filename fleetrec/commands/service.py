@@ -26,6 +26,7 @@ def _serve(args: argparse.Namespace) -> int:
     uvicorn.run(
         "server.app:create_app", factory=True, host=args.host, port=args.port,
         workers=args.workers, log_level=args.log_level, access_log=False, loop=args.loop,
+        timeout_keep_alive=args.keep_alive_s,
     )  # fmt: skip
     return 0
 
@@ -59,6 +60,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="event loop (default: asyncio, which serves the queue fairly under load; uvloop is "
         "faster per request but lets a busy worker starve some requests)",
     )
+    p.add_argument(
+        "--keep-alive-s", type=int, default=75, metavar="S",
+        help="close idle client connections after S seconds (default: 75; clients should give "
+        "up theirs sooner, as fleetrec's robots do after 30 s)",
+    )  # fmt: skip
     p.set_defaults(run=_serve)
     group = sub.add_parser("tokens", help="bearer tokens")
     ts = group.add_subparsers(dest="tokens_command", required=True, metavar="ACTION")

@@ -11,10 +11,7 @@ from pathlib import Path
 import pytest
 
 from fleetrec.live import live_server
-from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
-from server.services.tokens import create_token
-from tests.server.conftest import seed_database
+from tests.server.conftest import seeded_with_operator
 
 
 def fleetrec(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -25,12 +22,7 @@ def fleetrec(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
 @pytest.fixture
 def served(tmp_path: Path) -> Iterator[tuple[str, str]]:
     url = f"sqlite:///{tmp_path / 'fleet.db'}"
-    engine = create_db_engine(url)
-    upgrade(engine)
-    seed_database(engine)
-    with engine.begin() as conn:
-        operator = create_token(conn=conn, role="operator")
-    engine.dispose()
+    operator = seeded_with_operator(url)
     with live_server(url, tmp_path / "server.log", workers=2) as base:
         yield base, operator
 

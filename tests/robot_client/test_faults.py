@@ -21,11 +21,9 @@ from robot_client.fleet import FleetResult, generated_rooms, run_fleet
 from robot_client.retry import RetryPolicy
 from robot_client.sim import SimPool
 from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
 from server.db.models import Trial
-from server.services.tokens import create_token
 from simulator.settings import SimSettings
-from tests.server.conftest import seed_database
+from tests.server.conftest import seeded_with_operator
 
 QUICK = SimSettings(duration_s=20.0)
 PATIENT = RetryPolicy(base_s=0.02, cap_s=0.5, give_up_s=120.0)
@@ -78,17 +76,6 @@ class FleetInBackground:
         return self.result
 
 
-def prepared(db_url: str) -> str:
-    """Seed the database; an operator token."""
-    engine = create_db_engine(db_url)
-    upgrade(engine)
-    seed_database(engine)
-    with engine.begin() as conn:
-        operator = create_token(conn=conn, role="operator")
-    engine.dispose()
-    return operator
-
-
 def stored(db_url: str) -> list[str]:
     """The decision ids of the stored trials."""
     engine = create_db_engine(db_url)
@@ -102,7 +89,7 @@ def stored(db_url: str) -> list[str]:
 def test_the_server_killed_mid_run_and_restarted_loses_no_report(
     db_url: str, tmp_path: Path
 ) -> None:
-    operator = prepared(db_url)
+    operator = seeded_with_operator(db_url)
     port = free_port()
     server = ServerProcess(serve_command(db_url, port, workers=2), port, tmp_path / "server.log")
     base = server.start()
@@ -133,7 +120,7 @@ def _pg_restart() -> None:
 def test_postgresql_restarted_under_load_loses_no_report(pg_url: str, tmp_path: Path) -> None:
     if shutil.which("pg_ctlcluster") is None or not Path("/etc/postgresql").is_dir():
         pytest.fail("this test restarts the local PostgreSQL cluster with pg_ctlcluster")
-    operator = prepared(pg_url)
+    operator = seeded_with_operator(pg_url)
     port = free_port()
     server = ServerProcess(serve_command(pg_url, port, workers=2), port, tmp_path / "server.log")
     base = server.start()

@@ -24,6 +24,18 @@ def seed_database(engine: Engine, seed: int = 0) -> None:
     seed_synthetic(engine, rooms=N_TRAIN, machines=N_MACHINES, seed=seed)
 
 
+def seeded_with_operator(url: str) -> str:
+    """Upgrade and seed the database at ``url``; a new operator token for it."""
+    engine = create_db_engine(url)
+    try:
+        upgrade(engine)
+        seed_database(engine)
+        with engine.begin() as conn:
+            return create_token(conn=conn, role="operator")
+    finally:
+        engine.dispose()
+
+
 @dataclass
 class World:
     """A client on a seeded database, and its tokens."""

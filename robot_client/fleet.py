@@ -174,8 +174,11 @@ async def run_fleet(
     outcomes = []
     for room in rooms:
         bank = None
-        if library:  # a bank belongs to the room's grid: rooms of one grid share it
-            key = hashlib.sha256(f"{room.ref}@{room.resolution_m}".encode()).hexdigest()[:16]
+        if library:  # a bank belongs to a grid, a library and settings: rooms of one grid share it
+            what = (
+                f"{room.ref}@{room.resolution_m}|{sorted(library)}|{sim.settings.model_dump_json()}"
+            )
+            key = hashlib.sha256(what.encode()).hexdigest()[:16]
             cache = Path(bank_dir or state / "banks") / f"{key}.json"
             bank = await room_bank(room, library, sim, bank_runs, cache)
         outcomes.append(outcome(await op.room(room.room_id), bank))

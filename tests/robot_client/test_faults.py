@@ -94,27 +94,25 @@ def test_the_server_killed_mid_run_and_restarted_loses_no_report(
     server = ServerProcess(serve_command(db_url, port, workers=2), port, tmp_path / "server.log")
     base = server.start()
     try:
-        fleet = FleetInBackground(base, operator, robots=4, trials=12, state=tmp_path / "fleet")
+        fleet = FleetInBackground(base, operator, robots=4, trials=20, state=tmp_path / "fleet")
         fleet.wait_for(8)
         server.kill()  # kill -9, in the middle of the robots' requests
-        assert fleet.acked < 48
+        assert fleet.acked < 80
         time.sleep(1.0)  # robots meet refused connections meanwhile
         server.start()
         result = fleet.finish()
     finally:
         server.stop()
-    assert result.acked == 48
+    assert result.acked == 80
     assert result.retries > 0
-    assert [r.trials for r in result.rooms] == [12, 12, 12, 12]
+    assert [r.trials for r in result.rooms] == [20, 20, 20, 20]
     assert stored(db_url) == sorted(result.acked_ids)  # every acknowledged report, each once
 
 
 def _pg_restart() -> None:
     version = sorted(os.listdir("/etc/postgresql"))[-1]
-    subprocess.run(
-        ["pg_ctlcluster", "--skip-systemctl-redirect", version, "main", "restart", "-m", "fast"],
-        check=True, capture_output=True, timeout=120,
-    )  # fmt: skip
+    cmd = ["pg_ctlcluster", "--skip-systemctl-redirect", version, "main", "restart"]
+    subprocess.run([*cmd, "-m", "immediate"], check=True, capture_output=True, timeout=120)
 
 
 def test_postgresql_restarted_under_load_loses_no_report(pg_url: str, tmp_path: Path) -> None:
@@ -125,13 +123,14 @@ def test_postgresql_restarted_under_load_loses_no_report(pg_url: str, tmp_path: 
     server = ServerProcess(serve_command(pg_url, port, workers=2), port, tmp_path / "server.log")
     base = server.start()
     try:
-        fleet = FleetInBackground(base, operator, robots=8, trials=15, state=tmp_path / "fleet")
+        fleet = FleetInBackground(base, operator, robots=8, trials=40, state=tmp_path / "fleet")
         fleet.wait_for(20)
-        _pg_restart()
+        _pg_restart()  # immediate: the server processes die as in a crash, then recover
         during = fleet.acked
         result = fleet.finish()
     finally:
         server.stop()
-    assert during < 120
-    assert result.acked == 120
+    assert during < 320  # the restart came in the middle of the run
+    assert result.retries > 0  # and the robots met it
+    assert result.acked == 320
     assert stored(pg_url) == sorted(result.acked_ids)

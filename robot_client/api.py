@@ -28,7 +28,9 @@ class ApiError(Exception):
     """The server refused a request (a 4xx other than 429), or it kept failing until give-up."""
 
     def __init__(self, status: int, code: str, detail: str) -> None:
-        super().__init__(f"{status} {code}: {detail}")
+        super().__init__(
+            f"{status} {code}: {detail}" if status else f"cannot reach the server: {detail}"
+        )
         self.status, self.code, self.detail = status, code, detail
 
 
@@ -87,7 +89,9 @@ class FleetClient:
     async def _send(
         self, method: str, path: str, *, route: str | None = None, json: Any = None,
         params: dict[str, Any] | None = None, headers: dict[str, str] | None = None,
+        retry: RetryPolicy | None = None,
     ) -> httpx.Response:  # fmt: skip
+        policy = retry or self.retry
         first = time.monotonic()
         attempt = 0
         while True:
@@ -99,18 +103,18 @@ class FleetClient:
                 )  # fmt: skip
             except httpx.TransportError as exc:
                 self._observe(route or path, 0, time.perf_counter() - t0, exc)
-                if not retryable_error(exc) or time.monotonic() - first > self.retry.give_up_s:
+                if not retryable_error(exc) or time.monotonic() - first > policy.give_up_s:
                     raise ApiError(0, "network", f"{method} {path}: {exc!r}") from exc
-                wait = self.retry.delay(attempt, self._rng)
+                wait = policy.delay(attempt, self._rng)
             else:
                 self._observe(route or path, r.status_code, time.perf_counter() - t0)
                 if not retryable_status(r.status_code):
                     if r.status_code >= 400:
                         raise _error(r)
                     return r
-                if time.monotonic() - first > self.retry.give_up_s:
+                if time.monotonic() - first > policy.give_up_s:
                     raise _error(r)
-                wait = self.retry.delay(attempt, self._rng, retry_after_s(r))
+                wait = policy.delay(attempt, self._rng, retry_after_s(r))
             attempt += 1
             self.retries += 1
             await asyncio.sleep(wait)
@@ -173,11 +177,7 @@ class FleetClient:
 
     async def health(self, give_up_s: float = 10.0) -> None:
         """Wait until the server answers ``/health`` (ApiError after ``give_up_s``)."""
-        saved, self.retry = self.retry, RetryPolicy(self.retry.base_s, 1.0, give_up_s)
-        try:
-            await self._send("GET", "/health")
-        finally:
-            self.retry = saved
+        await self._send("GET", "/health", retry=RetryPolicy(self.retry.base_s, 1.0, give_up_s))
 
     # -- operators ------------------------------------------------------------------------------
     async def create_room(

@@ -17,13 +17,13 @@ import subprocess
 import sys
 import tempfile
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
-from sqlalchemy import Engine, insert
+from sqlalchemy import Connection, Engine, insert
 
 from fleetrec.live import free_port, running, serve_command
 from server.db.engine import create_db_engine, sync_sequences
@@ -53,6 +53,28 @@ def seed_synthetic(engine: Engine, rooms: int = 1000, machines: int = 200, seed:
             for i in range(rooms) for j in range(machines)
         ])  # fmt: skip
         sync_sequences(conn)
+
+
+T = TypeVar("T")
+
+
+def _seeded(url: str, make: Callable[[Connection], T]) -> T:
+    """Upgrade and seed a fresh benchmark database; returns what ``make`` creates in it."""
+    engine = create_db_engine(url)
+    try:
+        upgrade(engine)
+        seed_synthetic(engine)
+        with engine.begin() as conn:
+            return make(conn)
+    finally:
+        engine.dispose()
+
+
+def _robot_tokens(conn: Connection, n: int) -> tuple[list[str], str]:
+    """A robot token for each of the rooms bench-0 .. bench-(n-1), and one for all of them."""
+    rooms = [f"bench-{i}" for i in range(n)]
+    one_each = [create_token(conn=conn, role="robot", room_names=[r]) for r in rooms]
+    return one_each, create_token(conn=conn, role="robot", room_names=rooms)
 
 
 WRK_SCRIPT = Path(__file__).with_name("lua") / "trial.lua"
@@ -121,16 +143,7 @@ def bench_server(
         tmp = Path(d)
         for engine_name in engines:
             with _database(engine_name, pg_admin, tmp) as url:
-                engine = create_db_engine(url)
-                upgrade(engine)
-                seed_synthetic(engine)
-                with engine.begin() as conn:
-                    tokens = [create_token(conn=conn, role="robot", room_names=[f"bench-{i}"])
-                              for i in range(n_tokens)]  # fmt: skip
-                    fleet_token = create_token(
-                        conn=conn, role="robot", room_names=[f"bench-{i}" for i in range(n_tokens)]
-                    )
-                engine.dispose()
+                tokens, fleet_token = _seeded(url, lambda conn: _robot_tokens(conn, n_tokens))
                 for w in workers:
                     api_port, echo_port = free_port(), free_port()
                     api = serve_command(url, api_port, w, loop)
@@ -169,12 +182,9 @@ def bench_load(
     """``fleetrec loadtest`` (its own process) against ``fleetrec serve`` on a fresh database
     with the paper-sized synthetic library; the load test's figures and the setting."""
     with tempfile.TemporaryDirectory() as d, _database(engine_name, pg_admin, Path(d)) as url:
-        engine = create_db_engine(url)
-        upgrade(engine)
-        seed_synthetic(engine)
-        with engine.begin() as conn:
-            operator = create_token(conn=conn, role="operator", label="bench")
-        engine.dispose()
+        operator = _seeded(
+            url, lambda conn: create_token(conn=conn, role="operator", label="bench")
+        )
         port = free_port()
         with running(serve_command(url, port, workers), port, Path(d) / "api.log") as base:
             out = subprocess.run(

@@ -13,6 +13,7 @@ import hashlib
 import json
 import re
 import statistics
+import zlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -71,10 +72,15 @@ class FleetResult:
     """The fleet run: rooms, the reports the server acknowledged, and the retries it took."""
 
     rooms: list[RoomOutcome]
-    acked: int
+    acked_ids: list[str]
+    """The decision ids of the reports the server acknowledged in this run."""
     retries: int
     seconds: float
-    acked_ids: list[str] = field(default_factory=list, repr=False)
+
+    @property
+    def acked(self) -> int:
+        """How many reports the server acknowledged in this run."""
+        return len(self.acked_ids)
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict (without the regret curves)."""
@@ -85,10 +91,7 @@ class FleetResult:
 
 def trial_seed(seed: int, room_id: str, trial: int) -> int:
     """The start pose of a room's trial: the same room, trial and seed give the same run."""
-    h = 0
-    for ch in room_id:
-        h = (h * 131 + ord(ch)) % (2**31)
-    return (seed * 1_000_003 + h * 7919 + trial) % (2**63)
+    return (seed * 1_000_003 + zlib.crc32(room_id.encode()) * 7919 + trial) % (2**63)
 
 
 async def room_bank(
@@ -184,6 +187,6 @@ async def run_fleet(
         outcomes.append(outcome(await op.room(room.room_id), bank))
     acked = [d for r in robots for d, _, _ in r.log.acked]
     return FleetResult(
-        rooms=outcomes, acked=len(acked), seconds=loop.time() - t0, acked_ids=acked,
+        rooms=outcomes, acked_ids=acked, seconds=loop.time() - t0,
         retries=op.retries + sum(r.client.retries for r in robots),
     )  # fmt: skip

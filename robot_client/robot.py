@@ -35,7 +35,6 @@ class RobotLog:
 
     room_id: str
     acked: list[tuple[str, int, float]] = field(default_factory=list)
-    stored_new: int = 0
 
     @property
     def trials(self) -> int:
@@ -60,10 +59,9 @@ class Robot:
         self.log = RobotLog(room_id)
 
     async def _deliver(self, report: PendingReport) -> None:
-        stored = await self.client.report(report.decision_id, report.coverage)
+        await self.client.report(report.decision_id, report.coverage)
         self.outbox.ack(report.decision_id)
         self.log.acked.append((report.decision_id, report.machine_id, report.coverage))
-        self.log.stored_new += int(stored.new)
         if self._on_trial is not None:
             self._on_trial(self.room_id, report)
 

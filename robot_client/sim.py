@@ -22,9 +22,14 @@ def _room(ref: str, resolution_m: float) -> Room:
     return load_room(ref, resolution_m)
 
 
+@lru_cache(maxsize=8)
+def _settings(settings_json: str) -> SimSettings:
+    return SimSettings.model_validate_json(settings_json)
+
+
 @lru_cache(maxsize=512)
 def _machine(doc: str, settings_json: str) -> CompiledMachine:
-    s = SimSettings.model_validate_json(settings_json)
+    s = _settings(settings_json)
     return compile_machine(Machine.from_json(doc), s.n_bumps, s.tick_s)
 
 
@@ -32,9 +37,9 @@ def run_coverage(
     room_ref: str, resolution_m: float, machine_doc: str, seed: int, settings_json: str
 ) -> float:
     """One run's coverage (in a worker process, or here)."""
-    settings = SimSettings.model_validate_json(settings_json)
     room = _room(room_ref, resolution_m)
-    return float(simulate(room, _machine(machine_doc, settings_json), seed, settings).coverage)
+    machine = _machine(machine_doc, settings_json)
+    return float(simulate(room, machine, seed, _settings(settings_json)).coverage)
 
 
 class SimPool:

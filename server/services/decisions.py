@@ -29,13 +29,13 @@ from server.settings import Settings
 
 RETRIES = 20
 
+_SUM_COLUMNS = (Trial.machine_id, func.count().label("n"), func.sum(Trial.coverage).label("s"),
+                func.sum(Trial.coverage * Trial.coverage).label("ss"))  # fmt: skip
+"""Per machine: count, sum and sum of squares of its coverages."""
 _SUMS = (
-    select(Trial.machine_id, func.count(), func.sum(Trial.coverage),
-           func.sum(Trial.coverage * Trial.coverage))
-    .where(Trial.room_id == bindparam("room_id"))
-    .group_by(Trial.machine_id)
-)  # fmt: skip
-"""Per machine of a room: count, sum and sum of squares of its coverages (built once)."""
+    select(*_SUM_COLUMNS).where(Trial.room_id == bindparam("room_id")).group_by(Trial.machine_id)
+)
+"""A room's history summed per machine, by the room's id (built once)."""
 
 _LAST_TRIAL = (
     select(func.coalesce(func.max(Decision.trial), 0))
@@ -43,13 +43,7 @@ _LAST_TRIAL = (
     .scalar_subquery()
 )
 _ROOM_ID = select(Room.id).where(Room.name == bindparam("name")).scalar_subquery()
-_sums = (
-    select(Trial.machine_id, func.count().label("n"), func.sum(Trial.coverage).label("s"),
-           func.sum(Trial.coverage * Trial.coverage).label("ss"))
-    .where(Trial.room_id == _ROOM_ID)
-    .group_by(Trial.machine_id)
-    .subquery()
-)  # fmt: skip
+_sums = select(*_SUM_COLUMNS).where(Trial.room_id == _ROOM_ID).group_by(Trial.machine_id).subquery()
 _STATE = (
     select(Room.id, Room.name, Room.split, Room.origin, Room.strategy, Room.meta,
            _LAST_TRIAL.label("last_trial"), _sums.c.machine_id, _sums.c.n, _sums.c.s, _sums.c.ss)

@@ -12,10 +12,8 @@ from sqlalchemy import Engine
 
 from server.app import create_app
 from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
-from server.services.tokens import create_token
 from server.settings import Settings
-from tests.server.conftest import seed_database
+from tests.server.conftest import seeded_with_operator
 
 
 @dataclass
@@ -40,10 +38,7 @@ class Server:
 
 @pytest.fixture
 def server(db_url: str) -> Iterator[Server]:
+    operator = seeded_with_operator(db_url)
     engine = create_db_engine(db_url)
-    upgrade(engine)
-    seed_database(engine)
-    with engine.begin() as conn:
-        operator = create_token(conn=conn, role="operator")
     yield Server(engine, Settings(database_url=db_url, library_ttl_s=0.0), operator)
     engine.dispose()

@@ -86,12 +86,17 @@ def stored(db_url: str) -> list[str]:
         engine.dispose()
 
 
+def two_workers(db_url: str, log: Path) -> ServerProcess:
+    """``fleetrec serve --workers 2`` of ``db_url`` on a free port (not started)."""
+    port = free_port()
+    return ServerProcess(serve_command(db_url, port, workers=2), port, log)
+
+
 def test_the_server_killed_mid_run_and_restarted_loses_no_report(
     db_url: str, tmp_path: Path
 ) -> None:
     operator = seeded_with_operator(db_url)
-    port = free_port()
-    server = ServerProcess(serve_command(db_url, port, workers=2), port, tmp_path / "server.log")
+    server = two_workers(db_url, tmp_path / "server.log")
     base = server.start()
     try:
         fleet = FleetInBackground(base, operator, robots=4, trials=20, state=tmp_path / "fleet")
@@ -119,8 +124,7 @@ def test_postgresql_restarted_under_load_loses_no_report(pg_url: str, tmp_path: 
     if shutil.which("pg_ctlcluster") is None or not Path("/etc/postgresql").is_dir():
         pytest.fail("this test restarts the local PostgreSQL cluster with pg_ctlcluster")
     operator = seeded_with_operator(pg_url)
-    port = free_port()
-    server = ServerProcess(serve_command(pg_url, port, workers=2), port, tmp_path / "server.log")
+    server = two_workers(pg_url, tmp_path / "server.log")
     base = server.start()
     try:
         fleet = FleetInBackground(base, operator, robots=8, trials=40, state=tmp_path / "fleet")

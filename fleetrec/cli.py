@@ -22,6 +22,7 @@ from fleetrec.commands import (
     service,
 )
 from fleetrec.experiment.data import ExperimentDataError
+from fleetrec.options import RecommenderOptionError
 from robot_client.api import ApiError
 from server.db.engine import DatabaseURLError
 from simulator.machine import MachineError
@@ -38,6 +39,7 @@ USER_ERRORS = (
     OperationalError,
     ExperimentDataError,
     ApiError,
+    RecommenderOptionError,
 )
 
 

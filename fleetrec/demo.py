@@ -2,10 +2,15 @@
 
 1. build a small library and rating matrix on SQLite (the same build as ``fleetrec build``);
 2. start the fleet server in this process, on loopback;
-3. run a fleet of robots over HTTP once per strategy, on the same generated rooms, each robot
-   simulating its runs and reporting them; every library machine is also run a few times in each
-   room (its bank), which gives each room's best machine and so its regret;
+3. run a fleet of robots over HTTP once per strategy, on the build's test rooms (one robot each),
+   each robot simulating its runs and reporting them; the build ran every library machine a few
+   times in each of those rooms (the test bank), which gives each room's best machine and so its
+   regret, exactly as ``fleetrec evaluate`` computes it on the same database;
 4. print the regret table, and write the regret plot and a picture of a run.
+
+The server runs the one recommender configuration (``RecommenderConfig``) given, so
+``fleetrec evaluate --db DIR/demo.db --outcomes simulate --trials T`` with the same
+configuration measures offline what the demo measured over HTTP.
 """
 
 from __future__ import annotations
@@ -25,14 +30,17 @@ from tqdm import tqdm
 from fleetrec.build.executor import make_executor
 from fleetrec.build.params import BuildParams
 from fleetrec.build.pipeline import run_build
+from fleetrec.build.tasks import room_generator_seed
+from fleetrec.experiment.data import load_experiment_data
 from fleetrec.experiment.plot import LABELS, plot_regret
-from fleetrec.experiment.stats import curve_summary
+from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret
 from fleetrec.live import InProcessServer
 from robot_client.fleet import FleetResult, generated_rooms, run_fleet
 from robot_client.sim import SimPool
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
+from server.recommend.config import RecommenderConfig
 from server.services.tokens import create_token
 from server.settings import Settings
 from simulator.machine import Machine
@@ -44,28 +52,39 @@ from simulator.sources import load_room
 STRATEGIES = ("neo", "recommender", "ucb", "random")
 
 
-def demo_build_params(sim: SimSettings, seed: int) -> BuildParams:
-    """A database small enough for a couple of minutes: 300 training rooms, 40 machines."""
-    return BuildParams(train_rooms=300, library_rooms=40, candidates=100, test_rooms=0,
-                       bank_runs=0, seed=seed, sim=sim)  # fmt: skip
+def demo_build_params(sim: SimSettings, seed: int, robots: int, bank_runs: int) -> BuildParams:
+    """A database small enough for a couple of minutes: 300 training rooms, 40 machines, and
+    one test room (with its bank) per robot."""
+    return BuildParams(train_rooms=300, library_rooms=40, candidates=100, test_rooms=robots,
+                       bank_runs=bank_runs, seed=seed, sim=sim)  # fmt: skip
 
 
-def _summary(results: dict[str, FleetResult], trials: int) -> dict[str, Any]:
-    out: dict[str, Any] = {"trials": trials, "rooms": 0, "strategies": {}}
+def _summary(
+    results: dict[str, FleetResult], trials: int, cov_o: np.ndarray, config: RecommenderConfig
+) -> dict[str, Any]:
+    """Regret of each fleet against the test bank's best machine, as ``evaluate`` reckons it."""
+    out: dict[str, Any] = {"trials": trials, "rooms": 0, "strategies": {},
+                           "settings": {"recommender": config.model_dump(mode="json")}}  # fmt: skip
     for name, res in results.items():
-        curves = np.array([r.curve for r in res.rooms if len(r.curve) == trials])
-        out["rooms"] = int(curves.shape[0])
-        out["strategies"][name] = curve_summary(curves)
+        done = [(i, r.coverages) for i, r in enumerate(res.rooms) if len(r.coverages) == trials]
+        coverage = np.array([c for _, c in done])
+        best = cov_o[[i for i, _ in done]]
+        out["rooms"] = int(coverage.shape[0])
+        out["strategies"][name] = curve_summary(
+            accumulated(fractional_regret(best[:, None], coverage))
+        )
     return out
 
 
 def run_demo(
     out: Path, *, robots: int = 16, trials: int = 50, bank_runs: int = 5, seed: int = 0,
     sim: SimSettings | None = None, workers: int | None = None, build: BuildParams | None = None,
+    recommender: RecommenderConfig | None = None,
 ) -> dict[str, Any]:  # fmt: skip
     """The whole demo; returns its summary (also written to ``out/demo.json``)."""
     sim = sim or SimSettings()
-    params = build or demo_build_params(sim, seed)
+    config = recommender or RecommenderConfig()
+    params = build or demo_build_params(sim, seed, robots, bank_runs)
     out.mkdir(parents=True, exist_ok=True)
     url = f"sqlite:///{out / 'demo.db'}"
     t0 = time.perf_counter()
@@ -79,11 +98,14 @@ def run_demo(
         executor.close()
     with engine.begin() as conn:
         operator = create_token(conn=conn, role="operator", label="demo")
+    cov_o = load_experiment_data(engine).cov_o
     engine.dispose()
     build_s = time.perf_counter() - t0
-    rooms = {s: generated_rooms(robots, seed=1000 + seed, prefix=f"demo-{s}") for s in STRATEGIES}
+    test_seed = room_generator_seed(params.seed, "test")  # the build's test rooms' grids
+    rooms = {s: generated_rooms(params.test_rooms, seed=test_seed, prefix=f"demo-{s}")
+             for s in STRATEGIES}  # fmt: skip
     results: dict[str, FleetResult] = {}
-    app = create_app(Settings(database_url=url))
+    app = create_app(Settings(database_url=url, recommender=config))
     with InProcessServer(app) as base, SimPool(sim, workers or os.cpu_count() or 1) as pool:
         print(f"2/3 fleet server on {base}; {robots} robots x {trials} trials per strategy",
               file=sys.stderr)  # fmt: skip
@@ -95,13 +117,12 @@ def run_demo(
                     with tqdm(total=robots * trials, desc=f"{name:>11}", unit="trial") as bar:
                         results[name] = await run_fleet(
                             http, operator, rooms[name], trials, sim=pool, strategy=name,
-                            state_dir=out / "fleet" / name, bank_runs=bank_runs,
-                            bank_dir=out / "fleet" / "banks", seed=seed,
+                            state_dir=out / "fleet" / name, seed=seed,
                             on_trial=lambda *_: bar.update(),
                         )  # fmt: skip
 
         asyncio.run(fleets())
-    summary = _summary(results, trials)
+    summary = _summary(results, trials, cov_o, config)
     plot = plot_regret(summary, out / "regret.png", title=(
         f"fleetrec demo: {summary['rooms']} rooms, {trials} trials each, over HTTP"))  # fmt: skip
     picture = _picture(results["neo"], rooms["neo"][0].ref, out, sim, app_db=url)

@@ -41,3 +41,89 @@ def sim_settings_from(args: argparse.Namespace, **overrides: Any) -> SimSettings
             values[name] = raw
     values.update(overrides)
     return SimSettings(**values)
+
+
+_RECOMMENDER_FLAGS = {"fleet_join_min": ["--fleet-join-min", "--join-min"],
+                      "seed": ["--decision-seed"]}  # fmt: skip
+
+
+def add_recommender_options(parser: argparse.ArgumentParser) -> None:
+    """One option per ``RecommenderConfig`` field (``--k``, ``--min-overlap``...).
+
+    Unset options keep the configuration's value (``FLEETREC_RECOMMENDER__*`` or the default,
+    shown in ``--help``).
+    """
+    from server.recommend.config import RecommenderConfig
+
+    group = parser.add_argument_group(
+        "recommender (each overrides one field of the configuration, FLEETREC_RECOMMENDER__*)"
+    )
+    for name, field in RecommenderConfig.model_fields.items():
+        flags = _RECOMMENDER_FLAGS.get(name, ["--" + name.replace("_", "-")])
+        text = f"{field.description} (default: {field.default})"
+        if field.annotation is bool:
+            group.add_argument(
+                *flags, dest=f"rec_{name}", default=None, action=argparse.BooleanOptionalAction,
+                help=text,
+            )  # fmt: skip
+        else:
+            kind: Any = field.annotation if field.annotation in (int, float, str) else float
+            group.add_argument(
+                *flags, dest=f"rec_{name}", type=kind, default=None, metavar="X", help=text
+            )
+
+
+class RecommenderOptionError(ValueError):
+    """A recommender option or variable has a bad value (the message names it)."""
+
+
+def recommender_from(args: argparse.Namespace, base: Any = None) -> Any:
+    """The configuration: ``base`` (default: the environment's) with the options set on it."""
+    from pydantic import ValidationError
+
+    from server.recommend.config import RecommenderConfig
+
+    if base is None:
+        base = environment_settings().recommender
+    values = {
+        n: getattr(args, f"rec_{n}")
+        for n in RecommenderConfig.model_fields
+        if getattr(args, f"rec_{n}", None) is not None
+    }
+    try:
+        config = RecommenderConfig(**{**base.model_dump(), **values})
+        config.check_strategies()
+    except ValidationError as exc:
+        raise RecommenderOptionError(_named(exc, _flag)) from None
+    except ValueError as exc:
+        raise RecommenderOptionError(str(exc)) from None
+    return config
+
+
+def _flag(name: str) -> str:
+    return _RECOMMENDER_FLAGS.get(name, ["--" + name.replace("_", "-")])[0]
+
+
+def environment_settings() -> Any:
+    """``Settings()`` from the ``FLEETREC_*`` variables, errors naming the variable."""
+    from pydantic import ValidationError
+
+    from server.settings import Settings
+
+    try:
+        settings = Settings()
+        settings.recommender.check_strategies()
+    except ValidationError as exc:
+        raise RecommenderOptionError(
+            _named(exc, lambda f: f"FLEETREC_{f.upper().replace('.', '__')}")
+        ) from None
+    except ValueError as exc:
+        raise RecommenderOptionError(f"FLEETREC_RECOMMENDER__*: {exc}") from None
+    return settings
+
+
+def _named(exc: Any, name: Any) -> str:
+    return "; ".join(
+        f"{name('.'.join(str(p) for p in e['loc']))}: {e['msg'].removeprefix('Value error, ')}"
+        for e in exc.errors()
+    )

@@ -65,6 +65,8 @@ class RoomOutcome:
     """Average accumulated fractional regret over the room's trials (with a bank)."""
     curve: list[float] = field(default_factory=list, repr=False)
     """Average accumulated fractional regret after each trial (with a bank)."""
+    coverages: list[float] = field(default_factory=list, repr=False)
+    """The coverage of each trial, in order."""
 
 
 @dataclass
@@ -84,7 +86,10 @@ class FleetResult:
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict (without the regret curves)."""
-        rooms = [{k: v for k, v in asdict(r).items() if k != "curve"} for r in self.rooms]
+        rooms = [
+            {k: v for k, v in asdict(r).items() if k not in ("curve", "coverages")}
+            for r in self.rooms
+        ]
         return {"rooms": rooms, "acked": self.acked, "retries": self.retries,
                 "seconds": round(self.seconds, 3)}  # fmt: skip
 
@@ -120,6 +125,7 @@ def outcome(room: dict[str, Any], bank: dict[int, float] | None) -> RoomOutcome:
         room_id=room["room_id"], strategy=room["strategy"], trials=int(room["trials"]),
         best_machine_id=None if best is None else int(best["machine_id"]),
         best_mean=None if best is None else float(best["mean"]),
+        coverages=[float(t["coverage"]) for t in room.get("history", [])],
     )  # fmt: skip
     if bank:
         cov_o = max(bank.values())

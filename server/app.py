@@ -36,6 +36,7 @@ def _pool_for(url: str) -> dict[str, Any]:
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The app; ``settings`` default to the ``FLEETREC_*`` environment (uvicorn --factory)."""
     cfg = settings or Settings()
+    cfg.recommender.check_strategies()  # a configuration no strategy can run is refused here
     metrics = Metrics()
 
     @asynccontextmanager

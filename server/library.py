@@ -1,9 +1,11 @@
 """The library and the rating matrix R as the recommender sees them, loaded from SQL.
 
 R holds the build's ratings of the training rooms and, once a fleet room has measured at least
-``fleet_join_min`` machines, that room's measured means as a partial row: the database learns
-from its fleet. A server process reads the training part once and rebuilds R with the fleet's
-part, in the background, once its library is older than ``library_ttl_s``.
+``fleet_join_min`` machines (``fleet_rows``, the one joining rule), that room's measured means
+as a partial row: the database learns from its fleet. A server process reads the training part
+once and rebuilds R with the fleet's part, in the background, once its library is older than
+``library_ttl_s``. The fleet's part is read from ``room_machine_stats`` (kept at report time),
+so a reload costs O(fleet rooms x machines measured), whatever the number of trials.
 """
 
 from __future__ import annotations
@@ -15,12 +17,12 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from sqlalchemy import Connection, Engine, func, select
+from sqlalchemy import Connection, Engine, select
 
-from server.db.models import Machine, Rating, Room, Trial
+from server.db.models import Machine, Rating, Room, RoomMachineStats
 from server.recommend.base import Strategy
+from server.recommend.config import RecommenderConfig, build_strategy
 from server.recommend.knn import KnnPredictor
-from server.recommend.strategies import make_strategy
 from server.settings import Settings
 
 
@@ -32,18 +34,29 @@ class Library:
     column: dict[int, int]
     R: npt.NDArray[np.float64]
     predictor: KnnPredictor
-    fleet_rows: int
+    config: RecommenderConfig
+    own_row: dict[int, int]
+    """Row of R of each fleet room that has joined it, by room id."""
     loaded_at: float
-    _strategies: dict[tuple[str, tuple[tuple[str, float], ...]], Strategy[Any]] = field(
+    _strategies: dict[tuple[str, tuple[tuple[str, Any], ...]], Strategy[Any]] = field(
         default_factory=dict, repr=False, compare=False
     )
 
-    def strategy(self, name: str, params: dict[str, float]) -> Strategy[Any]:
-        """The strategy ``name`` with ``params`` on this R, built once (it keeps no state)."""
-        key = (name, tuple(sorted(params.items())))
+    @property
+    def fleet_rows(self) -> int:
+        """Fleet rooms in R."""
+        return len(self.own_row)
+
+    def strategy(self, name: str, overrides: dict[str, Any] | None = None) -> Strategy[Any]:
+        """Strategy ``name`` on this R with the configuration (and a room's overrides), built once.
+
+        A strategy keeps no state, so one instance serves every room with the same parameters.
+        """
+        key = (name, tuple(sorted((overrides or {}).items())))
         built = self._strategies.get(key)
         if built is None:
-            built = self._strategies[key] = make_strategy(name, self.predictor, **params)
+            built = build_strategy(name, self.config, self.predictor, overrides)
+            self._strategies[key] = built
         return built
 
 
@@ -86,31 +99,49 @@ def load_training(conn: Connection) -> TrainingMatrix:
     return TrainingMatrix(ids, column, tuple(rooms), R)
 
 
+def fleet_rows(
+    means: dict[int, npt.NDArray[np.float64]], config: RecommenderConfig
+) -> dict[int, npt.NDArray[np.float64]]:
+    """The joining rule: the fleet rooms (id -> measured means, NaN where unmeasured) in R."""
+    return {r: m for r, m in means.items() if int(np.isfinite(m).sum()) >= config.fleet_join_min}
+
+
+FLEET_SUMS = (
+    select(RoomMachineStats.room_id, RoomMachineStats.machine_id, RoomMachineStats.n,
+           RoomMachineStats.total)
+    .join(Room, Room.id == RoomMachineStats.room_id)
+    .where(Room.split == "fleet")
+)  # fmt: skip
+"""Every fleet room's count and sum per machine, from the aggregates kept at report time (the
+means are taken here, not in SQL: PostgreSQL refuses a division whose result underflows)."""
+
+
+def fleet_means(conn: Connection, column: dict[int, int]) -> dict[int, npt.NDArray[np.float64]]:
+    """Per fleet room with trials: its measured mean of each library machine (NaN: none)."""
+    out: dict[int, npt.NDArray[np.float64]] = {}
+    for room_id, machine_id, n, total in conn.execute(FLEET_SUMS):
+        j = column.get(int(machine_id))
+        if j is not None:
+            row = out.get(int(room_id))
+            if row is None:
+                row = out[int(room_id)] = np.full(len(column), np.nan)
+            row[j] = float(total) / int(n)
+    return out
+
+
 def load_library(
     conn: Connection, settings: Settings, training: TrainingMatrix | None = None
 ) -> Library:
-    """R = the training ratings and the means of fleet rooms that measured enough machines."""
+    """R = the training ratings and the means of the fleet rooms the joining rule admits."""
+    config = settings.recommender
     train = training if training is not None else load_training(conn)
-    fleet: dict[int, dict[int, float]] = {}
-    means = (
-        select(Trial.room_id, Trial.machine_id, func.avg(Trial.coverage))
-        .join(Room, Room.id == Trial.room_id)
-        .where(Room.split == "fleet")
-        .group_by(Trial.room_id, Trial.machine_id)
-    )
-    for room_id, machine_id, mean in conn.execute(means):
-        if int(machine_id) in train.column:
-            fleet.setdefault(int(room_id), {})[int(machine_id)] = float(mean)
-    joined = [m for m in fleet.values() if len(m) >= settings.fleet_join_min]
-    extra = np.full((len(joined), len(train.machine_ids)), np.nan)
-    for a, cells in enumerate(joined):
-        for m, v in cells.items():
-            extra[a, train.column[m]] = v
-    R = np.vstack([train.R, extra]) if joined else train.R
+    joined = fleet_rows(fleet_means(conn, train.column), config)
+    own_row = {r: train.R.shape[0] + a for a, r in enumerate(sorted(joined))}
+    R = np.vstack([train.R, *(joined[r][None, :] for r in sorted(joined))]) if joined else train.R
     if R.size == 0:
         R = np.full((1, max(1, len(train.machine_ids))), np.nan)
-    predictor = KnnPredictor(R, settings.knn_k, settings.min_overlap, scale=settings.scale_rooms)
-    return Library(train.machine_ids, train.column, R, predictor, len(joined), time.monotonic())
+    predictor = config.predictor(R)
+    return Library(train.machine_ids, train.column, R, predictor, config, own_row, time.monotonic())
 
 
 class LibraryCache:

@@ -5,32 +5,28 @@ from __future__ import annotations
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from server.recommend.config import RecommenderConfig
+
 DEFAULT_DATABASE_URL = "sqlite:///fleetrec.db"
 
 
 class Settings(BaseSettings):
     """Settings of the fleet server and the offline jobs that share its database.
 
-    The recommender's defaults are the ones the paper-scale experiment chose on training rooms
-    (docs/results): k = 50, c = 0, a noise floor of 0.024 (sd 0.154).
+    ``recommender`` is the one recommender configuration (``server.recommend.config``); its fields
+    are the variables ``FLEETREC_RECOMMENDER__<FIELD>``, e.g. ``FLEETREC_RECOMMENDER__K=50``.
     """
 
-    model_config = SettingsConfigDict(env_prefix="FLEETREC_", extra="ignore", frozen=True)
+    model_config = SettingsConfigDict(
+        env_prefix="FLEETREC_", env_nested_delimiter="__", extra="ignore", frozen=True
+    )
 
     database_url: str = Field(
         DEFAULT_DATABASE_URL,
         description="SQLAlchemy URL: sqlite:///FILE (default) or postgresql://USER@HOST/DB",
     )
-    strategy: str = Field("neo", description="strategy of a room no operator has set one for")
-    knn_k: int = Field(50, ge=1, description="neighbours of the kNN recommender")
-    min_overlap: int = Field(
-        10, ge=1, description="machines a neighbour must share with the room (docs/results/fleet)"
-    )
-    exploration_c: float = Field(0.0, ge=0, description="exploration scale c of the bandits")
-    noise_floor: float = Field(0.024, gt=0, description="floor under a machine's run variance")
-    scale_rooms: bool = Field(True, description="bring rooms outside R's level range to it")
-    fleet_join_min: int = Field(
-        30, ge=1, description="measured machines after which a fleet room joins R"
+    recommender: RecommenderConfig = Field(
+        default_factory=RecommenderConfig, description="what the recommender runs"
     )
     token_cache_s: float = Field(
         30.0, ge=0, description="seconds a server trusts a token it has checked (revocation lag)"

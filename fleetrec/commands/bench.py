@@ -76,6 +76,19 @@ def _knn(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reload(args: argparse.Namespace) -> int:
+    from fleetrec.bench_reload import bench_reload
+
+    out = bench_reload(fleet_rooms=args.fleet_rooms, trials=args.trials, repeats=args.repeats)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"R's fleet part, {out['fleet_rooms']} rooms and {out['trials']} trials: "
+              f"{out['before_s']:.3f} s summed from the trials, {out['after_s']:.3f} s from "
+              f"the kept aggregates ({out['speedup']}x)")  # fmt: skip
+    return 0 if out["same_means"] else 1
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``bench`` group."""
     group = sub.add_parser("bench", help="benchmarks")
@@ -111,6 +124,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--repeats", type=int, default=20, help="calls per figure (default: 20)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=_knn)
+    p = bs.add_parser(
+        "reload", help="reading R's fleet part: summed from the trials against the aggregates"
+    )
+    p.add_argument("--fleet-rooms", type=int, default=10_000, help="fleet rooms (default: 10000)")
+    p.add_argument("--trials", type=int, default=1_000_000, help="trials (default: 1000000)")
+    p.add_argument("--repeats", type=int, default=5, help="reads of each kind (default: 5)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=_reload)
+
     p = bs.add_parser("load", help="fleetrec loadtest against fleetrec serve on a fresh database")
     p.add_argument("--clients", type=int, default=1000, help="robots (default: 1000)")
     p.add_argument("--seconds", type=float, default=60.0, help="seconds of load (default: 60)")

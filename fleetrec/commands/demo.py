@@ -5,15 +5,21 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fleetrec.options import add_sim_settings, sim_settings_from
+from fleetrec.options import (
+    add_recommender_options,
+    add_sim_settings,
+    recommender_from,
+    sim_settings_from,
+)
 
 
 def _demo(args: argparse.Namespace) -> int:
     from fleetrec.demo import print_table, run_demo
 
+    config = recommender_from(args)
     summary = run_demo(
         Path(args.out), robots=args.robots, trials=args.trials, bank_runs=args.bank_runs,
-        seed=args.seed, sim=sim_settings_from(args), workers=args.workers,
+        seed=args.seed, sim=sim_settings_from(args), workers=args.workers, recommender=config,
     )  # fmt: skip
     print_table(summary)
     print(f"\nwrote {summary['plot']}, {summary['picture']} and {Path(args.out) / 'demo.json'} "
@@ -37,4 +43,5 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
     p.add_argument("--workers", type=int, help="simulation processes (default: all cores)")
     add_sim_settings(p)
+    add_recommender_options(p)
     p.set_defaults(run=_demo)

@@ -7,8 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from fleetrec.options import add_recommender_options, environment_settings, recommender_from
 from server.db.engine import create_db_engine
-from server.settings import Settings
 
 
 def table_markdown(result: dict[str, Any]) -> str:
@@ -38,15 +38,15 @@ def _evaluate(args: argparse.Namespace) -> int:
     from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
     from fleetrec.experiment.plot import plot_regret, plot_tuning
 
+    settings = environment_settings()
     opts = EvaluateOptions(
-        strategies=split_strategies(args.strategies),
+        strategies=split_strategies(args.strategies), recommender=recommender_from(args),
         trials=args.trials, test_rooms=args.test_rooms, outcomes=args.outcomes, seed=args.seed,
-        k=args.k, c=args.c, min_overlap=args.min_overlap, noise_floor=args.noise_floor,
-        tune_rooms=args.tune_rooms, tune_runs=args.tune_runs, scale=args.scale_rooms,
+        tune=args.tune, tune_rooms=args.tune_rooms, tune_runs=args.tune_runs,
     )  # fmt: skip
     if opts.trials < 1:
         raise ValueError("--trials must be at least 1")
-    engine = create_db_engine(str(args.db or Settings().database_url))
+    engine = create_db_engine(str(args.db or settings.database_url))
     executor = make_executor(args.workers, args.scheduler)
     try:
         result = evaluate(engine, opts, executor, progress=not args.quiet)
@@ -61,7 +61,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         plot_tuning(result, args.plot_tuning)
     print(table_markdown(result))
     s = result["settings"]
-    print(f"\nk = {s['k']}, c = {s['c']}, outcomes from {s['outcomes']}; {result['seconds']:.1f} s")
+    r = s["recommender"]
+    print(f"\nk = {r['k']}, c = {r['c']}, outcomes from {s['outcomes']}; {result['seconds']:.1f} s")
     return 0
 
 
@@ -69,26 +70,26 @@ def _fleet_learning(args: argparse.Namespace) -> int:
     from fleetrec.experiment.data import load_experiment_data
     from fleetrec.experiment.fleet_learning import fleet_learning
 
-    engine = create_db_engine(str(args.db or Settings().database_url))
+    settings = environment_settings()
+    config = recommender_from(args, settings.recommender)
+    engine = create_db_engine(str(args.db or settings.database_url))
     try:
         data = load_experiment_data(engine, args.test_rooms)
     finally:
         engine.dispose()
-    params = {"c": args.c, "noise_floor": args.noise_floor}
     result = fleet_learning(
-        data, strategy=args.strategy, params=params, k=args.k, min_overlap=args.min_overlap,
-        trials=args.trials, join_min=args.join_min, seed=args.seed, progress=not args.quiet,
+        data, config, trials=args.trials, seed=args.seed, oracle=args.oracle,
+        progress=not args.quiet,
     )  # fmt: skip
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1))
     h = result["by_half"]
-    test = next(t for t in result["paired_tests_second_half"])
     print(f"{result['joined']} of {result['rooms']} rooms joined R")
-    print(f"{'rooms':<14}{'fixed R':>9}{'learning R':>12}")
+    arms = list(result["arms"])
+    print(f"{'rooms':<14}" + "".join(f"{a:>12}" for a in arms))
     for half in ("first_half", "second_half"):
-        print(f"{half:<14}{h[half]['fixed']:>9.4f}{h[half]['learning']:>12.4f}")
-    ratio = 1 / test["ratio"]
-    print(f"second half: learning / fixed = {ratio:.3f}, paired t p = {test['t_pvalue']:.2g}")
+        print(f"{half:<14}" + "".join(f"{h[half][a]:>12.4f}" for a in arms))
+    print(f"second half: learning / fixed = {result['ratio']:.3f}, paired t p = {result['p']:.2g}")
     return 0
 
 
@@ -122,28 +123,17 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of choices and outcomes (default: 0)")
     p.add_argument(
-        "--k",
-        type=int,
-        default=None,
-        help="neighbours (default: tuned on training rooms)",
-    )
-    p.add_argument(
-        "--c", type=float, default=None, help="exploration scale (default: tuned on training rooms)"
-    )
+        "--tune", action="store_true",
+        help="choose k, c and the noise floor on held-out training rooms instead of taking the "
+        "configuration's (how its defaults were chosen)",
+    )  # fmt: skip
     p.add_argument(
         "--tune-rooms", type=int, default=60,
-        help="training rooms held out to tune k, c and the noise floor (default: 60)",
+        help="with --tune: training rooms held out (default: 60)",
     )  # fmt: skip
     p.add_argument(
-        "--tune-runs", type=int, default=10, help="runs per machine on them (default: 10)"
+        "--tune-runs", type=int, default=10, help="with --tune: runs per machine (default: 10)"
     )
-    p.add_argument(
-        "--min-overlap", type=int, default=1, help="machines a neighbour must share (default: 1)"
-    )
-    p.add_argument(
-        "--noise-floor", type=float, default=None,
-        help="Neo's floor under a machine's run variance (default: measured on training rooms)",
-    )  # fmt: skip
     p.add_argument(
         "--workers", type=int, default=None, help="local worker processes (default: all cores)"
     )
@@ -156,11 +146,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--plot-tuning", metavar="OUT.png", default=None,
         help="write how k and c were chosen (RMSE and held-out regret over k)",
     )  # fmt: skip
-    p.add_argument(
-        "--scale-rooms", action="store_true",
-        help="bring each room to the database's coverage level before the kNN (see the README)",
-    )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_recommender_options(p)
     p.set_defaults(run=_evaluate)
 
     p = sub.add_parser(
@@ -170,19 +157,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
     )
-    p.add_argument("--strategy", default="neo", help="strategy of every room (default: neo)")
     p.add_argument("--trials", type=int, default=300, help="trials per room (default: 300)")
     p.add_argument("--test-rooms", type=int, default=None, help="the first N test rooms, in order")
     p.add_argument(
-        "--join-min", type=int, default=30, help="measured machines to join R (default: 30)"
-    )
-    p.add_argument(
-        "--min-overlap", type=int, default=10, help="machines a neighbour must share (default: 10)"
-    )
-    p.add_argument("--k", type=int, default=50, help="neighbours (default: 50)")
-    p.add_argument("--c", type=float, default=0.0, help="exploration scale (default: 0)")
-    p.add_argument("--noise-floor", type=float, default=0.024, help="noise floor (default: 0.024)")
-    p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
+        "--oracle", action="store_true",
+        help="a third arm whose rooms join R with every machine's bank mean: the most the "
+        "fleet's rows could give",
+    )  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="seed of the outcomes (default: 0)")
     p.add_argument("--json", metavar="OUT.json", default=None, help="write the result document")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_recommender_options(p)
     p.set_defaults(run=_fleet_learning)

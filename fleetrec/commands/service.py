@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from fleetrec.options import add_recommender_options, environment_settings, recommender_from
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.settings import Settings
@@ -17,16 +18,24 @@ def _url(args: argparse.Namespace) -> str:
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    url = _url(args)
+    settings = environment_settings()  # bad FLEETREC_* values stop here, before any write
+    config = recommender_from(args, settings.recommender)
+    url = str(args.db or settings.database_url)
     engine = create_db_engine(url)
     rev = upgrade(engine)
     engine.dispose()
     print(f"schema at revision {rev}; serving {url} on http://{args.host}:{args.port}")
-    os.environ["FLEETREC_DATABASE_URL"] = url  # the workers build their Settings from it
+    os.environ["FLEETREC_DATABASE_URL"] = url  # the workers build their Settings from these
+    for name, value in config.model_dump(mode="json").items():
+        var = f"FLEETREC_RECOMMENDER__{name.upper()}"
+        if value is None:
+            os.environ.pop(var, None)
+        else:
+            os.environ[var] = str(value)
     uvicorn.run(
         "server.app:create_app", factory=True, host=args.host, port=args.port,
         workers=args.workers, log_level=args.log_level, access_log=False, loop=args.loop,
-        timeout_keep_alive=args.keep_alive_s,
+        timeout_keep_alive=args.keep_alive_s, timeout_worker_healthcheck=args.worker_start_s,
     )  # fmt: skip
     return 0
 
@@ -65,6 +74,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="close idle client connections after S seconds (default: 75; clients should give "
         "up theirs sooner, as fleetrec's robots do after 30 s)",
     )  # fmt: skip
+    p.add_argument(
+        "--worker-start-s", type=int, default=60, metavar="S",
+        help="with --workers > 1: seconds a worker may take to answer the supervisor's health "
+        "check (default: 60; a worker compiling numba's kernels on a loaded machine takes long)",
+    )  # fmt: skip
+    add_recommender_options(p)
     p.set_defaults(run=_serve)
     group = sub.add_parser("tokens", help="bearer tokens")
     ts = group.add_subparsers(dest="tokens_command", required=True, metavar="ACTION")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -15,6 +15,7 @@ from fleetrec.experiment.data import ExperimentData, load_experiment_data, room_
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
 from fleetrec.experiment.trials import Outcomes, StrategySpec, TrialsJob, TrialsResult, trials_task
 from fleetrec.experiment.tune import C_GRID, K_GRID, knn_curve, tune, validation_set
+from server.recommend.config import RecommenderConfig
 
 DEFAULT_STRATEGIES = "random,ucb,recommender,neo,thompson,latent,gaussian,mixture"
 ROOMS_PER_BATCH = 10
@@ -22,63 +23,43 @@ ROOMS_PER_BATCH = 10
 
 @dataclass(frozen=True)
 class EvaluateOptions:
-    """What ``fleetrec evaluate`` was asked for (None: chosen on training rooms)."""
+    """What ``fleetrec evaluate`` was asked for; ``tune``: k, c and the noise floor chosen on
+    training rooms instead of the configuration's."""
 
     strategies: tuple[str, ...]
+    recommender: RecommenderConfig = field(default_factory=RecommenderConfig)
     trials: int = 300
     test_rooms: int | None = None
     outcomes: Outcomes = "bank"
     seed: int = 0
-    k: int | None = None
-    c: float | None = None
-    min_overlap: int = 1
-    noise_floor: float | None = None
+    tune: bool = False
     tune_rooms: int = 60
     tune_runs: int = 10
-    scale: bool = False
 
 
-def _choose_settings(
-    data: ExperimentData,
-    opts: EvaluateOptions,
-    executor: Executor,
-    engine: Engine,
+def _tuned(
+    data: ExperimentData, opts: EvaluateOptions, executor: Executor, engine: Engine,
     progress: bool = False,
-) -> dict[str, Any]:
-    """The noise floor, k and c, from training rooms (unless given)."""
+) -> tuple[RecommenderConfig, dict[str, Any]]:  # fmt: skip
+    """The configuration with the noise floor, k and c chosen on training rooms."""
     out: dict[str, Any] = {"knn_loo": knn_curve(data.R, opts.seed)}
     val = validation_set(
         engine, data, executor, opts.seed, opts.tune_rooms, opts.tune_runs, progress
     )
-    noise = val.noise()
-    out["noise"] = noise
-    floor = opts.noise_floor if opts.noise_floor is not None else noise["variance"]
-    k, c = opts.k, opts.c
-    if k is None or c is None:
-        tuning = tune(
-            executor, data, val, opts.trials, opts.seed, floor,
-            ks=K_GRID if k is None else (k,), cs=C_GRID if c is None else (c,),
-            min_overlap=opts.min_overlap, scale=opts.scale, progress=progress,
-        )  # fmt: skip
-        out["tuning"] = tuning
-        k, c = tuning["chosen_k"], tuning["chosen_c"]
-    out.update(k=k, c=c, noise_floor=floor)
-    return out
+    out["noise"] = noise = val.noise()
+    floor = noise["variance"]
+    config = RecommenderConfig(**{**opts.recommender.model_dump(), "noise_floor": floor})
+    out["tuning"] = tuning = tune(
+        executor, data, val, opts.trials, opts.seed, config, ks=K_GRID, cs=C_GRID,
+        progress=progress,
+    )  # fmt: skip
+    k, c = tuning["chosen_k"], tuning["chosen_c"]
+    return RecommenderConfig(**{**config.model_dump(), "k": k, "c": c}), out
 
 
-def _specs(opts: EvaluateOptions, c: float, floor: float) -> tuple[StrategySpec, ...]:
-    defaults = {
-        "random": {}, "ucb": {"c": c}, "recommender": {"c": c},
-        "neo": {"c": c, "noise_floor": floor},
-        "thompson": {"noise_floor": floor}, "latent": {"c": c, "noise_floor": floor},
-        "gaussian": {"c": c, "noise_floor": floor},
-        "mixture": {"c": c, "noise_floor": floor},
-    }  # fmt: skip
-    specs = []
-    for text in opts.strategies:
-        name = text.split(":", 1)[0].strip()
-        specs.append(StrategySpec.parse(text, defaults.get(name, {})))
-    return tuple(specs)
+def _specs(opts: EvaluateOptions) -> tuple[StrategySpec, ...]:
+    """The strategies, each with its own overrides of the configuration's parameters."""
+    return tuple(StrategySpec.parse(text) for text in opts.strategies)
 
 
 def evaluate(
@@ -87,8 +68,12 @@ def evaluate(
     """Run the experiment; return the result document (curves, table, tests, settings)."""
     t0 = time.perf_counter()
     data = load_experiment_data(engine, opts.test_rooms)
-    chosen = _choose_settings(data, opts, executor, engine, progress)
-    specs = _specs(opts, chosen["c"], chosen["noise_floor"])
+    config, tuning = (
+        _tuned(data, opts, executor, engine, progress) if opts.tune else (opts.recommender, {})
+    )
+    specs = _specs(opts)
+    for spec in specs:
+        config.check_overrides(spec.name, spec.params)
     grids = room_grids(engine, data.test_ids) if opts.outcomes == "simulate" else {}
     n = len(data.test_ids)
     jobs = [
@@ -96,9 +81,10 @@ def evaluate(
             batch=b, room_ids=data.test_ids[i : i + ROOMS_PER_BATCH],
             banks=data.bank[i : i + ROOMS_PER_BATCH],
             grids=tuple(grids.get(r, b"") for r in data.test_ids[i : i + ROOMS_PER_BATCH]),
-            R=data.R, k=chosen["k"], min_overlap=opts.min_overlap, strategies=specs,
+            room_names=data.test_names[i : i + ROOMS_PER_BATCH],
+            R=data.R, recommender=config, strategies=specs,
             trials=opts.trials, seed=opts.seed, outcomes=opts.outcomes,
-            machine_docs=data.machine_docs, settings=data.params.sim, scale=opts.scale,
+            machine_docs=data.machine_docs, settings=data.params.sim,
         )
         for b, i in enumerate(range(0, n, ROOMS_PER_BATCH))
     ]  # fmt: skip
@@ -109,7 +95,7 @@ def evaluate(
         _place(res, coverage, arms)
         bar.update(res.coverage.shape[0])
     bar.close()
-    return _result(data, opts, specs, chosen, coverage, arms, time.perf_counter() - t0)
+    return _result(data, opts, specs, config, tuning, coverage, arms, time.perf_counter() - t0)
 
 
 def _place(res: TrialsResult, coverage: np.ndarray, arms: np.ndarray) -> None:
@@ -120,7 +106,8 @@ def _place(res: TrialsResult, coverage: np.ndarray, arms: np.ndarray) -> None:
 
 def _result(
     data: ExperimentData, opts: EvaluateOptions, specs: tuple[StrategySpec, ...],
-    chosen: dict[str, Any], coverage: np.ndarray, arms: np.ndarray, seconds: float,
+    config: RecommenderConfig, tuning: dict[str, Any], coverage: np.ndarray, arms: np.ndarray,
+    seconds: float,
 ) -> dict[str, Any]:  # fmt: skip
     cov_o = data.cov_o
     curves = accumulated(fractional_regret(cov_o[:, None, None], coverage))
@@ -130,7 +117,7 @@ def _result(
     for s, spec in enumerate(specs):
         summary = curve_summary(curves[:, s, :])
         finals[spec.label] = curves[:, s, -1]
-        summary["params"] = spec.params
+        summary["params"] = config.params_for(spec.name, spec.params)
         summary["found_best_rooms"] = int((arms[:, s, -1] == best).sum())
         strategies[spec.label] = summary
     return {
@@ -143,13 +130,12 @@ def _result(
             for name, s in strategies.items()
         ],
         "settings": {
-            "outcomes": opts.outcomes, "seed": opts.seed, "k": chosen["k"], "c": chosen["c"],
-            "min_overlap": opts.min_overlap, "noise_floor": chosen["noise_floor"],
-            "scale_rooms": opts.scale,
+            "outcomes": opts.outcomes, "seed": opts.seed, "tuned": opts.tune,
+            "recommender": config.model_dump(mode="json"),
             "build": data.params.model_dump(mode="json"),
             "cov_o": "best library machine's mean over the test bank's runs",
         },
-        "tuning": {key: chosen[key] for key in ("knn_loo", "noise", "tuning") if key in chosen},
+        "tuning": tuning,
         "cov_o": {"mean": float(cov_o.mean()), "min": float(cov_o.min()),
                   "max": float(cov_o.max())},
         "seconds": round(seconds, 2),

@@ -1,8 +1,10 @@
 """Strategies on test rooms, trial by trial: the worker side of the experiment.
 
-A strategy sees only its room's history; it is never told the number of trials. Each trial's
+A strategy sees only its room's history; it is never told the number of trials. Each trial is
+decided by ``server.recommend.config.decide``, as the server decides it: the same strategy built
+from the same configuration, with the same random stream for (room, trial). Each trial's
 coverage is drawn from the room's bank of runs of the chosen machine, or comes from a fresh
-simulation of it. Choices and outcomes are seeded by (experiment seed, room, strategy).
+simulation of it, seeded by (experiment seed, room, strategy).
 """
 
 from __future__ import annotations
@@ -15,9 +17,9 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from server.recommend.knn import KnnPredictor
+from server.recommend.base import Strategy
+from server.recommend.config import RecommenderConfig, build_strategy, decide
 from server.recommend.state import RoomHistory
-from server.recommend.strategies import make_strategy
 from simulator.machine import CompiledMachine, Machine, compile_machine
 from simulator.room import Room
 from simulator.run import simulate
@@ -65,16 +67,15 @@ class TrialsJob:
     room_ids: tuple[int, ...]
     banks: npt.NDArray[np.float64]
     grids: tuple[bytes, ...]
+    room_names: tuple[str, ...]
     R: npt.NDArray[np.float64]
-    k: int
-    min_overlap: int
+    recommender: RecommenderConfig
     strategies: tuple[StrategySpec, ...]
     trials: int
     seed: int
     outcomes: Outcomes
     machine_docs: tuple[str, ...]
     settings: SimSettings
-    scale: bool = False
 
 
 @dataclass(frozen=True)
@@ -127,18 +128,19 @@ class SimulatedOutcome:
 
 
 def run_room(
-    strategy: Any,
+    strategy: Strategy[Any],
+    config: RecommenderConfig,
+    room: str,
     n_machines: int,
     trials: int,
     outcome: Any,
-    rng: np.random.Generator,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
-    """Run one strategy on one room; ``outcome(arm, t)`` gives each trial's coverage."""
+    """Run one strategy on room ``room``; ``outcome(arm, t)`` gives each trial's coverage."""
     history = RoomHistory(n_machines)
     cov = np.zeros(trials)
     arms = np.zeros(trials, np.int64)
     for t in range(trials):
-        arm = strategy.choose(history, rng).arm
+        arm = decide(strategy, config, room, t + 1, history).arm
         c = float(outcome(arm, t))
         history.update(arm, c)
         cov[t], arms[t] = c, arm
@@ -147,8 +149,9 @@ def run_room(
 
 def trials_task(job: TrialsJob) -> TrialsResult:
     """Run the job's strategies on its rooms."""
-    predictor = KnnPredictor(job.R, job.k, job.min_overlap, scale=job.scale)
-    strategies = [make_strategy(s.name, predictor, **s.params) for s in job.strategies]
+    config = job.recommender
+    predictor = config.predictor(job.R)
+    strategies = [build_strategy(s.name, config, predictor, s.params) for s in job.strategies]
     n_rooms, n_m = job.banks.shape[:2]
     cov = np.zeros((n_rooms, len(strategies), job.trials))
     arms = np.zeros(cov.shape, np.int64)
@@ -159,12 +162,13 @@ def trials_task(job: TrialsJob) -> TrialsResult:
     for a, room_id in enumerate(job.room_ids):
         room = Room.from_bytes(job.grids[a]) if simulated else None
         for s, strategy in enumerate(strategies):
-            rng = np.random.default_rng(np.random.SeedSequence([job.seed, room_id, s]))
             outcome: BankOutcome | SimulatedOutcome
             if room is None:
                 draw = np.random.default_rng(np.random.SeedSequence([job.seed, room_id, s, 1]))
                 outcome = BankOutcome(job.banks[a], draw)
             else:
                 outcome = SimulatedOutcome(room, library, job.seed, room_id, s, job.settings)
-            cov[a, s], arms[a, s] = run_room(strategy, n_m, job.trials, outcome, rng)
+            cov[a, s], arms[a, s] = run_room(
+                strategy, config, job.room_names[a], n_m, job.trials, outcome
+            )
     return TrialsResult(batch=job.batch, coverage=cov, arms=arms)

@@ -24,6 +24,7 @@ from fleetrec.build.tasks import RunsJob, runs_task
 from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, fractional_regret
 from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
+from server.recommend.config import RecommenderConfig
 from server.recommend.knn import choose_k, leave_one_out_curve
 
 K_CURVE = (1, 2, 3, 5, 8, 10, 15, 20, 30, 50, 75, 100, 150)
@@ -104,28 +105,26 @@ def tune(
     val: Validation,
     trials: int,
     seed: int,
-    noise_floor: float,
+    config: RecommenderConfig,
     ks: tuple[int, ...] = K_GRID,
     cs: tuple[float, ...] = C_GRID,
     strategy: str = "neo",
-    min_overlap: int = 1,
-    scale: bool = False,
     progress: bool = False,
 ) -> dict[str, Any]:
     """Final regret of ``strategy`` on the validation rooms for every (k, c); the best pair."""
     R_rest = np.delete(data.R, val.rows, axis=0)
     ks = tuple(k for k in ks if k < R_rest.shape[0]) or (max(1, R_rest.shape[0] - 1),)
-    specs = tuple(
-        StrategySpec(f"c={c}", strategy, {"c": c, "noise_floor": noise_floor}) for c in cs
-    )
+    specs = tuple(StrategySpec(f"c={c}", strategy, {"c": c}) for c in cs)
     jobs: list[TrialsJob] = []
     for k in ks:
+        at_k = RecommenderConfig(**{**config.model_dump(), "k": k})
         for i in range(0, len(val.room_ids), ROOMS_PER_JOB):
             jobs.append(TrialsJob(
                 batch=len(jobs), room_ids=val.room_ids[i : i + ROOMS_PER_JOB],
-                banks=val.bank[i : i + ROOMS_PER_JOB], grids=(), R=R_rest, k=k,
-                min_overlap=min_overlap, strategies=specs, trials=trials, seed=seed + 1,
-                outcomes="bank", machine_docs=(), settings=data.params.sim, scale=scale,
+                banks=val.bank[i : i + ROOMS_PER_JOB], grids=(),
+                room_names=tuple(f"validation-{r}" for r in val.room_ids[i : i + ROOMS_PER_JOB]),
+                R=R_rest, recommender=at_k, strategies=specs, trials=trials, seed=seed + 1,
+                outcomes="bank", machine_docs=(), settings=data.params.sim,
             ))  # fmt: skip
     cov_o = val.bank.mean(axis=2).max(axis=1)
     finals: dict[tuple[int, float], list[float]] = {}
@@ -139,7 +138,7 @@ def tune(
             fractional_regret(cov_o[offset : offset + n, None, None], res.coverage)
         )
         for s, c in enumerate(cs):
-            finals.setdefault((job.k, c), []).extend(regret[:, s, -1].tolist())
+            finals.setdefault((job.recommender.k, c), []).extend(regret[:, s, -1].tolist())
     bar.close()
     table = {k: {repr(c): float(np.mean(finals[(k, c)])) for c in cs} for k in ks}
     best_k, best_c = min(finals, key=lambda kc: (float(np.mean(finals[kc])), kc))

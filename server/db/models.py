@@ -8,6 +8,8 @@
 - ``ratings``: the coverage matrix R, one cell per (room, machine);
 - ``bank_runs``: repeated runs of every library machine on every test room (cov_o, trials);
 - ``decisions``, ``trials``: what the server chose for a room, and what robots reported;
+- ``room_machine_stats``: per (room, machine) the count, sum and sum of squares of its trials,
+  kept by a trigger in the transaction of every trial's insert (migration 0002);
 - ``tokens``, ``token_rooms``: bearer tokens (hashed) and the rooms a robot token may use.
 """
 
@@ -167,6 +169,21 @@ class Trial(Base):
     report_id: Mapped[str | None] = mapped_column(String(64))
     coverage: Mapped[float] = mapped_column(Float, nullable=False)
     created_at: Mapped[dt.datetime] = _now()
+
+
+class RoomMachineStats(Base):
+    """A room's trials of one machine, summed: kept by a trigger on ``trials`` (exact, atomic).
+
+    ``total_sq`` adds each coverage's square, or 0 where the square would underflow (|c| <
+    1e-150), so no valid report can make the arithmetic fail.
+    """
+
+    __tablename__ = "room_machine_stats"
+    room_id: Mapped[int] = mapped_column(ForeignKey("rooms.id"), primary_key=True)
+    machine_id: Mapped[int] = mapped_column(ForeignKey("machines.id"), primary_key=True)
+    n: Mapped[int] = mapped_column(Integer, nullable=False)
+    total: Mapped[float] = mapped_column(Float, nullable=False)
+    total_sq: Mapped[float] = mapped_column(Float, nullable=False)
 
 
 class Token(Base):

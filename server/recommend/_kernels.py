@@ -14,20 +14,28 @@ def knn_neighbours(
     obs: NDArray[np.float64],
     k: int,
     min_overlap: int,
+    shrink: float,
+    typical_d2: float,
+    exclude: int,
     nb_out: NDArray[np.intp],
 ) -> int:
     """Write the k nearest valid rooms into ``nb_out`` (nearest first, ties to lower index).
 
     R0T, WT: the ratings (0 where missing) and their 0/1 mask, transposed to (machines, rooms);
-    obs: the room's observations, NaN where unmeasured. Returns the number of neighbours.
+    obs: the room's observations, NaN where unmeasured; ``exclude``: a row that is never a
+    neighbour (the room's own, or -1). A row must share min(min_overlap, measured) machines;
+    its distance is sqrt((sum of squared differences + shrink * typical_d2) / (shared + shrink)).
+    Returns the number of neighbours.
     """
     rooms = R0T.shape[1]
     d2 = np.zeros(rooms)
     n = np.zeros(rooms)
+    measured = 0
     for m in range(obs.shape[0]):
         v = obs[m]
         if np.isnan(v):
             continue
+        measured += 1
         r = R0T[m]
         w = WT[m]
         for q in range(rooms):
@@ -36,12 +44,13 @@ def knn_neighbours(
             n[q] += w[q]
     cap = min(k, rooms)
     buf = np.empty(max(cap, 1), dtype=np.float64)
-    lim = max(min_overlap, 1)
+    lim = max(min(min_overlap, measured), 1)
+    prior = shrink * typical_d2
     c = 0
     for q in range(rooms):
-        if n[q] < lim:
+        if n[q] < lim or q == exclude:
             continue
-        key = np.sqrt(d2[q] / n[q])
+        key = np.sqrt((d2[q] + prior) / (n[q] + shrink))
         if c < cap:
             pos = c
             c += 1
@@ -100,6 +109,9 @@ def knn_predict(
     obs: NDArray[np.float64],
     k: int,
     min_overlap: int,
+    shrink: float,
+    typical_d2: float,
+    exclude: int,
     col_mean: NDArray[np.float64],
     col_var: NDArray[np.float64],
     nb_out: NDArray[np.intp],
@@ -107,7 +119,7 @@ def knn_predict(
     var_out: NDArray[np.float64],
 ) -> int:
     """``knn_neighbours`` then ``knn_aggregate`` (or the column stats if there is no neighbour)."""
-    c = knn_neighbours(R0T, WT, obs, k, min_overlap, nb_out)
+    c = knn_neighbours(R0T, WT, obs, k, min_overlap, shrink, typical_d2, exclude, nb_out)
     if c == 0:
         mean_out[:] = col_mean
         var_out[:] = col_var

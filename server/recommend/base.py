@@ -10,7 +10,7 @@ from typing import Any, ClassVar, Generic, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from server.recommend.knn import FloatArray, KnnPredictor
+from server.recommend.knn import FloatArray, KnnPredictor, Prediction
 from server.recommend.state import Choice, RoomHistory
 
 
@@ -93,6 +93,10 @@ class Strategy(ABC, Generic[P]):
                 f"{self.predictor.n_machines}"
             )
         return self.predictor
+
+    def _knn(self, history: RoomHistory) -> Prediction:
+        """The kNN prediction from the room's measured means, never with its own row of R."""
+        return self._predictor(history).predict(history.means, exclude=history.own_row)
 
     @abstractmethod
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:

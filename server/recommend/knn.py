@@ -6,10 +6,15 @@ machine enter as their mean).
 
 Definitions used here (the team's reading, with the choices the paper leaves open):
 
-- distance(room, q) = sqrt(sum over common machines of (obs_m - R[q, m])^2 / n_common): the
-  Euclidean distance over the machines both have, normalised to an RMS difference so that rooms
-  sharing more machines are not penalised for it. Fewer than ``min_overlap`` common machines: q
-  is no neighbour.
+- distance(room, q) = sqrt((sum over common machines of (obs_m - R[q, m])^2 + s D0) /
+  (n_common + s)): the RMS difference over the machines both have, shrunk towards the typical
+  one, D0 = twice the mean column variance of R (the expected squared difference of two rooms'
+  ratings), by ``shrink`` = s pseudo-machines. Rooms that share many machines keep their own
+  distance; a partial row (a fleet room) that shares few counts as farther, however well it
+  matches on them. With every row full, n_common is the same for all and the ranking is that of
+  the plain RMS difference. Fewer than min(``min_overlap``, machines measured) common machines:
+  q is no neighbour (full rows always qualify).
+- ``exclude``: a row that is never a neighbour (the room's own row once it has joined R).
 - neighbours: the k valid rooms of smallest distance, ties to the lower room index.
 - PredCoverage(m): mean of R[q, m] over the neighbours that rate m; PredVariance(m): their sample
   variance (ddof=1). Fewer than 2 such neighbours: the database-wide variance of column m; none:
@@ -92,21 +97,32 @@ class KnnPredictor:
     do not reach the predictor. ``k`` may be overridden per call (leave-one-out uses that).
     """
 
-    def __init__(self, R: FloatArray, k: int, min_overlap: int = 1, scale: bool = False) -> None:
+    def __init__(
+        self,
+        R: FloatArray,
+        k: int,
+        min_overlap: int = 1,
+        scale: bool = False,
+        shrink: float = 0.0,
+    ) -> None:
         arr = _check_matrix(R)
         self.scale = bool(scale)
         if k < 1:
             raise ValueError(f"k must be >= 1, got {k}")
         if min_overlap < 1:
             raise ValueError(f"min_overlap must be >= 1, got {min_overlap}")
+        if not shrink >= 0 or not np.isfinite(shrink):
+            raise ValueError(f"shrink must be >= 0, got {shrink}")
         self.k = int(k)
         self.min_overlap = int(min_overlap)
+        self.shrink = float(shrink)
         self._W = ~np.isnan(arr)
         self._R = arr
         self._R0 = np.where(self._W, arr, 0.0)
         self._R0T = np.ascontiguousarray(self._R0.T)
         self._WT = np.ascontiguousarray(self._W.T, dtype=np.float64)
         self.column_mean, self.column_var = column_stats(arr)
+        self.typical_d2 = typical_d2(arr, self.column_var)
         levels = self._levels(arr)
         self.level_range = (
             (
@@ -147,8 +163,8 @@ class KnnPredictor:
         empty = np.empty(0, dtype=np.intp)
         return Prediction(self.column_mean.copy(), self.column_var.copy(), empty)
 
-    def _check(self, obs: FloatArray, k: int | None) -> tuple[FloatArray, int]:
-        """Validate ``obs`` and ``k``; return obs as contiguous float64 and the k to use."""
+    def _check(self, obs: FloatArray, k: int | None, exclude: int = -1) -> tuple[FloatArray, int]:
+        """Validate ``obs``, ``k`` and ``exclude``; return obs as contiguous float64 and k."""
         o = np.array(obs, dtype=np.float64, order="C")  # fresh, writable: one numba signature
         if o.shape != (self.n_machines,):
             raise ValueError(f"obs must have shape ({self.n_machines},), got {o.shape}")
@@ -157,13 +173,18 @@ class KnnPredictor:
         kk = self.k if k is None else int(k)
         if kk < 1:
             raise ValueError(f"k must be >= 1, got {kk}")
+        if not -1 <= exclude < self.n_rooms:
+            raise ValueError(f"exclude must be a row of R or -1, got {exclude}")
         return o, kk
 
-    def neighbours(self, obs: FloatArray, k: int | None = None) -> IntArray:
-        """The k nearest valid rooms to ``obs``, nearest first, ties to the lower index."""
-        o, kk = self._check(obs, k)
+    def neighbours(self, obs: FloatArray, k: int | None = None, exclude: int = -1) -> IntArray:
+        """The k nearest valid rooms to ``obs`` but row ``exclude``, nearest first."""
+        o, kk = self._check(obs, k, exclude)
         nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
-        c = knn_neighbours(self._R0T, self._WT, o, kk, self.min_overlap, nb)
+        c = knn_neighbours(
+            self._R0T, self._WT, o, kk, self.min_overlap, self.shrink, self.typical_d2,
+            exclude, nb,
+        )  # fmt: skip
         return nb[:c]
 
     def _levels(self, arr: FloatArray) -> FloatArray:
@@ -186,16 +207,19 @@ class KnnPredictor:
         lo, hi = self.level_range
         return level / min(max(level, lo), hi)
 
-    def predict(self, obs: FloatArray, k: int | None = None) -> Prediction:
-        """PredCoverage and PredVariance for every machine given the room's ``obs``."""
-        o, kk = self._check(obs, k)
+    def predict(self, obs: FloatArray, k: int | None = None, exclude: int = -1) -> Prediction:
+        """PredCoverage and PredVariance for every machine given the room's ``obs``.
+
+        ``exclude``: a row of R that is not to be a neighbour (the room's own), or -1.
+        """
+        o, kk = self._check(obs, k, exclude)
         f = self.room_scale(o)
         if f != 1.0:
-            p = self._predict(o / f, kk)
+            p = self._predict(o / f, kk, exclude)
             return Prediction(p.mean * f, p.var * f * f, p.neighbours)
-        return self._predict(o, kk)
+        return self._predict(o, kk, exclude)
 
-    def _predict(self, o: FloatArray, kk: int) -> Prediction:
+    def _predict(self, o: FloatArray, kk: int, exclude: int) -> Prediction:
         M = self.n_machines
         nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
         mean = np.empty(M)
@@ -208,6 +232,9 @@ class KnnPredictor:
             o,
             kk,
             self.min_overlap,
+            self.shrink,
+            self.typical_d2,
+            exclude,
             self.column_mean,
             self.column_var,
             nb,
@@ -217,13 +244,26 @@ class KnnPredictor:
         return Prediction(mean, var, nb[:c])
 
 
+def typical_d2(R: FloatArray, column_var: FloatArray) -> float:
+    """D0: twice the mean variance of R's columns with two or more ratings (0 if none)."""
+    rated = (~np.isnan(R)).sum(axis=0) >= 2
+    return float(2.0 * column_var[rated].mean()) if rated.any() else 0.0
+
+
 def predict(R: FloatArray, obs: FloatArray, k: int, min_overlap: int = 1) -> Prediction:
     """One-off kNN prediction (builds a ``KnnPredictor``; reuse one for repeated calls)."""
     return KnnPredictor(R, k, min_overlap).predict(obs)
 
 
-def predict_reference(R: FloatArray, obs: FloatArray, k: int, min_overlap: int = 1) -> Prediction:
-    """Slow, obviously-correct Python-loop twin of ``predict``."""
+def predict_reference(
+    R: FloatArray,
+    obs: FloatArray,
+    k: int,
+    min_overlap: int = 1,
+    shrink: float = 0.0,
+    exclude: int = -1,
+) -> Prediction:
+    """Slow, obviously-correct Python-loop twin of ``predict`` (without room scaling)."""
     rooms, machines = R.shape
     seen = [m for m in range(machines) if not np.isnan(obs[m])]
 
@@ -234,21 +274,24 @@ def predict_reference(R: FloatArray, obs: FloatArray, k: int, min_overlap: int =
             return mu, UNKNOWN_VAR
         return mu, sum((v - mu) ** 2 for v in vals) / (len(vals) - 1)
 
+    variances = [col_stats(m) for m in range(machines)]
+    rated = [m for m in range(machines) if sum(not np.isnan(R[q, m]) for q in range(rooms)) >= 2]
+    d0 = 2.0 * sum(variances[m][1] for m in rated) / len(rated) if rated else 0.0
     scored: list[tuple[float, int]] = []
     for q in range(rooms):
         common = [m for m in seen if not np.isnan(R[q, m])]
-        if len(common) < max(min_overlap, 1):
+        if len(common) < max(min(min_overlap, len(seen)), 1) or q == exclude:
             continue
         total = 0.0
         for m in common:
             total += (float(R[q, m]) - float(obs[m])) ** 2
-        scored.append((float(np.sqrt(total / len(common))), q))
+        scored.append((float(np.sqrt((total + shrink * d0) / (len(common) + shrink))), q))
     scored.sort()
     nb = [q for _, q in scored[:k]]
     mean = np.empty(machines)
     var = np.empty(machines)
     for m in range(machines):
-        col_mu, col_var = col_stats(m)
+        col_mu, col_var = variances[m]
         vals = [float(R[q, m]) for q in nb if not np.isnan(R[q, m])]
         mu = sum(vals) / len(vals) if vals else col_mu
         mean[m] = mu

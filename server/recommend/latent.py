@@ -101,6 +101,8 @@ class LatentRoom(Strategy[LatentParams]):
         E: FloatArray = solve_triangular(L, r, lower=True, check_finite=False)
         B: FloatArray = solve_triangular(L, self._H[S], lower=True, check_finite=False)
         lw = -0.5 * np.einsum("ij,ij->j", E, E)
+        if 0 <= history.own_row < rooms:
+            lw[history.own_row] = -np.inf  # the room is not a room it resembles
         w: FloatArray = np.exp(lw - lw.max())
         w /= w.sum()
         return w, E, B

@@ -52,7 +52,7 @@ class KnnGaussianMixture(Strategy[MixtureParams]):
 
     def prediction(self, history: RoomHistory) -> tuple[np.ndarray, np.ndarray]:
         """Mean and variance of the two-component mixture of predictions."""
-        knn = self._predictor(history).predict(history.means)
+        knn = self._knn(history)
         mu_g, var_g = self.gaussian.posterior(history)
         w = self.params.weight
         mean = w * mu_g + (1.0 - w) * knn.mean

@@ -45,12 +45,16 @@ class RoomHistory:
     them the mean (NaN where unmeasured, the ``obs`` the recommender takes) and the sample
     variance (ddof=1, NaN where n_m < 2). ``total`` is the number of trials so far, so the next
     trial is t = total + 1. Build it empty and ``update``, or ``from_trials`` from the stored
-    (arm, coverage) pairs. The array properties are read-only views.
+    (arm, coverage) pairs. The array properties are read-only views. ``own_row`` is the room's
+    own row in R once it has joined it (-1: none): the recommender never takes it as a neighbour.
     """
 
-    def __init__(self, n_machines: int) -> None:
+    def __init__(self, n_machines: int, own_row: int = -1) -> None:
         if n_machines < 1:
             raise ValueError(f"n_machines must be >= 1, got {n_machines}")
+        if own_row < -1:
+            raise ValueError(f"own_row must be a row of R or -1, got {own_row}")
+        self.own_row = int(own_row)
         self._counts = np.zeros(n_machines, dtype=np.int64)
         self._sums = np.zeros(n_machines)
         self._sumsq = np.zeros(n_machines)
@@ -65,10 +69,10 @@ class RoomHistory:
 
     @classmethod
     def from_sums(
-        cls, n_machines: int, rows: Iterable[tuple[int, int, float, float]]
+        cls, n_machines: int, rows: Iterable[tuple[int, int, float, float]], own_row: int = -1
     ) -> RoomHistory:
         """Rebuild a history from per-machine (arm, count, sum, sum of squares), as SQL gives."""
-        h = cls(n_machines)
+        h = cls(n_machines, own_row)
         for arm, count, total, total_sq in rows:
             if not 0 <= arm < n_machines:
                 raise ValueError(f"arm {arm} out of range [0, {n_machines})")
@@ -90,7 +94,7 @@ class RoomHistory:
 
     def copy(self) -> RoomHistory:
         """An independent copy."""
-        h = RoomHistory(self.n_machines)
+        h = RoomHistory(self.n_machines, self.own_row)
         h._counts[:] = self._counts
         h._sums[:] = self._sums
         h._sumsq[:] = self._sumsq

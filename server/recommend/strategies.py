@@ -84,7 +84,7 @@ class Recommender(Strategy[ExplorationParams]):
 
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
         """The recommender-bandit argmax."""
-        pred = self._predictor(history).predict(history.means)
+        pred = self._knn(history)
         sd = np.sqrt(pred.var)
         n = history.counts + 1
         scores = pred.mean + sd + bonus(self.params.c, history.total + 1, n)
@@ -105,7 +105,7 @@ class Neo(Strategy[NeoParams]):
 
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
         """The Neo-Bandit argmax."""
-        pred = self._predictor(history).predict(history.means)
+        pred = self._knn(history)
         mu_b, var_b = neo_blend(pred.mean, pred.var, history, self.params.noise_floor)
         s_b = np.sqrt(var_b)
         n = history.counts + 1

@@ -40,7 +40,7 @@ class ThompsonNeo(Strategy[ThompsonParams]):
 
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
         """The argmax of one draw per machine from N(mu_b, s_b^2)."""
-        pred = self._predictor(history).predict(history.means)
+        pred = self._knn(history)
         mu_b, var_b = neo_blend(pred.mean, pred.var, history, self.params.noise_floor)
         s_b = np.sqrt(var_b)
         draw = mu_b + s_b * rng.standard_normal(mu_b.size)

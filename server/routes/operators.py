@@ -28,7 +28,7 @@ from server.schemas import (
     TokenRead,
     TrialRead,
 )
-from server.services.decisions import room_history, strategy_params
+from server.services.decisions import room_history, room_strategy
 from server.services.machines import create_machine
 from server.services.rooms import create_room, get_room, history, measured, set_strategy
 from server.services.tokens import create_token
@@ -47,7 +47,7 @@ def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
         trials = history(conn=conn, room_id=room.id)
         stats = measured(conn=conn, room_id=room.id)
         h = room_history(conn=conn, room_id=room.id, library=library)
-    strategy, _ = strategy_params(room, state.settings)
+    strategy, _ = room_strategy(room, state.settings)
     best = max(stats, key=lambda s: (s[2], -s[0]), default=None)
     out = RoomRead(
         room_id=room.name, split=room.split, origin=room.origin, strategy=strategy,
@@ -55,7 +55,7 @@ def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
         machines=[MachineStats(machine_id=m, count=n, mean=v) for m, n, v in stats],
     )  # fmt: skip
     if library.machine_ids:
-        pred = library.predictor.predict(h.means)
+        pred = library.predictor.predict(h.means, exclude=h.own_row)
         j = int(np.argmax(pred.mean))
         out.best_machine_id = library.machine_ids[j]
         out.best_estimate = float(pred.mean[j])
@@ -114,6 +114,7 @@ def put_strategy(room_id: str, body: StrategyUpdate, state: State, caller: Calle
             room=get_room(conn=conn, name=room_id),
             strategy=body.strategy,
             params=body.params,
+            config=state.settings.recommender,
         )
     return _room_read(state, room_id)
 
@@ -128,7 +129,7 @@ def get_predictions(room_id: str, state: State, caller: Caller) -> list[Predicti
         h = room_history(conn=conn, room_id=room.id, library=library)
     if not library.machine_ids:
         return []
-    p = library.predictor.predict(h.means)
+    p = library.predictor.predict(h.means, exclude=h.own_row)
     return [Prediction(machine_id=m, mean=float(p.mean[j]), sd=float(np.sqrt(p.var[j])))
             for j, m in enumerate(library.machine_ids)]  # fmt: skip
 
@@ -208,6 +209,7 @@ def get_stats(state: State, caller: Caller) -> dict[str, Any]:
             "machines": count(Machine), "library": len(library.machine_ids),
             "ratings": count(Rating), "decisions": count(Decision), "trials": count(Trial),
             "fleet_rooms_in_R": library.fleet_rows,
+            "recommender": state.settings.recommender.model_dump(mode="json"),
         }  # fmt: skip
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any
 
-import numpy as np
 from fastapi import APIRouter, Header, Path, Response
 from fastapi.responses import JSONResponse
 from sqlalchemy import bindparam, select
@@ -42,7 +41,7 @@ async def post_recommend(body: RecommendRequest, state: State, caller: Caller) -
     """The next machine for a room, chosen by its strategy; the decision is stored first."""
     out = recommend(
         engine=state.engine, library=state.library.get(), settings=state.settings,
-        room_name=body.room_id, principal=caller, rng=np.random.default_rng(),
+        room_name=body.room_id, principal=caller,
     )  # fmt: skip
     state.metrics.decisions.inc()
     return out

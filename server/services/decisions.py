@@ -14,14 +14,14 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from sqlalchemy import Connection, Engine, bindparam, func, insert, select, true
+from sqlalchemy import Connection, Engine, bindparam, func, insert, select
 from sqlalchemy.exc import IntegrityError
 
-from server.db.models import Decision, Room, Trial
+from server.db.models import Decision, Room, RoomMachineStats
 from server.errors import ConflictError, InvalidError, NotFoundError
 from server.library import Library
+from server.recommend.config import decide
 from server.recommend.state import RoomHistory
-from server.recommend.strategies import STRATEGIES
 from server.schemas import RecommendResponse
 from server.services.rooms import RoomRow, room_row
 from server.services.tokens import Principal
@@ -29,25 +29,22 @@ from server.settings import Settings
 
 RETRIES = 20
 
-_SUM_COLUMNS = (Trial.machine_id, func.count().label("n"), func.sum(Trial.coverage).label("s"),
-                func.sum(Trial.coverage * Trial.coverage).label("ss"))  # fmt: skip
-"""Per machine: count, sum and sum of squares of its coverages."""
-_SUMS = (
-    select(*_SUM_COLUMNS).where(Trial.room_id == bindparam("room_id")).group_by(Trial.machine_id)
+_STATS = RoomMachineStats
+_SUMS = select(_STATS.machine_id, _STATS.n, _STATS.total, _STATS.total_sq).where(
+    _STATS.room_id == bindparam("room_id")
 )
-"""A room's history summed per machine, by the room's id (built once)."""
+"""A room's history summed per machine (kept at report time), by the room's id (built once)."""
 
 _LAST_TRIAL = (
     select(func.coalesce(func.max(Decision.trial), 0))
     .where(Decision.room_id == Room.id)
     .scalar_subquery()
 )
-_ROOM_ID = select(Room.id).where(Room.name == bindparam("name")).scalar_subquery()
-_sums = select(*_SUM_COLUMNS).where(Trial.room_id == _ROOM_ID).group_by(Trial.machine_id).subquery()
 _STATE = (
     select(Room.id, Room.name, Room.split, Room.origin, Room.strategy, Room.meta,
-           _LAST_TRIAL.label("last_trial"), _sums.c.machine_id, _sums.c.n, _sums.c.s, _sums.c.ss)
-    .outerjoin(_sums, true())
+           _LAST_TRIAL.label("last_trial"), _STATS.machine_id, _STATS.n,
+           _STATS.total.label("s"), _STATS.total_sq.label("ss"))
+    .outerjoin(_STATS, _STATS.room_id == Room.id)
     .where(Room.name == bindparam("name"))
 )  # fmt: skip
 """A room, its last trial number and its history per machine, in one statement (built once)."""
@@ -60,26 +57,22 @@ _INSERT = insert(Decision).values(
 
 
 def room_history(*, conn: Connection, room_id: int, library: Library) -> RoomHistory:
-    """The room's trials of library machines as a ``RoomHistory`` (summed in SQL)."""
+    """The room's trials of library machines as a ``RoomHistory`` (summed at report time)."""
     rows = conn.execute(_SUMS, {"room_id": room_id})
-    return _history(library, ((m, n, s, ss) for m, n, s, ss in rows))
+    return _history(library, room_id, ((m, n, s, ss) for m, n, s, ss in rows))
 
 
-def _history(library: Library, rows: Any) -> RoomHistory:
+def _history(library: Library, room_id: int, rows: Any) -> RoomHistory:
     return RoomHistory.from_sums(
         len(library.machine_ids),
         ((library.column[m], n, s, ss) for m, n, s, ss in rows if m in library.column),
+        own_row=library.own_row.get(room_id, -1),
     )
 
 
-def strategy_params(room: RoomRow, settings: Settings) -> tuple[str, dict[str, float]]:
-    """The room's strategy and its parameters (the settings' defaults under the room's own)."""
-    name = room.strategy or settings.strategy
-    defaults: dict[str, float] = {"c": settings.exploration_c, "noise_floor": settings.noise_floor}
-    fields = getattr(STRATEGIES[name].params_type, "__dataclass_fields__", {})
-    params = {k: v for k, v in defaults.items() if k in fields}
-    params.update(room.params)
-    return name, params
+def room_strategy(room: RoomRow, settings: Settings) -> tuple[str, dict[str, Any]]:
+    """The room's strategy (the configuration's unless an operator set one) and its overrides."""
+    return room.strategy or settings.recommender.strategy, room.params
 
 
 def warm_up(library: Library, settings: Settings) -> None:
@@ -90,7 +83,7 @@ def warm_up(library: Library, settings: Settings) -> None:
     """
     if not library.machine_ids:
         return
-    strategy = library.strategy(*strategy_params(_DEFAULT_ROOM, settings))
+    strategy = library.strategy(*room_strategy(_DEFAULT_ROOM, settings))
     h = RoomHistory(len(library.machine_ids))
     rng = np.random.default_rng(0)
     strategy.choose(h, rng)
@@ -106,12 +99,13 @@ def _state(conn: Connection, room_name: str, library: Library) -> tuple[RoomRow,
     if not rows:
         raise NotFoundError(f"no room {room_name!r}")
     measured = [(r.machine_id, r.n, r.s, r.ss) for r in rows if r.machine_id is not None]
-    return room_row(rows[0]), int(rows[0].last_trial), _history(library, measured)
+    room = room_row(rows[0])
+    return room, int(rows[0].last_trial), _history(library, room.id, measured)
 
 
 def recommend(
     *, engine: Engine, library: Library, settings: Settings, room_name: str,
-    principal: Principal, rng: np.random.Generator,
+    principal: Principal,
 ) -> RecommendResponse:  # fmt: skip
     """Choose, store and return the next decision for a room (403 outside a robot's rooms)."""
     if not library.machine_ids:
@@ -120,8 +114,9 @@ def recommend(
         for _ in range(RETRIES):
             room, last, h = _state(conn, room_name, library)
             principal.require_room(room.id)
-            name, params = strategy_params(room, settings)
-            choice = library.strategy(name, params).choose(h, rng)
+            name, overrides = room_strategy(room, settings)
+            strategy = library.strategy(name, overrides)
+            choice = decide(strategy, library.config, room.name, last + 1, h)
             out = RecommendResponse(
                 decision_id=str(uuid.uuid4()), room_id=room.name,
                 machine_id=library.machine_ids[choice.arm], trial=last + 1, strategy=name,

@@ -6,11 +6,12 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import Connection, bindparam, func, insert, select, update
+from sqlalchemy import Connection, bindparam, insert, select, update
 from sqlalchemy.exc import IntegrityError
 
-from server.db.models import Room, Trial
+from server.db.models import Room, RoomMachineStats, Trial
 from server.errors import ConflictError, InvalidError, NotFoundError
+from server.recommend.config import RecommenderConfig
 from server.recommend.strategies import STRATEGIES
 
 
@@ -77,17 +78,18 @@ def ensure_room(*, conn: Connection, name: str) -> int:
 
 
 def set_strategy(
-    *, conn: Connection, room: RoomRow, strategy: str, params: dict[str, float]
-) -> None:
-    """Set a room's strategy (validated by building it)."""
+    *, conn: Connection, room: RoomRow, strategy: str, params: dict[str, float],
+    config: RecommenderConfig,
+) -> None:  # fmt: skip
+    """Set a room's strategy and its own parameters (validated on the configuration's)."""
     if strategy not in STRATEGIES:
         raise InvalidError(
             f"unknown strategy {strategy!r} (known: {', '.join(sorted(STRATEGIES))})"
         )
     try:
-        STRATEGIES[strategy].params_type(**params)
-    except (TypeError, ValueError) as exc:
-        raise InvalidError(f"bad parameters for {strategy!r}: {exc}") from None
+        config.check_overrides(strategy, params)
+    except ValueError as exc:
+        raise InvalidError(str(exc)) from None
     meta = json.loads(
         conn.execute(select(Room.meta).where(Room.id == room.id)).scalar_one() or "{}"
     )
@@ -110,14 +112,10 @@ def history(
 
 
 def measured(*, conn: Connection, room_id: int) -> list[tuple[int, int, float]]:
-    """Per machine measured in the room: (machine id, count, mean)."""
-    q = (
-        select(Trial.machine_id, func.count(), func.avg(Trial.coverage))
-        .where(Trial.room_id == room_id)
-        .group_by(Trial.machine_id)
-        .order_by(Trial.machine_id)
-    )
-    return [(int(m), int(n), float(v)) for m, n, v in conn.execute(q)]
+    """Per machine measured in the room: (machine id, count, mean), from the kept aggregates."""
+    s = RoomMachineStats
+    q = select(s.machine_id, s.n, s.total).where(s.room_id == room_id).order_by(s.machine_id)
+    return [(int(m), int(n), float(total) / int(n)) for m, n, total in conn.execute(q)]
 
 
 class RoomNames:

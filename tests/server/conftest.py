@@ -13,6 +13,7 @@ from fleetrec.bench_server import seed_synthetic
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
+from server.recommend.config import RecommenderConfig
 from server.services.tokens import create_token
 from server.settings import Settings
 
@@ -68,7 +69,9 @@ def world(db_url: str) -> Iterator[World]:
     with engine.begin() as conn:
         operator = create_token(conn=conn, role="operator")
         robot = create_token(conn=conn, role="robot", room_names=["r1", "r2"])
-    settings = Settings(database_url=db_url, library_ttl_s=0.0, fleet_join_min=3)
+    settings = Settings(
+        database_url=db_url, library_ttl_s=0.0, recommender=RecommenderConfig(fleet_join_min=3)
+    )
     with TestClient(create_app(settings)) as client:
         yield World(client, engine, operator, robot)
     engine.dispose()

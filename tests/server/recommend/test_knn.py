@@ -78,10 +78,52 @@ def test_min_overlap_excludes_rooms() -> None:
 
 
 def test_no_valid_neighbour_gives_database_stats() -> None:
-    pred = predict(R4, OBS, k=2, min_overlap=3)
+    # Without q2 no room shares all three machines the room measured.
+    R = R4[[0, 1, 3]]
+    pred = predict(R, np.array([0.3, 0.5, 0.5]), k=2, min_overlap=3)
     assert pred.neighbours.size == 0
-    np.testing.assert_allclose(pred.mean, COL_MEAN, atol=1e-12)
-    np.testing.assert_allclose(pred.var, COL_VAR, atol=1e-12)
+    mean, var = column_stats(R)
+    np.testing.assert_allclose(pred.mean, mean, atol=1e-12)
+    np.testing.assert_allclose(pred.var, var, atol=1e-12)
+
+
+def test_overlap_needed_is_at_most_what_the_room_measured() -> None:
+    # The room measured two machines: min_overlap 3 asks for both, so q0 and q2 (which share
+    # both) qualify and q1, q3 (one each) do not, as with min_overlap 2.
+    assert predict(R4, OBS, k=4, min_overlap=3).neighbours.tolist() == [0, 2]
+    assert predict_reference(R4, OBS, k=4, min_overlap=3).neighbours.tolist() == [0, 2]
+
+
+def test_shrink_makes_rows_that_share_few_machines_farther() -> None:
+    # Row 0 is full and differs by 0.1 on each of three machines (RMS 0.1); row 1 is a partial
+    # row that matches the one machine it has exactly (RMS 0). Plain RMS takes row 1; shrunk by
+    # 2 pseudo-machines at D0 (here 2 * mean column variance), row 1's distance is
+    # sqrt(2 D0 / 3) and row 0's sqrt((0.03 + 2 D0) / 5), so row 0 is nearer.
+    R = np.array([[0.6, 0.6, 0.6], [0.5, NAN, NAN], [0.1, 0.9, 0.3]])
+    obs = np.array([0.5, 0.5, 0.5])
+    assert predict(R, obs, k=1).neighbours.tolist() == [1]
+    p = KnnPredictor(R, 1, shrink=2.0)
+    d0 = p.typical_d2
+    assert np.sqrt(2 * d0 / 3) > np.sqrt((0.03 + 2 * d0) / 5)
+    assert p.neighbours(obs).tolist() == [0]
+    assert predict_reference(R, obs, 1, shrink=2.0).neighbours.tolist() == [0]
+    # with every row full the ranking is the plain one
+    full = R[[0, 2]]
+    assert KnnPredictor(full, 2, shrink=5.0).neighbours(obs).tolist() == [0, 1]
+
+
+def test_a_room_is_never_its_own_neighbour() -> None:
+    # The room's own row (1) is its nearest (distance 0) until it is excluded.
+    R = np.array([[0.2, 0.4, 0.6], [0.5, 0.5, NAN], [0.6, 0.5, 0.1]])
+    obs = np.array([0.5, 0.5, NAN])
+    p = KnnPredictor(R, 2)
+    assert p.neighbours(obs).tolist()[0] == 1
+    assert p.neighbours(obs, exclude=1).tolist() == [2, 0]
+    pred = p.predict(obs, exclude=1)
+    assert 1 not in pred.neighbours.tolist()
+    assert predict_reference(R, obs, 2, exclude=1).neighbours.tolist() == [2, 0]
+    with pytest.raises(ValueError, match="exclude must be a row of R or -1"):
+        p.predict(obs, exclude=3)
 
 
 def test_empty_observation_gives_database_stats() -> None:
@@ -132,15 +174,18 @@ def test_agrees_with_reference_twin(seed: int) -> None:
     if seed % 2:  # a coarse grid makes many exact distance ties
         R = np.round(R * 4) / 4
     R[rng.random(R.shape) < rng.uniform(0.0, 0.6)] = NAN
-    p_min = int(rng.integers(1, 3))
+    p_min = int(rng.integers(1, 4))
+    shrink = (0.0, 0.5, 5.0)[seed % 3]
     for k in (1, 3, 10):
-        pred = KnnPredictor(R, k, p_min)
+        pred = KnnPredictor(R, k, p_min, shrink=shrink)
         for _ in range(5):
             obs = rng.random(machines)
             if seed % 2:
                 obs = np.round(obs * 4) / 4
             obs[rng.random(machines) < rng.uniform(0.2, 1.0)] = NAN
-            got, ref = pred.predict(obs), predict_reference(R, obs, k, p_min)
+            exclude = int(rng.integers(-1, rooms))
+            got = pred.predict(obs, exclude=exclude)
+            ref = predict_reference(R, obs, k, p_min, shrink, exclude)
             assert got.neighbours.tolist() == ref.neighbours.tolist()
             np.testing.assert_allclose(got.mean, ref.mean, rtol=0, atol=1e-12)
             np.testing.assert_allclose(got.var, ref.var, rtol=0, atol=1e-12)

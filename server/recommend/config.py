@@ -1,0 +1,143 @@
+"""The recommender's configuration: one frozen, validated object that the server and every
+offline job (``evaluate``, ``fleet-learning``, ``demo``) take, with the same defaults.
+
+Every parameter of every registered strategy is a field here (a test keeps it so), as are the
+kNN's, the rule by which a fleet room joins R and the seed of the decisions. Where each default
+comes from is said at the field and in ``docs/results``. ``build_strategy`` turns a strategy's
+name and the configuration (and a room's own overrides) into the strategy: the one place that
+decides which parameters a strategy takes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import zlib
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from server.recommend.base import Strategy
+from server.recommend.knn import KnnPredictor
+from server.recommend.state import Choice, RoomHistory
+
+
+class RecommenderConfig(BaseModel):
+    """What the recommender runs: strategy, kNN, exploration, noise, the fleet's joining rule."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    strategy: str = Field(
+        "neo", description="strategy of a room no operator has set one for (any registered one)"
+    )
+    k: int = Field(
+        50, ge=1, description="neighbours of the kNN (tuned on training rooms: docs/results/paper)"
+    )
+    min_overlap: int = Field(
+        10,
+        ge=1,
+        description="machines a neighbour must share with the room, or all the room has measured "
+        "if fewer (docs/results/fleet)",
+    )
+    overlap_shrink: float = Field(
+        5.0,
+        ge=0,
+        description="pseudo-machines pulling a neighbour's distance towards the typical one: "
+        "neighbours that share few machines count as farther (docs/results/fleet)",
+    )
+    scale_rooms: bool = Field(
+        True, description="bring rooms outside R's coverage-level range to it before the kNN"
+    )
+    c: float = Field(
+        0.0, ge=0, description="exploration scale of the bandits (tuned: docs/results/paper)"
+    )
+    noise_floor: float = Field(
+        0.024,
+        gt=0,
+        description="floor under a machine's run variance (measured on training rooms)",
+    )
+    rating_noise_var: float | None = Field(
+        None, gt=0, description="gaussian/latent/mixture: noise in R's cells (None: estimated)"
+    )
+    bandwidth: float = Field(0.1, gt=0, description="latent: the kernel's bandwidth")
+    weight: float = Field(
+        0.5, ge=0, le=1, description="mixture: the Gaussian posterior's share of the prediction"
+    )
+    fleet_join_min: int = Field(
+        30, ge=1, description="machines a fleet room must have measured to join R"
+    )
+    seed: int = Field(
+        0, ge=0, description="seed of the decisions (each from the seed, the room and the trial)"
+    )
+
+    @field_validator("strategy")
+    @classmethod
+    def _known(cls, name: str) -> str:
+        from server.recommend.strategies import STRATEGIES
+
+        if name not in STRATEGIES:
+            raise ValueError(f"unknown strategy {name!r} (known: {', '.join(sorted(STRATEGIES))})")
+        return name
+
+    def predictor(self, R: Any) -> KnnPredictor:
+        """The kNN predictor over ``R`` with this configuration's kNN settings."""
+        return KnnPredictor(
+            R, self.k, self.min_overlap, scale=self.scale_rooms, shrink=self.overlap_shrink
+        )
+
+    def params_for(self, name: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The parameters strategy ``name`` takes: its fields from here, then ``overrides``."""
+        from server.recommend.strategies import STRATEGIES
+
+        try:
+            cls = STRATEGIES[name]
+        except KeyError:
+            known = ", ".join(sorted(STRATEGIES))
+            raise ValueError(f"unknown strategy {name!r} (known: {known})") from None
+        names = [f.name for f in dataclasses.fields(cls.params_type)]
+        params = {n: getattr(self, n) for n in names}
+        for key, value in (overrides or {}).items():
+            if key not in names:
+                raise ValueError(f"{name} takes no parameter {key!r} (it takes: {names or 'none'})")
+            params[key] = value
+        return params
+
+    def check_overrides(self, name: str, overrides: dict[str, Any] | None) -> None:
+        """ValueError unless strategy ``name`` builds with a room's ``overrides`` of its params."""
+        from server.recommend.strategies import STRATEGIES
+
+        try:
+            STRATEGIES[name].params_type(**self.params_for(name, overrides))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"bad parameters for {name!r}: {exc}") from None
+
+    def decision_rng(self, room: str, trial: int) -> np.random.Generator:
+        """The random stream of trial ``trial`` of room ``room``: the same served or evaluated."""
+        return np.random.default_rng([self.seed, trial, zlib.crc32(room.encode())])
+
+    def check_strategies(self) -> None:
+        """Build every registered strategy's parameters (ValueError naming the bad one)."""
+        from server.recommend.strategies import STRATEGIES
+
+        for name in STRATEGIES:
+            self.check_overrides(name, None)
+
+
+def build_strategy(
+    name: str,
+    config: RecommenderConfig,
+    predictor: KnnPredictor | None,
+    overrides: dict[str, Any] | None = None,
+) -> Strategy[Any]:
+    """The strategy ``name`` with the configuration's parameters (and a room's ``overrides``)."""
+    from server.recommend.strategies import make_strategy
+
+    return make_strategy(name, predictor, **config.params_for(name, overrides))
+
+
+def decide(
+    strategy: Strategy[Any], config: RecommenderConfig, room: str, trial: int,
+    history: RoomHistory,
+) -> Choice:  # fmt: skip
+    """Trial ``trial`` of room ``room``: the choice the server serves and the experiment runs."""
+    return strategy.choose(history, config.decision_rng(room, trial))

@@ -22,9 +22,9 @@ from fleetrec.commands import (
     service,
 )
 from fleetrec.experiment.data import ExperimentDataError
-from fleetrec.options import RecommenderOptionError
 from robot_client.api import ApiError
 from server.db.engine import DatabaseURLError
+from server.recommend.config import ConfigError
 from simulator.machine import MachineError
 from simulator.room import RoomError
 
@@ -39,7 +39,7 @@ USER_ERRORS = (
     OperationalError,
     ExperimentDataError,
     ApiError,
-    RecommenderOptionError,
+    ConfigError,
 )
 
 

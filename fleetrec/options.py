@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from server.recommend.config import ConfigError
 from simulator.settings import SimSettings
 
 _ALIASES = {"duration_s": ["--duration"], "tick_s": ["--tick"]}
@@ -73,7 +74,25 @@ def add_recommender_options(parser: argparse.ArgumentParser) -> None:
             )
 
 
-class RecommenderOptionError(ValueError):
+def library_size(url: str) -> int:
+    """How many library machines the database at ``url`` holds (0 if it has no schema yet)."""
+    from sqlalchemy import func, inspect, select
+
+    from server.db.engine import create_db_engine
+    from server.db.models import Machine
+
+    engine = create_db_engine(url)
+    try:
+        if not inspect(engine).has_table("machines"):
+            return 0
+        with engine.connect() as conn:
+            q = select(func.count()).select_from(Machine).where(Machine.in_library.is_(True))
+            return int(conn.execute(q).scalar_one())
+    finally:
+        engine.dispose()
+
+
+class RecommenderOptionError(ConfigError):
     """A recommender option or variable has a bad value (the message names it)."""
 
 

@@ -135,6 +135,7 @@ def load_library(
     """R = the training ratings and the means of the fleet rooms the joining rule admits."""
     config = settings.recommender
     train = training if training is not None else load_training(conn)
+    config.check_library(len(train.machine_ids))
     joined = fleet_rows(fleet_means(conn, train.column), config)
     own_row = {r: train.R.shape[0] + a for a, r in enumerate(sorted(joined))}
     R = np.vstack([train.R, *(joined[r][None, :] for r in sorted(joined))]) if joined else train.R

@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 import os
 
-from fleetrec.options import add_recommender_options, environment_settings, recommender_from
+from fleetrec.options import (
+    add_recommender_options,
+    environment_settings,
+    library_size,
+    recommender_from,
+)
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.settings import Settings
@@ -21,6 +26,7 @@ def _serve(args: argparse.Namespace) -> int:
     settings = environment_settings()  # bad FLEETREC_* values stop here, before any write
     config = recommender_from(args, settings.recommender)
     url = str(args.db or settings.database_url)
+    config.check_library(library_size(url))
     engine = create_db_engine(url)
     rev = upgrade(engine)
     engine.dispose()

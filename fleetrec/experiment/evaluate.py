@@ -68,6 +68,7 @@ def evaluate(
     """Run the experiment; return the result document (curves, table, tests, settings)."""
     t0 = time.perf_counter()
     data = load_experiment_data(engine, opts.test_rooms)
+    opts.recommender.check_library(len(data.machine_ids))
     config, tuning = (
         _tuned(data, opts, executor, engine, progress) if opts.tune else (opts.recommender, {})
     )

@@ -45,6 +45,7 @@ def fleet_learning(
 ) -> dict[str, Any]:
     """The arms over the test rooms in order; regret per arm, and by position in the fleet."""
     t0 = time.perf_counter()
+    config.check_library(len(data.machine_ids))
     n_rooms, n_m = data.bank.shape[:2]
     cov_o = data.cov_o
     arms_ = ("fixed", "learning", *(("oracle",) if oracle else ()))

@@ -12,14 +12,19 @@ from __future__ import annotations
 
 import dataclasses
 import zlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from server.recommend.base import Strategy
-from server.recommend.knn import KnnPredictor
-from server.recommend.state import Choice, RoomHistory
+if TYPE_CHECKING:  # the kNN's kernels are imported by what predicts, not by what configures
+    from server.recommend.base import Strategy
+    from server.recommend.knn import KnnPredictor
+    from server.recommend.state import Choice, RoomHistory
+
+
+class ConfigError(ValueError):
+    """A configuration that cannot run (the message names the field)."""
 
 
 class RecommenderConfig(BaseModel):
@@ -81,6 +86,8 @@ class RecommenderConfig(BaseModel):
 
     def predictor(self, R: Any) -> KnnPredictor:
         """The kNN predictor over ``R`` with this configuration's kNN settings."""
+        from server.recommend.knn import KnnPredictor
+
         return KnnPredictor(
             R, self.k, self.min_overlap, scale=self.scale_rooms, shrink=self.overlap_shrink
         )
@@ -110,6 +117,14 @@ class RecommenderConfig(BaseModel):
             STRATEGIES[name].params_type(**self.params_for(name, overrides))
         except (TypeError, ValueError) as exc:
             raise ValueError(f"bad parameters for {name!r}: {exc}") from None
+
+    def check_library(self, machines: int) -> None:
+        """ConfigError if the kNN asks neighbours to share more machines than the library has."""
+        if 0 < machines < self.min_overlap:
+            raise ConfigError(
+                f"min_overlap (--min-overlap, FLEETREC_RECOMMENDER__MIN_OVERLAP): "
+                f"{self.min_overlap} is more than the library's {machines} machines"
+            )
 
     def decision_rng(self, room: str, trial: int) -> np.random.Generator:
         """The random stream of trial ``trial`` of room ``room``: the same served or evaluated."""

@@ -158,6 +158,14 @@ def test_bench_sim_json(capsys: pytest.CaptureFixture[str]) -> None:
             r"transitions\[0\]\.to\[0\]: unknown state",
         ),
         (["rooms", "import", "BADIMG", "--out", "x.room"], "not a readable PNG/PGM image"),
+        (["evaluate", "--db", "DB", "--k", "-3"], r"--k: Input should be greater than or equal"),
+        (["fleet-learning", "--db", "DB", "--strategy", "nope"], r"--strategy: .*unknown strategy"),
+        (["serve", "--db", "DB", "--min-overlap", "0"], r"--min-overlap: Input should be greater"),
+        (
+            ["demo", "--out", "OUT", "--noise-floor", "-1"],
+            r"--noise-floor: Input should be greater",
+        ),
+        (["serve", "--db", "DB", "--weight", "1.5"], r"--weight: Input should be less than"),
     ],
 )
 def test_bad_input_is_one_clear_line(
@@ -177,6 +185,8 @@ def test_bad_input_is_one_clear_line(
     badimg = tmp_path / "bad.png"
     badimg.write_bytes(b"garbage")
     subst = {
+        "DB": f"sqlite:///{tmp_path / 'never.db'}",
+        "OUT": str(tmp_path / "out"),
         "M": str(machine_file),
         "BAD": str(bad),
         "BADIMG": str(badimg),
@@ -189,3 +199,54 @@ def test_bad_input_is_one_clear_line(
     assert "error:" in err
     assert len(err.strip().splitlines()) == 1
     assert re.search(message, err), err
+    assert not (tmp_path / "never.db").exists()  # nothing written
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("variable", "value", "message"),
+    [
+        ("FLEETREC_RECOMMENDER__K", "-1", "FLEETREC_RECOMMENDER__K: Input should be greater"),
+        ("FLEETREC_RECOMMENDER__STRATEGY", "nope", "FLEETREC_RECOMMENDER__STRATEGY: .*unknown"),
+        ("FLEETREC_RECOMMENDER__C", "abc", "FLEETREC_RECOMMENDER__C: Input should be a valid"),
+    ],
+)
+def test_a_bad_configuration_variable_is_refused_at_start_up(
+    variable: str, value: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    monkeypatch.setenv(variable, value)
+    db = tmp_path / "never.db"
+    for argv in (["serve", "--db", f"sqlite:///{db}"], ["evaluate", "--db", f"sqlite:///{db}"]):
+        capsys.readouterr()
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1
+        assert re.search(message, err), err
+    assert not db.exists()
+
+
+def test_an_overlap_above_the_library_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from server.app import create_app
+    from server.recommend.config import RecommenderConfig
+    from server.settings import Settings
+
+    url = f"sqlite:///{tmp_path / 'lib.db'}"
+    settings = Settings(database_url=url, recommender=RecommenderConfig(min_overlap=201))
+    from fastapi.testclient import TestClient
+
+    from tests.server.conftest import seeded_with_operator
+
+    seeded_with_operator(url)
+    before = (tmp_path / "lib.db").read_bytes()
+    capsys.readouterr()
+    assert main(["serve", "--db", url, "--min-overlap", "11", "--port", "1"]) == 2
+    assert "11 is more than the library's 10 machines" in capsys.readouterr().err
+    assert (tmp_path / "lib.db").read_bytes() == before
+    with (
+        pytest.raises(ValueError, match="201 is more than the library's 10 machines"),
+        TestClient(create_app(settings)),
+    ):
+        pass

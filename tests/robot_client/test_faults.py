@@ -23,6 +23,7 @@ from robot_client.sim import SimPool
 from server.db.engine import create_db_engine
 from server.db.models import Trial
 from simulator.settings import SimSettings
+from tests.server.aggregates import aggregate_mismatches
 from tests.server.conftest import seeded_with_operator
 
 QUICK = SimSettings(duration_s=20.0)
@@ -86,6 +87,15 @@ def stored(db_url: str) -> list[str]:
         engine.dispose()
 
 
+def assert_aggregates_exact(db_url: str) -> None:
+    """The per (room, machine) aggregates equal a full recount of the stored trials."""
+    engine = create_db_engine(db_url)
+    try:
+        assert aggregate_mismatches(engine) == []
+    finally:
+        engine.dispose()
+
+
 def two_workers(db_url: str, log: Path) -> ServerProcess:
     """``fleetrec serve --workers 2`` of ``db_url`` on a free port (not started)."""
     port = free_port()
@@ -112,6 +122,7 @@ def test_the_server_killed_mid_run_and_restarted_loses_no_report(
     assert result.retries > 0
     assert [r.trials for r in result.rooms] == [20, 20, 20, 20]
     assert stored(db_url) == sorted(result.acked_ids)  # every acknowledged report, each once
+    assert_aggregates_exact(db_url)
 
 
 def _pg_restart() -> None:
@@ -138,3 +149,4 @@ def test_postgresql_restarted_under_load_loses_no_report(pg_url: str, tmp_path: 
     assert result.retries > 0  # and the robots met it
     assert result.acked == 320
     assert stored(pg_url) == sorted(result.acked_ids)
+    assert_aggregates_exact(pg_url)

@@ -18,6 +18,7 @@ from fleetrec.experiment.stats import accumulated, curve_summary, fractional_reg
 from fleetrec.experiment.trials import StrategySpec
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
+from server.recommend.config import RecommenderConfig
 from simulator.settings import SimSettings
 
 PARAMS = BuildParams(
@@ -25,6 +26,8 @@ PARAMS = BuildParams(
     sim=SimSettings(duration_s=30.0),
 )  # fmt: skip
 FOUR = ("random", "ucb", "recommender", "neo")
+CONFIG = RecommenderConfig(k=5, c=0.01, min_overlap=3, noise_floor=0.02)
+"""The recommender on this small build (a library of 8 machines)."""
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +41,13 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> str:
 
 
 def run(url: str, **kw: Any) -> dict[str, Any]:
-    base = {"strategies": FOUR, "trials": 20, "k": 5, "c": 0.01, "tune_rooms": 6, "tune_runs": 3}
+    base = {
+        "strategies": FOUR,
+        "trials": 20,
+        "recommender": CONFIG,
+        "tune_rooms": 6,
+        "tune_runs": 3,
+    }
     opts = EvaluateOptions(**{**base, **kw})
     engine = create_db_engine(url)
     try:
@@ -93,9 +102,9 @@ def test_evaluate_bank_outcomes(built: str) -> None:
     assert {t["strategy"] for t in res["table"]} == set(FOUR)
     assert len(res["paired_tests"]) == 6
     assert res["settings"]["outcomes"] == "bank"
-    assert res["settings"]["k"] == 5
-    assert res["tuning"]["noise"]["sd"] > 0
-    assert "tuning" not in res["tuning"]  # k and c were given
+    assert res["settings"]["recommender"] == CONFIG.model_dump(mode="json")
+    assert res["strategies"]["neo"]["params"] == {"c": 0.01, "noise_floor": 0.02}
+    assert res["tuning"] == {}  # the configuration's k, c and noise floor, not tuned
 
 
 def test_evaluate_is_seeded_and_never_told_the_horizon(built: str) -> None:
@@ -117,9 +126,11 @@ def test_evaluate_with_fresh_simulations(built: str) -> None:
 
 
 def test_evaluate_tunes_k_and_c_on_training_rooms(built: str) -> None:
-    res = run(built, k=None, c=None, trials=10, strategies=("neo",), tune_rooms=6, tune_runs=3)
+    res = run(built, tune=True, trials=10, strategies=("neo",), tune_rooms=6, tune_runs=3)
     tuning = res["tuning"]["tuning"]
-    assert (res["settings"]["k"], res["settings"]["c"]) == (tuning["chosen_k"], tuning["chosen_c"])
+    chosen = res["settings"]["recommender"]
+    assert (chosen["k"], chosen["c"]) == (tuning["chosen_k"], tuning["chosen_c"])
+    assert chosen["noise_floor"] == res["tuning"]["noise"]["variance"]
     table = tuning["final_regret"]
     assert set(table) == {"5", "10", "15", "20", "30"}  # k below the 34 training rooms left
     best = table[str(tuning["chosen_k"])][repr(tuning["chosen_c"])]
@@ -132,7 +143,8 @@ def test_evaluate_tunes_k_and_c_on_training_rooms(built: str) -> None:
 def test_evaluate_command(built: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out, plot = tmp_path / "r.json", tmp_path / "r.png"
     argv = ["evaluate", "--db", built, "--strategies", "random;neo;neo:c=1", "--trials", "12",
-            "--test-rooms", "4", "--k", "5", "--c", "0.01", "--workers", "1", "--quiet",
+            "--test-rooms", "4", "--k", "5", "--c", "0.01", "--min-overlap", "3", "--workers",
+            "1", "--quiet",
             "--json", str(out), "--plot", str(plot)]  # fmt: skip
     assert main(argv) == 0
     printed = capsys.readouterr().out
@@ -162,12 +174,21 @@ def test_fleet_learning_runs_both_arms_on_the_same_rooms(built: str) -> None:
     engine = create_db_engine(built)
     data = load_experiment_data(engine)
     engine.dispose()
-    kw = {"params": {"c": 0.01, "noise_floor": 0.02}, "k": 5, "trials": 15, "progress": False}
-    never = fleet_learning(data, join_min=999, **kw)
+
+    def at(join_min: int) -> RecommenderConfig:
+        return RecommenderConfig(**{**CONFIG.model_dump(), "fleet_join_min": join_min})
+
+    never = fleet_learning(data, at(999), trials=15, progress=False)
     assert never["joined"] == 0
     # nobody joins: the learning arm is the fixed arm, room for room
     assert never["arms"]["learning"]["curve"] == never["arms"]["fixed"]["curve"]
-    always = fleet_learning(data, join_min=1, **kw)
+    assert never["ratio"] == 1.0
+    always = fleet_learning(data, at(1), trials=15, oracle=True, progress=False)
     assert always["joined"] == data.bank.shape[0]
     assert always["arms"]["fixed"]["curve"] == never["arms"]["fixed"]["curve"]
     assert set(always["by_half"]) == {"first_half", "second_half"}
+    assert set(always["arms"]) == {"fixed", "learning", "oracle"}
+    second = always["by_half"]["second_half"]
+    assert always["ratio"] == pytest.approx(second["learning"] / second["fixed"])
+    assert 0 <= always["p"] <= 1
+    assert always["settings"]["recommender"]["fleet_join_min"] == 1

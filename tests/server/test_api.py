@@ -7,6 +7,7 @@ from sqlalchemy import func, select
 
 from server.app import create_app
 from server.db.models import Decision, Trial
+from server.recommend.config import RecommenderConfig
 from server.settings import Settings
 from tests.server.conftest import N_MACHINES, World
 
@@ -289,3 +290,8 @@ def test_a_database_that_is_down_gives_503_in_the_error_shape() -> None:
     assert r.status_code == 503
     assert r.json()["code"] == "unavailable"
     assert r.headers["Retry-After"] == "1"
+
+
+def test_stats_show_the_configuration_the_server_runs(world: World) -> None:
+    stats = world.client.get("/stats", headers=world.op).json()
+    assert stats["recommender"] == RecommenderConfig(fleet_join_min=3).model_dump(mode="json")

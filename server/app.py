@@ -20,6 +20,7 @@ from server.metrics import Metrics, install_metrics
 from server.routes import operators, robots
 from server.services.decisions import warm_up
 from server.settings import Settings
+from server.ui import html_error, install_ui
 
 
 def _pool_for(url: str) -> dict[str, Any]:
@@ -59,10 +60,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
         description="Which state machine should each robot of the fleet run next?",
     )
-    install_error_handlers(app)
+    install_error_handlers(app, html=html_error)
     install_metrics(app, metrics)
     app.include_router(robots.router)
     app.include_router(operators.router)
+    install_ui(app)
 
     @app.get("/health", tags=["service"])
     def health(state: State) -> dict[str, str]:

@@ -40,6 +40,10 @@ class TokenCache:
             self._seen.clear()
         self._seen[authorization] = (time.monotonic(), principal)
 
+    def clear(self) -> None:
+        """Forget every cached principal (after a revocation, in this process at once)."""
+        self._seen.clear()
+
 
 @dataclass
 class AppState:
@@ -51,6 +55,8 @@ class AppState:
     metrics: Metrics
     tokens: TokenCache
     names: RoomNames = field(default_factory=RoomNames)
+    charts: dict[str, bytes] = field(default_factory=dict)
+    """The console's charts this process drew, by ETag."""
 
 
 async def get_state(request: Request) -> AppState:

@@ -5,11 +5,12 @@ Every error a client sees has one shape, ``{"detail": "...", "code": "..."}``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import ClassVar
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -60,27 +61,39 @@ def _body(detail: str, code: str, status: int) -> JSONResponse:
     return JSONResponse({"detail": detail, "code": code}, status_code=status, headers=headers)
 
 
-def install_error_handlers(app: FastAPI) -> None:
-    """Map domain errors, validation errors and HTTP errors to the one error shape."""
+HtmlErrors = Callable[[Request, int, str, str], Response]
+"""How the console renders an error of one of its pages: (request, status, code, detail)."""
+
+
+def install_error_handlers(app: FastAPI, html: HtmlErrors | None = None) -> None:
+    """Map domain errors, validation errors and HTTP errors to the one error shape.
+
+    Under ``/ui`` (the console's pages), ``html`` renders them as a page instead.
+    """
+
+    def _out(request: Request, detail: str, code: str, status: int) -> Response:
+        if html is not None and request.url.path.startswith("/ui"):
+            return html(request, status, code, detail)
+        return _body(detail, code, status)
 
     @app.exception_handler(DomainError)
-    async def _domain(_: Request, exc: DomainError) -> JSONResponse:
-        return _body(exc.detail, exc.code, exc.status)
+    async def _domain(request: Request, exc: DomainError) -> Response:
+        return _out(request, exc.detail, exc.code, exc.status)
 
     @app.exception_handler(RequestValidationError)
-    async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+    async def _invalid(request: Request, exc: RequestValidationError) -> Response:
         parts = []
         for err in exc.errors()[:5]:
             loc = ".".join(str(p) for p in err.get("loc", ()) if p != "body")
             parts.append(f"{loc}: {err.get('msg', 'invalid')}" if loc else str(err.get("msg")))
-        return _body("; ".join(parts) or "invalid request", "invalid", 422)
+        return _out(request, "; ".join(parts) or "invalid request", "invalid", 422)
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def _http(request: Request, exc: StarletteHTTPException) -> Response:
         code = {404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(
             exc.status_code, "http_error"
         )
-        return _body(str(exc.detail), code, exc.status_code)
+        return _out(request, str(exc.detail), code, exc.status_code)
 
     @app.exception_handler(OperationalError)
     async def _unavailable(_: Request, exc: OperationalError) -> JSONResponse:

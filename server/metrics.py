@@ -36,6 +36,16 @@ class Metrics:
             "fleetrec_reports", "reports received", ["result"], registry=self.registry
         )
 
+    def status_counts(self) -> dict[str, int]:
+        """Requests answered so far by this process, by status code."""
+        out: dict[str, int] = {}
+        for metric in self.requests.collect():
+            for sample in metric.samples:
+                if sample.name.endswith("_total"):
+                    code = sample.labels["status"]
+                    out[code] = out.get(code, 0) + int(sample.value)
+        return dict(sorted(out.items()))
+
     def render(self) -> Response:
         """The text exposition format."""
         return Response(generate_latest(self.registry), media_type=CONTENT_TYPE_LATEST)

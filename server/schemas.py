@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as dt
 import math
 from typing import Any, Literal
 
@@ -140,6 +141,18 @@ class TokenRead(BaseModel):
     token: str
     role: str
     room_ids: list[str]
+    token_id: int | None = None
+
+
+class TokenInfoRead(BaseModel):
+    """A stored token (never the token itself)."""
+
+    token_id: int
+    label: str | None
+    role: str
+    room_ids: list[str]
+    created_at: dt.datetime
+    revoked_at: dt.datetime | None
 
 
 class Prediction(BaseModel):

@@ -38,3 +38,12 @@ class Settings(BaseSettings):
     library_ttl_s: float = Field(
         10.0, ge=0, description="seconds a server keeps R before reloading it"
     )
+    ui_session_s: float = Field(
+        8 * 3600.0, gt=0, description="seconds a console login lasts (the session's expiry)"
+    )
+    ui_max_upload_bytes: int = Field(
+        256 * 1024, ge=1024, description="largest form the console accepts (413 above it)"
+    )
+    ui_quiet_s: float = Field(
+        600.0, gt=0, description="seconds after which an open decision counts as a quiet robot"
+    )

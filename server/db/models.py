@@ -8,7 +8,9 @@
 - ``ratings``: the coverage matrix R, one cell per (room, machine);
 - ``bank_runs``: repeated runs of every library machine on every test room (cov_o, trials);
 - ``decisions``, ``trials``: what the server chose for a room, and what robots reported;
-- ``tokens``, ``token_rooms``: bearer tokens (hashed) and the rooms a robot token may use.
+- ``tokens``, ``token_rooms``: bearer tokens (hashed) and the rooms a robot token may use;
+- ``ui_sessions``: browser sessions of the operators' console (ids stored hashed), by token;
+- ``audit``: who (which token) changed what, and when.
 """
 
 from __future__ import annotations
@@ -109,6 +111,8 @@ class Machine(Base):
     source_room_id: Mapped[int | None] = mapped_column(ForeignKey("rooms.id"))
     candidate_index: Mapped[int | None] = mapped_column(Integer)
     library_coverage: Mapped[float | None] = mapped_column(Float)
+    picture: Mapped[bytes | None] = mapped_column(LargeBinary)
+    """A PNG of a run in a standard room, drawn where the machine was made (build or upload)."""
     created_at: Mapped[dt.datetime] = _now()
 
 
@@ -141,7 +145,10 @@ class Decision(Base):
     """A choice the server made for a room (stored before it is returned)."""
 
     __tablename__ = "decisions"
-    __table_args__ = (UniqueConstraint("room_id", "trial", name="uq_decisions_room_trial"),)
+    __table_args__ = (
+        UniqueConstraint("room_id", "trial", name="uq_decisions_room_trial"),
+        Index("ix_decisions_created", "created_at"),
+    )
     id: Mapped[str] = mapped_column(String(36), primary_key=True)
     room_id: Mapped[int] = mapped_column(ForeignKey("rooms.id"), nullable=False)
     machine_id: Mapped[int] = mapped_column(ForeignKey("machines.id"), nullable=False)
@@ -188,6 +195,31 @@ class TokenRoom(Base):
     __tablename__ = "token_rooms"
     token_id: Mapped[int] = mapped_column(ForeignKey("tokens.id"), primary_key=True)
     room_id: Mapped[int] = mapped_column(ForeignKey("rooms.id"), primary_key=True)
+
+
+class UiSession(Base):
+    """A browser session of the console: the SHA-256 of its cookie, its token, its expiry."""
+
+    __tablename__ = "ui_sessions"
+    __table_args__ = (Index("ix_ui_sessions_token", "token_id"),)
+    id_hash: Mapped[str] = mapped_column(String(64), primary_key=True)
+    token_id: Mapped[int] = mapped_column(ForeignKey("tokens.id"), nullable=False)
+    created_at: Mapped[dt.datetime] = _now()
+    expires_at: Mapped[dt.datetime] = mapped_column(DateTime(timezone=True), nullable=False)
+
+
+class AuditEntry(Base):
+    """One operator action: a strategy changed, a machine uploaded, a token created or revoked."""
+
+    __tablename__ = "audit"
+    __table_args__ = (Index("ix_audit_at", "at"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    at: Mapped[dt.datetime] = _now()
+    token_id: Mapped[int | None] = mapped_column(ForeignKey("tokens.id"))
+    actor: Mapped[str] = mapped_column(String(128), nullable=False)
+    action: Mapped[str] = mapped_column(String(32), nullable=False)
+    target: Mapped[str] = mapped_column(String(160), nullable=False)
+    detail: Mapped[str] = mapped_column(Text, nullable=False, default="")
 
 
 BUILD_TABLES = (RunSettings, Room, Machine, Rating, BankRun)

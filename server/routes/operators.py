@@ -8,12 +8,12 @@ import json
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Header, Query, Response
+from fastapi import APIRouter, Header, Path, Query, Response
 from sqlalchemy import func, select
 
 from server.db.models import Decision, Machine, Rating, Room, Trial
 from server.deps import Caller, State
-from server.errors import InvalidError
+from server.errors import InvalidError, NotFoundError
 from server.schemas import (
     MAX_ID,
     ErrorBody,
@@ -25,13 +25,16 @@ from server.schemas import (
     RoomRead,
     StrategyUpdate,
     TokenCreate,
+    TokenInfoRead,
     TokenRead,
     TrialRead,
 )
-from server.services.decisions import room_history, strategy_params
+from server.services.audit import record
+from server.services.decisions import room_history
+from server.services.fleet import RoomQuery, RoomSummary, room_summaries, room_summary
 from server.services.machines import create_machine
-from server.services.rooms import create_room, get_room, history, measured, set_strategy
-from server.services.tokens import create_token
+from server.services.rooms import create_room, get_room, history, set_strategy
+from server.services.tokens import TokenInfo, create_token_row, list_tokens, revoke_token
 
 router = APIRouter(tags=["operators"])
 Offset = Annotated[int, Query(ge=0, le=MAX_ID)]
@@ -40,35 +43,29 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 }
 
 
+def room_read(summary: RoomSummary, trials: list[TrialRead] | None = None) -> RoomRead:
+    """The API's view of a room's summary."""
+    return RoomRead(
+        room_id=summary.room.name, split=summary.room.split, origin=summary.room.origin,
+        strategy=summary.strategy, trials=summary.trials,
+        machines=[MachineStats(machine_id=m.machine_id, count=m.count, mean=m.mean)
+                  for m in summary.machines],
+        best_machine_id=summary.predicted_machine_id, best_estimate=summary.predicted_mean,
+        predicted_regret=summary.predicted_regret, history=trials or [],
+    )  # fmt: skip
+
+
 def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
     library = state.library.get()
     with state.engine.connect() as conn:
-        room = get_room(conn=conn, name=name)
-        trials = history(conn=conn, room_id=room.id)
-        stats = measured(conn=conn, room_id=room.id)
-        h = room_history(conn=conn, room_id=room.id, library=library)
-    strategy, _ = strategy_params(room, state.settings)
-    best = max(stats, key=lambda s: (s[2], -s[0]), default=None)
-    out = RoomRead(
-        room_id=room.name, split=room.split, origin=room.origin, strategy=strategy,
-        trials=len(trials),
-        machines=[MachineStats(machine_id=m, count=n, mean=v) for m, n, v in stats],
-    )  # fmt: skip
-    if library.machine_ids:
-        pred = library.predictor.predict(h.means)
-        j = int(np.argmax(pred.mean))
-        out.best_machine_id = library.machine_ids[j]
-        out.best_estimate = float(pred.mean[j])
-        if best is not None and pred.mean[j] > 0:
-            out.predicted_regret = float(max(0.0, (pred.mean[j] - best[2]) / pred.mean[j]))
-    if with_history:
-        out.history = [
-            TrialRead(
-                trial_id=t, room_id=room.name, machine_id=m, coverage=c, decision_id=d, report_id=r
-            )
-            for t, m, c, d, r in trials
-        ]
-    return out
+        summary = room_summary(conn=conn, library=library, settings=state.settings, name=name)
+        if summary is None:
+            raise NotFoundError(f"no room {name!r}")
+        trials = history(conn=conn, room_id=summary.room.id) if with_history else []
+    return room_read(summary, [
+        TrialRead(trial_id=t, room_id=name, machine_id=m, coverage=c, decision_id=d, report_id=r)
+        for t, m, c, d, r in trials
+    ])  # fmt: skip
 
 
 @router.get("/rooms", response_model=list[RoomRead], responses=ERRORS)
@@ -79,12 +76,11 @@ def list_rooms(
 ) -> list[RoomRead]:  # fmt: skip
     """Rooms (optionally of one split), without their histories."""
     caller.require_operator()
-    q = select(Room.name).order_by(Room.id).limit(limit).offset(offset)
-    if split is not None:
-        q = q.where(Room.split == split)
+    query = RoomQuery(split=split, limit=limit, offset=offset)
+    library = state.library.get()
     with state.engine.connect() as conn:
-        names = [str(n) for n in conn.execute(q).scalars()]
-    return [_room_read(state, n, with_history=False) for n in names]
+        rows = room_summaries(conn=conn, library=library, settings=state.settings, query=query)
+    return [room_read(r) for r in rows]
 
 
 @router.post("/rooms", response_model=RoomRead, status_code=201, responses=ERRORS)
@@ -115,6 +111,8 @@ def put_strategy(room_id: str, body: StrategyUpdate, state: State, caller: Calle
             strategy=body.strategy,
             params=body.params,
         )
+        record(conn=conn, principal=caller, action="strategy", target=room_id,
+               detail={"strategy": body.strategy, "params": body.params})  # fmt: skip
     return _room_read(state, room_id)
 
 
@@ -155,7 +153,10 @@ def upload_machine(body: MachineCreate, state: State, caller: Caller) -> Machine
     """Store a new state machine after validating it (422 names the bad field; 409: name taken)."""
     caller.require_operator()
     with state.engine.begin() as conn:
-        return create_machine(conn=conn, name=body.name, doc=body.machine)
+        out = create_machine(conn=conn, name=body.name, doc=body.machine)
+        record(conn=conn, principal=caller, action="machine", target=f"machine {out.machine_id}",
+               detail={"name": body.name})  # fmt: skip
+    return out
 
 
 @router.get("/ratings", responses={200: {"content": {"text/csv": {}}}, **ERRORS})
@@ -218,5 +219,40 @@ def post_token(body: TokenCreate, state: State, caller: Caller) -> TokenRead:
     if body.role == "robot" and not body.room_ids:
         raise InvalidError("a robot token needs room_ids")
     with state.engine.begin() as conn:
-        token = create_token(conn=conn, role=body.role, room_names=body.room_ids, label=body.label)
-    return TokenRead(token=token, role=body.role, room_ids=body.room_ids)
+        token_id, token = create_token_row(
+            conn=conn, role=body.role, room_names=body.room_ids, label=body.label
+        )
+        record(conn=conn, principal=caller, action="token.create", target=f"token {token_id}",
+               detail={"role": body.role, "label": body.label})  # fmt: skip
+    return TokenRead(token=token, role=body.role, room_ids=body.room_ids, token_id=token_id)
+
+
+def _token_info(t: TokenInfo) -> TokenInfoRead:
+    return TokenInfoRead(token_id=t.id, label=t.label, role=t.role, room_ids=t.room_ids,
+                         created_at=t.created_at, revoked_at=t.revoked_at)  # fmt: skip
+
+
+@router.get("/tokens", response_model=list[TokenInfoRead], responses=ERRORS)
+def get_tokens(
+    state: State, caller: Caller,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 1000,
+    offset: Offset = 0,
+) -> list[TokenInfoRead]:  # fmt: skip
+    """Tokens, newest first (label, role, rooms, created, revoked; never the token itself)."""
+    caller.require_operator()
+    with state.engine.connect() as conn:
+        return [_token_info(t) for t in list_tokens(conn=conn, limit=limit, offset=offset)]
+
+
+@router.delete("/tokens/{token_id}", response_model=TokenInfoRead, responses=ERRORS)
+def delete_token(
+    token_id: Annotated[int, Path(ge=1, le=MAX_ID)], state: State, caller: Caller
+) -> TokenInfoRead:
+    """Revoke a token (its console sessions end with it); revoking twice changes nothing."""
+    caller.require_operator()
+    with state.engine.begin() as conn:
+        info = revoke_token(conn=conn, token_id=token_id)
+        record(conn=conn, principal=caller, action="token.revoke", target=f"token {token_id}",
+               detail={"label": info.label})  # fmt: skip
+    state.tokens.clear()
+    return _token_info(info)

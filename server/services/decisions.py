@@ -62,10 +62,11 @@ _INSERT = insert(Decision).values(
 def room_history(*, conn: Connection, room_id: int, library: Library) -> RoomHistory:
     """The room's trials of library machines as a ``RoomHistory`` (summed in SQL)."""
     rows = conn.execute(_SUMS, {"room_id": room_id})
-    return _history(library, ((m, n, s, ss) for m, n, s, ss in rows))
+    return history_from_sums(library, ((m, n, s, ss) for m, n, s, ss in rows))
 
 
-def _history(library: Library, rows: Any) -> RoomHistory:
+def history_from_sums(library: Library, rows: Any) -> RoomHistory:
+    """A ``RoomHistory`` from (machine id, count, sum, sum of squares) rows."""
     return RoomHistory.from_sums(
         len(library.machine_ids),
         ((library.column[m], n, s, ss) for m, n, s, ss in rows if m in library.column),
@@ -106,7 +107,7 @@ def _state(conn: Connection, room_name: str, library: Library) -> tuple[RoomRow,
     if not rows:
         raise NotFoundError(f"no room {room_name!r}")
     measured = [(r.machine_id, r.n, r.s, r.ss) for r in rows if r.machine_id is not None]
-    return room_row(rows[0]), int(rows[0].last_trial), _history(library, measured)
+    return room_row(rows[0]), int(rows[0].last_trial), history_from_sums(library, measured)
 
 
 def recommend(

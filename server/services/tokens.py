@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import datetime as dt
 import hashlib
 import secrets
 from dataclasses import dataclass, field
 
-from sqlalchemy import Connection, insert, select
+from sqlalchemy import Connection, delete, func, insert, select, update
 
-from server.db.models import Room, Token, TokenRoom
-from server.errors import ForbiddenError, UnauthorizedError
+from server.db.models import Room, Token, TokenRoom, UiSession
+from server.errors import ForbiddenError, NotFoundError, UnauthorizedError
 from server.services.rooms import ensure_room
 
 TOKEN_PREFIX = "frt_"
@@ -26,6 +27,13 @@ class Principal:
 
     role: str
     room_ids: frozenset[int] = field(default_factory=frozenset)
+    token_id: int | None = None
+    label: str | None = None
+
+    @property
+    def actor(self) -> str:
+        """How the audit log names this caller: the token's label, else its id."""
+        return self.label or (f"token {self.token_id}" if self.token_id is not None else "?")
 
     @property
     def is_operator(self) -> bool:
@@ -47,6 +55,13 @@ def create_token(
     *, conn: Connection, role: str, room_names: list[str] | None = None, label: str | None = None
 ) -> str:
     """Store a new token and return it; a robot token for an unknown room registers the room."""
+    return create_token_row(conn=conn, role=role, room_names=room_names, label=label)[1]
+
+
+def create_token_row(
+    *, conn: Connection, role: str, room_names: list[str] | None = None, label: str | None = None
+) -> tuple[int, str]:
+    """Store a new token; its id and the token itself (shown once, stored hashed)."""
     if role not in ("robot", "operator"):
         raise ValueError(f"role must be robot or operator, not {role!r}")
     names = list(dict.fromkeys(room_names or []))
@@ -61,16 +76,22 @@ def create_token(
     for name in names:
         room_id = ensure_room(conn=conn, name=name)
         conn.execute(insert(TokenRoom).values(token_id=token_id, room_id=room_id))
-    return token
+    return int(token_id), token
 
 
 def authenticate(*, conn: Connection, authorization: str | None) -> Principal:
     """The principal of an ``Authorization: Bearer ...`` header."""
     if not authorization or not authorization.lower().startswith("bearer "):
         raise UnauthorizedError("a bearer token is required")
-    token = authorization[7:].strip()
+    return token_principal(conn=conn, token=authorization[7:].strip())
+
+
+def token_principal(*, conn: Connection, token: str) -> Principal:
+    """The principal of a token itself (401 if unknown or revoked)."""
     row = conn.execute(
-        select(Token.id, Token.role, Token.revoked_at).where(Token.token_hash == hash_token(token))
+        select(Token.id, Token.role, Token.label, Token.revoked_at).where(
+            Token.token_hash == hash_token(token)
+        )
     ).first()
     if row is None or row.revoked_at is not None:
         raise UnauthorizedError("unknown or revoked token")
@@ -82,7 +103,7 @@ def authenticate(*, conn: Connection, authorization: str | None) -> Principal:
                 select(TokenRoom.room_id).where(TokenRoom.token_id == row.id)
             ).scalars()
         )
-    return Principal(role=str(row.role), room_ids=rooms)
+    return Principal(role=str(row.role), room_ids=rooms, token_id=int(row.id), label=row.label)
 
 
 def room_names(*, conn: Connection, ids: frozenset[int]) -> list[str]:
@@ -91,3 +112,69 @@ def room_names(*, conn: Connection, ids: frozenset[int]) -> list[str]:
         return []
     rows = conn.execute(select(Room.name).where(Room.id.in_(sorted(ids)))).scalars()
     return sorted(str(r) for r in rows)
+
+
+@dataclass(frozen=True)
+class TokenInfo:
+    """A stored token as operators see it (never the token itself)."""
+
+    id: int
+    label: str | None
+    role: str
+    room_ids: list[str]
+    created_at: dt.datetime
+    revoked_at: dt.datetime | None
+
+
+def list_tokens(*, conn: Connection, limit: int = 1000, offset: int = 0) -> list[TokenInfo]:
+    """Tokens, newest first, each with its rooms' names (two queries)."""
+    rows = conn.execute(
+        select(Token.id, Token.label, Token.role, Token.created_at, Token.revoked_at)
+        .order_by(Token.id.desc())
+        .limit(limit)
+        .offset(offset)
+    ).all()
+    ids = [int(r.id) for r in rows]
+    rooms: dict[int, list[str]] = {}
+    if ids:
+        q = (
+            select(TokenRoom.token_id, Room.name)
+            .join(Room, Room.id == TokenRoom.room_id)
+            .where(TokenRoom.token_id.in_(ids))
+            .order_by(Room.name)
+        )
+        for token_id, name in conn.execute(q):
+            rooms.setdefault(int(token_id), []).append(str(name))
+    return [
+        TokenInfo(int(r.id), r.label, str(r.role), rooms.get(int(r.id), []), r.created_at,
+                  r.revoked_at)
+        for r in rows
+    ]  # fmt: skip
+
+
+def revoke_token(*, conn: Connection, token_id: int) -> TokenInfo:
+    """Revoke a token and end its browser sessions (404 if there is no such token)."""
+    found = conn.execute(select(Token.id).where(Token.id == token_id)).first()
+    if found is None:
+        raise NotFoundError(f"no token {token_id}")
+    conn.execute(
+        update(Token)
+        .where(Token.id == token_id, Token.revoked_at.is_(None))
+        .values(revoked_at=func.now())
+    )
+    conn.execute(delete(UiSession).where(UiSession.token_id == token_id))
+    row = conn.execute(
+        select(Token.id, Token.label, Token.role, Token.created_at, Token.revoked_at).where(
+            Token.id == token_id
+        )
+    ).one()
+    names = [
+        str(n)
+        for n in conn.execute(
+            select(Room.name)
+            .join(TokenRoom, TokenRoom.room_id == Room.id)
+            .where(TokenRoom.token_id == token_id)
+            .order_by(Room.name)
+        ).scalars()
+    ]
+    return TokenInfo(int(row.id), row.label, str(row.role), names, row.created_at, row.revoked_at)

@@ -1,0 +1,65 @@
+"""The operators' console: server-rendered pages under ``/ui``, served by the fleet app.
+
+Jinja2 templates and one vendored script (htmx) with no build step; charts are drawn on the
+server with matplotlib's object API. ``install_ui(app)`` mounts it all.
+"""
+
+from __future__ import annotations
+
+from fastapi import FastAPI, Request
+from fastapi.responses import RedirectResponse, Response
+from fastapi.staticfiles import StaticFiles
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from server.ui import auth, pages_admin, pages_fleet, pages_library
+from server.ui.render import HERE, page
+
+CSP = "default-src 'self'; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
+
+
+class ConsoleHeaders:
+    """Security headers on every response under ``/ui`` (a plain ASGI middleware)."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or not str(scope.get("path", "")).startswith("/ui"):
+            await self.app(scope, receive, send)
+            return
+
+        async def send_headers(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                headers = list(message.get("headers", []))
+                names = {k.lower() for k, _ in headers}
+                headers += [
+                    (b"content-security-policy", CSP.encode()),
+                    (b"x-content-type-options", b"nosniff"),
+                    (b"referrer-policy", b"same-origin"),
+                    (b"x-frame-options", b"DENY"),
+                ]
+                if b"cache-control" not in names:
+                    headers.append((b"cache-control", b"no-store"))
+                message["headers"] = headers
+            await send(message)
+
+        await self.app(scope, receive, send_headers)
+
+
+def html_error(request: Request, status: int, code: str, detail: str) -> Response:
+    """A console error as a page; without a session, the login form instead."""
+    if code == "login_required":
+        if request.headers.get("hx-request"):
+            return Response(status_code=401, headers={"HX-Redirect": "/ui/login"})
+        return RedirectResponse("/ui/login", status_code=303)
+    return page(
+        request, "error.html", {"status": status, "code": code, "detail": detail}, status=status
+    )
+
+
+def install_ui(app: FastAPI) -> None:
+    """Mount the console on ``app`` (its error pages come from ``html_error``)."""
+    app.add_middleware(ConsoleHeaders)
+    app.mount("/ui/static", StaticFiles(directory=HERE / "static"), name="ui-static")
+    for module in (auth, pages_fleet, pages_library, pages_admin):
+        app.include_router(module.router)

@@ -1,0 +1,151 @@
+"""The console's login: a session cookie for an operator token, CSRF tokens, the Origin check.
+
+Cookies are honoured under ``/ui`` only (the cookie's path, and only these dependencies read
+it); the JSON API stays bearer-only. Every POST under ``/ui`` must come from this origin and
+carry its session's CSRF token (the login form: its pre-session cookie's).
+"""
+
+from __future__ import annotations
+
+import secrets
+from typing import Annotated
+from urllib.parse import urlsplit
+
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import RedirectResponse, Response
+from starlette.datastructures import FormData
+
+from server.deps import State
+from server.errors import DomainError, ForbiddenError, UnauthorizedError
+from server.services.audit import record
+from server.services.sessions import create_session, csrf_ok, csrf_token, end_session
+from server.services.sessions import session_principal as lookup
+from server.services.tokens import Principal
+from server.ui.render import page
+
+SESSION_COOKIE = "fleetrec_session"
+LOGIN_COOKIE = "fleetrec_login"
+router = APIRouter(prefix="/ui", include_in_schema=False)
+
+
+class LoginRequiredError(DomainError):
+    """A console page without a live session: the browser is sent to the login form."""
+
+    status, code = 401, "login_required"
+
+
+class TooLargeError(DomainError):
+    """A form bigger than the console accepts."""
+
+    status, code = 413, "too_large"
+
+
+def _same_origin(request: Request) -> bool:
+    sent = request.headers.get("origin") or request.headers.get("referer")
+    if not sent:
+        return False
+    parts = urlsplit(sent)
+    host = request.headers.get("host", "")
+    return parts.scheme == request.url.scheme and parts.netloc == host
+
+
+async def read_form(request: Request, state: State) -> FormData:
+    """The POSTed form, after the size, Origin checks (403/413); CSRF is the caller's."""
+    length = request.headers.get("content-length")
+    if length is None or not length.isdigit() or int(length) > state.settings.ui_max_upload_bytes:
+        raise TooLargeError(f"forms are limited to {state.settings.ui_max_upload_bytes} bytes")
+    if not _same_origin(request):
+        raise ForbiddenError("cross-origin form refused (Origin does not match)")
+    return await request.form()
+
+
+async def current_user(request: Request, state: State) -> Principal:
+    """The operator of the request's session cookie, or LoginRequiredError."""
+    with state.engine.connect() as conn:
+        user = lookup(conn=conn, session_id=request.cookies.get(SESSION_COOKIE))
+    if user is None:
+        raise LoginRequiredError("log in with an operator token")
+    return user
+
+
+User = Annotated[Principal, Depends(current_user)]
+
+
+async def checked_form(request: Request, state: State, user: User) -> FormData:
+    """A POSTed form from a logged-in operator: same origin, within size, its CSRF token."""
+    form = await read_form(request, state)
+    sent = form.get("csrf")
+    if not csrf_ok(
+        request.cookies.get(SESSION_COOKIE, ""), sent if isinstance(sent, str) else None
+    ):
+        raise ForbiddenError("missing or wrong CSRF token")
+    return form
+
+
+CheckedForm = Annotated[FormData, Depends(checked_form)]
+
+
+def _login_page(request: Request, error: str = "", status: int = 200) -> Response:
+    pre = secrets.token_urlsafe(24)
+    response = page(
+        request, "login.html", {"login_csrf": csrf_token(pre), "error": error}, status=status
+    )
+    response.set_cookie(
+        LOGIN_COOKIE,
+        pre,
+        max_age=600,
+        path="/ui",
+        httponly=True,
+        samesite="strict",
+        secure=request.url.scheme == "https",
+    )
+    return response
+
+
+@router.get("/login")
+def login_form(request: Request) -> Response:
+    """The login form."""
+    return _login_page(request)
+
+
+@router.post("/login")
+async def login(request: Request, state: State) -> Response:
+    """Log in with an operator token: a session cookie, then the overview."""
+    form = await read_form(request, state)
+    sent = form.get("csrf")
+    if not csrf_ok(request.cookies.get(LOGIN_COOKIE, ""), sent if isinstance(sent, str) else None):
+        raise ForbiddenError("missing or wrong CSRF token")
+    token = form.get("token")
+    try:
+        with state.engine.begin() as conn:
+            sid, principal = create_session(
+                conn=conn,
+                token=token if isinstance(token, str) else "",
+                ttl_s=state.settings.ui_session_s,
+            )
+            record(conn=conn, principal=principal, action="login", target="console")
+    except (UnauthorizedError, ForbiddenError) as exc:
+        return _login_page(request, exc.detail, status=exc.status)
+    response = RedirectResponse("/ui/", status_code=303)
+    response.set_cookie(
+        SESSION_COOKIE,
+        sid,
+        max_age=int(state.settings.ui_session_s),
+        path="/ui",
+        httponly=True,
+        samesite="strict",
+        secure=request.url.scheme == "https",
+    )
+    response.delete_cookie(LOGIN_COOKIE, path="/ui", httponly=True, samesite="strict")
+    return response
+
+
+@router.post("/logout")
+def logout(request: Request, state: State, form: CheckedForm) -> Response:
+    """End the session."""
+    del form
+    with state.engine.begin() as conn:
+        end_session(conn=conn, session_id=request.cookies.get(SESSION_COOKIE, ""))
+    response = RedirectResponse("/ui/login", status_code=303)
+    response.delete_cookie(SESSION_COOKIE, path="/ui", httponly=True, samesite="strict")
+    return response

@@ -1,0 +1,335 @@
+"""The console's fleet pages: the overview, the rooms list (and its CSV), a room."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import RedirectResponse, Response
+from sqlalchemy import Connection, func, select
+
+from server.db.models import Decision, Trial
+from server.deps import AppState, State
+from server.errors import DomainError, NotFoundError
+from server.recommend.strategies import STRATEGIES
+from server.services import activity
+from server.services.audit import record
+from server.services.decisions import room_history
+from server.services.fleet import (
+    SORTS,
+    RoomQuery,
+    RoomSummary,
+    count_rooms,
+    room_summaries,
+    room_summary,
+)
+from server.services.rooms import get_room, set_strategy
+from server.ui.auth import CheckedForm, User
+from server.ui.charts import chart_response, coverage_chart, machine_colour
+from server.ui.render import page
+
+router = APIRouter(prefix="/ui", include_in_schema=False)
+PAGE_SIZES = (20, 50, 100, 200)
+
+
+def _overview(state: AppState) -> dict[str, Any]:
+    statuses = state.metrics.status_counts()
+    with state.engine.connect() as conn:
+        return {
+            "counts": activity.counts(conn=conn),
+            "per_minute": activity.trials_per_minute(conn=conn),
+            "decisions": activity.recent_decisions(conn=conn),
+            "reports": activity.recent_reports(conn=conn),
+            "n4xx": sum(n for code, n in statuses.items() if "400" <= code < "500"),
+            "n5xx": sum(n for code, n in statuses.items() if code >= "500"),
+        }
+
+
+@router.get("/")
+def overview(request: Request, state: State, user: User) -> Response:
+    """Rooms by split, machines, trials, their rate, recent decisions and reports, errors."""
+    return page(request, "overview.html", _overview(state), user=user, active="overview")
+
+
+@router.get("/overview/panel")
+def overview_panel(request: Request, state: State, user: User) -> Response:
+    """The overview's figures alone (htmx refreshes them every few seconds)."""
+    return page(request, "overview_panel.html", _overview(state), user=user)
+
+
+def _room_query(
+    split: str | None,
+    strategy: str | None,
+    name: str | None,
+    sort: str,
+    desc: bool,
+    size: int,
+    page_no: int,
+) -> RoomQuery:
+    return RoomQuery(
+        split=split or None,
+        strategy=strategy or None,
+        name=name or None,
+        sort=sort,
+        descending=desc,
+        limit=size,
+        offset=(page_no - 1) * size,
+    )
+
+
+Text = Annotated[str | None, Query(max_length=128)]
+
+
+@router.get("/rooms")
+def rooms(
+    request: Request,
+    state: State,
+    user: User,
+    split: Text = None,
+    strategy: Text = None,
+    name: Text = None,
+    sort: Annotated[str, Query(max_length=16)] = "id",
+    desc: bool = False,
+    size: Annotated[int, Query(ge=1, le=200)] = 50,
+    page_no: Annotated[int, Query(ge=1, le=10**6, alias="page")] = 1,
+) -> Response:
+    """One row per room: sort, filter, page."""
+    query = _room_query(split, strategy, name, sort, desc, size, page_no)
+    library = state.library.get()
+    with state.engine.connect() as conn:
+        total = count_rooms(conn=conn, query=query, settings=state.settings)
+        rows = room_summaries(conn=conn, library=library, settings=state.settings, query=query)
+    params = {
+        "split": split or "",
+        "strategy": strategy or "",
+        "name": name or "",
+        "sort": sort,
+        "desc": desc,
+        "size": size,
+    }
+    return page(
+        request,
+        "rooms.html",
+        {
+            "rows": rows,
+            "total": total,
+            "page_no": page_no,
+            "size": size,
+            "params": params,
+            "pages": max(1, math.ceil(total / size)),
+            "sorts": SORTS,
+            "sizes": PAGE_SIZES,
+            "strategies": sorted(STRATEGIES),
+            "qs": _qs,
+        },
+        user=user,
+        active="rooms",
+    )
+
+
+def _qs(params: dict[str, Any], **changes: Any) -> str:
+    from urllib.parse import urlencode
+
+    merged = {**params, **changes}
+    return urlencode(
+        {k: ("1" if v is True else v) for k, v in merged.items() if v not in ("", None, False)}
+    )
+
+
+CSV_COLUMNS = (
+    "room_id",
+    "split",
+    "strategy",
+    "trials",
+    "best_machine_id",
+    "best_mean",
+    "predicted_machine_id",
+    "predicted_mean",
+    "last_trial_at",
+)
+
+
+def csv_rows(rows: list[RoomSummary]) -> str:
+    """The rooms page's rows as CSV."""
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(CSV_COLUMNS)
+    for r in rows:
+        b = r.best_measured
+        w.writerow(
+            [
+                r.room.name,
+                r.room.split,
+                r.strategy,
+                r.trials,
+                b.machine_id if b else "",
+                f"{b.mean:.6f}" if b else "",
+                r.predicted_machine_id or "",
+                "" if r.predicted_mean is None else f"{r.predicted_mean:.6f}",
+                r.last_trial_at.isoformat() if r.last_trial_at else "",
+            ]
+        )
+    return buf.getvalue()
+
+
+@router.get("/rooms.csv")
+def rooms_csv(
+    state: State,
+    user: User,
+    split: Text = None,
+    strategy: Text = None,
+    name: Text = None,
+    sort: Annotated[str, Query(max_length=16)] = "id",
+    desc: bool = False,
+    size: Annotated[int, Query(ge=1, le=10_000)] = 10_000,
+    page_no: Annotated[int, Query(ge=1, le=10**6, alias="page")] = 1,
+) -> Response:
+    """The same rows as the rooms page, as CSV (all pages by default, up to 10,000 rooms)."""
+    del user
+    query = _room_query(split, strategy, name, sort, desc, size, page_no)
+    with state.engine.connect() as conn:
+        rows = room_summaries(
+            conn=conn, library=state.library.get(), settings=state.settings, query=query
+        )
+    return Response(
+        csv_rows(rows),
+        media_type="text/csv",
+        headers={"Content-Disposition": 'attachment; filename="rooms.csv"'},
+    )
+
+
+def _decisions(conn: Connection, room_id: int, limit: int = 100) -> list[Any]:
+    q = (
+        select(
+            Decision.trial,
+            Decision.machine_id,
+            Decision.strategy,
+            Decision.predicted_coverage,
+            Decision.score,
+            Decision.created_at,
+            Trial.coverage,
+        )
+        .outerjoin(Trial, Trial.decision_id == Decision.id)
+        .where(Decision.room_id == room_id)
+        .order_by(Decision.trial.desc())
+        .limit(limit)
+    )
+    return list(conn.execute(q).all())
+
+
+def _trials(conn: Connection, room_id: int) -> list[tuple[int, int, float]]:
+    q = select(Trial.id, Trial.machine_id, Trial.coverage).where(Trial.room_id == room_id)
+    return [(int(a), int(b), float(c)) for a, b, c in conn.execute(q.order_by(Trial.id))]
+
+
+def _room_context(state: AppState, name: str) -> dict[str, Any]:
+    library = state.library.get()
+    with state.engine.connect() as conn:
+        summary = room_summary(conn=conn, library=library, settings=state.settings, name=name)
+        if summary is None:
+            raise NotFoundError(f"no room {name!r}")
+        h = room_history(conn=conn, room_id=summary.room.id, library=library)
+        decisions = _decisions(conn, summary.room.id)
+    measured = {m.machine_id: m for m in summary.machines}
+    predictions: list[dict[str, Any]] = []
+    if library.machine_ids:
+        p = library.predictor.predict(h.means)
+        for j, m in enumerate(library.machine_ids):
+            predictions.append(
+                {
+                    "machine_id": m,
+                    "mean": float(p.mean[j]),
+                    "sd": float(np.sqrt(max(p.var[j], 0.0))),
+                    "measured": measured.get(m),
+                    "colour": machine_colour(m),
+                }
+            )
+        predictions.sort(key=lambda r: -r["mean"])
+    return {
+        "s": summary,
+        "predictions": predictions,
+        "decisions": decisions,
+        "last_pick": decisions[0].machine_id if decisions else None,
+        "chart_tag": summary.trials,
+        "strategies": sorted(STRATEGIES),
+        "params": summary.room.params,
+    }
+
+
+@router.get("/rooms/{name}")
+def room_page(request: Request, name: str, state: State, user: User) -> Response:
+    """A room: its coverage chart, the kNN's view of every machine, its decisions, its strategy."""
+    return page(request, "room.html", _room_context(state, name), user=user, active="rooms")
+
+
+@router.get("/rooms/{name}/coverage.png")
+def room_chart(request: Request, name: str, state: State, user: User) -> Response:
+    """Coverage per trial coloured by machine, best so far (ETag: trial count and last trial)."""
+    del user
+    with state.engine.connect() as conn:
+        room = get_room(conn=conn, name=name)
+        n, last = conn.execute(
+            select(func.count(), func.max(Trial.id)).where(Trial.room_id == room.id)
+        ).one()
+
+    def draw() -> bytes:
+        with state.engine.connect() as conn:
+            trials = _trials(conn, room.id)
+        return coverage_chart(trials, f"{name}: coverage per trial")
+
+    return chart_response(request, state, f"room-{room.id}-{n}-{last or 0}", draw)
+
+
+def _float_field(form: CheckedForm, key: str, errors: dict[str, str]) -> float | None:
+    raw = form.get(key)
+    if not isinstance(raw, str) or not raw.strip():
+        return None
+    try:
+        value = float(raw)
+    except ValueError:
+        errors[key] = "a number, please"
+        return None
+    if not math.isfinite(value) or value < 0:
+        errors[key] = "a finite number >= 0"
+    return value
+
+
+@router.post("/rooms/{name}/strategy")
+def room_strategy(
+    request: Request, name: str, state: State, user: User, form: CheckedForm
+) -> Response:
+    """Change a room's strategy (after the form's confirmation); errors shown at the field."""
+    errors: dict[str, str] = {}
+    strategy = form.get("strategy")
+    if not isinstance(strategy, str) or strategy not in STRATEGIES:
+        errors["strategy"] = f"one of {', '.join(sorted(STRATEGIES))}"
+    params = {
+        k: v for k in ("c", "noise_floor") if (v := _float_field(form, k, errors)) is not None
+    }
+    if form.get("confirm") != "yes":
+        errors["confirm"] = "tick to confirm the change"
+    if not errors:
+        try:
+            with state.engine.begin() as conn:
+                room = get_room(conn=conn, name=name)
+                set_strategy(conn=conn, room=room, strategy=str(strategy), params=params)
+                record(
+                    conn=conn,
+                    principal=user,
+                    action="strategy",
+                    target=name,
+                    detail={"strategy": strategy, "params": params},
+                )
+        except NotFoundError:
+            raise
+        except DomainError as exc:
+            errors["strategy"] = exc.detail
+    if errors:
+        ctx = _room_context(state, name)
+        ctx.update(errors=errors, form={k: form.get(k) for k in ("strategy", "c", "noise_floor")})
+        return page(request, "room.html", ctx, user=user, active="rooms", status=422)
+    return RedirectResponse(f"/ui/rooms/{name}?changed=1", status_code=303)

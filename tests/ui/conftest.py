@@ -1,0 +1,104 @@
+"""The console's world: a seeded database with some fleet history, and logged-in clients."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy import Engine
+
+from server.app import create_app
+from server.db.engine import create_db_engine
+from server.db.migrate import upgrade
+from server.services.tokens import create_token
+from server.settings import Settings
+from tests.server.conftest import seed_database
+
+BASE = "http://testserver"
+ORIGIN = {"Origin": BASE}
+
+
+def csrf_of(html: str) -> str:
+    """The CSRF token of the first form of a page."""
+    found = re.search(r'name="csrf" value="([^"]+)"', html)
+    assert found is not None, "no CSRF field on the page"
+    return found.group(1)
+
+
+def log_in(client: TestClient, token: str) -> TestClient:
+    """Log ``client`` in with ``token`` through the login form."""
+    form = client.get("/ui/login")
+    r = client.post(
+        "/ui/login",
+        data={"csrf": csrf_of(form.text), "token": token},
+        headers=ORIGIN,
+        follow_redirects=False,
+    )
+    assert r.status_code == 303, r.text
+    return client
+
+
+@dataclass
+class Console:
+    """A client on a seeded database with a little fleet history, and its tokens."""
+
+    client: TestClient
+    engine: Engine
+    operator: str
+    robot: str
+
+    @property
+    def op(self) -> dict[str, str]:
+        """Operator bearer headers (the JSON API)."""
+        return {"Authorization": f"Bearer {self.operator}"}
+
+    def trials(self, room: str = "r1", n: int = 4, coverage: float = 0.4) -> None:
+        """``n`` decided and reported trials in ``room``."""
+        h = {"Authorization": f"Bearer {self.robot}"}
+        for i in range(n):
+            d = self.client.post("/recommend", json={"room_id": room}, headers=h).json()
+            r = self.client.post(
+                "/report",
+                json={"decision_id": d["decision_id"], "coverage": coverage + i / 100},
+                headers=h,
+            )
+            assert r.status_code == 201, r.text
+
+    def logged_in(self) -> TestClient:
+        """The client, logged in as the operator."""
+        return log_in(self.client, self.operator)
+
+    def form(self, path: str) -> str:
+        """The CSRF token of the page at ``path``."""
+        return csrf_of(self.client.get(path).text)
+
+
+def make_console(url: str, tmp: Path) -> Iterator[Console]:
+    """A console on the database at ``url``."""
+    del tmp
+    engine = create_db_engine(url)
+    upgrade(engine)
+    seed_database(engine)
+    with engine.begin() as conn:
+        operator = create_token(conn=conn, role="operator", label="alice")
+        robot = create_token(conn=conn, role="robot", room_names=["r1", "r2"], label="bot-1")
+    settings = Settings(database_url=url, library_ttl_s=0.0, fleet_join_min=3, token_cache_s=0)
+    with TestClient(create_app(settings), base_url=BASE) as client:
+        yield Console(client, engine, operator, robot)
+    engine.dispose()
+
+
+@pytest.fixture
+def console(tmp_path: Path) -> Iterator[Console]:
+    """A console on a fresh SQLite database."""
+    yield from make_console(f"sqlite:///{tmp_path / 'console.db'}", tmp_path)
+
+
+@pytest.fixture
+def console_any(db_url: str, tmp_path: Path) -> Iterator[Console]:
+    """A console on SQLite and on PostgreSQL."""
+    yield from make_console(db_url, tmp_path)

@@ -46,6 +46,17 @@ class Metrics:
                     out[code] = out.get(code, 0) + int(sample.value)
         return dict(sorted(out.items()))
 
+    def rejected(self) -> list[tuple[str, str, str, int]]:
+        """Requests answered 4xx or 5xx by this process: (status, method, route, count)."""
+        out = []
+        for metric in self.requests.collect():
+            for s in metric.samples:
+                if s.name.endswith("_total") and s.labels["status"] >= "400":
+                    out.append(
+                        (s.labels["status"], s.labels["method"], s.labels["route"], int(s.value))
+                    )
+        return sorted(out, key=lambda r: (r[0], -r[3], r[2]))
+
     def render(self) -> Response:
         """The text exposition format."""
         return Response(generate_latest(self.registry), media_type=CONTENT_TYPE_LATEST)

@@ -2,6 +2,144 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+import math
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Path, Query, Request
+from fastapi.responses import RedirectResponse, Response
+
+from server.deps import State
+from server.errors import InvalidError
+from server.schemas import ID_PATTERN, MAX_ID
+from server.services import activity
+from server.services.audit import ACTIONS, list_audit, record
+from server.services.tokens import create_token_row, list_tokens, revoke_token
+from server.ui.auth import CheckedForm, User
+from server.ui.render import page
 
 router = APIRouter(prefix="/ui", include_in_schema=False)
+
+
+@router.get("/activity")
+def activity_page(
+    request: Request,
+    state: State,
+    user: User,
+    quiet_min: Annotated[float | None, Query(gt=0, le=10**6)] = None,
+) -> Response:
+    """Open decisions with no report after a while (quiet robots), busy rooms, rejections."""
+    older_s = quiet_min * 60 if quiet_min is not None else state.settings.ui_quiet_s
+    with state.engine.connect() as conn:
+        quiet = activity.quiet_decisions(conn=conn, older_s=older_s)
+        rates = activity.room_rates(conn=conn)
+    ctx = {
+        "quiet": quiet,
+        "quiet_min": older_s / 60,
+        "rates": rates,
+        "rejected": state.metrics.rejected(),
+        "window": activity.WINDOW,
+    }
+    return page(request, "activity.html", ctx, user=user, active="activity")
+
+
+def _tokens_page(
+    request: Request, state: State, user: User, extra: dict[str, Any], status: int = 200
+) -> Response:
+    with state.engine.connect() as conn:
+        tokens = list_tokens(conn=conn)
+    ctx: dict[str, Any] = {"tokens": tokens, "errors": {}, "form": {}, "created": None}
+    ctx.update(extra)
+    return page(request, "tokens.html", ctx, user=user, active="tokens", status=status)
+
+
+@router.get("/tokens")
+def tokens_page(request: Request, state: State, user: User) -> Response:
+    """Tokens: label, role, rooms, created, revoked; the create form."""
+    return _tokens_page(request, state, user, {})
+
+
+@router.post("/tokens")
+def tokens_create(request: Request, state: State, user: User, form: CheckedForm) -> Response:
+    """Create a token: the secret is shown once, on the page this answers."""
+    import re
+
+    values = {k: str(form.get(k) or "").strip() for k in ("role", "label", "rooms")}
+    errors: dict[str, str] = {}
+    if values["role"] not in ("robot", "operator"):
+        errors["role"] = "robot or operator"
+    if len(values["label"]) > 128:
+        errors["label"] = "at most 128 characters"
+    rooms = [r for r in re.split(r"[\s,]+", values["rooms"]) if r]
+    bad = [r for r in rooms if not re.match(ID_PATTERN, r)]
+    if bad:
+        errors["rooms"] = f"not a room id: {bad[0]!r}"
+    elif values["role"] == "robot" and not rooms:
+        errors["rooms"] = "a robot token needs at least one room"
+    elif values["role"] == "operator" and rooms:
+        errors["rooms"] = "operator tokens are not bound to rooms"
+    elif len(rooms) > 1000:
+        errors["rooms"] = "at most 1,000 rooms"
+    if errors:
+        return _tokens_page(request, state, user, {"errors": errors, "form": values}, 422)
+    with state.engine.begin() as conn:
+        token_id, token = create_token_row(
+            conn=conn, role=values["role"], room_names=rooms, label=values["label"] or None
+        )
+        record(
+            conn=conn,
+            principal=user,
+            action="token.create",
+            target=f"token {token_id}",
+            detail={"role": values["role"], "label": values["label"] or None},
+        )
+    created = {"id": token_id, "token": token, "role": values["role"]}
+    return _tokens_page(request, state, user, {"created": created}, 201)
+
+
+@router.post("/tokens/{token_id}/revoke")
+def tokens_revoke(
+    token_id: Annotated[int, Path(ge=1, le=MAX_ID)],
+    state: State,
+    user: User,
+    form: CheckedForm,
+) -> Response:
+    """Revoke a token; its sessions end (this one too, if it is the caller's own)."""
+    del form
+    with state.engine.begin() as conn:
+        info = revoke_token(conn=conn, token_id=token_id)
+        record(
+            conn=conn,
+            principal=user,
+            action="token.revoke",
+            target=f"token {token_id}",
+            detail={"label": info.label},
+        )
+    state.tokens.clear()
+    return RedirectResponse("/ui/tokens", status_code=303)
+
+
+@router.get("/audit")
+def audit_page(
+    request: Request,
+    state: State,
+    user: User,
+    action: Annotated[str | None, Query(max_length=32)] = None,
+    page_no: Annotated[int, Query(ge=1, le=10**6, alias="page")] = 1,
+) -> Response:
+    """Who changed a strategy, uploaded a machine, created or revoked a token, and when."""
+    size = 100
+    if action and action not in ACTIONS:
+        raise InvalidError(f"action: one of {', '.join(ACTIONS)}")
+    with state.engine.connect() as conn:
+        total, rows = list_audit(
+            conn=conn, action=action or None, limit=size, offset=(page_no - 1) * size
+        )
+    ctx = {
+        "rows": rows,
+        "total": total,
+        "page_no": page_no,
+        "pages": max(1, math.ceil(total / size)),
+        "actions": ACTIONS,
+        "action": action or "",
+    }
+    return page(request, "audit.html", ctx, user=user, active="audit")

@@ -42,7 +42,7 @@ class Settings(BaseSettings):
         8 * 3600.0, gt=0, description="seconds a console login lasts (the session's expiry)"
     )
     ui_max_upload_bytes: int = Field(
-        256 * 1024, ge=1024, description="largest form the console accepts (413 above it)"
+        1024 * 1024, ge=1024, description="largest form the console accepts (413 above it)"
     )
     ui_quiet_s: float = Field(
         600.0, gt=0, description="seconds after which an open decision counts as a quiet robot"

@@ -55,6 +55,21 @@ def upgrade() -> None:
     )
     with op.batch_alter_table("audit", schema=None) as batch_op:
         batch_op.create_index("ix_audit_at", ["at"], unique=False)
+    op.create_table(
+        "evaluations",
+        sa.Column("id", sa.Integer(), nullable=False),
+        sa.Column("sha256", sa.String(length=64), nullable=False),
+        sa.Column("label", sa.String(length=128), nullable=False),
+        sa.Column("doc", sa.Text(), nullable=False),
+        sa.Column(
+            "uploaded_at",
+            sa.DateTime(timezone=True),
+            server_default=sa.text("CURRENT_TIMESTAMP"),
+            nullable=False,
+        ),
+        sa.PrimaryKeyConstraint("id"),
+        sa.UniqueConstraint("sha256"),
+    )
     with op.batch_alter_table("machines", schema=None) as batch_op:
         batch_op.add_column(sa.Column("picture", sa.LargeBinary(), nullable=True))
     with op.batch_alter_table("decisions", schema=None) as batch_op:
@@ -63,6 +78,7 @@ def upgrade() -> None:
 
 def downgrade() -> None:
     """Revert this revision."""
+    op.drop_table("evaluations")
     with op.batch_alter_table("decisions", schema=None) as batch_op:
         batch_op.drop_index("ix_decisions_created")
     with op.batch_alter_table("machines", schema=None) as batch_op:

@@ -10,7 +10,8 @@
 - ``decisions``, ``trials``: what the server chose for a room, and what robots reported;
 - ``tokens``, ``token_rooms``: bearer tokens (hashed) and the rooms a robot token may use;
 - ``ui_sessions``: browser sessions of the operators' console (ids stored hashed), by token;
-- ``audit``: who (which token) changed what, and when.
+- ``audit``: who (which token) changed what, and when;
+- ``evaluations``: uploaded results of ``fleetrec evaluate``, for the strategies page.
 """
 
 from __future__ import annotations
@@ -220,6 +221,17 @@ class AuditEntry(Base):
     action: Mapped[str] = mapped_column(String(32), nullable=False)
     target: Mapped[str] = mapped_column(String(160), nullable=False)
     detail: Mapped[str] = mapped_column(Text, nullable=False, default="")
+
+
+class Evaluation(Base):
+    """A result of ``fleetrec evaluate`` (or ``fleetrec demo``) an operator uploaded."""
+
+    __tablename__ = "evaluations"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    sha256: Mapped[str] = mapped_column(String(64), nullable=False, unique=True)
+    label: Mapped[str] = mapped_column(String(128), nullable=False)
+    doc: Mapped[str] = mapped_column(Text, nullable=False)
+    uploaded_at: Mapped[dt.datetime] = _now()
 
 
 BUILD_TABLES = (RunSettings, Room, Machine, Rating, BankRun)

@@ -12,7 +12,7 @@ from sqlalchemy import Connection, func, insert, select
 from server.db.models import AuditEntry
 from server.services.tokens import Principal
 
-ACTIONS = ("strategy", "machine", "token.create", "token.revoke", "login")
+ACTIONS = ("strategy", "machine", "token.create", "token.revoke", "evaluation", "login")
 
 
 @dataclass(frozen=True)

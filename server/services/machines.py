@@ -73,8 +73,13 @@ def _reference_problems(doc: dict[str, Any]) -> list[str]:
     return []
 
 
-def create_machine(*, conn: Connection, name: str, doc: Any) -> MachineRead:
-    """Validate and store an uploaded machine (not a library machine); 422 or 409 otherwise."""
+def create_machine(
+    *, conn: Connection, name: str, doc: Any, picture: bytes | None = None
+) -> MachineRead:
+    """Validate and store an uploaded machine (not a library machine); 422 or 409 otherwise.
+
+    ``picture``: a PNG of a run, drawn by the uploader (the server does not simulate).
+    """
     problems = machine_problems(doc)
     if problems:
         raise InvalidError("machine: " + "; ".join(problems))
@@ -84,7 +89,7 @@ def create_machine(*, conn: Connection, name: str, doc: Any) -> MachineRead:
         with conn.begin_nested():
             machine_id = conn.execute(
                 insert(Machine)
-                .values(name=name, doc=text, sha256=sha, in_library=False)
+                .values(name=name, doc=text, sha256=sha, in_library=False, picture=picture)
                 .returning(Machine.id)
             ).scalar_one()
     except IntegrityError:

@@ -8,6 +8,7 @@ carry its session's CSRF token (the login form: its pre-session cookie's).
 from __future__ import annotations
 
 import secrets
+from collections.abc import AsyncIterator
 from typing import Annotated
 from urllib.parse import urlsplit
 
@@ -71,15 +72,18 @@ async def current_user(request: Request, state: State) -> Principal:
 User = Annotated[Principal, Depends(current_user)]
 
 
-async def checked_form(request: Request, state: State, user: User) -> FormData:
+async def checked_form(request: Request, state: State, user: User) -> AsyncIterator[FormData]:
     """A POSTed form from a logged-in operator: same origin, within size, its CSRF token."""
     form = await read_form(request, state)
-    sent = form.get("csrf")
-    if not csrf_ok(
-        request.cookies.get(SESSION_COOKIE, ""), sent if isinstance(sent, str) else None
-    ):
-        raise ForbiddenError("missing or wrong CSRF token")
-    return form
+    try:
+        sent = form.get("csrf")
+        if not csrf_ok(
+            request.cookies.get(SESSION_COOKIE, ""), sent if isinstance(sent, str) else None
+        ):
+            raise ForbiddenError("missing or wrong CSRF token")
+        yield form
+    finally:
+        await form.close()  # its uploaded files' temporary storage
 
 
 CheckedForm = Annotated[FormData, Depends(checked_form)]

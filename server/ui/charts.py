@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -16,6 +17,7 @@ from fastapi import Request
 from fastapi.responses import Response
 from matplotlib import colormaps
 from matplotlib.figure import Figure
+from matplotlib.patches import Circle, FancyArrowPatch
 
 from server.deps import AppState
 
@@ -96,21 +98,39 @@ def coverage_chart(trials: Sequence[tuple[int, int, float]], title: str) -> byte
     return png(fig)
 
 
+HEATMAP_PX = (900, 600)
+HEATMAP_AXES = (0.08, 0.08, 0.78, 0.84)
+"""The heatmap's size in pixels and its axes (left, bottom, width, height as figure fractions),
+fixed so that a click on the image (an ``ismap`` link) names its cell."""
+
+
+def heatmap_cell(x: int, y: int, rows: int, cols: int) -> tuple[int, int] | None:
+    """The (row, column) of R under pixel (x, y) of the heatmap, or None outside it."""
+    (w, h), (left, bottom, aw, ah) = HEATMAP_PX, HEATMAP_AXES
+    fx = (x - left * w) / (aw * w)
+    fy = (y - (1 - bottom - ah) * h) / (ah * h)
+    if not (0 <= fx < 1 and 0 <= fy < 1) or rows == 0 or cols == 0:
+        return None
+    return int(fy * rows), int(fx * cols)
+
+
 def heatmap_chart(
     R: npt.NDArray[np.float64], split_rows: int, machine_ids: Sequence[int], title: str
 ) -> bytes:
     """Rooms x machines; missing cells grey; a line between build rows and fleet rows."""
     rows, cols = R.shape
-    fig = Figure(figsize=(9.0, 6.0), layout="constrained")
-    ax = fig.add_subplot()
+    fig = Figure(figsize=(HEATMAP_PX[0] / 100, HEATMAP_PX[1] / 100))
+    ax = fig.add_axes(HEATMAP_AXES)
+    cax = fig.add_axes((0.88, 0.08, 0.025, 0.84))
     cmap = colormaps["viridis"].with_extremes(bad="#d0d0d0")
+    top = float(np.nanmax(R)) if np.isfinite(R).any() else 1.0
     im = ax.imshow(
         np.ma.masked_invalid(R),
         aspect="auto",
         interpolation="nearest",
         cmap=cmap,
         vmin=0,
-        vmax=max(0.01, float(np.nanmax(R)) if np.isfinite(R).any() else 1),
+        vmax=max(0.01, top),
     )
     if 0 < split_rows < rows:
         ax.axhline(split_rows - 0.5, color="#e15759", lw=1.5)
@@ -125,10 +145,11 @@ def heatmap_chart(
         )
     ticks = [int(i) for i in np.linspace(0, cols - 1, min(cols, 12))] if cols else []
     ax.set_xticks(ticks, [str(machine_ids[i]) for i in ticks], fontsize=7)
-    ax.set_xlabel("library machine")
-    ax.set_ylabel("room (build rows, then fleet rows)")
+    ax.tick_params(axis="y", labelsize=7)
+    ax.set_xlabel("library machine", fontsize=8)
+    ax.set_ylabel("row of R (build rows, then fleet rows)", fontsize=8)
     ax.set_title(title, fontsize=10)
-    fig.colorbar(im, ax=ax, label="coverage", shrink=0.8)
+    fig.colorbar(im, cax=cax, label="coverage")
     return png(fig)
 
 
@@ -144,4 +165,89 @@ def regret_chart(curves: dict[str, Sequence[float]], title: str) -> bytes:
     ax.grid(alpha=0.3)
     if curves:
         ax.legend(fontsize=8, frameon=False)
+    return png(fig)
+
+
+def _instruction(ins: dict[str, Any]) -> str:
+    if ins.get("kind") == "spiral":
+        return f"spiral v0={ins.get('v0', 0):g}"
+    return f"drive v={ins.get('v', 0):g} w={ins.get('w', 0):g}"
+
+
+def state_diagram(doc: dict[str, Any], title: str) -> bytes:
+    """A machine's states on a circle, its transitions as arrows labelled with their events."""
+    states = [s["name"] for s in doc.get("states", [])]
+    n = max(1, len(states))
+    angle = np.pi / 2 - 2 * np.pi * np.arange(n) / n
+    pos = {s: (float(np.cos(a)), float(np.sin(a))) for s, a in zip(states, angle, strict=False)}
+    if n == 1:
+        pos = {states[0]: (0.0, 0.0)} if states else {}
+    fig = Figure(figsize=(4.6, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    ax.set_axis_off()
+    ax.set_xlim(-1.7, 1.7)
+    ax.set_ylim(-1.55, 1.55)
+    ax.set_aspect("equal")
+    loops: dict[str, list[str]] = {}
+    for tr in doc.get("transitions", []):
+        for target in dict.fromkeys(tr.get("to", [])):
+            a, b = pos.get(tr["from"]), pos.get(target)
+            if a is None or b is None:
+                continue
+            if target == tr["from"]:
+                loops.setdefault(target, []).append(str(tr["on"]))
+                continue
+            arrow = FancyArrowPatch(
+                a,
+                b,
+                arrowstyle="-|>",
+                mutation_scale=12,
+                lw=1.0,
+                color="#5e6675",
+                connectionstyle="arc3,rad=0.18",
+                shrinkA=22,
+                shrinkB=22,
+            )
+            ax.add_patch(arrow)
+            mx, my = (a[0] + b[0]) / 2, (a[1] + b[1]) / 2
+            dx, dy = b[0] - a[0], b[1] - a[1]
+            ax.text(
+                mx - 0.1 * dy,
+                my + 0.1 * dx,
+                str(tr["on"]),
+                fontsize=7,
+                ha="center",
+                va="center",
+                color="#2a62c9",
+            )
+    for s, (x, y) in pos.items():
+        initial = s == doc.get("initial")
+        ax.add_patch(
+            Circle(
+                (x, y),
+                0.24,
+                fc="#e3f1e6" if initial else "#eef0f4",
+                ec="#1e7b34" if initial else "#1d2330",
+                lw=2 if initial else 1,
+            )
+        )
+        ax.text(x, y + 0.03, s, ha="center", va="center", fontsize=8, weight="bold")
+        ins: dict[str, Any] = next(
+            (st["instruction"] for st in doc["states"] if st["name"] == s), {}
+        )
+        ax.text(
+            x, y - 0.33, _instruction(ins), ha="center", va="top", fontsize=6.5, color="#5e6675"
+        )
+        if s in loops:
+            ax.text(
+                x,
+                y + 0.3,
+                "↺ " + ", ".join(loops[s]),
+                ha="center",
+                va="bottom",
+                fontsize=6.5,
+                color="#2a62c9",
+            )
+    timers = ", ".join(f"{t['name']}={t['seconds']:g}s" for t in doc.get("timers", []))
+    ax.set_title(title + (f"\ntimers: {timers}" if timers else ""), fontsize=9)
     return png(fig)

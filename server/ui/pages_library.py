@@ -1,7 +1,268 @@
-"""The console's library pages: machines, the rating matrix, strategies."""
+"""The console's library pages: machines (cards, upload), the rating matrix, strategies."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+import json
+import re
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Path, Query, Request
+from fastapi.responses import RedirectResponse, Response
+from starlette.datastructures import UploadFile
+
+from server.deps import AppState, State
+from server.errors import ConflictError, InvalidError, NotFoundError
+from server.schemas import ID_PATTERN, MAX_ID
+from server.services import catalogue
+from server.services.audit import record
+from server.services.machines import create_machine
+from server.ui.auth import CheckedForm, User
+from server.ui.charts import (
+    chart_response,
+    heatmap_cell,
+    heatmap_chart,
+    regret_chart,
+    state_diagram,
+)
+from server.ui.render import page
 
 router = APIRouter(prefix="/ui", include_in_schema=False)
+MachineId = Annotated[int, Path(ge=1, le=MAX_ID)]
+
+
+def _machines_page(
+    request: Request, state: State, user: User, extra: dict[str, Any], status: int = 200
+) -> Response:
+    library = state.library.get()
+    with state.engine.connect() as conn:
+        cards = catalogue.machine_cards(conn=conn, library=library)
+        uploaded = catalogue.machine_cards(conn=conn, library=library, in_library=False)
+    ctx: dict[str, Any] = {"cards": cards, "uploaded": uploaded, "errors": {}, "form": {}}
+    ctx.update(extra)
+    return page(request, "machines.html", ctx, user=user, active="machines", status=status)
+
+
+@router.get("/machines")
+def machines_page(request: Request, state: State, user: User) -> Response:
+    """A card per library machine (its picture and state diagram), the uploaded ones, the form."""
+    return _machines_page(request, state, user, {})
+
+
+async def _text(value: Any) -> str:
+    if isinstance(value, UploadFile):
+        return (await value.read()).decode("utf-8", errors="replace")
+    return value if isinstance(value, str) else ""
+
+
+@router.post("/machines")
+async def machines_upload(
+    request: Request, state: State, user: User, form: CheckedForm
+) -> Response:
+    """Upload a machine: validated, then stored; a bad field is shown at the field."""
+    name = str(form.get("name") or "").strip()
+    text = (await _text(form.get("machine_file"))).strip() or str(form.get("machine") or "")
+    picture = form.get("picture")
+    errors: dict[str, str] = {}
+    if not re.match(ID_PATTERN, name):
+        errors["name"] = (
+            "letters, digits and _ . : - (at most 128), starting with a letter or digit"
+        )
+    doc: Any = None
+    try:
+        doc = json.loads(text)
+        if not isinstance(doc, dict):
+            errors["machine"] = "a JSON object (a fleetrec.machine/1 document)"
+    except json.JSONDecodeError as exc:
+        errors["machine"] = f"not JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}"
+    png: bytes | None = None
+    if isinstance(picture, UploadFile) and picture.filename:
+        try:
+            png = catalogue.check_picture(await picture.read())
+        except InvalidError as exc:
+            errors["picture"] = exc.detail.removeprefix("picture: ")
+    if not errors:
+        doc = {k: v for k, v in doc.items() if k != "format"}
+        try:
+            with state.engine.begin() as conn:
+                made = create_machine(conn=conn, name=name, doc=doc, picture=png)
+                record(
+                    conn=conn,
+                    principal=user,
+                    action="machine",
+                    target=f"machine {made.machine_id}",
+                    detail={"name": name},
+                )
+            return RedirectResponse(f"/ui/machines/{made.machine_id}", status_code=303)
+        except ConflictError as exc:
+            errors["name"] = exc.detail
+        except InvalidError as exc:
+            errors["machine"] = exc.detail.removeprefix("machine: ")
+    values = {"name": name, "machine": text}
+    return _machines_page(request, state, user, {"errors": errors, "form": values}, 422)
+
+
+@router.get("/machines/{machine_id}")
+def machine_page(request: Request, machine_id: MachineId, state: State, user: User) -> Response:
+    """One machine: its card, picture, state diagram and document."""
+    with state.engine.connect() as conn:
+        m = catalogue.machine_doc(conn=conn, library=state.library.get(), machine_id=machine_id)
+    ctx = {"c": m.card, "doc": json.dumps(m.doc, indent=2)}
+    return page(request, "machine.html", ctx, user=user, active="machines")
+
+
+@router.get("/machines/{machine_id}/picture.png")
+def machine_picture(request: Request, machine_id: MachineId, state: State, user: User) -> Response:
+    """The stored picture of a run of the machine (404 if none was drawn)."""
+    del user
+    with state.engine.connect() as conn:
+        sha, pic = catalogue.machine_picture(conn=conn, machine_id=machine_id)
+    if pic is None:
+        raise NotFoundError(f"machine {machine_id} has no stored picture")
+    return chart_response(request, state, f"picture-{machine_id}-{sha[:16]}", lambda: pic)
+
+
+@router.get("/machines/{machine_id}/diagram.png")
+def machine_diagram(request: Request, machine_id: MachineId, state: State, user: User) -> Response:
+    """The machine's state diagram, drawn from its document (ETag: the document's hash)."""
+    del user
+    with state.engine.connect() as conn:
+        m = catalogue.machine_doc(conn=conn, library=state.library.get(), machine_id=machine_id)
+    title = f"machine {machine_id}: {m.card.name}"
+    return chart_response(
+        request,
+        state,
+        f"diagram-{machine_id}-{m.card.sha256[:16]}",
+        lambda: state_diagram(m.doc, title),
+    )
+
+
+@router.get("/matrix")
+def matrix_page(request: Request, state: State, user: User) -> Response:
+    """R as a heatmap (a click on a cell opens its ratings)."""
+    library = state.library.get()
+    with state.engine.connect() as conn:
+        tag = catalogue.matrix_tag(conn=conn, library=library)
+        counts = catalogue.rating_matrix_size(conn=conn)
+    ctx = {"tag": tag, "machines": len(library.machine_ids), **counts}
+    return page(request, "matrix.html", ctx, user=user, active="matrix")
+
+
+def _matrix(state: AppState) -> catalogue.Matrix:
+    with state.engine.connect() as conn:
+        return catalogue.rating_matrix(conn=conn, library=state.library.get())
+
+
+@router.get("/matrix.png")
+def matrix_chart(request: Request, state: State, user: User) -> Response:
+    """The heatmap (ETag: the library, the ratings' count and the last trial)."""
+    del user
+    with state.engine.connect() as conn:
+        tag = catalogue.matrix_tag(conn=conn, library=state.library.get())
+
+    def draw() -> bytes:
+        m = _matrix(state)
+        title = f"R: {m.build_rows} build rows, {len(m.room_ids) - m.build_rows} fleet rows"
+        return heatmap_chart(m.R, m.build_rows, m.machine_ids, title)
+
+    return chart_response(request, state, tag, draw)
+
+
+@router.get("/matrix/cell")
+def matrix_cell(
+    request: Request,
+    state: State,
+    user: User,
+    room: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
+    machine: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
+) -> Response:
+    """A cell's ratings: by ``room`` and ``machine`` ids, or by a click (``?x,y``) on the map."""
+    if room is None or machine is None:
+        found = re.fullmatch(r"(\d{1,5}),(\d{1,5})", request.url.query)
+        if found is None:
+            raise InvalidError("room and machine, or a click on the heatmap")
+        m = _matrix(state)
+        cell = heatmap_cell(int(found[1]), int(found[2]), len(m.room_ids), len(m.machine_ids))
+        if cell is None:
+            return RedirectResponse("/ui/matrix", status_code=303)
+        room, machine = m.room_ids[cell[0]], m.machine_ids[cell[1]]
+    with state.engine.connect() as conn:
+        ctx = catalogue.cell_ratings(conn=conn, room_id=room, machine_id=machine)
+    return page(request, "cell.html", ctx, user=user, active="matrix")
+
+
+@router.get("/strategies")
+def strategies_page(
+    request: Request,
+    state: State,
+    user: User,
+    result: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
+) -> Response:
+    """Final regret and curves of an uploaded ``fleetrec evaluate`` result; the upload form."""
+    return _strategies(request, state, user, result, {}, {})
+
+
+def _strategies(
+    request: Request,
+    state: State,
+    user: User,
+    result: int | None,
+    errors: dict[str, str],
+    form: dict[str, str],
+    status: int = 200,
+) -> Response:
+    with state.engine.connect() as conn:
+        listed = catalogue.evaluations(conn=conn)
+        chosen = result or (listed[0][0] if listed else None)
+        ev = catalogue.evaluation(conn=conn, evaluation_id=chosen) if chosen else None
+    table = []
+    if ev is not None:
+        table = sorted(ev.strategies.items(), key=lambda kv: kv[1]["final_regret"])
+    ctx = {"listed": listed, "ev": ev, "table": table, "errors": errors, "form": form}
+    return page(request, "strategies.html", ctx, user=user, active="strategies", status=status)
+
+
+@router.post("/strategies")
+async def strategies_upload(
+    request: Request, state: State, user: User, form: CheckedForm
+) -> Response:
+    """Upload a result JSON of ``fleetrec evaluate`` (or ``fleetrec demo``'s demo.json)."""
+    label = str(form.get("label") or "").strip()
+    text = await _text(form.get("result"))
+    errors: dict[str, str] = {}
+    if not label or len(label) > 128:
+        errors["label"] = "a label of 1 to 128 characters"
+    if not text.strip():
+        errors["result"] = "choose a result JSON file"
+    if not errors:
+        try:
+            with state.engine.begin() as conn:
+                new = catalogue.store_evaluation(conn=conn, text=text, label=label)
+                record(
+                    conn=conn,
+                    principal=user,
+                    action="evaluation",
+                    target=f"evaluation {new}",
+                    detail={"label": label},
+                )
+            return RedirectResponse(f"/ui/strategies?result={new}", status_code=303)
+        except InvalidError as exc:
+            errors["result"] = exc.detail
+    return _strategies(request, state, user, None, errors, {"label": label}, 422)
+
+
+@router.get("/strategies/{evaluation_id}/regret.png")
+def strategies_chart(
+    request: Request,
+    evaluation_id: Annotated[int, Path(ge=1, le=MAX_ID)],
+    state: State,
+    user: User,
+) -> Response:
+    """The uploaded result's regret curves (an uploaded result never changes)."""
+    del user
+    with state.engine.connect() as conn:
+        ev = catalogue.evaluation(conn=conn, evaluation_id=evaluation_id)
+    curves = {name: s["curve"] for name, s in ev.strategies.items()}
+    title = f"{ev.label}: {ev.rooms} rooms, {ev.trials} trials"
+    return chart_response(
+        request, state, f"regret-{evaluation_id}", lambda: regret_chart(curves, title)
+    )

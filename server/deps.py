@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import Annotated, Any, TypeVar
 
 from fastapi import Depends, Header, Request
 from sqlalchemy import Engine
@@ -14,6 +15,8 @@ from server.metrics import Metrics
 from server.services.rooms import RoomNames
 from server.services.tokens import Principal, authenticate
 from server.settings import Settings
+
+T = TypeVar("T")
 
 
 class TokenCache:
@@ -57,6 +60,18 @@ class AppState:
     names: RoomNames = field(default_factory=RoomNames)
     charts: dict[str, bytes] = field(default_factory=dict)
     """The console's charts this process drew, by ETag."""
+    memo: dict[str, tuple[float, Any]] = field(default_factory=dict)
+
+    def remember(self, key: str, ttl_s: float, compute: Callable[[], T]) -> T:
+        """``compute()``, or its result of less than ``ttl_s`` seconds ago (whole-table counts)."""
+        hit = self.memo.get(key)
+        now = time.monotonic()
+        if hit is not None and now - hit[0] < ttl_s:
+            value: T = hit[1]
+            return value
+        out = compute()
+        self.memo[key] = (now, out)
+        return out
 
 
 async def get_state(request: Request) -> AppState:

@@ -76,6 +76,22 @@ def _knn(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ui(args: argparse.Namespace) -> int:
+    from fleetrec.bench_ui import bench_ui
+
+    out = bench_ui(repeats=args.repeats, url=args.db, trials=args.trials)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{'page':<48}{'median ms':>10}{'p95 ms':>8}{'first ms':>10}{'statements':>11}")
+        for r in out["pages"]:
+            print(
+                f"{r['page']:<48}{r['median_ms']:>10.1f}{r['p95_ms']:>8.1f}"
+                f"{r['first_ms']:>10.1f}{r['statements']:>11}"
+            )
+    return 0 if all(r["p95_ms"] < out["goal_ms"] for r in out["pages"]) else 1
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``bench`` group."""
     group = sub.add_parser("bench", help="benchmarks")
@@ -126,3 +142,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=_load)
+    p = bs.add_parser(
+        "ui", help="the console's pages on a paper-sized database (1,000+526+1,000 rooms)"
+    )
+    p.add_argument("--repeats", type=int, default=15, help="requests per page (default: 15)")
+    p.add_argument("--trials", type=int, default=300_000, help="fleet trials (default: 300000)")
+    p.add_argument(
+        "--db",
+        metavar="URL",
+        default=None,
+        help="an empty database to fill (default: a temporary SQLite file)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=_ui)

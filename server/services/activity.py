@@ -14,7 +14,7 @@ from sqlalchemy import Connection, case, func, select
 
 from server.db.models import Decision, Machine, Room, Trial
 
-WINDOW = 5000
+WINDOW = 2000
 """Rows of the newest trials and decisions that the recent figures read."""
 
 
@@ -54,9 +54,10 @@ def counts(*, conn: Connection) -> dict[str, Any]:
 
 def trials_per_minute(*, conn: Connection, minutes: float = 5.0) -> float:
     """Trials stored per minute over the last ``minutes`` (from the newest trials)."""
-    times = conn.execute(select(Trial.created_at).order_by(Trial.id.desc()).limit(WINDOW)).scalars()
+    newest = select(Trial.created_at).order_by(Trial.id.desc()).limit(WINDOW).subquery()
     since = dt.datetime.now(dt.UTC) - dt.timedelta(minutes=minutes)
-    return sum(1 for t in times if (utc(t) or since) > since) / minutes
+    q = select(func.count()).select_from(newest).where(newest.c.created_at >= since)
+    return int(conn.execute(q).scalar_one()) / minutes
 
 
 def recent_reports(*, conn: Connection, limit: int = 10) -> list[Recent]:

@@ -35,10 +35,22 @@ class MachineCard:
     sha256: str
 
 
+def times_chosen(*, conn: Connection) -> dict[int, int]:
+    """Decisions per machine (a scan of the decisions: callers keep it a few seconds)."""
+    q = select(Decision.machine_id, func.count()).group_by(Decision.machine_id)
+    return {int(m): int(n) for m, n in conn.execute(q)}
+
+
 def machine_cards(
-    *, conn: Connection, library: Library, in_library: bool = True, limit: int = 500
+    *,
+    conn: Connection,
+    library: Library,
+    chosen: dict[int, int],
+    in_library: bool = True,
+    limit: int = 500,
+    only: int | None = None,
 ) -> list[MachineCard]:
-    """Cards of the library's machines (or the uploaded ones): two statements."""
+    """Cards of the library's machines (or the uploaded ones), with ``times_chosen``."""
     q = (
         select(
             Machine.id,
@@ -54,16 +66,7 @@ def machine_cards(
         .order_by(Machine.id)
         .limit(limit)
     )
-    rows = conn.execute(q).all()
-    ids = [int(r.id) for r in rows]
-    chosen: dict[int, int] = {}
-    if ids:
-        counts = (
-            select(Decision.machine_id, func.count())
-            .where(Decision.machine_id.in_(ids))
-            .group_by(Decision.machine_id)
-        )
-        chosen = {int(m): int(n) for m, n in conn.execute(counts)}
+    rows = conn.execute(q if only is None else q.where(Machine.id == only)).all()
     means = _column_means(library)
     return [
         MachineCard(
@@ -98,7 +101,9 @@ class MachineDoc:
     doc: dict[str, Any]
 
 
-def machine_doc(*, conn: Connection, library: Library, machine_id: int) -> MachineDoc:
+def machine_doc(
+    *, conn: Connection, library: Library, machine_id: int, chosen: dict[int, int]
+) -> MachineDoc:
     """One machine with its document (404 if there is none)."""
     row = conn.execute(
         select(Machine.in_library, Machine.doc).where(Machine.id == machine_id)
@@ -106,9 +111,9 @@ def machine_doc(*, conn: Connection, library: Library, machine_id: int) -> Machi
     if row is None:
         raise NotFoundError(f"no machine {machine_id}")
     cards = machine_cards(
-        conn=conn, library=library, in_library=bool(row.in_library), limit=100_000
+        conn=conn, library=library, chosen=chosen, in_library=bool(row.in_library), only=machine_id
     )
-    card = next(c for c in cards if c.id == machine_id)
+    card = cards[0]
     return MachineDoc(card, json.loads(row.doc))
 
 

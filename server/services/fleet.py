@@ -97,8 +97,8 @@ def _counted() -> tuple[Any, Any, Any]:
         .scalar_subquery()
         .label("n")
     )
-    last = (
-        select(func.max(Trial.created_at))
+    last = (  # the newest trial's id: from the index on trials.room_id alone
+        select(func.max(Trial.id))
         .where(Trial.room_id == Room.id)
         .correlate(Room)
         .scalar_subquery()
@@ -141,9 +141,15 @@ def room_summary(
 def summarise(
     *, conn: Connection, library: Library, settings: Settings, rows: Sequence[Any]
 ) -> list[RoomSummary]:
-    """Summaries of room rows (with ``n`` and ``last``): one statement for all their sums."""
+    """Summaries of room rows (with ``n`` and ``last``): their sums and last trials' times."""
     ids = [int(r.id) for r in rows]
     sums: dict[int, list[tuple[int, int, float, float]]] = {i: [] for i in ids}
+    lasts = [int(r.last) for r in rows if r.last is not None]
+    when: dict[int, dt.datetime] = {}
+    if lasts:
+        when = dict(
+            conn.execute(select(Trial.id, Trial.created_at).where(Trial.id.in_(lasts))).all()
+        )
     if ids:
         q = (
             select(
@@ -159,11 +165,15 @@ def summarise(
         )
         for room_id, m, cnt, s, ss in conn.execute(q):
             sums[int(room_id)].append((int(m), int(cnt), float(s), float(ss)))
-    return [_summary(r, sums[int(r.id)], library, settings) for r in rows]
+    return [_summary(r, sums[int(r.id)], when.get(r.last), library, settings) for r in rows]
 
 
 def _summary(
-    r: Any, sums: list[tuple[int, int, float, float]], library: Library, settings: Settings
+    r: Any,
+    sums: list[tuple[int, int, float, float]],
+    last: dt.datetime | None,
+    library: Library,
+    settings: Settings,
 ) -> RoomSummary:
     room = room_row(r)
     machines = [MachineMeasure(m, c, s / c) for m, c, s, _ in sums]
@@ -180,7 +190,7 @@ def _summary(
         room=room,
         strategy=strategy_params(room, settings)[0],
         trials=int(r.n or 0),
-        last_trial_at=r.last,
+        last_trial_at=last,
         machines=machines,
         best_measured=best,
         **out,

@@ -185,10 +185,10 @@ def rooms_csv(
     name: Text = None,
     sort: Annotated[str, Query(max_length=16)] = "id",
     desc: bool = False,
-    size: Annotated[int, Query(ge=1, le=10_000)] = 10_000,
+    size: Annotated[int, Query(ge=1, le=10_000)] = 50,
     page_no: Annotated[int, Query(ge=1, le=10**6, alias="page")] = 1,
 ) -> Response:
-    """The same rows as the rooms page, as CSV (all pages by default, up to 10,000 rooms)."""
+    """The rows of a rooms page, as CSV (``size`` up to 10,000 rooms for more at once)."""
     del user
     query = _room_query(split, strategy, name, sort, desc, size, page_no)
     with state.engine.connect() as conn:

@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
+from sqlalchemy import Connection
 from starlette.datastructures import UploadFile
 
 from server.deps import AppState, State
@@ -30,13 +31,23 @@ router = APIRouter(prefix="/ui", include_in_schema=False)
 MachineId = Annotated[int, Path(ge=1, le=MAX_ID)]
 
 
+CHOSEN_TTL_S = 10.0
+
+
+def _chosen(state: AppState, conn: Connection) -> dict[int, int]:
+    return state.remember("chosen", CHOSEN_TTL_S, lambda: catalogue.times_chosen(conn=conn))
+
+
 def _machines_page(
     request: Request, state: State, user: User, extra: dict[str, Any], status: int = 200
 ) -> Response:
     library = state.library.get()
     with state.engine.connect() as conn:
-        cards = catalogue.machine_cards(conn=conn, library=library)
-        uploaded = catalogue.machine_cards(conn=conn, library=library, in_library=False)
+        chosen = _chosen(state, conn)
+        cards = catalogue.machine_cards(conn=conn, library=library, chosen=chosen)
+        uploaded = catalogue.machine_cards(
+            conn=conn, library=library, chosen=chosen, in_library=False
+        )
     ctx: dict[str, Any] = {"cards": cards, "uploaded": uploaded, "errors": {}, "form": {}}
     ctx.update(extra)
     return page(request, "machines.html", ctx, user=user, active="machines", status=status)
@@ -105,7 +116,12 @@ async def machines_upload(
 def machine_page(request: Request, machine_id: MachineId, state: State, user: User) -> Response:
     """One machine: its card, picture, state diagram and document."""
     with state.engine.connect() as conn:
-        m = catalogue.machine_doc(conn=conn, library=state.library.get(), machine_id=machine_id)
+        m = catalogue.machine_doc(
+            conn=conn,
+            library=state.library.get(),
+            machine_id=machine_id,
+            chosen=_chosen(state, conn),
+        )
     ctx = {"c": m.card, "doc": json.dumps(m.doc, indent=2)}
     return page(request, "machine.html", ctx, user=user, active="machines")
 
@@ -126,7 +142,9 @@ def machine_diagram(request: Request, machine_id: MachineId, state: State, user:
     """The machine's state diagram, drawn from its document (ETag: the document's hash)."""
     del user
     with state.engine.connect() as conn:
-        m = catalogue.machine_doc(conn=conn, library=state.library.get(), machine_id=machine_id)
+        m = catalogue.machine_doc(
+            conn=conn, library=state.library.get(), machine_id=machine_id, chosen={}
+        )
     title = f"machine {machine_id}: {m.card.name}"
     return chart_response(
         request,

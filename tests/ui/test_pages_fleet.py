@@ -95,10 +95,10 @@ def test_the_rooms_page_and_api_take_a_handful_of_statements(console: Console) -
     engine = app_engine(console)
     with statements(engine) as seen:
         assert c.get("/rooms?limit=40", headers=console.op).status_code == 200
-    assert len(seen) <= 3, seen
+    assert len(seen) <= 4, seen
     with statements(engine) as seen:
         assert c.get("/ui/rooms?size=50").status_code == 200
-    assert len(seen) <= 4, seen
+    assert len(seen) <= 5, seen
 
 
 def test_a_room_shows_its_chart_machines_decisions_and_strategy(console: Console) -> None:

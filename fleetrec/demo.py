@@ -14,6 +14,7 @@ import asyncio
 import json
 import os
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -28,6 +29,7 @@ from fleetrec.build.pipeline import run_build
 from fleetrec.experiment.plot import LABELS, plot_regret
 from fleetrec.experiment.stats import curve_summary
 from fleetrec.live import InProcessServer
+from fleetrec.pictures import draw_pictures
 from robot_client.fleet import FleetResult, generated_rooms, run_fleet
 from robot_client.sim import SimPool
 from server.app import create_app
@@ -79,6 +81,7 @@ def run_demo(
         executor.close()
     with engine.begin() as conn:
         operator = create_token(conn=conn, role="operator", label="demo")
+    draw_pictures(engine, sim=sim)  # the console's picture of each library machine
     engine.dispose()
     build_s = time.perf_counter() - t0
     rooms = {s: generated_rooms(robots, seed=1000 + seed, prefix=f"demo-{s}") for s in STRATEGIES}
@@ -86,6 +89,8 @@ def run_demo(
     app = create_app(Settings(database_url=url))
     with InProcessServer(app) as base, SimPool(sim, workers or os.cpu_count() or 1) as pool:
         print(f"2/3 fleet server on {base}; {robots} robots x {trials} trials per strategy",
+              file=sys.stderr)  # fmt: skip
+        print(f"    console: {base}/ui/ (log in with the operator token {operator})",
               file=sys.stderr)  # fmt: skip
 
         async def fleets() -> None:
@@ -134,6 +139,25 @@ def _picture(res: FleetResult, ref: str, out: Path, sim: SimSettings, app_db: st
         f"{room_out.room_id}: machine {room_out.best_machine_id}, the Neo-Bandit's best after "
         f"{room_out.trials} trials; coverage {run.coverage:.3f} in {sim.duration_s:g} s",
     )  # fmt: skip
+
+
+def serve_console(
+    db: Path, port: int, out: Any = None, stop: threading.Event | None = None
+) -> None:
+    """Serve the demo's database on loopback until interrupted; print the console and a token."""
+    url = f"sqlite:///{db}"
+    engine = create_db_engine(url)
+    with engine.begin() as conn:
+        token = create_token(conn=conn, role="operator", label="demo console")
+    engine.dispose()
+    with InProcessServer(create_app(Settings(database_url=url)), port=port) as base:
+        print(f"\nthe operators' console: {base}/ui/\nlog in with the operator token {token}\n"
+              "(Ctrl-C stops the server)", file=out or sys.stdout, flush=True)  # fmt: skip
+        try:
+            while not (stop or threading.Event()).wait(1.0 if stop else 3600.0):
+                pass
+        except KeyboardInterrupt:
+            pass
 
 
 def print_table(summary: dict[str, Any], out: Any = None) -> None:

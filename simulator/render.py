@@ -47,6 +47,23 @@ def draw_run(
     ax.set_title(title or f"coverage {result.coverage:.3f}", fontsize=9)
 
 
+def run_png(
+    room: Room, result: RunResult, radius2: int, title: str | None = None, width_in: float = 4.8
+) -> bytes:
+    """A picture of one run as PNG bytes, drawn with matplotlib's object API (no pyplot)."""
+    import io
+
+    from matplotlib.figure import Figure
+
+    w, h = room.size_m
+    aspect = h / w if w else 1.0
+    fig = Figure(figsize=(width_in, max(2.0, width_in * aspect) + 0.5), layout="constrained")
+    draw_run(fig.add_subplot(), room, result, radius2, title)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80, metadata={"Software": None})
+    return buf.getvalue()
+
+
 def render_run(
     room: Room, result: RunResult, radius2: int, path: str | Path, title: str | None = None
 ) -> Path:

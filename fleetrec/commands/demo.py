@@ -18,6 +18,10 @@ def _demo(args: argparse.Namespace) -> int:
     print_table(summary)
     print(f"\nwrote {summary['plot']}, {summary['picture']} and {Path(args.out) / 'demo.json'} "
           f"in {summary['seconds']:.0f} s")  # fmt: skip
+    if args.serve:
+        from fleetrec.demo import serve_console
+
+        serve_console(Path(args.out) / "demo.db", args.port)
     return 0
 
 
@@ -36,5 +40,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
     p.add_argument("--workers", type=int, help="simulation processes (default: all cores)")
+    p.add_argument(
+        "--serve", action="store_true",
+        help="keep the server (and its operators' console) up after the table, until Ctrl-C",
+    )  # fmt: skip
+    p.add_argument("--port", type=int, default=8000, help="port of --serve (default: 8000)")
     add_sim_settings(p)
     p.set_defaults(run=_demo)

@@ -31,6 +31,20 @@ def _schema(args: argparse.Namespace) -> int:
     return 0
 
 
+def _pictures(args: argparse.Namespace) -> int:
+    from fleetrec.pictures import draw_pictures
+    from server.db.engine import create_db_engine
+    from server.db.migrate import upgrade
+    from server.settings import Settings
+
+    engine = create_db_engine(str(args.db or Settings().database_url))
+    upgrade(engine)
+    n = draw_pictures(engine, redraw=args.redraw)
+    engine.dispose()
+    print(f"drew {n} pictures")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``machines`` group."""
     group = sub.add_parser("machines", help="random state machines, validation, JSON Schema")
@@ -46,3 +60,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(run=_validate)
     p = ms.add_parser("schema", help="print the JSON Schema of the machine format")
     p.set_defaults(run=_schema)
+    p = ms.add_parser(
+        "pictures", help="draw a run of each library machine for the console, stored in the DB"
+    )
+    p.add_argument(
+        "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
+    )
+    p.add_argument("--redraw", action="store_true", help="draw those that have one too")
+    p.set_defaults(run=_pictures)

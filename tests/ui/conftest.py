@@ -102,3 +102,12 @@ def console(tmp_path: Path) -> Iterator[Console]:
 def console_any(db_url: str, tmp_path: Path) -> Iterator[Console]:
     """A console on SQLite and on PostgreSQL."""
     yield from make_console(db_url, tmp_path)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> object:
+    """Keep each phase's report on its test (the browser tests photograph failures)."""
+    del call
+    report = yield
+    setattr(item, f"rep_{report.when}", report)
+    return report

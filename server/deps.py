@@ -12,6 +12,7 @@ from sqlalchemy import Engine
 
 from server.library import LibraryCache
 from server.metrics import Metrics
+from server.services.fleet import TrialCounts
 from server.services.rooms import RoomNames
 from server.services.tokens import Principal, authenticate
 from server.settings import Settings
@@ -61,6 +62,8 @@ class AppState:
     charts: dict[str, bytes] = field(default_factory=dict)
     """The console's charts this process drew, by ETag."""
     memo: dict[str, tuple[float, Any]] = field(default_factory=dict)
+    trial_counts: TrialCounts = field(default_factory=TrialCounts)
+    """Every room's trial count, for the console's rooms sorted by trials."""
 
     def remember(self, key: str, ttl_s: float, compute: Callable[[], T]) -> T:
         """``compute()``, or its result of less than ``ttl_s`` seconds ago (whole-table counts)."""

@@ -8,6 +8,7 @@ sums. ``GET /rooms`` and the console's rooms page both call ``room_summaries``.
 from __future__ import annotations
 
 import datetime as dt
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -19,7 +20,7 @@ from server.db.models import Room, Trial
 from server.errors import InvalidError
 from server.library import Library
 from server.recommend.strategies import STRATEGIES
-from server.services.decisions import history_from_sums, strategy_params
+from server.services.decisions import strategy_params
 from server.services.rooms import RoomRow, room_row
 from server.settings import Settings
 
@@ -108,10 +109,79 @@ def _counted() -> tuple[Any, Any, Any]:
     return q, n, last
 
 
+class TrialCounts:
+    """Every room's trial count and newest trial id, kept by a process and read incrementally.
+
+    Trials are only ever added: the first call counts them all (one pass over the index on
+    ``trials.room_id``), later calls only the trials past the newest ids already counted, less a
+    margin of ``LAG`` ids (a transaction may commit a lower id after a higher one).
+    """
+
+    LAG = 1000
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._settled = 0
+        self._base: dict[int, tuple[int, int]] = {}
+
+    @staticmethod
+    def _scan(conn: Connection, after: int, upto: int | None) -> dict[int, tuple[int, int]]:
+        q = select(Trial.room_id, func.count(), func.max(Trial.id)).where(Trial.id > after)
+        if upto is not None:
+            q = q.where(Trial.id <= upto)
+        return {int(r): (int(n), int(m)) for r, n, m in conn.execute(q.group_by(Trial.room_id))}
+
+    def get(self, conn: Connection) -> dict[int, tuple[int, int]]:
+        """Room id -> (trials, newest trial id), as of now."""
+        with self._lock:
+            newest = int(conn.execute(select(func.coalesce(func.max(Trial.id), 0))).scalar_one())
+            settle = newest - self.LAG
+            if settle > self._settled:
+                for room, (n, m) in self._scan(conn, self._settled, settle).items():
+                    old = self._base.get(room, (0, 0))
+                    self._base[room] = (old[0] + n, max(old[1], m))
+                self._settled = settle
+            out = dict(self._base)
+            for room, (n, m) in self._scan(conn, self._settled, None).items():
+                old = out.get(room, (0, 0))
+                out[room] = (old[0] + n, max(old[1], m))
+            return out
+
+
+def _sorted_by_counts(
+    conn: Connection, query: RoomQuery, settings: Settings, counts: TrialCounts
+) -> list[Any]:
+    ids = [
+        int(i) for i in conn.execute(_filtered(select(Room.id), query, settings.strategy)).scalars()
+    ]
+    have = counts.get(conn)
+    k = 0 if query.sort == "trials" else 1
+    ids.sort(
+        key=lambda i: (have.get(i, (0, 0))[k], -i if query.descending else i),
+        reverse=query.descending,
+    )
+    page = ids[query.offset : query.offset + query.limit]
+    if not page:
+        return []
+    rows = {int(r.id): r for r in conn.execute(_counted()[0].where(Room.id.in_(page)))}
+    return [rows[i] for i in page]
+
+
 def room_summaries(
-    *, conn: Connection, library: Library, settings: Settings, query: RoomQuery
+    *,
+    conn: Connection,
+    library: Library,
+    settings: Settings,
+    query: RoomQuery,
+    counts: TrialCounts | None = None,
 ) -> list[RoomSummary]:
-    """One page of rooms with their measurements and the kNN's best machine (two statements)."""
+    """One page of rooms with their measurements and the kNN's best machine.
+
+    Sorted by trials or last trial, with ``counts``, the rooms are ordered by those counts.
+    """
+    if counts is not None and query.sort in ("trials", "last_trial"):
+        rows = _sorted_by_counts(conn, query, settings, counts)
+        return summarise(conn=conn, library=library, settings=settings, rows=rows)
     q, n, last = _counted()
     order: dict[str, Any] = {
         "id": Room.id,
@@ -124,8 +194,8 @@ def room_summaries(
     key = order[query.sort]
     q = _filtered(q, query, settings.strategy)
     q = q.order_by(key.desc() if query.descending else key.asc(), Room.id)
-    rows = conn.execute(q.limit(query.limit).offset(query.offset)).all()
-    return summarise(conn=conn, library=library, settings=settings, rows=rows)
+    found = conn.execute(q.limit(query.limit).offset(query.offset)).all()
+    return summarise(conn=conn, library=library, settings=settings, rows=found)
 
 
 def room_summary(
@@ -180,7 +250,12 @@ def _summary(
     best = max(machines, key=lambda x: (x.mean, -x.machine_id), default=None)
     out: dict[str, Any] = {}
     if library.machine_ids:
-        pred = library.predictor.predict(history_from_sums(library, sums).means)
+        obs = np.full(len(library.machine_ids), np.nan)
+        for m, c, s, _ in sums:
+            j = library.column.get(m)
+            if j is not None:
+                obs[j] = s / c
+        pred = library.predictor.predict(obs)
         j = int(np.argmax(pred.mean))
         mean = float(pred.mean[j])
         out = {"predicted_machine_id": library.machine_ids[j], "predicted_mean": mean}

@@ -102,7 +102,13 @@ def rooms(
     library = state.library.get()
     with state.engine.connect() as conn:
         total = count_rooms(conn=conn, query=query, settings=state.settings)
-        rows = room_summaries(conn=conn, library=library, settings=state.settings, query=query)
+        rows = room_summaries(
+            conn=conn,
+            library=library,
+            settings=state.settings,
+            query=query,
+            counts=state.trial_counts,
+        )
     params = {
         "split": split or "",
         "strategy": strategy or "",
@@ -193,7 +199,11 @@ def rooms_csv(
     query = _room_query(split, strategy, name, sort, desc, size, page_no)
     with state.engine.connect() as conn:
         rows = room_summaries(
-            conn=conn, library=state.library.get(), settings=state.settings, query=query
+            conn=conn,
+            library=state.library.get(),
+            settings=state.settings,
+            query=query,
+            counts=state.trial_counts,
         )
     return Response(
         csv_rows(rows),

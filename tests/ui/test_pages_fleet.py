@@ -160,3 +160,29 @@ def test_a_strategy_change_needs_confirmation_and_shows_through_the_api(console:
     shown = c.get(ok.headers["location"])
     assert 'id="changed"' in shown.text
     assert '<div class="big" id="strategy">ucb</div>' in shown.text
+
+
+def test_trial_counts_are_kept_incrementally_and_match_sql(console: Console) -> None:
+    from sqlalchemy import func, select
+
+    from server.db.models import Trial
+    from server.services.fleet import TrialCounts
+
+    console.trials("r1", 4)
+    counts = TrialCounts()
+    counts.LAG = 2
+    with console.engine.connect() as conn:
+        first = counts.get(conn)
+    console.trials("r2", 3)
+    console.trials("r1", 1)
+    with console.engine.connect() as conn:
+        now = counts.get(conn)
+        truth = {
+            int(r): (int(n), int(m))
+            for r, n, m in conn.execute(
+                select(Trial.room_id, func.count(), func.max(Trial.id)).group_by(Trial.room_id)
+            )
+        }
+    assert sum(n for n, _ in first.values()) == 4
+    assert now == truth
+    assert sorted(n for n, _ in now.values()) == [3, 5]

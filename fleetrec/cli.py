@@ -24,6 +24,7 @@ from fleetrec.commands import (
 from fleetrec.experiment.data import ExperimentDataError
 from robot_client.api import ApiError
 from server.db.engine import DatabaseURLError
+from server.recommend.config import ConfigError
 from simulator.machine import MachineError
 from simulator.room import RoomError
 
@@ -38,6 +39,7 @@ USER_ERRORS = (
     OperationalError,
     ExperimentDataError,
     ApiError,
+    ConfigError,
 )
 
 

@@ -5,15 +5,21 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fleetrec.options import add_sim_settings, sim_settings_from
+from fleetrec.options import (
+    add_recommender_options,
+    add_sim_settings,
+    recommender_from,
+    sim_settings_from,
+)
 
 
 def _demo(args: argparse.Namespace) -> int:
     from fleetrec.demo import print_table, run_demo
 
+    config = recommender_from(args)
     summary = run_demo(
         Path(args.out), robots=args.robots, trials=args.trials, bank_runs=args.bank_runs,
-        seed=args.seed, sim=sim_settings_from(args), workers=args.workers,
+        seed=args.seed, sim=sim_settings_from(args), workers=args.workers, recommender=config,
     )  # fmt: skip
     print_table(summary)
     print(f"\nwrote {summary['plot']}, {summary['picture']} and {Path(args.out) / 'demo.json'} "
@@ -46,4 +52,5 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )  # fmt: skip
     p.add_argument("--port", type=int, default=8000, help="port of --serve (default: 8000)")
     add_sim_settings(p)
+    add_recommender_options(p)
     p.set_defaults(run=_demo)

@@ -1,7 +1,7 @@
 """the operators' console: browser sessions, the audit log, machine pictures, decision times
 
 Revision ID: 0003
-Revises: 0001
+Revises: 0002
 Create Date: 2026-12-16 06:30:00
 """
 
@@ -13,7 +13,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision: str = "0003"
-down_revision: str | None = "0001"
+down_revision: str | None = "0002"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 

@@ -110,6 +110,7 @@ def put_strategy(room_id: str, body: StrategyUpdate, state: State, caller: Calle
             room=get_room(conn=conn, name=room_id),
             strategy=body.strategy,
             params=body.params,
+            config=state.settings.recommender,
         )
         record(conn=conn, principal=caller, action="strategy", target=room_id,
                detail={"strategy": body.strategy, "params": body.params})  # fmt: skip
@@ -126,7 +127,7 @@ def get_predictions(room_id: str, state: State, caller: Caller) -> list[Predicti
         h = room_history(conn=conn, room_id=room.id, library=library)
     if not library.machine_ids:
         return []
-    p = library.predictor.predict(h.means)
+    p = library.predictor.predict(h.means, exclude=h.own_row)
     return [Prediction(machine_id=m, mean=float(p.mean[j]), sd=float(np.sqrt(p.var[j])))
             for j, m in enumerate(library.machine_ids)]  # fmt: skip
 
@@ -209,6 +210,7 @@ def get_stats(state: State, caller: Caller) -> dict[str, Any]:
             "machines": count(Machine), "library": len(library.machine_ids),
             "ratings": count(Rating), "decisions": count(Decision), "trials": count(Trial),
             "fleet_rooms_in_R": library.fleet_rows,
+            "recommender": state.settings.recommender.model_dump(mode="json"),
         }  # fmt: skip
 
 

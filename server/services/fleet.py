@@ -17,10 +17,11 @@ import numpy as np
 from sqlalchemy import Connection, func, literal, select
 
 from server.db.models import Room, Trial
+from server.db.models import RoomMachineStats as S
 from server.errors import InvalidError
 from server.library import Library
 from server.recommend.strategies import STRATEGIES
-from server.services.decisions import strategy_params
+from server.services.decisions import room_strategy
 from server.services.rooms import RoomRow, room_row
 from server.settings import Settings
 
@@ -85,7 +86,7 @@ def _filtered(q: Any, query: RoomQuery, default_strategy: str) -> Any:
 
 def count_rooms(*, conn: Connection, query: RoomQuery, settings: Settings) -> int:
     """How many rooms match the query's filters."""
-    q = _filtered(select(func.count()).select_from(Room), query, settings.strategy)
+    q = _filtered(select(func.count()).select_from(Room), query, settings.recommender.strategy)
     return int(conn.execute(q).scalar_one())
 
 
@@ -152,7 +153,10 @@ def _sorted_by_counts(
     conn: Connection, query: RoomQuery, settings: Settings, counts: TrialCounts
 ) -> list[Any]:
     ids = [
-        int(i) for i in conn.execute(_filtered(select(Room.id), query, settings.strategy)).scalars()
+        int(i)
+        for i in conn.execute(
+            _filtered(select(Room.id), query, settings.recommender.strategy)
+        ).scalars()
     ]
     have = counts.get(conn)
     k = 0 if query.sort == "trials" else 1
@@ -187,12 +191,12 @@ def room_summaries(
         "id": Room.id,
         "name": Room.name,
         "split": Room.split,
-        "strategy": func.coalesce(Room.strategy, literal(settings.strategy)),
+        "strategy": func.coalesce(Room.strategy, literal(settings.recommender.strategy)),
         "trials": n,
         "last_trial": last,
     }
     key = order[query.sort]
-    q = _filtered(q, query, settings.strategy)
+    q = _filtered(q, query, settings.recommender.strategy)
     q = q.order_by(key.desc() if query.descending else key.asc(), Room.id)
     found = conn.execute(q.limit(query.limit).offset(query.offset)).all()
     return summarise(conn=conn, library=library, settings=settings, rows=found)
@@ -211,7 +215,10 @@ def room_summary(
 def summarise(
     *, conn: Connection, library: Library, settings: Settings, rows: Sequence[Any]
 ) -> list[RoomSummary]:
-    """Summaries of room rows (with ``n`` and ``last``): their sums and last trials' times."""
+    """Summaries of room rows (with ``n`` and ``last``): their sums and last trials' times.
+
+    The sums come from ``room_machine_stats`` (migration 0002), which a trigger keeps.
+    """
     ids = [int(r.id) for r in rows]
     sums: dict[int, list[tuple[int, int, float, float]]] = {i: [] for i in ids}
     lasts = [int(r.last) for r in rows if r.last is not None]
@@ -222,17 +229,10 @@ def summarise(
         )
     if ids:
         q = (
-            select(
-                Trial.room_id,
-                Trial.machine_id,
-                func.count(),
-                func.sum(Trial.coverage),
-                func.sum(Trial.coverage * Trial.coverage),
-            )
-            .where(Trial.room_id.in_(ids))
-            .group_by(Trial.room_id, Trial.machine_id)
-            .order_by(Trial.room_id, Trial.machine_id)
-        )
+            select(S.room_id, S.machine_id, S.n, S.total, S.total_sq)
+            .where(S.room_id.in_(ids), S.n > 0)
+            .order_by(S.room_id, S.machine_id)
+        )  # the sums the trigger keeps per (room, machine): no trial is read
         for room_id, m, cnt, s, ss in conn.execute(q):
             sums[int(room_id)].append((int(m), int(cnt), float(s), float(ss)))
     return [_summary(r, sums[int(r.id)], when.get(r.last), library, settings) for r in rows]
@@ -255,7 +255,7 @@ def _summary(
             j = library.column.get(m)
             if j is not None:
                 obs[j] = s / c
-        pred = library.predictor.predict(obs)
+        pred = library.predictor.predict(obs, exclude=library.own_row.get(room.id, -1))
         j = int(np.argmax(pred.mean))
         mean = float(pred.mean[j])
         out = {"predicted_machine_id": library.machine_ids[j], "predicted_mean": mean}
@@ -263,7 +263,7 @@ def _summary(
             out["predicted_regret"] = float(max(0.0, (mean - best.mean) / mean))
     return RoomSummary(
         room=room,
-        strategy=strategy_params(room, settings)[0],
+        strategy=room_strategy(room, settings)[0],
         trials=int(r.n or 0),
         last_trial_at=last,
         machines=machines,

@@ -247,7 +247,7 @@ def _room_context(state: AppState, name: str) -> dict[str, Any]:
     measured = {m.machine_id: m for m in summary.machines}
     predictions: list[dict[str, Any]] = []
     if library.machine_ids:
-        p = library.predictor.predict(h.means)
+        p = library.predictor.predict(h.means, exclude=h.own_row)
         for j, m in enumerate(library.machine_ids):
             predictions.append(
                 {
@@ -326,7 +326,13 @@ def room_strategy(
         try:
             with state.engine.begin() as conn:
                 room = get_room(conn=conn, name=name)
-                set_strategy(conn=conn, room=room, strategy=str(strategy), params=params)
+                set_strategy(
+                    conn=conn,
+                    room=room,
+                    strategy=str(strategy),
+                    params=params,
+                    config=state.settings.recommender,
+                )
                 record(
                     conn=conn,
                     principal=user,

@@ -53,5 +53,8 @@ def test_no_input_gives_a_server_error(served: tuple[str, str]) -> None:
     schema = schemathesis.openapi.from_url(f"{base}/openapi.json")
     operations = [result.ok() for result in schema.get_all_operations()]
     assert len(operations) >= 14
+    # revoking tokens last: a case may revoke the operator's own token (id 1), after which
+    # every other operation would only ever be answered 401
+    operations.sort(key=lambda op: (op.method.upper(), op.path) == ("DELETE", "/tokens/{token_id}"))
     for operation in operations:
         check_operation(operation, token)

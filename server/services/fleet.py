@@ -127,10 +127,16 @@ class TrialCounts:
 
     @staticmethod
     def _scan(conn: Connection, after: int, upto: int | None) -> dict[int, tuple[int, int]]:
-        q = select(Trial.room_id, func.count(), func.max(Trial.id)).where(Trial.id > after)
+        # rows, not GROUP BY: a range of the primary key (SQLite would group by walking the
+        # whole index on room_id instead)
+        q = select(Trial.room_id, Trial.id).where(Trial.id > after)
         if upto is not None:
             q = q.where(Trial.id <= upto)
-        return {int(r): (int(n), int(m)) for r, n, m in conn.execute(q.group_by(Trial.room_id))}
+        out: dict[int, tuple[int, int]] = {}
+        for r, i in conn.execute(q):
+            n, m = out.get(r, (0, 0))
+            out[r] = (n + 1, max(m, i))
+        return out
 
     def get(self, conn: Connection) -> dict[int, tuple[int, int]]:
         """Room id -> (trials, newest trial id), as of now."""

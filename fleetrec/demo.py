@@ -19,6 +19,7 @@ import asyncio
 import json
 import os
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,7 @@ from fleetrec.experiment.data import load_experiment_data
 from fleetrec.experiment.plot import LABELS, plot_regret
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret
 from fleetrec.live import InProcessServer
+from fleetrec.pictures import draw_pictures
 from robot_client.fleet import FleetResult, generated_rooms, run_fleet
 from robot_client.sim import SimPool
 from server.app import create_app
@@ -98,6 +100,7 @@ def run_demo(
         executor.close()
     with engine.begin() as conn:
         operator = create_token(conn=conn, role="operator", label="demo")
+    draw_pictures(engine, sim=sim)  # the console's picture of each library machine
     cov_o = load_experiment_data(engine).cov_o
     engine.dispose()
     build_s = time.perf_counter() - t0
@@ -108,6 +111,8 @@ def run_demo(
     app = create_app(Settings(database_url=url, recommender=config))
     with InProcessServer(app) as base, SimPool(sim, workers or os.cpu_count() or 1) as pool:
         print(f"2/3 fleet server on {base}; {robots} robots x {trials} trials per strategy",
+              file=sys.stderr)  # fmt: skip
+        print(f"    console: {base}/ui/ (log in with the operator token {operator})",
               file=sys.stderr)  # fmt: skip
 
         async def fleets() -> None:
@@ -155,6 +160,25 @@ def _picture(res: FleetResult, ref: str, out: Path, sim: SimSettings, app_db: st
         f"{room_out.room_id}: machine {room_out.best_machine_id}, the Neo-Bandit's best after "
         f"{room_out.trials} trials; coverage {run.coverage:.3f} in {sim.duration_s:g} s",
     )  # fmt: skip
+
+
+def serve_console(
+    db: Path, port: int, out: Any = None, stop: threading.Event | None = None
+) -> None:
+    """Serve the demo's database on loopback until interrupted; print the console and a token."""
+    url = f"sqlite:///{db}"
+    engine = create_db_engine(url)
+    with engine.begin() as conn:
+        token = create_token(conn=conn, role="operator", label="demo console")
+    engine.dispose()
+    with InProcessServer(create_app(Settings(database_url=url)), port=port) as base:
+        print(f"\nthe operators' console: {base}/ui/\nlog in with the operator token {token}\n"
+              "(Ctrl-C stops the server)", file=out or sys.stdout, flush=True)  # fmt: skip
+        try:
+            while not (stop or threading.Event()).wait(1.0 if stop else 3600.0):
+                pass
+        except KeyboardInterrupt:
+            pass
 
 
 def print_table(summary: dict[str, Any], out: Any = None) -> None:

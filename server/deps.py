@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import Annotated, Any, TypeVar
 
 from fastapi import Depends, Header, Request
 from sqlalchemy import Engine
 
 from server.library import LibraryCache
 from server.metrics import Metrics
+from server.services.fleet import TrialCounts
 from server.services.rooms import RoomNames
 from server.services.tokens import Principal, authenticate
 from server.settings import Settings
+
+T = TypeVar("T")
 
 
 class TokenCache:
@@ -40,6 +44,10 @@ class TokenCache:
             self._seen.clear()
         self._seen[authorization] = (time.monotonic(), principal)
 
+    def clear(self) -> None:
+        """Forget every cached principal (after a revocation, in this process at once)."""
+        self._seen.clear()
+
 
 @dataclass
 class AppState:
@@ -51,6 +59,22 @@ class AppState:
     metrics: Metrics
     tokens: TokenCache
     names: RoomNames = field(default_factory=RoomNames)
+    charts: dict[str, bytes] = field(default_factory=dict)
+    """The console's charts this process drew, by ETag."""
+    memo: dict[str, tuple[float, Any]] = field(default_factory=dict)
+    trial_counts: TrialCounts = field(default_factory=TrialCounts)
+    """Every room's trial count, for the console's rooms sorted by trials."""
+
+    def remember(self, key: str, ttl_s: float, compute: Callable[[], T]) -> T:
+        """``compute()``, or its result of less than ``ttl_s`` seconds ago (whole-table counts)."""
+        hit = self.memo.get(key)
+        now = time.monotonic()
+        if hit is not None and now - hit[0] < ttl_s:
+            value: T = hit[1]
+            return value
+        out = compute()
+        self.memo[key] = (now, out)
+        return out
 
 
 async def get_state(request: Request) -> AppState:

@@ -1,24 +1,43 @@
-"""The simulator benchmark: a standard furnished 300 x 180 room, 20 fixed machines, 10 minutes."""
+"""The simulator benchmark: a standard furnished 300 x 180 room, 10-minute runs.
+
+Three groups of figures, each measured side by side in one run:
+
+- ``ms_per_run``: the median over 20 fixed random machines (a third of which barely move), as
+  before; ``ms_per_run_moving``: the median over machines that keep moving (a wall bouncer, a
+  drive-ahead / back-off-and-turn machine, an outward spiral that turns away at walls);
+  ``ms_per_run_by_kind`` has both, machine by machine;
+- ``c``: the same runs of the moving machines on a small C kernel (``fleetrec/csrc/bounce.c``,
+  the same model and work per tick), compiled with the system's gcc when the benchmark runs and
+  timed interleaved with the numba runs; ``null`` with a reason when there is no gcc;
+- ``scaling``: runs per second of the build's own batches (``runs_task`` jobs through the build's
+  process pool) over ``cores`` times the rate of the same jobs run inline on one core.
+"""
 
 from __future__ import annotations
 
-import multiprocessing as mp
+import ctypes
 import os
+import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
-from simulator.machine import Machine, compile_machine
+import numpy as np
+
+from simulator.machine import CompiledMachine, Machine, compile_machine
 from simulator.room import Room
-from simulator.run import simulate
+from simulator.run import prepare, simulate
 from simulator.settings import SimSettings
 
 BENCH_SETTINGS = SimSettings(duration_s=600.0)
 BENCH_MACHINES = 20
 BENCH_MACHINE_SEED = 0
+C_SOURCE = Path(__file__).with_name("csrc") / "bounce.c"
+C_FLAGS = ("-O3", "-march=native", "-shared", "-fPIC")
 
 _COMPILE_PROBE = """
 import time
@@ -49,6 +68,52 @@ def standard_machines() -> list[Machine]:
     return random_machines(BENCH_MACHINES, BENCH_MACHINE_SEED)
 
 
+def _machine(
+    states: list[tuple[str, dict[str, Any]]],
+    transitions: list[tuple[str, str, list[str]]],
+    timers: dict[str, float],
+) -> Machine:
+    return Machine.from_dict(
+        {
+            "states": [{"name": n, "instruction": ins} for n, ins in states],
+            "initial": states[0][0],
+            "timers": [{"name": k, "seconds": v} for k, v in timers.items()],
+            "transitions": [{"from": f, "on": e, "to": t} for f, e, t in transitions],
+        }
+    )
+
+
+def moving_machines() -> dict[str, Machine]:
+    """Machines that keep moving: the figures a random sample of machines under-weights."""
+
+    def drive(v: float, w: float) -> dict[str, Any]:
+        return {"kind": "drive", "v": v, "w": w}
+
+    return {
+        # straight ahead; at a wall spin left or right (at random) for 0.4 s
+        "bouncer": _machine(
+            [("go", drive(1.0, 0.0)), ("left", drive(0.0, 0.6)), ("right", drive(0.0, -0.6))],
+            [("go", "collision", ["left", "right"]), ("left", "t", ["go"]),
+             ("right", "t", ["go"])],
+            {"t": 0.4},
+        ),  # fmt: skip
+        # ahead; on a collision or the front bump back off for 0.5 s, turn for 0.3 s, go on
+        "backoff": _machine(
+            [("ahead", drive(1.0, 0.0)), ("back", drive(-0.5, 0.0)), ("turn", drive(0.0, 0.8))],
+            [("ahead", "collision", ["back"]), ("ahead", "bump1", ["back"]),
+             ("back", "t_back", ["turn"]), ("turn", "t_turn", ["ahead"])],
+            {"t_back": 0.5, "t_turn": 0.3},
+        ),  # fmt: skip
+        # an outward spiral; at a wall turn away for 0.35 s and start a new spiral
+        "spiral": _machine(
+            [("spiral", {"kind": "spiral", "v0": 6.0}), ("away", drive(0.2, 1.0))],
+            [("spiral", "collision", ["away"]), ("spiral", "bump1", ["away"]),
+             ("away", "t", ["spiral"])],
+            {"t": 0.35},
+        ),  # fmt: skip
+    }
+
+
 def compile_seconds() -> float:
     """numba's cold compile cost of the kernel, in a fresh process with an empty cache."""
     with tempfile.TemporaryDirectory() as cache:
@@ -60,28 +125,113 @@ def compile_seconds() -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-_worker_state: dict[str, Any] = {}
+# -- the C yardstick ----------------------------------------------------------------------------
+_I64P = ctypes.POINTER(ctypes.c_int64)
+_F64P = ctypes.POINTER(ctypes.c_double)
+_U8P = ctypes.POINTER(ctypes.c_uint8)
+_I64, _F64 = ctypes.c_int64, ctypes.c_double
+_C_ARGS = [
+    _U8P, _I64, _I64P, _I64, _I64P, _I64P, _F64, _F64, _F64,
+    _I64, _I64P, _F64P, _F64P, _I64, _I64P, _I64P, _I64P, _I64, _I64, _I64,
+    _F64P, _F64P, _F64, _F64, _F64, _F64, _F64, _I64, ctypes.c_uint64,
+    _U8P, _I64, _I64P, _I64P,
+]  # fmt: skip
 
 
-def _warm(_: int = 0) -> int:
-    if "room" not in _worker_state:
-        room = standard_room()
-        machines = [
-            compile_machine(m, BENCH_SETTINGS.n_bumps, BENCH_SETTINGS.tick_s)
-            for m in standard_machines()
-        ]
-        _worker_state.update(room=room, machines=machines)
-        simulate(room, machines[0], 0, SimSettings(duration_s=1.0))
-    return 0
+def build_c_kernel(workdir: str) -> tuple[Any, str]:
+    """Compile ``bounce.c`` with the system's gcc: (the function or None, compiler or reason)."""
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        return None, "no gcc on PATH"
+    lib = os.path.join(workdir, "bounce.so")
+    proc = subprocess.run(
+        [gcc, *C_FLAGS, "-o", lib, str(C_SOURCE), "-lm"], capture_output=True, text=True
+    )
+    if proc.returncode != 0:
+        return None, f"gcc failed: {proc.stderr.strip()[:300]}"
+    fn = ctypes.CDLL(lib).fleetrec_c_run
+    fn.argtypes = _C_ARGS
+    fn.restype = ctypes.c_int64
+    version = subprocess.run([gcc, "-dumpfullversion"], capture_output=True, text=True)
+    return fn, f"gcc {version.stdout.strip()} {' '.join(C_FLAGS[:2])}"
 
 
-def _runs(job: tuple[int, int]) -> int:
-    _warm()
-    start, count = job
-    room, machines = _worker_state["room"], _worker_state["machines"]
-    for i in range(start, start + count):
-        simulate(room, machines[i % len(machines)], i, BENCH_SETTINGS)
-    return count
+class CRun:
+    """One run's inputs laid out for the C kernel, so that the timed call is the kernel alone."""
+
+    def __init__(self, room: Room, machine: CompiledMachine, seed: int, s: SimSettings) -> None:
+        from simulator.footprint import footprint_offsets
+
+        inp = prepare(room, machine, seed, s)
+        g, m = inp.geometry, inp.machine
+        disk, edge_ptr, edge = footprint_offsets(g.radius2, inp.width)
+        angles = inp.probe_angles
+        self._keep = [
+            g.fits_flat, disk, edge_ptr, edge, m.kinds, m.p1, m.p2, m.timer_ticks, m.trans_ptr,
+            m.trans_to, np.cos(angles), np.sin(angles),
+        ]  # fmt: skip
+        self.covered = np.zeros(g.fits_flat.size, np.uint8)
+        self.events = np.zeros(m.n_events, np.int64)
+        self.n_trans = np.zeros(1, np.int64)
+        k = [a.ctypes for a in self._keep]
+        self.args = (
+            k[0].data_as(_U8P), inp.width, k[1].data_as(_I64P), disk.size, k[2].data_as(_I64P),
+            k[3].data_as(_I64P), inp.start.x, inp.start.y, inp.start.heading,
+            m.kinds.size, k[4].data_as(_I64P), k[5].data_as(_F64P), k[6].data_as(_F64P),
+            m.timer_ticks.size, k[7].data_as(_I64P), k[8].data_as(_I64P), k[9].data_as(_I64P),
+            m.n_events, m.initial, s.n_bumps, k[10].data_as(_F64P), k[11].data_as(_F64P),
+            inp.probe_dist, inp.v_max_cells, s.max_turn_rad_s, s.spiral_speed, s.tick_s,
+            s.n_ticks, inp.rng_seed, self.covered.ctypes.data_as(_U8P), self.covered.size,
+            self.events.ctypes.data_as(_I64P), self.n_trans.ctypes.data_as(_I64P),
+        )  # fmt: skip
+
+    def __call__(self, fn: Any) -> tuple[int, list[int], int]:
+        """Run it: (covered cells, event counts, transitions)."""
+        self.events[:] = 0
+        n_cov = int(fn(*self.args))
+        return n_cov, [int(e) for e in self.events], int(self.n_trans[0])
+
+
+# -- scaling on the build's batches -------------------------------------------------------------
+def _scaling_jobs(room: Room, n_jobs: int, runs: int) -> list[Any]:
+    from fleetrec.build.tasks import RunsJob
+
+    docs = tuple((i, m.to_json(indent=None)) for i, m in enumerate(standard_machines()))
+    data = room.to_bytes()
+    return [
+        RunsJob(b, "bank", b, ((b, data),), docs, runs, BENCH_SETTINGS) for b in range(n_jobs)
+    ]
+
+
+def scaling(room: Room, cores: int, parallel_runs: int) -> dict[str, Any]:
+    """The build's ``runs_task`` batches: inline on one core, then on the build's pool."""
+    from fleetrec.build.executor import InlineExecutor, PoolExecutor
+    from fleetrec.build.tasks import runs_task
+
+    runs = max(1, parallel_runs // (BENCH_MACHINES * cores * 4))
+    jobs = _scaling_jobs(room, cores * 4, runs)
+    per_job = BENCH_MACHINES * runs
+    inline = InlineExecutor()
+    list(inline.imap_unordered(runs_task, jobs[:1]))  # warm
+    t0 = time.perf_counter()
+    list(inline.imap_unordered(runs_task, jobs[: max(2, len(jobs) // cores)]))
+    one = per_job * max(2, len(jobs) // cores) / (time.perf_counter() - t0)
+    pool = PoolExecutor(cores)
+    try:
+        list(pool.imap_unordered(runs_task, jobs[:cores]))  # every worker has the room's kernel
+        t0 = time.perf_counter()
+        done = sum(r.coverage.size for r in pool.imap_unordered(runs_task, jobs))
+        wall = time.perf_counter() - t0
+    finally:
+        pool.close()
+    return {
+        "runs_per_s_one_core": one,
+        "runs_per_s_all_cores": done / wall,
+        "scaling": done / wall / (cores * one),
+        "jobs": len(jobs),
+        "runs_per_job": per_job,
+    }
+
 
 
 def bench_sim(
@@ -91,6 +241,7 @@ def bench_sim(
     room = standard_room()
     s = BENCH_SETTINGS
     machines = [compile_machine(m, s.n_bumps, s.tick_s) for m in standard_machines()]
+    moving = {k: compile_machine(m, s.n_bumps, s.tick_s) for k, m in moving_machines().items()}
     room.geometry(s.radius2_cells)
     t0 = time.perf_counter()
     simulate(room, machines[0], 0, SimSettings(duration_s=1.0))
@@ -103,21 +254,63 @@ def bench_sim(
             times.append(time.perf_counter() - t0)
             coverages.append(r.coverage)
     med = statistics.median(times)
+    with tempfile.TemporaryDirectory() as tmp:
+        c_fn, c_info = build_c_kernel(tmp)
+        by_kind: dict[str, list[float]] = {k: [] for k in moving}
+        c_kind: dict[str, list[float]] = {k: [] for k in moving}
+        agree = True
+        n_moving = max(repeats * 4, 10)
+        for rep in range(n_moving):
+            for kind, m in moving.items():
+                seed = 7000 + rep
+                c_run = CRun(room, m, seed, s) if c_fn is not None else None
+                t0 = time.perf_counter()
+                r = simulate(room, m, seed, s)
+                by_kind[kind].append(time.perf_counter() - t0)
+                if c_run is not None:
+                    t0 = time.perf_counter()
+                    n_cov, events, n_trans = c_run(c_fn)
+                    c_kind[kind].append(time.perf_counter() - t0)
+                    agree &= (n_cov, events, n_trans) == (
+                        r.covered_cells, list(r.events.values()), r.transitions
+                    )  # fmt: skip
+    moving_times = [t for ts in by_kind.values() for t in ts]
+    ms_moving = statistics.median(moving_times) * 1e3
+    c_out: dict[str, Any] | None = None
+    if c_fn is not None:
+        c_all = [t for ts in c_kind.values() for t in ts]
+        c_bouncer = statistics.median(c_kind["bouncer"]) * 1e3
+        c_out = {
+            "compiler": c_info,
+            "source": "fleetrec/csrc/bounce.c",
+            "ms_per_run_bouncer": c_bouncer,
+            "ms_per_run_moving": statistics.median(c_all) * 1e3,
+            "ms_per_run_by_kind": {k: statistics.median(v) * 1e3 for k, v in c_kind.items()},
+            "same_results_as_numba": agree,
+            "moving_over_c_bouncer": ms_moving / c_bouncer,
+            "moving_over_c_moving": ms_moving / (statistics.median(c_all) * 1e3),
+        }
     n_cores = cores or os.cpu_count() or 1
-    chunk = max(1, parallel_runs // (n_cores * 4))
-    jobs = [(i, chunk) for i in range(0, parallel_runs, chunk)]
-    with mp.get_context("spawn").Pool(n_cores, initializer=_warm) as pool:
-        pool.map(_warm, range(n_cores * 2))
-        t0 = time.perf_counter()
-        done = sum(pool.map(_runs, jobs, chunksize=1))
-        wall = time.perf_counter() - t0
+    sc = scaling(room, n_cores, parallel_runs)
     return {
         "ms_per_run": med * 1e3,
         "ms_per_run_p10": statistics.quantiles(times, n=10)[0] * 1e3,
         "ms_per_run_p90": statistics.quantiles(times, n=10)[-1] * 1e3,
+        "ms_per_run_moving": ms_moving,
+        "ms_per_run_by_kind": {
+            "random": med * 1e3,
+            **{k: statistics.median(v) * 1e3 for k, v in by_kind.items()},
+        },
+        "moving_runs": len(moving_times),
+        "c": c_out,
+        "c_unavailable": None if c_fn is not None else c_info,
         "ticks_per_s": s.n_ticks / med,
-        "runs_per_s_all_cores": done / wall,
+        "runs_per_s_all_cores": sc["runs_per_s_all_cores"],
+        "runs_per_s_one_core": sc["runs_per_s_one_core"],
+        "scaling": sc["scaling"],
+        "scaling_jobs": {"jobs": sc["jobs"], "runs_per_job": sc["runs_per_job"]},
         "cores": n_cores,
+        "load_average_1min": os.getloadavg()[0],
         "compile_s": compile_seconds(),
         "first_call_s": first_call,
         "runs": len(times),

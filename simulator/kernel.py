@@ -109,6 +109,7 @@ def run_kernel(
     in_state = 0
     n_trans = 0
     two_pi = 2.0 * math.pi
+    ch, sh = math.cos(th), math.sin(th)
     for tick in range(n_ticks):
         if record:
             traj[tick, 0] = tick * dt
@@ -127,19 +128,32 @@ def run_kernel(
                 w = w_max
             elif w < -w_max:
                 w = -w_max
-        th1 = th + w * dt
-        if abs(w) > 1e-12:
-            r = v / w
-            nx = x + r * (math.sin(th1) - math.sin(th))
-            ny = y - r * (math.cos(th1) - math.cos(th))
+        # The sine and cosine of the heading are carried from tick to tick: a tick that does not
+        # turn costs no trigonometry, and one that turns costs one sin and one cos (the same
+        # values, bit for bit, as computing them afresh: the twin does).
+        if w != 0.0:
+            th1 = th + w * dt
+            s1 = math.sin(th1)
+            c1 = math.cos(th1)
+            if abs(w) > 1e-12:
+                r = v / w
+                nx = x + r * (s1 - sh)
+                ny = y - r * (c1 - ch)
+            else:
+                nx = x + v * dt * ch
+                ny = y + v * dt * sh
+            if th1 > math.pi:
+                th1 -= two_pi
+                s1 = math.sin(th1)
+                c1 = math.cos(th1)
+            elif th1 <= -math.pi:
+                th1 += two_pi
+                s1 = math.sin(th1)
+                c1 = math.cos(th1)
+            th, sh, ch = th1, s1, c1
         else:
-            nx = x + v * dt * math.cos(th)
-            ny = y + v * dt * math.sin(th)
-        if th1 > math.pi:
-            th1 -= two_pi
-        elif th1 <= -math.pi:
-            th1 += two_pi
-        th = th1
+            nx = x + v * dt * ch
+            ny = y + v * dt * sh
         ncx, ncy = int(nx), int(ny)
         ncell = ncy * width + ncx
         collided = False
@@ -177,22 +191,20 @@ def run_kernel(
                     mark[t] = stamp
                     cand[n_cand] = t
                     n_cand += 1
-        if n_bumps > 0:
-            ch, sh = math.cos(th), math.sin(th)
-            for b in range(n_bumps):
-                dcos = ch * probe_cos[b] - sh * probe_sin[b]
-                dsin = sh * probe_cos[b] + ch * probe_sin[b]
-                px = int(x + probe_dist * dcos)
-                py = int(y + probe_dist * dsin)
-                if fits[py * width + px] == 0:
-                    event_counts[1 + b] += 1
-                    e = base + 1 + b
-                    for k in range(trans_ptr[e], trans_ptr[e + 1]):
-                        t = trans_to[k]
-                        if mark[t] != stamp:
-                            mark[t] = stamp
-                            cand[n_cand] = t
-                            n_cand += 1
+        for b in range(n_bumps):
+            dcos = ch * probe_cos[b] - sh * probe_sin[b]
+            dsin = sh * probe_cos[b] + ch * probe_sin[b]
+            px = int(x + probe_dist * dcos)
+            py = int(y + probe_dist * dsin)
+            if fits[py * width + px] == 0:
+                event_counts[1 + b] += 1
+                e = base + 1 + b
+                for k in range(trans_ptr[e], trans_ptr[e + 1]):
+                    t = trans_to[k]
+                    if mark[t] != stamp:
+                        mark[t] = stamp
+                        cand[n_cand] = t
+                        n_cand += 1
         for j in range(n_timers):
             if in_state >= timer_ticks[j]:
                 event_counts[1 + n_bumps + j] += 1

@@ -93,24 +93,30 @@ def moving_machines() -> dict[str, Machine]:
         # straight ahead; at a wall spin left or right (at random) for 0.4 s
         "bouncer": _machine(
             [("go", drive(1.0, 0.0)), ("left", drive(0.0, 0.6)), ("right", drive(0.0, -0.6))],
-            [("go", "collision", ["left", "right"]), ("left", "t", ["go"]),
-             ("right", "t", ["go"])],
+            [("go", "collision", ["left", "right"]), ("left", "t", ["go"]), ("right", "t", ["go"])],
             {"t": 0.4},
-        ),  # fmt: skip
+        ),
         # ahead; on a collision or the front bump back off for 0.5 s, turn for 0.3 s, go on
         "backoff": _machine(
             [("ahead", drive(1.0, 0.0)), ("back", drive(-0.5, 0.0)), ("turn", drive(0.0, 0.8))],
-            [("ahead", "collision", ["back"]), ("ahead", "bump1", ["back"]),
-             ("back", "t_back", ["turn"]), ("turn", "t_turn", ["ahead"])],
+            [
+                ("ahead", "collision", ["back"]),
+                ("ahead", "bump1", ["back"]),
+                ("back", "t_back", ["turn"]),
+                ("turn", "t_turn", ["ahead"]),
+            ],
             {"t_back": 0.5, "t_turn": 0.3},
-        ),  # fmt: skip
+        ),
         # an outward spiral; at a wall turn away for 0.35 s and start a new spiral
         "spiral": _machine(
             [("spiral", {"kind": "spiral", "v0": 6.0}), ("away", drive(0.2, 1.0))],
-            [("spiral", "collision", ["away"]), ("spiral", "bump1", ["away"]),
-             ("away", "t", ["spiral"])],
+            [
+                ("spiral", "collision", ["away"]),
+                ("spiral", "bump1", ["away"]),
+                ("away", "t", ["spiral"]),
+            ],
             {"t": 0.35},
-        ),  # fmt: skip
+        ),
     }
 
 
@@ -198,9 +204,7 @@ def _scaling_jobs(room: Room, n_jobs: int, runs: int) -> list[Any]:
 
     docs = tuple((i, m.to_json(indent=None)) for i, m in enumerate(standard_machines()))
     data = room.to_bytes()
-    return [
-        RunsJob(b, "bank", b, ((b, data),), docs, runs, BENCH_SETTINGS) for b in range(n_jobs)
-    ]
+    return [RunsJob(b, "bank", b, ((b, data),), docs, runs, BENCH_SETTINGS) for b in range(n_jobs)]
 
 
 def scaling(room: Room, cores: int, parallel_runs: int) -> dict[str, Any]:
@@ -231,7 +235,6 @@ def scaling(room: Room, cores: int, parallel_runs: int) -> dict[str, Any]:
         "jobs": len(jobs),
         "runs_per_job": per_job,
     }
-
 
 
 def bench_sim(

@@ -6,10 +6,6 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from pydantic import ValidationError
-from sqlalchemy.exc import OperationalError
-
-from fleetrec.build.store import BuildMismatchError
 from fleetrec.commands import (
     bench,
     database,
@@ -21,24 +17,27 @@ from fleetrec.commands import (
     runs,
     service,
 )
-from fleetrec.experiment.data import ExperimentDataError
-from robot_client.api import ApiError
-from server.db.engine import DatabaseURLError
-from simulator.machine import MachineError
-from simulator.room import RoomError
 
 USER_ERRORS = (
-    RoomError,
-    MachineError,
-    ValidationError,
-    FileNotFoundError,
-    IsADirectoryError,
-    DatabaseURLError,
-    BuildMismatchError,
-    OperationalError,
-    ExperimentDataError,
-    ApiError,
+    ("simulator.room", "RoomError"),
+    ("simulator.machine", "MachineError"),
+    ("pydantic", "ValidationError"),
+    ("builtins", "FileNotFoundError"),
+    ("builtins", "IsADirectoryError"),
+    ("server.db.engine", "DatabaseURLError"),
+    ("fleetrec.build.store", "BuildMismatchError"),
+    ("sqlalchemy.exc", "OperationalError"),
+    ("fleetrec.experiment.data", "ExperimentDataError"),
+    ("robot_client.api", "ApiError"),
 )
+"""Errors that are the user's (printed as one line): (module, class). Only the modules a command
+has imported are looked at (an error of a module never imported cannot have been raised), so the
+command line does not import SQLAlchemy or the simulator to start."""
+
+
+def user_errors() -> tuple[type[Exception], ...]:
+    """The classes of ``USER_ERRORS`` whose modules are loaded."""
+    return tuple(getattr(sys.modules[mod], name) for mod, name in USER_ERRORS if mod in sys.modules)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,12 +53,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _one_line(exc: Exception) -> str:
+    from pydantic import ValidationError
+
     if isinstance(exc, ValidationError):
         return "; ".join(
             f"{'.'.join(str(p) for p in e['loc'])}: {e['msg'].removeprefix('Value error, ')}"
             for e in exc.errors()
         )
-    if isinstance(exc, OperationalError):
+    exc_mod = sys.modules.get("sqlalchemy.exc")
+    if exc_mod is not None and isinstance(exc, exc_mod.OperationalError):
         return f"database: {str(exc.orig).strip().splitlines()[0] if exc.orig else exc}"
     return str(exc)
 
@@ -70,7 +72,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         code: int = args.run(args)
-    except USER_ERRORS as exc:
+    except Exception as exc:
+        if not isinstance(exc, user_errors()):
+            raise
         print(f"fleetrec {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     return code

@@ -229,3 +229,66 @@ def run_kernel(
         traj[n_ticks, 3] = th
         traj[n_ticks, 4] = s
     return n_cov, n_trans
+
+
+@njit(cache=True)
+def run_batch(
+    fits: npt.NDArray[np.uint8],
+    width: int,
+    disk: npt.NDArray[np.int64],
+    edge_ptr: npt.NDArray[np.int64],
+    edge: npt.NDArray[np.int64],
+    starts: npt.NDArray[np.float64],
+    rng_seeds: npt.NDArray[np.uint64],
+    task_machine: npt.NDArray[np.int64],
+    state_ptr: npt.NDArray[np.int64],
+    kinds: npt.NDArray[np.int64],
+    p1: npt.NDArray[np.float64],
+    p2: npt.NDArray[np.float64],
+    timer_ptr: npt.NDArray[np.int64],
+    timer_ticks: npt.NDArray[np.int64],
+    ptr_ptr: npt.NDArray[np.int64],
+    trans_ptr: npt.NDArray[np.int64],
+    to_ptr: npt.NDArray[np.int64],
+    trans_to: npt.NDArray[np.int64],
+    n_events: npt.NDArray[np.int64],
+    initial: npt.NDArray[np.int64],
+    probe_cos: npt.NDArray[np.float64],
+    probe_sin: npt.NDArray[np.float64],
+    probe_dist: float,
+    v_max: float,
+    w_max: float,
+    spiral_speed: float,
+    dt: float,
+    n_ticks: int,
+    covered: npt.NDArray[np.uint8],
+    n_cov_out: npt.NDArray[np.int64],
+) -> None:
+    """Many runs in one call, in one room: run i is machine ``task_machine[i]`` from
+    ``starts[i]`` = (x, y, heading) with xorshift64* state ``rng_seeds[i]``; its covered cells go
+    to ``n_cov_out[i]``. The machines are laid end to end: machine j's states are
+    ``state_ptr[j]:state_ptr[j+1]`` of ``kinds``/``p1``/``p2``, its timers
+    ``timer_ptr[j]:timer_ptr[j+1]``, its CSR ``trans_ptr[ptr_ptr[j]:ptr_ptr[j+1]]`` (pointing into
+    its own ``trans_to[to_ptr[j]:to_ptr[j+1]]``). Each run is ``run_kernel`` exactly; the batch
+    only saves the per-call dispatch and the allocations of many short runs.
+    """
+    max_events = 0
+    for j in range(n_events.shape[0]):
+        max_events = max(max_events, n_events[j])
+    events = np.zeros(max_events, np.int64)
+    rng = np.zeros(1, np.uint64)
+    traj = np.zeros((0, 5), np.float64)
+    for i in range(starts.shape[0]):
+        j = task_machine[i]
+        covered[:] = 0
+        events[:] = 0
+        rng[0] = rng_seeds[i]
+        n_cov, _ = run_kernel(
+            fits, width, disk, edge_ptr, edge, starts[i, 0], starts[i, 1], starts[i, 2],
+            kinds[state_ptr[j] : state_ptr[j + 1]], p1[state_ptr[j] : state_ptr[j + 1]],
+            p2[state_ptr[j] : state_ptr[j + 1]], timer_ticks[timer_ptr[j] : timer_ptr[j + 1]],
+            trans_ptr[ptr_ptr[j] : ptr_ptr[j + 1]], trans_to[to_ptr[j] : to_ptr[j + 1]],
+            n_events[j], initial[j], probe_cos, probe_sin, probe_dist, v_max, w_max,
+            spiral_speed, dt, n_ticks, rng, covered, events[: n_events[j]], traj,
+        )  # fmt: skip
+        n_cov_out[i] = n_cov

@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from simulator.footprint import footprint_offsets
-from simulator.kernel import run_kernel, splitmix64
+from simulator.kernel import run_batch, run_kernel, splitmix64
 from simulator.machine import CompiledMachine, Machine, compile_machine
 from simulator.room import Room, RoomGeometry
 from simulator.settings import SimSettings
@@ -172,6 +173,97 @@ def numba_kernel(
         np.array([inp.rng_seed], np.uint64), covered, events, traj,
     )  # fmt: skip
     return covered, events, int(n_cov), int(n_trans), traj
+
+
+@dataclass(frozen=True)
+class MachineTable:
+    """Compiled machines laid end to end, for ``run_batch`` (see its docstring)."""
+
+    state_ptr: npt.NDArray[np.int64]
+    kinds: npt.NDArray[np.int64]
+    p1: npt.NDArray[np.float64]
+    p2: npt.NDArray[np.float64]
+    timer_ptr: npt.NDArray[np.int64]
+    timer_ticks: npt.NDArray[np.int64]
+    ptr_ptr: npt.NDArray[np.int64]
+    trans_ptr: npt.NDArray[np.int64]
+    to_ptr: npt.NDArray[np.int64]
+    trans_to: npt.NDArray[np.int64]
+    n_events: npt.NDArray[np.int64]
+    initial: npt.NDArray[np.int64]
+
+    @classmethod
+    def of(cls, machines: Sequence[CompiledMachine]) -> MachineTable:
+        """The table of ``machines``, in their order."""
+
+        def ptr(sizes: list[int]) -> npt.NDArray[np.int64]:
+            return np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).astype(np.int64)
+
+        def cat(arrays: list[npt.NDArray[Any]], dtype: type) -> npt.NDArray[Any]:
+            return np.ascontiguousarray(np.concatenate(arrays) if arrays else [], dtype=dtype)
+
+        ms = list(machines)
+        return cls(
+            state_ptr=ptr([m.kinds.size for m in ms]),
+            kinds=cat([m.kinds for m in ms], np.int64),
+            p1=cat([m.p1 for m in ms], np.float64),
+            p2=cat([m.p2 for m in ms], np.float64),
+            timer_ptr=ptr([m.timer_ticks.size for m in ms]),
+            timer_ticks=cat([m.timer_ticks for m in ms], np.int64),
+            ptr_ptr=ptr([m.trans_ptr.size for m in ms]),
+            trans_ptr=cat([m.trans_ptr for m in ms], np.int64),
+            to_ptr=ptr([m.trans_to.size for m in ms]),
+            trans_to=cat([m.trans_to for m in ms], np.int64),
+            n_events=np.array([m.n_events for m in ms], np.int64),
+            initial=np.array([m.initial for m in ms], np.int64),
+        )
+
+
+def simulate_batch(
+    room: Room,
+    machines: Sequence[CompiledMachine] | MachineTable,
+    tasks: Sequence[tuple[int, int]],
+    settings: SimSettings = DEFAULT_SETTINGS,
+) -> npt.NDArray[np.float64]:
+    """Coverage of many runs in one room, in one kernel call: task (j, seed) runs machine j.
+
+    Each run is exactly ``simulate(room, machines[j], seed, settings).coverage``; the batch saves
+    the per-run set-up, dispatch and allocation that dominate short runs.
+    """
+    s = settings
+    g = room.geometry(s.radius2_cells)
+    width = room.shape[1]
+    table = machines if isinstance(machines, MachineTable) else MachineTable.of(machines)
+    n = len(tasks)
+    starts = np.empty((n, 3), np.float64)
+    rng_seeds = np.empty(n, np.uint64)
+    task_machine = np.empty(n, np.int64)
+    for i, (j, seed) in enumerate(tasks):
+        p = start_pose(g, width, seed)
+        starts[i] = p.x, p.y, p.heading
+        rng_seeds[i] = splitmix64(seed)
+        task_machine[i] = j
+    disk, edge_ptr, edge = footprint_offsets(g.radius2, width)
+    cos_sin = _probe_cos_sin(s.bump_angles_deg)
+    n_cov = np.zeros(n, np.int64)
+    t = table
+    run_batch(
+        g.fits_flat, width, disk, edge_ptr, edge, starts, rng_seeds, task_machine,
+        t.state_ptr, t.kinds, t.p1, t.p2, t.timer_ptr, t.timer_ticks, t.ptr_ptr, t.trans_ptr,
+        t.to_ptr, t.trans_to, t.n_events, t.initial, cos_sin[0], cos_sin[1],
+        s.bump_distance_radii * s.radius_cells, s.max_speed_m_s / s.cell_m, s.max_turn_rad_s,
+        s.spiral_speed, s.tick_s, s.n_ticks, np.zeros(g.fits_flat.size, np.uint8), n_cov,
+    )  # fmt: skip
+    result: npt.NDArray[np.float64] = n_cov / g.floor_cells
+    return result
+
+
+@lru_cache(maxsize=16)
+def _probe_cos_sin(
+    angles_deg: tuple[float, ...],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    a = np.radians(np.array(angles_deg, np.float64))
+    return np.cos(a), np.sin(a)
 
 
 def simulate(

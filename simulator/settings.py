@@ -7,8 +7,9 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-CELL_M = 0.0254
-"""Side of one grid cell in metres (the paper's 2.54 cm, about 40 cells per metre)."""
+from simulator.units import CELL_M
+
+__all__ = ["CELL_M", "SimSettings"]
 
 
 class SimSettings(BaseModel):

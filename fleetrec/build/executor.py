@@ -50,15 +50,19 @@ def _warm_worker() -> None:
     """Load the numba kernel once per worker, off the clock of the first batch."""
     import numpy as np
 
+    from simulator.machine import compile_machine
     from simulator.randmachine import random_machines
     from simulator.room import Room
-    from simulator.run import simulate
+    from simulator.run import simulate, simulate_batch
     from simulator.settings import SimSettings
 
     free = np.ones((40, 40), bool)
     free[:2] = free[-2:] = False
     free[:, :2] = free[:, -2:] = False
-    simulate(Room(free), random_machines(1, 0)[0], 0, SimSettings(duration_s=1.0))
+    s = SimSettings(duration_s=1.0)
+    m = random_machines(1, 0)[0]
+    simulate(Room(free), m, 0, s)
+    simulate_batch(Room(free), [compile_machine(m, s.n_bumps, s.tick_s)], [(0, 0)], s)
 
 
 class PoolExecutor:

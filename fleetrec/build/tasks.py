@@ -17,7 +17,7 @@ from simulator.machine import CompiledMachine, Machine, compile_machine
 from simulator.randmachine import machine_rng, random_machine
 from simulator.room import Room
 from simulator.roomgen import generate_room
-from simulator.run import simulate
+from simulator.run import MachineTable, simulate_batch
 from simulator.settings import SimSettings
 
 
@@ -78,6 +78,12 @@ def _compiled(doc: str, n_bumps: int, tick_s: float) -> CompiledMachine:
     return compile_machine(Machine.from_json(doc), n_bumps, tick_s)
 
 
+@lru_cache(maxsize=8)
+def _table(docs: tuple[str, ...], n_bumps: int, tick_s: float) -> MachineTable:
+    """The machines of a job as one table; a worker builds it once for the jobs that share them."""
+    return MachineTable.of([_compiled(doc, n_bumps, tick_s) for doc in docs])
+
+
 @dataclass(frozen=True)
 class LibraryJob:
     """Try ``candidates`` random machines on one library room; keep the best."""
@@ -111,17 +117,16 @@ def library_task(job: LibraryJob) -> LibraryResult:
     """Run every candidate once on the room and return the best."""
     room = Room.from_bytes(job.room)
     s = job.settings
+    candidates = [candidate_machine(job.build_seed, job.room_id, i) for i in range(job.candidates)]
+    compiled = [compile_machine(m, s.n_bumps, s.tick_s) for m in candidates]
+    tasks = [
+        (i, derive_seed(job.build_seed, "library", job.room_id, i)) for i in range(len(compiled))
+    ]
+    coverages = [float(c) for c in simulate_batch(room, compiled, tasks, s)]
     best_i, best_cov, best_m = -1, -1.0, None
-    coverages = []
-    for i in range(job.candidates):
-        m = candidate_machine(job.build_seed, job.room_id, i)
-        compiled = compile_machine(m, s.n_bumps, s.tick_s)
-        cov = simulate(
-            room, compiled, derive_seed(job.build_seed, "library", job.room_id, i), s
-        ).coverage
-        coverages.append(cov)
+    for i, cov in enumerate(coverages):
         if cov > best_cov:
-            best_i, best_cov, best_m = i, cov, m
+            best_i, best_cov, best_m = i, cov, candidates[i]
     assert best_m is not None
     return LibraryResult(
         batch=job.batch,
@@ -165,16 +170,17 @@ def run_seed(build_seed: int, purpose: str, room_id: int, machine_id: int, k: in
 def runs_task(job: RunsJob) -> RunsResult:
     """Run the job's machines on its rooms."""
     s = job.settings
-    compiled = [_compiled(doc, s.n_bumps, s.tick_s) for _, doc in job.machines]
-    cov = np.zeros((len(job.rooms), len(job.machines), job.runs))
-    seeds = np.zeros(cov.shape, np.int64)
-    for a, (room_id, data) in enumerate(job.rooms):
-        room = Room.from_bytes(data)
+    table = _table(tuple(doc for _, doc in job.machines), s.n_bumps, s.tick_s)
+    shape = (len(job.rooms), len(job.machines), job.runs)
+    seeds = np.zeros(shape, np.int64)
+    for a, (room_id, _) in enumerate(job.rooms):
         for b, (machine_id, _) in enumerate(job.machines):
             for k in range(job.runs):
-                seed = run_seed(job.build_seed, job.purpose, room_id, machine_id, k)
-                seeds[a, b, k] = seed
-                cov[a, b, k] = simulate(room, compiled[b], seed, s).coverage
+                seeds[a, b, k] = run_seed(job.build_seed, job.purpose, room_id, machine_id, k)
+    cov = np.zeros(shape)
+    for a, (_, data) in enumerate(job.rooms):
+        tasks = [(b, int(seeds[a, b, k])) for b in range(shape[1]) for k in range(shape[2])]
+        cov[a] = simulate_batch(Room.from_bytes(data), table, tasks, s).reshape(shape[1:])
     return RunsResult(
         batch=job.batch,
         room_ids=tuple(r for r, _ in job.rooms),

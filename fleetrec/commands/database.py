@@ -7,18 +7,17 @@ import json
 import time
 
 from fleetrec.options import add_sim_settings, sim_settings_from
-from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
-from server.settings import Settings
 
 BUILD_OPTIONS = (
-    ("--train-rooms", "train_rooms"),
-    ("--library-rooms", "library_rooms"),
-    ("--candidates", "candidates"),
-    ("--test-rooms", "test_rooms"),
-    ("--bank-runs", "bank_runs"),
-    ("--rating-runs", "rating_runs"),
+    ("--train-rooms", "train_rooms", 1000, "training rooms (columns of R)"),
+    ("--library-rooms", "library_rooms", 200, "training rooms that each give a machine"),
+    ("--candidates", "candidates", 700, "random machines tried on each library room"),
+    ("--test-rooms", "test_rooms", 526, "held-out test rooms"),
+    ("--bank-runs", "bank_runs", 10, "runs of every library machine on each test room"),
+    ("--rating-runs", "rating_runs", 1, "runs averaged into one rating"),
 )
+"""(flag, ``BuildParams`` field, its default, its description): written out so that ``--help``
+imports no pydantic; a test holds them equal to the model's."""
 
 
 def _db_arg(p: argparse.ArgumentParser) -> None:
@@ -29,6 +28,8 @@ def _db_arg(p: argparse.ArgumentParser) -> None:
 
 
 def _url(args: argparse.Namespace) -> str:
+    from server.settings import Settings
+
     return str(args.db or Settings().database_url)
 
 
@@ -36,8 +37,10 @@ def _build(args: argparse.Namespace) -> int:
     from fleetrec.build.executor import make_executor
     from fleetrec.build.params import BuildParams
     from fleetrec.build.pipeline import run_build
+    from server.db.engine import create_db_engine
+    from server.db.migrate import upgrade
 
-    values = {dest: getattr(args, dest) for _, dest in BUILD_OPTIONS}
+    values = {dest: getattr(args, dest) for _, dest, _, _ in BUILD_OPTIONS}
     params = BuildParams(
         seed=args.seed, rooms_dir=args.rooms, sim=sim_settings_from(args), **values
     )
@@ -67,6 +70,9 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _upgrade(args: argparse.Namespace) -> int:
+    from server.db.engine import create_db_engine
+    from server.db.migrate import upgrade
+
     engine = create_db_engine(_url(args))
     rev = upgrade(engine)
     engine.dispose()
@@ -76,6 +82,7 @@ def _upgrade(args: argparse.Namespace) -> int:
 
 def _status(args: argparse.Namespace) -> int:
     from fleetrec.build.status import db_status
+    from server.db.engine import create_db_engine
 
     engine = create_db_engine(_url(args))
     out = db_status(engine)
@@ -96,6 +103,7 @@ def _status(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     from fleetrec.build.status import export_matrix
+    from server.db.engine import create_db_engine
 
     engine = create_db_engine(_url(args))
     n_rooms, n_machines = export_matrix(engine, args.matrix, args.split)
@@ -106,21 +114,13 @@ def _export(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``build`` and the ``db`` group."""
-    from fleetrec.build.params import BuildParams
-
     p = sub.add_parser(
         "build", help="build the policy library, the rating matrix and the test bank"
     )
     _db_arg(p)
-    fields = BuildParams.model_fields
-    for flag, dest in BUILD_OPTIONS:
-        f = fields[dest]
+    for flag, dest, default, description in BUILD_OPTIONS:
         p.add_argument(
-            flag,
-            dest=dest,
-            type=int,
-            default=f.default,
-            help=f"{f.description} (default: {f.default})",
+            flag, dest=dest, type=int, default=default, help=f"{description} (default: {default})"
         )
     p.add_argument("--seed", type=int, default=0, help="build seed (default: 0)")
     p.add_argument(

@@ -7,9 +7,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from server.db.engine import create_db_engine
-from server.settings import Settings
-
 
 def table_markdown(result: dict[str, Any]) -> str:
     """Table I: final regret and standard error per strategy."""
@@ -37,6 +34,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     from fleetrec.build.executor import make_executor
     from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
     from fleetrec.experiment.plot import plot_regret, plot_tuning
+    from server.db.engine import create_db_engine
+    from server.settings import Settings
 
     opts = EvaluateOptions(
         strategies=split_strategies(args.strategies),
@@ -68,6 +67,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _fleet_learning(args: argparse.Namespace) -> int:
     from fleetrec.experiment.data import load_experiment_data
     from fleetrec.experiment.fleet_learning import fleet_learning
+    from server.db.engine import create_db_engine
+    from server.settings import Settings
 
     engine = create_db_engine(str(args.db or Settings().database_url))
     try:
@@ -94,7 +95,7 @@ def _fleet_learning(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``evaluate`` and ``fleet-learning``."""
-    from fleetrec.experiment.evaluate import DEFAULT_STRATEGIES
+    from fleetrec.experiment import DEFAULT_STRATEGIES
 
     p = sub.add_parser(
         "evaluate", help="run the strategies on the test rooms: regret curves, Table I"

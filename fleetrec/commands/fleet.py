@@ -3,19 +3,18 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
 import os
 import statistics
 import sys
 import uuid
 from pathlib import Path
-from typing import Any
-
-import httpx
-from tqdm import tqdm
+from typing import TYPE_CHECKING, Any
 
 from fleetrec.options import add_sim_settings, sim_settings_from
+
+if TYPE_CHECKING:
+    import httpx
 
 KEEPALIVE_S = 30.0
 """Idle connections are closed by the robots before the server's keep-alive (75 s) runs out, so
@@ -23,6 +22,8 @@ that no request is sent on a connection the server is closing."""
 
 
 def _http(server: str, connections: int) -> httpx.AsyncClient:
+    import httpx
+
     limits = httpx.Limits(max_connections=connections, max_keepalive_connections=connections,
                           keepalive_expiry=KEEPALIVE_S)  # fmt: skip
     return httpx.AsyncClient(base_url=server, timeout=httpx.Timeout(60.0), limits=limits)
@@ -46,6 +47,8 @@ def print_fleet_table(rows: list[dict[str, Any]], out: Any = None) -> None:
 
 
 async def _fleet(args: argparse.Namespace) -> dict[str, Any]:
+    from tqdm import tqdm
+
     from robot_client.fleet import folder_fleet_rooms, generated_rooms, run_fleet
     from robot_client.sim import SimPool
 
@@ -72,6 +75,8 @@ async def _fleet(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _run_fleet(args: argparse.Namespace) -> int:
+    import asyncio
+
     out = asyncio.run(_fleet(args))
     if args.json:
         print(json.dumps(out))
@@ -83,6 +88,8 @@ def _run_fleet(args: argparse.Namespace) -> int:
 
 
 def _run_loadtest(args: argparse.Namespace) -> int:
+    import asyncio
+
     from robot_client.loadtest import loadtest
 
     async def go() -> dict[str, Any]:

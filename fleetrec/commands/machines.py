@@ -6,11 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
-from simulator.machine import Machine, json_schema
-from simulator.randmachine import random_machines
-
 
 def _random(args: argparse.Namespace) -> int:
+    from simulator.randmachine import random_machines
+
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for i, m in enumerate(random_machines(args.count, args.seed, args.start), start=args.start):
@@ -20,6 +19,8 @@ def _random(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
+    from simulator.machine import Machine
+
     for path in args.files:
         m = Machine.load(path)
         print(f"{path}: ok ({len(m.states)} states, {len(m.timers)} timers)")
@@ -27,6 +28,8 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _schema(args: argparse.Namespace) -> int:
+    from simulator.machine import json_schema
+
     print(json.dumps(json_schema(), indent=2))
     return 0
 

@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from simulator.images import import_image
-from simulator.settings import CELL_M
+from simulator.units import CELL_M
 
 
 def _generate(args: argparse.Namespace) -> int:
@@ -22,6 +21,8 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _import(args: argparse.Namespace) -> int:
+    from simulator.images import import_image
+
     room = import_image(args.image, args.resolution)
     out = Path(args.out)
     room.save(out)

@@ -5,15 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fleetrec.options import add_sim_settings, sim_settings_from
-from simulator.machine import Machine
-from simulator.render import render_run
-from simulator.room import Room
-from simulator.run import simulate
-from simulator.settings import CELL_M
-from simulator.sources import load_room
+from simulator.units import CELL_M
+
+if TYPE_CHECKING:
+    from simulator.room import Room
 
 ROOM_HELP = "generated:SEED:INDEX, a .room file of ours, or a PNG/PGM occupancy image"
 
@@ -34,6 +32,10 @@ def room_record(room: Room) -> dict[str, Any]:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    from simulator.machine import Machine
+    from simulator.run import simulate
+    from simulator.sources import load_room
+
     settings = sim_settings_from(args)
     room = load_room(args.room, args.resolution)
     machine = Machine.load(args.machine)
@@ -72,6 +74,11 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
+    from simulator.machine import Machine
+    from simulator.render import render_run
+    from simulator.run import simulate
+    from simulator.sources import load_room
+
     settings = sim_settings_from(args)
     room = load_room(args.room, args.resolution)
     machine = Machine.load(args.machine)

@@ -5,17 +5,18 @@ from __future__ import annotations
 import argparse
 import os
 
-from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
-from server.settings import Settings
-
 
 def _url(args: argparse.Namespace) -> str:
+    from server.settings import Settings
+
     return str(args.db or Settings().database_url)
 
 
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
+
+    from server.db.engine import create_db_engine
+    from server.db.migrate import upgrade
 
     url = _url(args)
     engine = create_db_engine(url)
@@ -32,6 +33,8 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 def _tokens_create(args: argparse.Namespace) -> int:
+    from server.db.engine import create_db_engine
+    from server.db.migrate import upgrade
     from server.services.tokens import create_token
 
     engine = create_db_engine(_url(args))

@@ -16,7 +16,6 @@ from fleetrec.experiment.stats import accumulated, curve_summary, fractional_reg
 from fleetrec.experiment.trials import Outcomes, StrategySpec, TrialsJob, TrialsResult, trials_task
 from fleetrec.experiment.tune import C_GRID, K_GRID, knn_curve, tune, validation_set
 
-DEFAULT_STRATEGIES = "random,ucb,recommender,neo,thompson,latent,gaussian,mixture"
 ROOMS_PER_BATCH = 10
 
 

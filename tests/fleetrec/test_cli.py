@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -133,6 +135,40 @@ def test_bench_sim_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert out["settings"]["duration_s"] == 600.0
     assert all(
         out[k] > 0 for k in ("ms_per_run", "ticks_per_s", "runs_per_s_all_cores", "compile_s")
+    )
+    assert out["ms_per_run_moving"] > 0
+    assert out["scaling"] > 0
+    assert {"random", "bouncer", "backoff", "spiral"} <= out["ms_per_run_by_kind"].keys()
+    if out["c"] is None:
+        assert out["c_unavailable"]
+    else:  # the C kernel did the same work: the same covered cells, events and transitions
+        assert out["c"]["same_results_as_numba"] is True
+        assert out["c"]["ms_per_run_bouncer"] > 0
+
+
+def test_importing_the_command_line_loads_no_heavy_module() -> None:
+    code = (
+        "import sys, fleetrec.cli; "
+        "print(' '.join(m for m in ('matplotlib', 'numba', 'sqlalchemy', 'dask', 'scipy') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+
+
+def test_the_option_tables_are_the_models_fields() -> None:
+    from fleetrec.build.params import BuildParams
+    from fleetrec.commands.database import BUILD_OPTIONS
+    from fleetrec.options import SIM_FIELDS
+    from simulator.settings import SimSettings
+
+    assert [(n, f.default, f.description) for n, f in SimSettings.model_fields.items()] == list(
+        SIM_FIELDS
+    )
+    fields = BuildParams.model_fields
+    assert all(
+        (fields[dest].default, fields[dest].description) == (default, description)
+        for _, dest, default, description in BUILD_OPTIONS
     )
 
 

@@ -7,12 +7,12 @@ import pytest
 
 from simulator.footprint import disk_cells
 from simulator.images import import_image, read_floorplan_index
-from simulator.machine import Machine
+from simulator.machine import Machine, compile_machine
 from simulator.randmachine import random_machines
 from simulator.reference import python_kernel
 from simulator.room import Room
 from simulator.roomgen import generate_room
-from simulator.run import RunResult, simulate
+from simulator.run import RunResult, simulate, simulate_batch
 from simulator.settings import SimSettings
 from tests.factories import bouncer, box_room
 
@@ -132,3 +132,12 @@ def test_numba_kernel_and_python_twin_agree_on_short_runs(machines: list[Machine
             assert np.array_equal(a.covered, b.covered)
             assert a.events == b.events
             assert a.transitions == b.transitions
+
+
+def test_batch_entry_point_gives_each_run_exactly(machines: list[Machine]) -> None:
+    short = SimSettings(duration_s=20.0)
+    compiled = [compile_machine(m, short.n_bumps, short.tick_s) for m in [bouncer(), *machines]]
+    for i, room in enumerate(rooms()[:3]):
+        tasks = [(j, 100 * i + 7 * j + k) for j in range(len(compiled)) for k in range(2)]
+        one_by_one = [simulate(room, compiled[j], seed, short).coverage for j, seed in tasks]
+        assert simulate_batch(room, compiled, tasks, short).tolist() == one_by_one

@@ -15,6 +15,7 @@ from simulator.footprint import footprint_offsets
 from simulator.kernel import run_batch, run_kernel, splitmix64
 from simulator.machine import CompiledMachine, Machine, compile_machine
 from simulator.room import Room, RoomGeometry
+from simulator.seeding import start_draws
 from simulator.settings import SimSettings
 
 DEFAULT_SETTINGS = SimSettings()
@@ -90,15 +91,30 @@ class RunResult:
         }
 
 
+def start_poses(
+    geometry: RoomGeometry, width: int, seeds: Sequence[int]
+) -> npt.NDArray[np.float64]:
+    """(x, y, heading) of each seed's start: a uniformly random pose in the pose region.
+
+    The draws are those of ``np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))``:
+    ``integers(n)`` picks the region cell, ``random(2)`` the point in it, ``uniform(-pi, pi)``
+    the heading (computed bit for bit by ``seeding.start_draws``, for a whole batch at once).
+    """
+    if any(seed < 0 for seed in seeds):
+        raise ValueError("seeds must be non-negative")
+    cells, draws = start_draws(np.asarray(seeds, np.uint64), geometry.start_cells.size)
+    row, col = np.divmod(geometry.start_cells[cells], width)
+    out = np.empty((len(seeds), 3), np.float64)
+    out[:, 0] = col + draws[:, 0]
+    out[:, 1] = row + draws[:, 1]
+    out[:, 2] = -math.pi + (math.pi - -math.pi) * draws[:, 2]
+    return out
+
+
 def start_pose(geometry: RoomGeometry, width: int, seed: int) -> StartPose:
     """Uniformly random pose in the pose region (a region cell, a point in it, a heading)."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))
-    cell = int(geometry.start_cells[rng.integers(geometry.start_cells.size)])
-    row, col = divmod(cell, width)
-    fx, fy = rng.random(2)
-    return StartPose(
-        x=col + float(fx), y=row + float(fy), heading=float(rng.uniform(-math.pi, math.pi))
-    )
+    x, y, heading = start_poses(geometry, width, [seed])[0]
+    return StartPose(x=float(x), y=float(y), heading=float(heading))
 
 
 @dataclass(frozen=True)
@@ -235,14 +251,10 @@ def simulate_batch(
     width = room.shape[1]
     table = machines if isinstance(machines, MachineTable) else MachineTable.of(machines)
     n = len(tasks)
-    starts = np.empty((n, 3), np.float64)
-    rng_seeds = np.empty(n, np.uint64)
-    task_machine = np.empty(n, np.int64)
-    for i, (j, seed) in enumerate(tasks):
-        p = start_pose(g, width, seed)
-        starts[i] = p.x, p.y, p.heading
-        rng_seeds[i] = splitmix64(seed)
-        task_machine[i] = j
+    seeds = [seed for _, seed in tasks]
+    starts = start_poses(g, width, seeds)
+    rng_seeds = np.array([splitmix64(seed) for seed in seeds], np.uint64)
+    task_machine = np.array([j for j, _ in tasks], np.int64)
     disk, edge_ptr, edge = footprint_offsets(g.radius2, width)
     cos_sin = _probe_cos_sin(s.bump_angles_deg)
     n_cov = np.zeros(n, np.int64)

@@ -141,3 +141,27 @@ def test_batch_entry_point_gives_each_run_exactly(machines: list[Machine]) -> No
         tasks = [(j, 100 * i + 7 * j + k) for j in range(len(compiled)) for k in range(2)]
         one_by_one = [simulate(room, compiled[j], seed, short).coverage for j, seed in tasks]
         assert simulate_batch(room, compiled, tasks, short).tolist() == one_by_one
+
+
+def test_start_poses_are_numpys_draws_bit_for_bit() -> None:
+    import math
+    import random
+
+    from simulator.run import start_pose
+
+    def numpy_pose(geometry: object, width: int, seed: int) -> tuple[float, float, float]:
+        cells = geometry.start_cells  # type: ignore[attr-defined]
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))
+        row, col = divmod(int(cells[rng.integers(cells.size)]), width)
+        fx, fy = rng.random(2)
+        return col + float(fx), row + float(fy), float(rng.uniform(-math.pi, math.pi))
+
+    pick = random.Random(3)
+    seeds = [0, 1, 2**32 - 1, 2**32, 2**63 - 1] + [pick.getrandbits(63) for _ in range(400)]
+    seeds += [pick.getrandbits(20) for _ in range(100)]
+    for room in rooms()[:3]:
+        g = room.geometry(S.radius2_cells)
+        width = room.shape[1]
+        for seed in seeds:
+            p = start_pose(g, width, seed)
+            assert (p.x, p.y, p.heading) == numpy_pose(g, width, seed)

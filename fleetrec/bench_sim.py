@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from simulator.machine import CompiledMachine, Machine, compile_machine
 from simulator.room import Room
@@ -136,7 +137,7 @@ _I64P = ctypes.POINTER(ctypes.c_int64)
 _F64P = ctypes.POINTER(ctypes.c_double)
 _U8P = ctypes.POINTER(ctypes.c_uint8)
 _I64, _F64 = ctypes.c_int64, ctypes.c_double
-_C_ARGS = [
+_C_ARGS: list[Any] = [
     _U8P, _I64, _I64P, _I64, _I64P, _I64P, _F64, _F64, _F64,
     _I64, _I64P, _F64P, _F64P, _I64, _I64P, _I64P, _I64P, _I64, _I64, _I64,
     _F64P, _F64P, _F64, _F64, _F64, _F64, _F64, _I64, ctypes.c_uint64,
@@ -172,7 +173,7 @@ class CRun:
         g, m = inp.geometry, inp.machine
         disk, edge_ptr, edge = footprint_offsets(g.radius2, inp.width)
         angles = inp.probe_angles
-        self._keep = [
+        self._keep: list[npt.NDArray[Any]] = [
             g.fits_flat, disk, edge_ptr, edge, m.kinds, m.p1, m.p2, m.timer_ticks, m.trans_ptr,
             m.trans_to, np.cos(angles), np.sin(angles),
         ]  # fmt: skip

@@ -21,6 +21,21 @@ def _sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cli(args: argparse.Namespace) -> int:
+    from fleetrec.bench_cli import bench_cli
+
+    out = bench_cli(repeats=args.repeats)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            f"--help {out['help_s']:.3f} s, slowest COMMAND --help "
+            f"{out['command_help_max_s']:.3f} s, simulate (one run, warm cache) "
+            f"{out['simulate_one_run_s']:.3f} s, load {out['load_average_1min']:.1f}"
+        )
+    return 0
+
+
 def _server(args: argparse.Namespace) -> int:
     from fleetrec.bench_server import bench_server
 
@@ -87,6 +102,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=_sim)
+    p = bs.add_parser("cli", help="start-up: --help of every command, one simulate run")
+    p.add_argument("--repeats", type=int, default=5, help="fresh processes per figure")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=_cli)
     p = bs.add_parser("server", help="a robot trial against a bare echo on uvicorn, side by side")
     p.add_argument("--seconds", type=float, default=5.0, help="load per configuration (default: 5)")
     p.add_argument("--workers", default="1,2", help="server processes to try (default: 1,2)")

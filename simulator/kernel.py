@@ -15,6 +15,11 @@ The model (the Python twin in ``reference.py`` is the same model written plainly
 - coverage stamps only the cells the disk gains when the centre cell moves by one (precomputed
   flat offsets per unit move), the whole disk on a longer jump.
 
+Speed (``fleetrec bench sim`` has the figures, beside a C kernel of the same model): the heading's
+sine and cosine are carried from tick to tick (a tick that does not turn costs no trigonometry);
+the grid lookups index with unsigned integers (no negative-index fix-up on the hot path: every
+index is a cell of the grid by construction); ``run_batch`` runs many runs per call.
+
 The random numbers are xorshift64*, seeded through splitmix64, so the twin reproduces them exactly.
 """
 
@@ -159,20 +164,20 @@ def run_kernel(
         collided = False
         if ncell == cell:
             x, y = nx, ny
-        elif fits[ncell] != 0:
+        elif fits[np.uint64(ncell)] != 0:
             dx, dy = ncx - cx, ncy - cy
             x, y = nx, ny
             cx, cy, cell = ncx, ncy, ncell
             if -1 <= dx <= 1 and -1 <= dy <= 1:
                 m = (dy + 1) * 3 + (dx + 1)
                 for k in range(edge_ptr[m], edge_ptr[m + 1]):
-                    c = cell + edge[k]
+                    c = np.uint64(cell + edge[k])
                     if covered[c] == 0:
                         covered[c] = 1
                         n_cov += 1
             else:
                 for k in range(disk.shape[0]):
-                    c = cell + disk[k]
+                    c = np.uint64(cell + disk[k])
                     if covered[c] == 0:
                         covered[c] = 1
                         n_cov += 1
@@ -196,7 +201,7 @@ def run_kernel(
             dsin = sh * probe_cos[b] + ch * probe_sin[b]
             px = int(x + probe_dist * dcos)
             py = int(y + probe_dist * dsin)
-            if fits[py * width + px] == 0:
+            if fits[np.uint64(py * width + px)] == 0:
                 event_counts[1 + b] += 1
                 e = base + 1 + b
                 for k in range(trans_ptr[e], trans_ptr[e + 1]):

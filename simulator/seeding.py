@@ -62,7 +62,7 @@ def _next64(st: npt.NDArray[np.uint64]) -> np.uint64:
     _step(st)
     x = st[0] ^ st[1]
     rot = st[0] >> _U(58)
-    return (x >> rot) | (x << ((_U(64) - rot) & _U(63)))
+    return _U((x >> rot) | (x << ((_U(64) - rot) & _U(63))))
 
 
 @njit(cache=True, inline="always")
@@ -70,7 +70,7 @@ def _next32(st: npt.NDArray[np.uint64], buf: npt.NDArray[np.uint64]) -> np.uint6
     """PCG64's 32-bit draw: the low half of a 64-bit draw, then its high half."""
     if buf[0] != 0:
         buf[0] = 0
-        return buf[1]
+        return _U(buf[1])
     n = _next64(st)
     buf[0] = 1
     buf[1] = n >> _U(32)

@@ -208,6 +208,11 @@ def _scaling_jobs(room: Room, n_jobs: int, runs: int) -> list[Any]:
     return [RunsJob(b, "bank", b, ((b, data),), docs, runs, BENCH_SETTINGS) for b in range(n_jobs)]
 
 
+def _pid_after(delay_s: float) -> int:
+    time.sleep(delay_s)
+    return os.getpid()
+
+
 def scaling(room: Room, cores: int, parallel_runs: int) -> dict[str, Any]:
     """The build's ``runs_task`` batches: inline on one core, then on the build's pool."""
     from fleetrec.build.executor import InlineExecutor, PoolExecutor
@@ -223,7 +228,11 @@ def scaling(room: Room, cores: int, parallel_runs: int) -> dict[str, Any]:
     one = per_job * max(2, len(jobs) // cores) / (time.perf_counter() - t0)
     pool = PoolExecutor(cores)
     try:
-        list(pool.imap_unordered(runs_task, jobs[:cores]))  # every worker has the room's kernel
+        # every worker started (numba loaded by the pool's initializer) before the clock starts
+        for _ in range(20):
+            if len(set(pool.imap_unordered(_pid_after, [0.2] * cores))) == cores:
+                break
+        list(pool.imap_unordered(runs_task, jobs[:cores]))
         t0 = time.perf_counter()
         done = sum(r.coverage.size for r in pool.imap_unordered(runs_task, jobs))
         wall = time.perf_counter() - t0

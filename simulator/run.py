@@ -98,7 +98,8 @@ def start_poses(
 
     The draws are those of ``np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))``:
     ``integers(n)`` picks the region cell, ``random(2)`` the point in it, ``uniform(-pi, pi)``
-    the heading (computed bit for bit by ``seeding.start_draws``, for a whole batch at once).
+    the heading (computed bit for bit by ``seeding.start_draws``, for a whole batch at once):
+    the same poses as ``start_pose``.
     """
     if any(seed < 0 for seed in seeds):
         raise ValueError("seeds must be non-negative")
@@ -112,9 +113,18 @@ def start_poses(
 
 
 def start_pose(geometry: RoomGeometry, width: int, seed: int) -> StartPose:
-    """Uniformly random pose in the pose region (a region cell, a point in it, a heading)."""
-    x, y, heading = start_poses(geometry, width, [seed])[0]
-    return StartPose(x=float(x), y=float(y), heading=float(heading))
+    """Uniformly random pose in the pose region (a region cell, a point in it, a heading).
+
+    One run's draws in numpy; ``start_poses`` makes the same draws for a batch in numba (loading
+    a second compiled function from numba's cache would cost a single run more than it saves).
+    """
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))
+    cell = int(geometry.start_cells[rng.integers(geometry.start_cells.size)])
+    row, col = divmod(cell, width)
+    fx, fy = rng.random(2)
+    return StartPose(
+        x=col + float(fx), y=row + float(fy), heading=float(rng.uniform(-math.pi, math.pi))
+    )
 
 
 @dataclass(frozen=True)

@@ -144,17 +144,9 @@ def test_batch_entry_point_gives_each_run_exactly(machines: list[Machine]) -> No
 
 
 def test_start_poses_are_numpys_draws_bit_for_bit() -> None:
-    import math
     import random
 
-    from simulator.run import start_pose
-
-    def numpy_pose(geometry: object, width: int, seed: int) -> tuple[float, float, float]:
-        cells = geometry.start_cells  # type: ignore[attr-defined]
-        rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))
-        row, col = divmod(int(cells[rng.integers(cells.size)]), width)
-        fx, fy = rng.random(2)
-        return col + float(fx), row + float(fy), float(rng.uniform(-math.pi, math.pi))
+    from simulator.run import start_pose, start_poses
 
     pick = random.Random(3)
     seeds = [0, 1, 2**32 - 1, 2**32, 2**63 - 1] + [pick.getrandbits(63) for _ in range(400)]
@@ -162,6 +154,7 @@ def test_start_poses_are_numpys_draws_bit_for_bit() -> None:
     for room in rooms()[:3]:
         g = room.geometry(S.radius2_cells)
         width = room.shape[1]
-        for seed in seeds:
+        batch = start_poses(g, width, seeds)
+        for seed, (x, y, heading) in zip(seeds, batch, strict=True):
             p = start_pose(g, width, seed)
-            assert (p.x, p.y, p.heading) == numpy_pose(g, width, seed)
+            assert (p.x, p.y, p.heading) == (x, y, heading)

@@ -29,6 +29,7 @@ USER_ERRORS = (
     ("sqlalchemy.exc", "OperationalError"),
     ("fleetrec.experiment.data", "ExperimentDataError"),
     ("robot_client.api", "ApiError"),
+    ("server.recommend.config", "ConfigError"),
 )
 """Errors that are the user's (printed as one line): (module, class). Only the modules a command
 has imported are looked at (an error of a module never imported cannot have been raised), so the

@@ -15,6 +15,11 @@ The model (the Python twin in ``reference.py`` is the same model written plainly
 - coverage stamps only the cells the disk gains when the centre cell moves by one (precomputed
   flat offsets per unit move), the whole disk on a longer jump.
 
+Speed (``fleetrec bench sim`` has the figures, beside a C kernel of the same model): the heading's
+sine and cosine are carried from tick to tick (a tick that does not turn costs no trigonometry);
+the grid lookups index with unsigned integers (no negative-index fix-up on the hot path: every
+index is a cell of the grid by construction); ``run_batch`` runs many runs per call.
+
 The random numbers are xorshift64*, seeded through splitmix64, so the twin reproduces them exactly.
 """
 
@@ -109,6 +114,7 @@ def run_kernel(
     in_state = 0
     n_trans = 0
     two_pi = 2.0 * math.pi
+    ch, sh = math.cos(th), math.sin(th)
     for tick in range(n_ticks):
         if record:
             traj[tick, 0] = tick * dt
@@ -127,38 +133,51 @@ def run_kernel(
                 w = w_max
             elif w < -w_max:
                 w = -w_max
-        th1 = th + w * dt
-        if abs(w) > 1e-12:
-            r = v / w
-            nx = x + r * (math.sin(th1) - math.sin(th))
-            ny = y - r * (math.cos(th1) - math.cos(th))
+        # The sine and cosine of the heading are carried from tick to tick: a tick that does not
+        # turn costs no trigonometry, and one that turns costs one sin and one cos (the same
+        # values, bit for bit, as computing them afresh: the twin does).
+        if w != 0.0:
+            th1 = th + w * dt
+            s1 = math.sin(th1)
+            c1 = math.cos(th1)
+            if abs(w) > 1e-12:
+                r = v / w
+                nx = x + r * (s1 - sh)
+                ny = y - r * (c1 - ch)
+            else:
+                nx = x + v * dt * ch
+                ny = y + v * dt * sh
+            if th1 > math.pi:
+                th1 -= two_pi
+                s1 = math.sin(th1)
+                c1 = math.cos(th1)
+            elif th1 <= -math.pi:
+                th1 += two_pi
+                s1 = math.sin(th1)
+                c1 = math.cos(th1)
+            th, sh, ch = th1, s1, c1
         else:
-            nx = x + v * dt * math.cos(th)
-            ny = y + v * dt * math.sin(th)
-        if th1 > math.pi:
-            th1 -= two_pi
-        elif th1 <= -math.pi:
-            th1 += two_pi
-        th = th1
+            nx = x + v * dt * ch
+            ny = y + v * dt * sh
         ncx, ncy = int(nx), int(ny)
         ncell = ncy * width + ncx
         collided = False
         if ncell == cell:
             x, y = nx, ny
-        elif fits[ncell] != 0:
+        elif fits[np.uint64(ncell)] != 0:
             dx, dy = ncx - cx, ncy - cy
             x, y = nx, ny
             cx, cy, cell = ncx, ncy, ncell
             if -1 <= dx <= 1 and -1 <= dy <= 1:
                 m = (dy + 1) * 3 + (dx + 1)
                 for k in range(edge_ptr[m], edge_ptr[m + 1]):
-                    c = cell + edge[k]
+                    c = np.uint64(cell + edge[k])
                     if covered[c] == 0:
                         covered[c] = 1
                         n_cov += 1
             else:
                 for k in range(disk.shape[0]):
-                    c = cell + disk[k]
+                    c = np.uint64(cell + disk[k])
                     if covered[c] == 0:
                         covered[c] = 1
                         n_cov += 1
@@ -177,22 +196,20 @@ def run_kernel(
                     mark[t] = stamp
                     cand[n_cand] = t
                     n_cand += 1
-        if n_bumps > 0:
-            ch, sh = math.cos(th), math.sin(th)
-            for b in range(n_bumps):
-                dcos = ch * probe_cos[b] - sh * probe_sin[b]
-                dsin = sh * probe_cos[b] + ch * probe_sin[b]
-                px = int(x + probe_dist * dcos)
-                py = int(y + probe_dist * dsin)
-                if fits[py * width + px] == 0:
-                    event_counts[1 + b] += 1
-                    e = base + 1 + b
-                    for k in range(trans_ptr[e], trans_ptr[e + 1]):
-                        t = trans_to[k]
-                        if mark[t] != stamp:
-                            mark[t] = stamp
-                            cand[n_cand] = t
-                            n_cand += 1
+        for b in range(n_bumps):
+            dcos = ch * probe_cos[b] - sh * probe_sin[b]
+            dsin = sh * probe_cos[b] + ch * probe_sin[b]
+            px = int(x + probe_dist * dcos)
+            py = int(y + probe_dist * dsin)
+            if fits[np.uint64(py * width + px)] == 0:
+                event_counts[1 + b] += 1
+                e = base + 1 + b
+                for k in range(trans_ptr[e], trans_ptr[e + 1]):
+                    t = trans_to[k]
+                    if mark[t] != stamp:
+                        mark[t] = stamp
+                        cand[n_cand] = t
+                        n_cand += 1
         for j in range(n_timers):
             if in_state >= timer_ticks[j]:
                 event_counts[1 + n_bumps + j] += 1
@@ -217,3 +234,66 @@ def run_kernel(
         traj[n_ticks, 3] = th
         traj[n_ticks, 4] = s
     return n_cov, n_trans
+
+
+@njit(cache=True)
+def run_batch(
+    fits: npt.NDArray[np.uint8],
+    width: int,
+    disk: npt.NDArray[np.int64],
+    edge_ptr: npt.NDArray[np.int64],
+    edge: npt.NDArray[np.int64],
+    starts: npt.NDArray[np.float64],
+    rng_seeds: npt.NDArray[np.uint64],
+    task_machine: npt.NDArray[np.int64],
+    state_ptr: npt.NDArray[np.int64],
+    kinds: npt.NDArray[np.int64],
+    p1: npt.NDArray[np.float64],
+    p2: npt.NDArray[np.float64],
+    timer_ptr: npt.NDArray[np.int64],
+    timer_ticks: npt.NDArray[np.int64],
+    ptr_ptr: npt.NDArray[np.int64],
+    trans_ptr: npt.NDArray[np.int64],
+    to_ptr: npt.NDArray[np.int64],
+    trans_to: npt.NDArray[np.int64],
+    n_events: npt.NDArray[np.int64],
+    initial: npt.NDArray[np.int64],
+    probe_cos: npt.NDArray[np.float64],
+    probe_sin: npt.NDArray[np.float64],
+    probe_dist: float,
+    v_max: float,
+    w_max: float,
+    spiral_speed: float,
+    dt: float,
+    n_ticks: int,
+    covered: npt.NDArray[np.uint8],
+    n_cov_out: npt.NDArray[np.int64],
+) -> None:
+    """Many runs in one call, in one room: run i is machine ``task_machine[i]`` from
+    ``starts[i]`` = (x, y, heading) with xorshift64* state ``rng_seeds[i]``; its covered cells go
+    to ``n_cov_out[i]``. The machines are laid end to end: machine j's states are
+    ``state_ptr[j]:state_ptr[j+1]`` of ``kinds``/``p1``/``p2``, its timers
+    ``timer_ptr[j]:timer_ptr[j+1]``, its CSR ``trans_ptr[ptr_ptr[j]:ptr_ptr[j+1]]`` (pointing into
+    its own ``trans_to[to_ptr[j]:to_ptr[j+1]]``). Each run is ``run_kernel`` exactly; the batch
+    only saves the per-call dispatch and the allocations of many short runs.
+    """
+    max_events = 0
+    for j in range(n_events.shape[0]):
+        max_events = max(max_events, n_events[j])
+    events = np.zeros(max_events, np.int64)
+    rng = np.zeros(1, np.uint64)
+    traj = np.zeros((0, 5), np.float64)
+    for i in range(starts.shape[0]):
+        j = task_machine[i]
+        covered[:] = 0
+        events[:] = 0
+        rng[0] = rng_seeds[i]
+        n_cov, _ = run_kernel(
+            fits, width, disk, edge_ptr, edge, starts[i, 0], starts[i, 1], starts[i, 2],
+            kinds[state_ptr[j] : state_ptr[j + 1]], p1[state_ptr[j] : state_ptr[j + 1]],
+            p2[state_ptr[j] : state_ptr[j + 1]], timer_ticks[timer_ptr[j] : timer_ptr[j + 1]],
+            trans_ptr[ptr_ptr[j] : ptr_ptr[j + 1]], trans_to[to_ptr[j] : to_ptr[j + 1]],
+            n_events[j], initial[j], probe_cos, probe_sin, probe_dist, v_max, w_max,
+            spiral_speed, dt, n_ticks, rng, covered, events[: n_events[j]], traj,
+        )  # fmt: skip
+        n_cov_out[i] = n_cov

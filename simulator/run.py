@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from simulator.footprint import footprint_offsets
-from simulator.kernel import run_kernel, splitmix64
+from simulator.kernel import run_batch, run_kernel, splitmix64
 from simulator.machine import CompiledMachine, Machine, compile_machine
 from simulator.room import Room, RoomGeometry
+from simulator.seeding import start_draws
 from simulator.settings import SimSettings
 
 DEFAULT_SETTINGS = SimSettings()
@@ -89,8 +91,33 @@ class RunResult:
         }
 
 
+def start_poses(
+    geometry: RoomGeometry, width: int, seeds: Sequence[int]
+) -> npt.NDArray[np.float64]:
+    """(x, y, heading) of each seed's start: a uniformly random pose in the pose region.
+
+    The draws are those of ``np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))``:
+    ``integers(n)`` picks the region cell, ``random(2)`` the point in it, ``uniform(-pi, pi)``
+    the heading (computed bit for bit by ``seeding.start_draws``, for a whole batch at once):
+    the same poses as ``start_pose``.
+    """
+    if any(seed < 0 for seed in seeds):
+        raise ValueError("seeds must be non-negative")
+    cells, draws = start_draws(np.asarray(seeds, np.uint64), geometry.start_cells.size)
+    row, col = np.divmod(geometry.start_cells[cells], width)
+    out = np.empty((len(seeds), 3), np.float64)
+    out[:, 0] = col + draws[:, 0]
+    out[:, 1] = row + draws[:, 1]
+    out[:, 2] = -math.pi + (math.pi - -math.pi) * draws[:, 2]
+    return out
+
+
 def start_pose(geometry: RoomGeometry, width: int, seed: int) -> StartPose:
-    """Uniformly random pose in the pose region (a region cell, a point in it, a heading)."""
+    """Uniformly random pose in the pose region (a region cell, a point in it, a heading).
+
+    One run's draws in numpy; ``start_poses`` makes the same draws for a batch in numba (loading
+    a second compiled function from numba's cache would cost a single run more than it saves).
+    """
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))
     cell = int(geometry.start_cells[rng.integers(geometry.start_cells.size)])
     row, col = divmod(cell, width)
@@ -172,6 +199,93 @@ def numba_kernel(
         np.array([inp.rng_seed], np.uint64), covered, events, traj,
     )  # fmt: skip
     return covered, events, int(n_cov), int(n_trans), traj
+
+
+@dataclass(frozen=True)
+class MachineTable:
+    """Compiled machines laid end to end, for ``run_batch`` (see its docstring)."""
+
+    state_ptr: npt.NDArray[np.int64]
+    kinds: npt.NDArray[np.int64]
+    p1: npt.NDArray[np.float64]
+    p2: npt.NDArray[np.float64]
+    timer_ptr: npt.NDArray[np.int64]
+    timer_ticks: npt.NDArray[np.int64]
+    ptr_ptr: npt.NDArray[np.int64]
+    trans_ptr: npt.NDArray[np.int64]
+    to_ptr: npt.NDArray[np.int64]
+    trans_to: npt.NDArray[np.int64]
+    n_events: npt.NDArray[np.int64]
+    initial: npt.NDArray[np.int64]
+
+    @classmethod
+    def of(cls, machines: Sequence[CompiledMachine]) -> MachineTable:
+        """The table of ``machines``, in their order."""
+
+        def ptr(sizes: list[int]) -> npt.NDArray[np.int64]:
+            return np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).astype(np.int64)
+
+        def cat(arrays: list[npt.NDArray[Any]], dtype: type) -> npt.NDArray[Any]:
+            return np.ascontiguousarray(np.concatenate(arrays) if arrays else [], dtype=dtype)
+
+        ms = list(machines)
+        return cls(
+            state_ptr=ptr([m.kinds.size for m in ms]),
+            kinds=cat([m.kinds for m in ms], np.int64),
+            p1=cat([m.p1 for m in ms], np.float64),
+            p2=cat([m.p2 for m in ms], np.float64),
+            timer_ptr=ptr([m.timer_ticks.size for m in ms]),
+            timer_ticks=cat([m.timer_ticks for m in ms], np.int64),
+            ptr_ptr=ptr([m.trans_ptr.size for m in ms]),
+            trans_ptr=cat([m.trans_ptr for m in ms], np.int64),
+            to_ptr=ptr([m.trans_to.size for m in ms]),
+            trans_to=cat([m.trans_to for m in ms], np.int64),
+            n_events=np.array([m.n_events for m in ms], np.int64),
+            initial=np.array([m.initial for m in ms], np.int64),
+        )
+
+
+def simulate_batch(
+    room: Room,
+    machines: Sequence[CompiledMachine] | MachineTable,
+    tasks: Sequence[tuple[int, int]],
+    settings: SimSettings = DEFAULT_SETTINGS,
+) -> npt.NDArray[np.float64]:
+    """Coverage of many runs in one room, in one kernel call: task (j, seed) runs machine j.
+
+    Each run is exactly ``simulate(room, machines[j], seed, settings).coverage``; the batch saves
+    the per-run set-up, dispatch and allocation that dominate short runs.
+    """
+    s = settings
+    g = room.geometry(s.radius2_cells)
+    width = room.shape[1]
+    table = machines if isinstance(machines, MachineTable) else MachineTable.of(machines)
+    n = len(tasks)
+    seeds = [seed for _, seed in tasks]
+    starts = start_poses(g, width, seeds)
+    rng_seeds = np.array([splitmix64(seed) for seed in seeds], np.uint64)
+    task_machine = np.array([j for j, _ in tasks], np.int64)
+    disk, edge_ptr, edge = footprint_offsets(g.radius2, width)
+    cos_sin = _probe_cos_sin(s.bump_angles_deg)
+    n_cov = np.zeros(n, np.int64)
+    t = table
+    run_batch(
+        g.fits_flat, width, disk, edge_ptr, edge, starts, rng_seeds, task_machine,
+        t.state_ptr, t.kinds, t.p1, t.p2, t.timer_ptr, t.timer_ticks, t.ptr_ptr, t.trans_ptr,
+        t.to_ptr, t.trans_to, t.n_events, t.initial, cos_sin[0], cos_sin[1],
+        s.bump_distance_radii * s.radius_cells, s.max_speed_m_s / s.cell_m, s.max_turn_rad_s,
+        s.spiral_speed, s.tick_s, s.n_ticks, np.zeros(g.fits_flat.size, np.uint8), n_cov,
+    )  # fmt: skip
+    result: npt.NDArray[np.float64] = n_cov / g.floor_cells
+    return result
+
+
+@lru_cache(maxsize=16)
+def _probe_cos_sin(
+    angles_deg: tuple[float, ...],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    a = np.radians(np.array(angles_deg, np.float64))
+    return np.cos(a), np.sin(a)
 
 
 def simulate(

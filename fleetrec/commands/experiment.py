@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any
 
 from fleetrec.options import add_recommender_options, environment_settings, recommender_from
-from server.db.engine import create_db_engine
 
 
 def table_markdown(result: dict[str, Any]) -> str:
@@ -37,6 +36,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from fleetrec.build.executor import make_executor
     from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
     from fleetrec.experiment.plot import plot_regret, plot_tuning
+    from server.db.engine import create_db_engine
 
     settings = environment_settings()
     opts = EvaluateOptions(
@@ -69,6 +69,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _fleet_learning(args: argparse.Namespace) -> int:
     from fleetrec.experiment.data import load_experiment_data
     from fleetrec.experiment.fleet_learning import fleet_learning
+    from server.db.engine import create_db_engine
 
     settings = environment_settings()
     config = recommender_from(args, settings.recommender)
@@ -95,7 +96,7 @@ def _fleet_learning(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``evaluate`` and ``fleet-learning``."""
-    from fleetrec.experiment.evaluate import DEFAULT_STRATEGIES
+    from fleetrec.experiment import DEFAULT_STRATEGIES
 
     p = sub.add_parser(
         "evaluate", help="run the strategies on the test rooms: regret curves, Table I"

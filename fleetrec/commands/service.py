@@ -11,17 +11,19 @@ from fleetrec.options import (
     library_size,
     recommender_from,
 )
-from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
-from server.settings import Settings
 
 
 def _url(args: argparse.Namespace) -> str:
+    from server.settings import Settings
+
     return str(args.db or Settings().database_url)
 
 
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
+
+    from server.db.engine import create_db_engine
+    from server.db.migrate import upgrade
 
     settings = environment_settings()  # bad FLEETREC_* values stop here, before any write
     config = recommender_from(args, settings.recommender)
@@ -47,6 +49,8 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 def _tokens_create(args: argparse.Namespace) -> int:
+    from server.db.engine import create_db_engine
+    from server.db.migrate import upgrade
     from server.services.tokens import create_token
 
     engine = create_db_engine(_url(args))

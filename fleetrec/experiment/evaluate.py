@@ -17,7 +17,6 @@ from fleetrec.experiment.trials import Outcomes, StrategySpec, TrialsJob, Trials
 from fleetrec.experiment.tune import C_GRID, K_GRID, knn_curve, tune, validation_set
 from server.recommend.config import RecommenderConfig
 
-DEFAULT_STRATEGIES = "random,ucb,recommender,neo,thompson,latent,gaussian,mixture"
 ROOMS_PER_BATCH = 10
 
 

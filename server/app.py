@@ -7,30 +7,44 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
 
-from fastapi import FastAPI, Response
-from sqlalchemy import text
+import anyio
+from fastapi import APIRouter, FastAPI, Response
+from sqlalchemy import Engine, text
 from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.pool import NullPool
 
+from server.bodies import JSONRoute
 from server.db.engine import create_db_engine
 from server.deps import AppState, Caller, State, TokenCache
 from server.errors import install_error_handlers
 from server.library import LibraryCache
 from server.metrics import Metrics, install_metrics
+from server.openapi import AUTH_ERRORS, SERVICE_ERRORS, install_openapi
 from server.routes import operators, robots
 from server.services.decisions import warm_up
 from server.settings import Settings
 
 
-def _pool_for(url: str) -> dict[str, Any]:
+def _pool_for(url: str, lock_timeout_s: float) -> dict[str, Any]:
     """SQLite: one connection per process (more would only queue on its one write lock).
 
     PostgreSQL: no ping before each checkout (a round trip per request); a connection that broke
     (a database restart) fails its request with a 503, which robots retry, and is replaced.
+    Waiting for a connection, or for SQLite's lock, ends after ``lock_timeout_s`` (503).
     """
     if url.startswith("sqlite"):
-        return {"pool_size": 1, "max_overflow": 0, "pool_timeout": 60}
-    return {"pool_size": 10, "max_overflow": 20, "pool_pre_ping": False}
+        return {"pool_size": 1, "max_overflow": 0, "pool_timeout": lock_timeout_s,
+                "sqlite_busy_timeout_s": lock_timeout_s}  # fmt: skip
+    return {"pool_size": 10, "max_overflow": 20, "pool_pre_ping": False,
+            "pool_timeout": lock_timeout_s}  # fmt: skip
+
+
+def _reader_for(url: str, lock_timeout_s: float, engine: Engine) -> Engine:
+    """SQLite: a pool of readers of its own (WAL readers never wait for the writer)."""
+    if not url.startswith("sqlite"):
+        return engine
+    return create_db_engine(url, pool_size=4, max_overflow=4, pool_timeout=lock_timeout_s,
+                            sqlite_busy_timeout_s=lock_timeout_s)  # fmt: skip
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -40,17 +54,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        engine = create_db_engine(cfg.database_url, **_pool_for(cfg.database_url))
+        pool = _pool_for(cfg.database_url, cfg.lock_timeout_s)
+        engine = create_db_engine(cfg.database_url, **pool)
+        reader = _reader_for(cfg.database_url, cfg.lock_timeout_s, engine)
         loader = create_db_engine(cfg.database_url, poolclass=NullPool)  # R's reloads, apart
         tokens = TokenCache(cfg.token_cache_s)
         library = LibraryCache(loader, cfg)
-        app.state.fleetrec = AppState(cfg, engine, library, metrics, tokens)
+        writes = anyio.CapacityLimiter(pool["pool_size"] + pool["max_overflow"])
+        app.state.fleetrec = AppState(cfg, engine, library, metrics, tokens, reader, writes)
         with contextlib.suppress(SQLAlchemyError):  # a database not built yet: on first use
             warm_up(library.get(), cfg)  # R and the kNN's kernels, before the first request
         try:
             yield
         finally:
             engine.dispose()
+            reader.dispose()
             loader.dispose()
 
     app = FastAPI(
@@ -58,23 +76,37 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version="0.1.0",
         lifespan=lifespan,
         description="Which state machine should each robot of the fleet run next?",
+        max_body_size=cfg.max_body_bytes,
     )
     install_error_handlers(app)
     install_metrics(app, metrics)
     app.include_router(robots.router)
     app.include_router(operators.router)
 
-    @app.get("/health", tags=["service"])
-    def health(state: State) -> dict[str, str]:
-        """Alive, and the database answers."""
-        with state.engine.connect() as conn:
-            conn.execute(text("SELECT 1"))
+    service = APIRouter(tags=["service"], route_class=JSONRoute)
+
+    @service.get("/health", responses=SERVICE_ERRORS)
+    async def health(state: State) -> dict[str, str]:
+        """Alive, and the database answers (a read: it does not wait for SQLite's write lock)."""
+        await state.read(_ping, engine=state.reader)
         return {"status": "ok"}
 
-    @app.get("/metrics", tags=["service"], response_class=Response)
-    def get_metrics(state: State, caller: Caller) -> Response:
+    @service.get(
+        "/metrics",
+        response_class=Response,
+        responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}},
+                   **SERVICE_ERRORS, **AUTH_ERRORS},
+    )  # fmt: skip
+    async def get_metrics(state: State, caller: Caller) -> Response:
         """Prometheus text format: requests, latencies, decisions, reports."""
         caller.require_operator()
         return state.metrics.render()
 
+    app.include_router(service)
+    install_openapi(app)
     return app
+
+
+def _ping(engine: Engine) -> None:
+    with engine.connect() as conn:
+        conn.execute(text("SELECT 1"))

@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import functools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import Annotated, Any, TypeVar
 
-from fastapi import Depends, Header, Request
+import anyio
+from anyio.to_thread import run_sync
+from fastapi import Depends, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import Engine
 
+from server.errors import UnauthorizedError, UnavailableError
 from server.library import LibraryCache
 from server.metrics import Metrics
 from server.services.rooms import RoomNames
@@ -41,16 +47,44 @@ class TokenCache:
         self._seen[authorization] = (time.monotonic(), principal)
 
 
+T = TypeVar("T")
+
+
 @dataclass
 class AppState:
-    """Everything one app instance owns, built in its lifespan."""
+    """Everything one app instance owns, built in its lifespan.
+
+    ``engine`` writes (on SQLite one connection per process: more would only queue on its one
+    write lock); ``reader`` reads (on SQLite a pool of its own, so that reads and ``/health`` go
+    on while a write waits for the lock; on PostgreSQL the same engine). Database work runs on
+    worker threads, never on the event loop: ``write`` waits at most ``lock_timeout_s`` for a
+    turn (503 after that), ``read`` takes the thread pool's.
+    """
 
     settings: Settings
     engine: Engine
     library: LibraryCache
     metrics: Metrics
     tokens: TokenCache
+    reader: Engine
+    writes: anyio.CapacityLimiter
     names: RoomNames = field(default_factory=RoomNames)
+
+    async def write(self, fn: Callable[..., T], /, **kwargs: Any) -> T:
+        """``fn(**kwargs)`` on a worker thread, once one of the engine's connections is free."""
+        try:
+            with anyio.fail_after(self.settings.lock_timeout_s):
+                await self.writes.acquire()
+        except TimeoutError:
+            raise UnavailableError("the database is busy, retry") from None
+        try:
+            return await run_sync(functools.partial(fn, **kwargs))
+        finally:
+            self.writes.release()
+
+    async def read(self, fn: Callable[..., T], /, **kwargs: Any) -> T:
+        """``fn(**kwargs)`` on a worker thread."""
+        return await run_sync(functools.partial(fn, **kwargs))
 
 
 async def get_state(request: Request) -> AppState:
@@ -62,19 +96,29 @@ async def get_state(request: Request) -> AppState:
 State = Annotated[AppState, Depends(get_state)]
 
 
+BEARER = HTTPBearer(auto_error=False, description="a token of `fleetrec tokens create`")
+
+
+def _authenticate(engine: Engine, authorization: str) -> Principal:
+    with engine.connect() as conn:
+        return authenticate(conn=conn, authorization=authorization)
+
+
 async def get_principal(
-    state: State, authorization: Annotated[str | None, Header()] = None
+    state: State,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(BEARER)],
 ) -> Principal:
     """The caller, from its bearer token (401 without a valid one); known tokens are cached.
 
-    A coroutine, so that FastAPI does not send it to the thread pool: a hit costs a dict look-up
-    and a miss one indexed query, which may as well run on the event loop.
+    A hit costs a dict look-up on the event loop; a miss one indexed query, on a worker thread.
     """
+    if credentials is None:
+        raise UnauthorizedError("a bearer token is required")
+    authorization = f"Bearer {credentials.credentials}"
     hit = state.tokens.get(authorization)
     if hit is not None:
         return hit
-    with state.engine.connect() as conn:
-        principal = authenticate(conn=conn, authorization=authorization)
+    principal = await state.read(_authenticate, engine=state.reader, authorization=authorization)
     state.tokens.put(authorization, principal)
     return principal
 

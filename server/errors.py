@@ -1,17 +1,30 @@
 """Domain errors with a code and a status, and the one handler that renders them.
 
-Every error a client sees has one shape, ``{"detail": "...", "code": "..."}``.
+Every error a client sees has one shape, ``{"detail": "...", "code": "..."}``: domain errors,
+validation errors, HTTP errors (404, 405 with ``Allow``, 413), an unavailable database (503 with
+``Retry-After``) and, from ``UnexpectedErrorMiddleware``, any unexpected exception (500, logged
+with its traceback; the connection stays usable).
 """
 
 from __future__ import annotations
 
+import logging
 from typing import ClassVar
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import TimeoutError as PoolTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+log = logging.getLogger("fleetrec.server")
+
+HTTP_CODES = {400: "bad_request", 401: "unauthorized", 404: "not_found",
+              405: "method_not_allowed", 413: "too_large"}  # fmt: skip
+"""Codes of the HTTP errors the framework raises."""
 
 
 class DomainError(Exception):
@@ -55,9 +68,33 @@ class InvalidError(DomainError):
     status, code = 422, "invalid"
 
 
-def _body(detail: str, code: str, status: int) -> JSONResponse:
-    headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
-    return JSONResponse({"detail": detail, "code": code}, status_code=status, headers=headers)
+class UnavailableError(DomainError):
+    """The database cannot serve this now (busy, down or restarting): retry."""
+
+    status, code = 503, "unavailable"
+
+
+def error_response(
+    detail: str, code: str, status: int, headers: dict[str, str] | None = None
+) -> JSONResponse:
+    """The one error shape (a detail that quotes a lone surrogate is escaped, to stay UTF-8)."""
+    headers = dict(headers or {})
+    if status == 401:
+        headers["WWW-Authenticate"] = "Bearer"
+    if status == 503:
+        headers.setdefault("Retry-After", "1")
+    safe = detail.encode("utf-8", "backslashreplace").decode("utf-8")
+    return JSONResponse({"detail": safe, "code": code}, status_code=status, headers=headers)
+
+
+def _allowed(request: Request) -> str:
+    """Every method the path takes (Starlette names only those of the first route it tried)."""
+    methods: set[str] = set()
+    for route in request.app.router.routes:
+        match, _ = route.matches({**request.scope, "method": "\x00"})
+        if match == Match.PARTIAL:
+            methods |= set(getattr(route, "methods", None) or ())
+    return ", ".join(sorted(methods))
 
 
 def install_error_handlers(app: FastAPI) -> None:
@@ -65,7 +102,7 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(DomainError)
     async def _domain(_: Request, exc: DomainError) -> JSONResponse:
-        return _body(exc.detail, exc.code, exc.status)
+        return error_response(exc.detail, exc.code, exc.status)
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
@@ -73,22 +110,59 @@ def install_error_handlers(app: FastAPI) -> None:
         for err in exc.errors()[:5]:
             loc = ".".join(str(p) for p in err.get("loc", ()) if p != "body")
             parts.append(f"{loc}: {err.get('msg', 'invalid')}" if loc else str(err.get("msg")))
-        return _body("; ".join(parts) or "invalid request", "invalid", 422)
+        return error_response("; ".join(parts) or "invalid request", "invalid", 422)
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
-        code = {404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(
-            exc.status_code, "http_error"
-        )
-        return _body(str(exc.detail), code, exc.status_code)
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        headers = dict(exc.headers or {})
+        if exc.status_code == 405:
+            headers["Allow"] = _allowed(request) or headers.get("Allow", "")
+        code = HTTP_CODES.get(exc.status_code, "http_error")
+        return error_response(str(exc.detail), code, exc.status_code, headers)
 
     @app.exception_handler(OperationalError)
     async def _unavailable(_: Request, exc: OperationalError) -> JSONResponse:
         # the database is down, restarting or locked: the client retries (a report is idempotent,
         # so a retry of one that did reach the database stores nothing twice); a broken
         # connection is dropped from the pool, and the next request opens a new one
-        response = _body(
+        return error_response(
             f"the database is unavailable, retry: {type(exc.orig).__name__}", "unavailable", 503
         )
-        response.headers["Retry-After"] = "1"
-        return response
+
+    @app.exception_handler(PoolTimeoutError)
+    async def _busy(_: Request, exc: PoolTimeoutError) -> JSONResponse:
+        return error_response("the database is busy, retry", "unavailable", 503)
+
+    app.add_middleware(UnexpectedErrorMiddleware)
+
+
+class UnexpectedErrorMiddleware:
+    """Any exception no handler took: logged with its traceback, answered 500 in the error shape.
+
+    Unlike Starlette's outermost error middleware it does not re-raise once it has answered, so
+    the server keeps the connection open for the client's next request.
+    """
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = False
+
+        async def send_tracked(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_tracked)
+        except Exception:
+            if started:  # too late for an answer of our own
+                raise
+            log.exception("unexpected error in %s %s", scope.get("method"), scope.get("path"))
+            response = error_response("internal server error", "internal", 500)
+            await response(scope, receive, send)

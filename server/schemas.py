@@ -1,25 +1,54 @@
-"""Request and response bodies of the API (pydantic), apart from the tables."""
+"""Request and response bodies of the API (pydantic), apart from the tables.
+
+Every request model is strict: numbers must be JSON numbers (a string or a boolean is refused),
+and every string refuses control characters (NUL included) before anything reaches SQL. Room ids
+are one type, ``RoomId``, wherever they appear (body, path or query).
+"""
 
 from __future__ import annotations
 
-import math
-from typing import Any, Literal
+from dataclasses import fields
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    StringConstraints,
+    Tag,
+    create_model,
+    model_validator,
+)
+
+from server.recommend.strategies import STRATEGIES
 
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.:\-]{0,127}$"
+NO_CONTROL = r"^[^\x00-\x1f\x7f-\x9f]*$"
+"""No control character (C0, DEL, C1) anywhere in the string."""
 MAX_ID = 2**31 - 1
 """Ids are SQL integers: larger numbers name nothing."""
 
+RoomId = Annotated[
+    str, StringConstraints(pattern=ID_PATTERN, max_length=128), Field(examples=["kitchen-1"])
+]
+"""A room's id: 1 to 128 of letters, digits and ``_.:-``, starting with a letter or a digit."""
+Key = Annotated[str, StringConstraints(pattern=NO_CONTROL, min_length=1, max_length=64)]
+"""A decision or report id: 1 to 64 characters, no control character."""
+Label = Annotated[str, StringConstraints(pattern=NO_CONTROL, max_length=128)]
+Coverage = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+DbId = Annotated[int, Field(ge=1, le=MAX_ID)]
+Split = Literal["train", "test", "fleet"]
+
 
 class _In(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
 
 class RecommendRequest(_In):
     """A robot asks which machine to run next in its room."""
 
-    room_id: str = Field(pattern=ID_PATTERN)
+    room_id: RoomId
 
 
 class RecommendResponse(BaseModel):
@@ -37,18 +66,11 @@ class RecommendResponse(BaseModel):
 class ReportCreate(_In):
     """A run's coverage: for a decision, or for a machine the robot chose (with its report id)."""
 
-    coverage: float = Field(ge=0.0, le=1.0)
-    decision_id: str | None = Field(None, max_length=64)
-    room_id: str | None = Field(None, pattern=ID_PATTERN)
-    machine_id: int | None = Field(None, ge=1, le=2**31 - 1)
-    report_id: str | None = Field(None, min_length=1, max_length=64)
-
-    @field_validator("coverage")
-    @classmethod
-    def _finite(cls, v: float) -> float:
-        if not math.isfinite(v):
-            raise ValueError("coverage must be a finite number in [0, 1]")
-        return v
+    coverage: Coverage
+    decision_id: Key | None = None
+    room_id: RoomId | None = None
+    machine_id: DbId | None = None
+    report_id: Key | None = None
 
     @model_validator(mode="after")
     def _one_form(self) -> ReportCreate:
@@ -70,14 +92,6 @@ class TrialRead(BaseModel):
     coverage: float
     decision_id: str | None
     report_id: str | None
-
-
-class RoomCreate(_In):
-    """A new fleet room (its grid is not needed by the server)."""
-
-    room_id: str = Field(pattern=ID_PATTERN)
-    strategy: str | None = Field(None, max_length=32)
-    meta: dict[str, Any] = Field(default_factory=dict)
 
 
 class MachineStats(BaseModel):
@@ -103,13 +117,6 @@ class RoomRead(BaseModel):
     history: list[TrialRead] = Field(default_factory=list)
 
 
-class StrategyUpdate(_In):
-    """An operator sets a room's strategy."""
-
-    strategy: str = Field(max_length=32)
-    params: dict[str, float] = Field(default_factory=dict)
-
-
 class MachineRead(BaseModel):
     """A machine's summary (the document itself is ``GET /machines/{id}``)."""
 
@@ -122,16 +129,29 @@ class MachineRead(BaseModel):
 class MachineCreate(_In):
     """An operator uploads a state machine (SPEC's ``fleetrec.machine/1`` document)."""
 
-    name: str = Field(pattern=ID_PATTERN)
-    machine: dict[str, Any] = Field(description="the machine document, validated before storing")
+    name: RoomId
+    machine: dict[str, Any] = Field(
+        description="the machine document (``fleetrec.machine/1``), validated before storing"
+    )
 
 
-class TokenCreate(_In):
-    """An operator creates a token."""
+class RobotTokenCreate(_In):
+    """An operator creates a robot's token, bound to rooms (unknown rooms are registered)."""
 
-    role: Literal["robot", "operator"]
-    room_ids: list[str] = Field(default_factory=list, max_length=1000)
-    label: str | None = Field(None, max_length=128)
+    role: Literal["robot"]
+    room_ids: list[RoomId] = Field(min_length=1, max_length=1000)
+    label: Label | None = None
+
+
+class OperatorTokenCreate(_In):
+    """An operator creates another operator's token."""
+
+    role: Literal["operator"]
+    room_ids: list[RoomId] = Field(default_factory=list, max_length=0)
+    label: Label | None = None
+
+
+TokenCreate = Annotated[RobotTokenCreate | OperatorTokenCreate, Field(discriminator="role")]
 
 
 class TokenRead(BaseModel):
@@ -155,3 +175,107 @@ class ErrorBody(BaseModel):
 
     detail: str
     code: str
+
+
+# -- strategies and their parameters ---------------------------------------------------------------
+
+PARAM_FIELDS: dict[str, Any] = {
+    "c": Field(None, ge=0.0, description="exploration scale c of the bonus"),
+    "noise_floor": Field(None, gt=0.0, description="floor under the variance of one run"),
+    "rating_noise_var": Field(None, ge=0.0, description="variance of one rating in R"),
+    "bandwidth": Field(None, ge=0.0, description="the kernel's share of Sigma"),
+    "weight": Field(None, ge=0.0, le=1.0, description="the Gaussian posterior's share"),
+}
+"""The constraints of every strategy parameter, by name (the strategies' ``check`` methods)."""
+
+
+def _camel(name: str) -> str:
+    return "".join(p.capitalize() for p in name.split("_"))
+
+
+def _params_model(name: str) -> type[BaseModel]:
+    own = [f.name for f in fields(STRATEGIES[name].params_type)]
+    spec: dict[str, Any] = {
+        n: (Annotated[float | None, Field(allow_inf_nan=False)], PARAM_FIELDS[n]) for n in own
+    }
+    return create_model(f"{_camel(name)}Params", __base__=_In, **spec)
+
+
+PARAMS: dict[str, type[BaseModel]] = {name: _params_model(name) for name in STRATEGIES}
+"""The parameters a strategy takes, as request models (unset fields keep their defaults)."""
+
+
+def params_of(model: BaseModel) -> dict[str, float]:
+    """The parameters that were given."""
+    return {k: float(v) for k, v in model.model_dump(exclude_none=True).items()}
+
+
+def _variants(kind: str, extra: dict[str, Any], params_at: str) -> list[Any]:
+    out = []
+    for name in STRATEGIES:
+        spec: dict[str, Any] = {"params": (PARAMS[name], Field(default_factory=PARAMS[name]))}
+        if params_at == "meta":
+            meta: type[BaseModel] = create_model(
+                f"{_camel(name)}RoomMeta", __base__=_In, strategy_params=spec["params"]
+            )
+            spec = {"meta": (meta, Field(default_factory=meta))}
+        fields_: dict[str, Any] = {**extra, "strategy": (Literal[name], ...), **spec}
+        model: type[BaseModel] = create_model(f"{_camel(name)}{kind}", __base__=_In, **fields_)
+        out.append(Annotated[model, Tag(name)])
+    return out
+
+
+class EmptyMeta(_In):
+    """A room's meta without a strategy of its own: no strategy parameters either."""
+
+
+class DefaultRoomCreate(_In):
+    """A new fleet room on the server's default strategy."""
+
+    room_id: RoomId
+    strategy: None = None
+    meta: EmptyMeta = Field(default_factory=EmptyMeta)
+
+
+def _room_tag(v: Any) -> str | None:
+    if isinstance(v, dict):
+        s = v.get("strategy")
+        return "default" if s is None else s if isinstance(s, str) else None
+    return getattr(v, "strategy", None) or "default"
+
+
+if TYPE_CHECKING:  # what the routes see of the unions below
+
+    class StrategyUpdate(_In):
+        """``PUT /rooms/{id}/strategy``."""
+
+        strategy: str
+        params: BaseModel
+
+    class _Meta(_In):
+        strategy_params: BaseModel
+
+    class RoomCreate(_In):
+        """``POST /rooms``."""
+
+        room_id: str
+        strategy: str | None
+        meta: _Meta
+
+else:
+    StrategyUpdate = Annotated[
+        Union[tuple(_variants("StrategyUpdate", {}, "params"))],  # noqa: UP007
+        Field(discriminator="strategy"),
+    ]
+    """``PUT /rooms/{id}/strategy``: ``{"strategy": NAME, "params": {...}}``, NAME's params."""
+
+    RoomCreate = Annotated[
+        Union[
+            (
+                Annotated[DefaultRoomCreate, Tag("default")],
+                *_variants("RoomCreate", {"room_id": (RoomId, ...)}, "meta"),
+            )
+        ],
+        Discriminator(_room_tag),
+    ]
+    """``POST /rooms``: a room id, and optionally a strategy with ``meta.strategy_params``."""

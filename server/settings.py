@@ -38,3 +38,10 @@ class Settings(BaseSettings):
     library_ttl_s: float = Field(
         10.0, ge=0, description="seconds a server keeps R before reloading it"
     )
+    max_body_bytes: int = Field(
+        1_048_576, ge=1024, description="largest request body accepted (413 beyond it)"
+    )
+    lock_timeout_s: float = Field(
+        5.0, gt=0, description="seconds a write waits for the database (SQLite's write lock, a "
+        "pooled connection) before it is answered 503 with Retry-After",
+    )  # fmt: skip

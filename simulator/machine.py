@@ -23,6 +23,8 @@ NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_.\-]{0,63}$"
 BUMP_RE = re.compile(r"^bump(0|[1-9][0-9]*)$")
 MAX_STATES = 64
 MAX_TIMERS = 16
+MAX_TRANSITIONS = 1024
+"""Sizes of a machine (a state's transitions name at most MAX_STATES targets)."""
 
 DRIVE, SPIRAL = 0, 1
 """Instruction kinds as the kernel knows them."""
@@ -40,15 +42,21 @@ class Drive(_Strict):
     """Drive at linear velocity ``v`` and turn rate ``w``, fractions of the maxima."""
 
     kind: Literal["drive"]
-    v: float = Field(ge=-1.0, le=1.0, description="linear velocity, fraction of the maximum")
-    w: float = Field(ge=-1.0, le=1.0, description="turn rate, fraction of the maximum")
+    v: float = Field(
+        ge=-1.0, le=1.0, allow_inf_nan=False, description="linear velocity, fraction of the maximum"
+    )
+    w: float = Field(
+        ge=-1.0, le=1.0, allow_inf_nan=False, description="turn rate, fraction of the maximum"
+    )
 
 
 class Spiral(_Strict):
     """Drive at the spiral speed, turning at v0 / sqrt(dt + 1) rad/s (dt: seconds in the state)."""
 
     kind: Literal["spiral"]
-    v0: float = Field(ge=-12.0, le=12.0, description="turn-rate scale, rad/s at state entry")
+    v0: float = Field(
+        ge=-12.0, le=12.0, allow_inf_nan=False, description="turn-rate scale, rad/s at state entry"
+    )
 
 
 Instruction = Annotated[Drive | Spiral, Field(discriminator="kind")]
@@ -65,7 +73,7 @@ class Timer(_Strict):
     """A timer that fires on every tick once ``seconds`` have passed in the current state."""
 
     name: str = Field(pattern=NAME_PATTERN)
-    seconds: float = Field(gt=0.0, le=3600.0)
+    seconds: float = Field(gt=0.0, le=3600.0, allow_inf_nan=False)
 
 
 class Transition(_Strict):
@@ -87,7 +95,7 @@ class Machine(_Strict):
     states: list[State] = Field(min_length=1, max_length=MAX_STATES)
     initial: str = Field(pattern=NAME_PATTERN)
     timers: list[Timer] = Field(default_factory=list, max_length=MAX_TIMERS)
-    transitions: list[Transition] = Field(default_factory=list)
+    transitions: list[Transition] = Field(default_factory=list, max_length=MAX_TRANSITIONS)
 
     @model_validator(mode="after")
     def _references(self) -> Machine:

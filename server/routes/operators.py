@@ -11,6 +11,8 @@ import numpy as np
 from fastapi import APIRouter, Header, Query, Response
 from sqlalchemy import func, select
 
+from server.bodies import JSONRoute
+from server.db.engine import write_transaction
 from server.db.models import Decision, Machine, Rating, Room, Trial
 from server.deps import Caller, State
 from server.errors import InvalidError
@@ -22,18 +24,28 @@ from server.schemas import (
     MachineStats,
     Prediction,
     RoomCreate,
+    RoomId,
     RoomRead,
+    Split,
     StrategyUpdate,
     TokenCreate,
     TokenRead,
     TrialRead,
+    params_of,
 )
 from server.services.decisions import room_history, strategy_params
 from server.services.machines import create_machine
-from server.services.rooms import create_room, get_room, history, measured, set_strategy
+from server.services.rooms import (
+    create_room,
+    get_room,
+    history,
+    measured,
+    set_strategy,
+    visible_room,
+)
 from server.services.tokens import create_token
 
-router = APIRouter(tags=["operators"])
+router = APIRouter(tags=["operators"], route_class=JSONRoute)
 Offset = Annotated[int, Query(ge=0, le=MAX_ID)]
 ERRORS: dict[int | str, dict[str, Any]] = {
     s: {"model": ErrorBody} for s in (401, 403, 404, 409, 422)
@@ -42,7 +54,7 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 
 def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
     library = state.library.get()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         room = get_room(conn=conn, name=name)
         trials = history(conn=conn, room_id=room.id)
         stats = measured(conn=conn, room_id=room.id)
@@ -73,7 +85,7 @@ def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
 
 @router.get("/rooms", response_model=list[RoomRead], responses=ERRORS)
 def list_rooms(
-    state: State, caller: Caller, split: str | None = None,
+    state: State, caller: Caller, split: Split | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Offset = 0,
 ) -> list[RoomRead]:  # fmt: skip
@@ -82,49 +94,51 @@ def list_rooms(
     q = select(Room.name).order_by(Room.id).limit(limit).offset(offset)
     if split is not None:
         q = q.where(Room.split == split)
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         names = [str(n) for n in conn.execute(q).scalars()]
     return [_room_read(state, n, with_history=False) for n in names]
 
 
 @router.post("/rooms", response_model=RoomRead, status_code=201, responses=ERRORS)
 def post_room(body: RoomCreate, state: State, caller: Caller) -> RoomRead:
-    """Register a fleet room."""
+    """Register a fleet room, optionally with its strategy and ``meta.strategy_params``."""
     caller.require_operator()
-    with state.engine.begin() as conn:
-        create_room(conn=conn, name=body.room_id, strategy=body.strategy, meta=body.meta)
+    meta = {}
+    if body.strategy is not None:
+        meta = {"strategy_params": params_of(body.meta.strategy_params)}
+    with write_transaction(state.engine) as conn:
+        create_room(conn=conn, name=body.room_id, strategy=body.strategy, meta=meta)
     return _room_read(state, body.room_id)
 
 
 @router.get("/rooms/{room_id}", response_model=RoomRead, responses=ERRORS)
-def get_room_read(room_id: str, state: State, caller: Caller) -> RoomRead:
+def get_room_read(room_id: RoomId, state: State, caller: Caller) -> RoomRead:
     """A room's history, each machine's measured mean and count, its best estimate."""
-    with state.engine.connect() as conn:
-        caller.require_room(get_room(conn=conn, name=room_id).id)
+    with state.reader.connect() as conn:
+        visible_room(conn=conn, name=room_id, principal=caller)
     return _room_read(state, room_id)
 
 
 @router.put("/rooms/{room_id}/strategy", response_model=RoomRead, responses=ERRORS)
-def put_strategy(room_id: str, body: StrategyUpdate, state: State, caller: Caller) -> RoomRead:
+def put_strategy(room_id: RoomId, body: StrategyUpdate, state: State, caller: Caller) -> RoomRead:
     """Set the room's strategy (and its parameters)."""
     caller.require_operator()
-    with state.engine.begin() as conn:
+    with write_transaction(state.engine) as conn:
         set_strategy(
             conn=conn,
             room=get_room(conn=conn, name=room_id),
             strategy=body.strategy,
-            params=body.params,
+            params=params_of(body.params),
         )
     return _room_read(state, room_id)
 
 
 @router.get("/rooms/{room_id}/predictions", response_model=list[Prediction], responses=ERRORS)
-def get_predictions(room_id: str, state: State, caller: Caller) -> list[Prediction]:
+def get_predictions(room_id: RoomId, state: State, caller: Caller) -> list[Prediction]:
     """The kNN mean and deviation of every library machine, given the room's measurements."""
     library = state.library.get()
-    with state.engine.connect() as conn:
-        room = get_room(conn=conn, name=room_id)
-        caller.require_room(room.id)
+    with state.reader.connect() as conn:
+        room = visible_room(conn=conn, name=room_id, principal=caller)
         h = room_history(conn=conn, room_id=room.id, library=library)
     if not library.machine_ids:
         return []
@@ -143,7 +157,7 @@ def list_machines(
     q = select(Machine.id, Machine.name, Machine.in_library, Machine.sha256).order_by(Machine.id)
     if library is not None:
         q = q.where(Machine.in_library.is_(library))
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         rows = conn.execute(q.limit(limit).offset(offset)).all()
     return [
         MachineRead(machine_id=int(i), name=n, in_library=bool(b), sha256=h) for i, n, b, h in rows
@@ -154,13 +168,13 @@ def list_machines(
 def upload_machine(body: MachineCreate, state: State, caller: Caller) -> MachineRead:
     """Store a new state machine after validating it (422 names the bad field; 409: name taken)."""
     caller.require_operator()
-    with state.engine.begin() as conn:
+    with write_transaction(state.engine) as conn:
         return create_machine(conn=conn, name=body.name, doc=body.machine)
 
 
 @router.get("/ratings", responses={200: {"content": {"text/csv": {}}}, **ERRORS})
 def list_ratings(
-    state: State, caller: Caller, room_id: str | None = None,
+    state: State, caller: Caller, room_id: RoomId | None = None,
     machine_id: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
     limit: Annotated[int, Query(ge=1, le=100_000)] = 1000,
     offset: Offset = 0,
@@ -177,7 +191,7 @@ def list_ratings(
         q = q.where(Room.name == room_id)
     if machine_id is not None:
         q = q.where(Rating.machine_id == machine_id)
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         rows = conn.execute(q.limit(limit).offset(offset)).all()
     keys = ("room_id", "machine_id", "coverage", "runs", "source")
     if accept is not None and "text/csv" in accept:
@@ -188,7 +202,8 @@ def list_ratings(
         return Response(buf.getvalue(), media_type="text/csv")
 
     return Response(
-        json.dumps([dict(zip(keys, r, strict=True)) for r in rows]), media_type="application/json"
+        json.dumps([dict(zip(keys, r, strict=True)) for r in rows], allow_nan=False),
+        media_type="application/json",
     )
 
 
@@ -197,7 +212,7 @@ def get_stats(state: State, caller: Caller) -> dict[str, Any]:
     """Fleet statistics."""
     caller.require_operator()
     library = state.library.get()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         splits = dict(conn.execute(select(Room.split, func.count()).group_by(Room.split)).all())
 
         def count(table: Any) -> int:
@@ -217,6 +232,6 @@ def post_token(body: TokenCreate, state: State, caller: Caller) -> TokenRead:
     caller.require_operator()
     if body.role == "robot" and not body.room_ids:
         raise InvalidError("a robot token needs room_ids")
-    with state.engine.begin() as conn:
+    with write_transaction(state.engine) as conn:
         token = create_token(conn=conn, role=body.role, room_names=body.room_ids, label=body.label)
     return TokenRead(token=token, role=body.role, room_ids=body.room_ids)

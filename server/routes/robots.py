@@ -1,9 +1,10 @@
 """The robots' API: ``POST /recommend``, ``POST /report``, ``GET /machines/{machine_id}``.
 
-These handlers are coroutines that call the database synchronously, on the event loop. Each
-request costs one to three short statements (a fraction of a millisecond each); a trip through
-the thread pool, which a plain ``def`` handler takes, costs more than that and, under load, makes
-latencies unfair. Several server processes give the parallelism (``fleetrec serve --workers``).
+These handlers are coroutines that hand their database work to a worker thread
+(``AppState.write``, ``AppState.read``): a statement that waits (for SQLite's write lock, for a
+slow database) then holds up that request only, never the event loop, so ``/health`` and reads
+go on answering. A write that cannot have the database within ``FLEETREC_LOCK_TIMEOUT_S`` is
+answered 503 with ``Retry-After``, which robots retry.
 """
 
 from __future__ import annotations
@@ -14,11 +15,12 @@ from typing import Annotated, Any
 import numpy as np
 from fastapi import APIRouter, Header, Path, Response
 from fastapi.responses import JSONResponse
-from sqlalchemy import bindparam, select
+from sqlalchemy import Engine, bindparam, select
 
+from server.bodies import JSONRoute
 from server.db.models import Machine
 from server.deps import Caller, State
-from server.errors import NotFoundError
+from server.errors import ForbiddenError, NotFoundError
 from server.schemas import (
     MAX_ID,
     ErrorBody,
@@ -29,8 +31,10 @@ from server.schemas import (
 )
 from server.services.decisions import recommend
 from server.services.reports import record_report
+from server.services.rooms import RoomNames
+from server.services.tokens import NOT_YOURS, Principal
 
-router = APIRouter(tags=["robots"])
+router = APIRouter(tags=["robots"], route_class=JSONRoute)
 _MACHINE_DOC = select(Machine.doc, Machine.sha256).where(Machine.id == bindparam("machine_id"))
 ERRORS: dict[int | str, dict[str, Any]] = {
     s: {"model": ErrorBody} for s in (401, 403, 404, 409, 422)
@@ -39,13 +43,29 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 
 @router.post("/recommend", response_model=RecommendResponse, responses=ERRORS)
 async def post_recommend(body: RecommendRequest, state: State, caller: Caller) -> RecommendResponse:
-    """The next machine for a room, chosen by its strategy; the decision is stored first."""
-    out = recommend(
-        engine=state.engine, library=state.library.get(), settings=state.settings,
-        room_name=body.room_id, principal=caller, rng=np.random.default_rng(),
-    )  # fmt: skip
+    """The next machine for a room, chosen by its strategy; the decision is stored first.
+
+    A robot gets the same 403 for a room that is not its own and for one that does not exist.
+    """
+    try:
+        out = await state.write(
+            recommend, engine=state.engine, library=state.library.get(),
+            settings=state.settings, room_name=body.room_id, principal=caller,
+            rng=np.random.default_rng(),
+        )  # fmt: skip
+    except NotFoundError:
+        if not caller.is_operator:
+            raise ForbiddenError(NOT_YOURS) from None
+        raise
     state.metrics.decisions.inc()
     return out
+
+
+def _record(
+    engine: Engine, report: ReportCreate, principal: Principal, names: RoomNames
+) -> tuple[TrialRead, bool]:
+    with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+        return record_report(conn=conn, report=report, principal=principal, names=names)
 
 
 @router.post(
@@ -56,8 +76,9 @@ async def post_recommend(body: RecommendRequest, state: State, caller: Caller) -
 )
 async def post_report(body: ReportCreate, state: State, caller: Caller) -> JSONResponse:
     """Store a run's coverage: 201 new, 200 the same report again, 409 a different one."""
-    with state.engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
-        trial, new = record_report(conn=conn, report=body, principal=caller, names=state.names)
+    trial, new = await state.write(
+        _record, engine=state.engine, report=body, principal=caller, names=state.names
+    )
     state.metrics.reports.labels("stored" if new else "repeat").inc()
     return JSONResponse(trial.model_dump(), status_code=201 if new else 200)
 
@@ -68,12 +89,17 @@ async def get_machine(
     if_none_match: Annotated[str | None, Header()] = None,
 ) -> Response:  # fmt: skip
     """A machine's JSON document (SPEC format), with its ETag."""
-    with state.engine.connect() as conn:
-        row = conn.execute(_MACHINE_DOC, {"machine_id": machine_id}).first()
+    row = await state.read(_machine_row, engine=state.reader, machine_id=machine_id)
     if row is None:
         raise NotFoundError(f"no machine {machine_id}")
     etag = f'"{row.sha256}"'
     headers = {"ETag": etag, "Cache-Control": "private, max-age=3600"}
     if if_none_match is not None and etag in [t.strip() for t in if_none_match.split(",")]:
         return Response(status_code=304, headers=headers)
-    return Response(json.dumps(json.loads(row.doc)), media_type="application/json", headers=headers)
+    doc = json.dumps(json.loads(row.doc), allow_nan=False)  # standard JSON, or a 500
+    return Response(doc, media_type="application/json", headers=headers)
+
+
+def _machine_row(engine: Engine, machine_id: int) -> Any:
+    with engine.connect() as conn:
+        return conn.execute(_MACHINE_DOC, {"machine_id": machine_id}).first()

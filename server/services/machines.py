@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
 from functools import cache
 from pathlib import Path
@@ -40,8 +41,26 @@ def _where(error: ValidationError) -> str:
     return out
 
 
+def _not_finite(value: Any, where: str = "") -> str | None:
+    """The first number that is NaN or infinite (a JSON Schema "number" lets NaN through)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{where or 'machine'}: {value} is not a finite number"
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(
+        value, list) else ()  # fmt: skip
+    for k, v in items:
+        found = _not_finite(
+            v, f"{where}[{k}]" if isinstance(k, int) else f"{where}.{k}".lstrip(".")
+        )
+        if found:
+            return found
+    return None
+
+
 def machine_problems(doc: Any) -> list[str]:
     """What is wrong with a machine document, each naming its field; empty if it is valid."""
+    bad = _not_finite(doc)
+    if bad is not None:
+        return [bad]
     errors = sorted(_validator().iter_errors(doc), key=lambda e: list(map(str, e.absolute_path)))
     if errors:
         return [f"{_where(e)}: {e.message}" if _where(e) else e.message for e in errors[:5]]
@@ -78,7 +97,9 @@ def create_machine(*, conn: Connection, name: str, doc: Any) -> MachineRead:
     problems = machine_problems(doc)
     if problems:
         raise InvalidError("machine: " + "; ".join(problems))
-    text = json.dumps({"format": "fleetrec.machine/1", **doc}, separators=(",", ":"))
+    text = json.dumps(
+        {"format": "fleetrec.machine/1", **doc}, separators=(",", ":"), allow_nan=False
+    )
     sha = hashlib.sha256(text.encode()).hexdigest()
     try:
         with conn.begin_nested():

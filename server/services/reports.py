@@ -16,7 +16,7 @@ from sqlalchemy.exc import IntegrityError
 from server.db.models import Decision, Machine, Trial
 from server.errors import ConflictError, NotFoundError
 from server.schemas import ReportCreate, TrialRead
-from server.services.rooms import RoomNames, get_room
+from server.services.rooms import RoomNames, visible_room
 from server.services.tokens import Principal
 
 _RETURNING = (Trial.id, Trial.room_id, Trial.machine_id, Trial.coverage, Trial.decision_id,
@@ -91,8 +91,7 @@ def _report_own(
 ) -> tuple[TrialRead, bool]:
     assert report.room_id is not None
     assert report.machine_id is not None
-    room = get_room(conn=conn, name=report.room_id)
-    principal.require_room(room.id)
+    room = visible_room(conn=conn, name=report.room_id, principal=principal)
     if conn.execute(_MACHINE, {"machine_id": report.machine_id}).first() is None:
         raise NotFoundError(f"no machine {report.machine_id}")
     params = {"room_id": room.id, "machine_id": report.machine_id,

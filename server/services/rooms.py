@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import Connection, bindparam, func, insert, select, update
 from sqlalchemy.exc import IntegrityError
@@ -12,6 +12,9 @@ from sqlalchemy.exc import IntegrityError
 from server.db.models import Room, Trial
 from server.errors import ConflictError, InvalidError, NotFoundError
 from server.recommend.strategies import STRATEGIES
+
+if TYPE_CHECKING:
+    from server.services.tokens import Principal
 
 
 @dataclass(frozen=True)
@@ -27,10 +30,41 @@ class RoomRow:
 
 
 def room_row(r: Any) -> RoomRow:
-    """A ``RoomRow`` from a result row with the room's columns."""
-    meta = json.loads(r.meta or "{}")
-    return RoomRow(int(r.id), str(r.name), str(r.split), str(r.origin), r.strategy,
-                   dict(meta.get("strategy_params", {})))  # fmt: skip
+    """A ``RoomRow`` from a result row with the room's columns.
+
+    A stored strategy or parameters that are not valid (written before they were validated, or
+    by hand) are ignored: the room runs on the default strategy rather than failing.
+    """
+    strategy = r.strategy if r.strategy in STRATEGIES else None
+    return RoomRow(int(r.id), str(r.name), str(r.split), str(r.origin), strategy,
+                   _stored_params(strategy, r.meta))  # fmt: skip
+
+
+def _stored_params(strategy: str | None, meta_text: str | None) -> dict[str, float]:
+    try:
+        params = json.loads(meta_text or "{}").get("strategy_params", {})
+        if strategy is None or not params:
+            return {}
+        check_strategy(strategy, params)
+    except (ValueError, AttributeError, InvalidError):
+        return {}
+    return {str(k): float(v) for k, v in params.items()}
+
+
+def check_strategy(strategy: str, params: dict[str, Any]) -> None:
+    """Refuse (422) an unknown strategy, or parameters it does not take or that are out of range."""
+    if strategy not in STRATEGIES:
+        raise InvalidError(
+            f"unknown strategy {strategy!r} (known: {', '.join(sorted(STRATEGIES))})"
+        )
+    if not isinstance(params, dict) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in params.values()
+    ):
+        raise InvalidError(f"bad parameters for {strategy!r}: numbers by name")
+    try:
+        STRATEGIES[strategy].params_type(**params)
+    except (TypeError, ValueError) as exc:
+        raise InvalidError(f"bad parameters for {strategy!r}: {exc}") from None
 
 
 _COLUMNS = (Room.id, Room.name, Room.split, Room.origin, Room.strategy, Room.meta)
@@ -45,14 +79,30 @@ def get_room(*, conn: Connection, name: str) -> RoomRow:
     return room_row(r)
 
 
+def visible_room(*, conn: Connection, name: str, principal: Principal) -> RoomRow:
+    """The room called ``name`` if the caller may use it.
+
+    An operator gets 404 for a room that does not exist; a robot gets the same 403 for a room
+    that is not its own and for one that does not exist, so it learns nothing of other rooms.
+    """
+    try:
+        room = get_room(conn=conn, name=name)
+    except NotFoundError:
+        principal.require_operator_or_room(None)
+        raise
+    principal.require_room(room.id)
+    return room
+
+
 def create_room(
     *, conn: Connection, name: str, strategy: str | None = None, meta: dict[str, Any] | None = None
 ) -> RoomRow:
-    """A new fleet room; 409 if the name is taken."""
-    if strategy is not None and strategy not in STRATEGIES:
-        raise InvalidError(
-            f"unknown strategy {strategy!r} (known: {', '.join(sorted(STRATEGIES))})"
-        )
+    """A new fleet room; 422 for a bad strategy or parameters, 409 if the name is taken."""
+    params = (meta or {}).get("strategy_params", {})
+    if strategy is not None:
+        check_strategy(strategy, params)
+    elif params:
+        raise InvalidError("meta.strategy_params need a strategy")
     try:
         with conn.begin_nested():
             conn.execute(
@@ -79,15 +129,8 @@ def ensure_room(*, conn: Connection, name: str) -> int:
 def set_strategy(
     *, conn: Connection, room: RoomRow, strategy: str, params: dict[str, float]
 ) -> None:
-    """Set a room's strategy (validated by building it)."""
-    if strategy not in STRATEGIES:
-        raise InvalidError(
-            f"unknown strategy {strategy!r} (known: {', '.join(sorted(STRATEGIES))})"
-        )
-    try:
-        STRATEGIES[strategy].params_type(**params)
-    except (TypeError, ValueError) as exc:
-        raise InvalidError(f"bad parameters for {strategy!r}: {exc}") from None
+    """Set a room's strategy (validated by building its parameters)."""
+    check_strategy(strategy, params)
     meta = json.loads(
         conn.execute(select(Room.meta).where(Room.id == room.id)).scalar_one() or "{}"
     )

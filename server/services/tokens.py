@@ -13,6 +13,8 @@ from server.errors import ForbiddenError, UnauthorizedError
 from server.services.rooms import ensure_room
 
 TOKEN_PREFIX = "frt_"
+NOT_YOURS = "this token may not act for that room"
+"""What a robot hears of a room that is not its own, whether or not it exists."""
 
 
 def hash_token(token: str) -> str:
@@ -39,8 +41,12 @@ class Principal:
 
     def require_room(self, room_id: int) -> None:
         """Refuse a robot outside its rooms."""
-        if not self.is_operator and room_id not in self.room_ids:
-            raise ForbiddenError("this token may not act for that room")
+        self.require_operator_or_room(room_id)
+
+    def require_operator_or_room(self, room_id: int | None) -> None:
+        """Refuse a robot outside its rooms; ``None``: a room that does not exist."""
+        if not self.is_operator and (room_id is None or room_id not in self.room_ids):
+            raise ForbiddenError(NOT_YOURS)
 
 
 def create_token(

@@ -85,10 +85,10 @@ def test_bad_reports_are_refused_and_lose_nothing(world: World) -> None:
         ({"coverage": 0.3}, 422, "invalid"),
         ({"decision_id": d["decision_id"], "coverage": 0.3, "room_id": "r1"}, 422, "invalid"),
         ({"room_id": "r1", "machine_id": 999, "coverage": 0.3, "report_id": "x"}, 404, "not_found"),
-        (
+        (  # a robot hears the same of a room that does not exist as of one not its own
             {"room_id": "nowhere", "machine_id": 1, "coverage": 0.3, "report_id": "x"},
-            404,
-            "not_found",
+            403,
+            "forbidden",
         ),
     ]
     for payload, status, code in cases:

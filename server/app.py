@@ -13,7 +13,7 @@ from sqlalchemy import Engine, text
 from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.pool import NullPool
 
-from server.bodies import JSONRoute
+from server.bodies import BodyLimitMiddleware, JSONRoute
 from server.db.engine import create_db_engine
 from server.deps import AppState, Caller, State, TokenCache
 from server.errors import install_error_handlers
@@ -76,9 +76,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version="0.1.0",
         lifespan=lifespan,
         description="Which state machine should each robot of the fleet run next?",
-        max_body_size=cfg.max_body_bytes,
     )
     install_error_handlers(app)
+    app.add_middleware(BodyLimitMiddleware, max_bytes=cfg.max_body_bytes)
     install_metrics(app, metrics)
     app.include_router(robots.router)
     app.include_router(operators.router)

@@ -2,7 +2,8 @@
 
 Python's ``json`` reads ``NaN``, ``Infinity`` and ``-Infinity``, which are not JSON; a body with
 one of them, one nested too deep to parse, or one that is not UTF-8 is refused like any other
-undecodable body (422, ``invalid``). Routers take ``route_class=JSONRoute``.
+undecodable body (422, ``invalid``). Routers take ``route_class=JSONRoute``. A body larger than
+the limit (``FLEETREC_MAX_BODY_BYTES``) is refused with 413 (``too_large``).
 """
 
 from __future__ import annotations
@@ -12,7 +13,13 @@ from collections.abc import Callable, Coroutine
 from typing import Any
 
 from fastapi import Request, Response
+from fastapi.responses import JSONResponse
 from fastapi.routing import APIRoute
+from starlette.datastructures import Headers
+from starlette.exceptions import HTTPException
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from server.errors import error_response
 
 
 def _refuse_constant(name: str) -> Any:
@@ -50,3 +57,41 @@ class JSONRoute(APIRoute):
             return await handler(JSONRequest(request.scope, request.receive))
 
         return strict
+
+
+class BodyLimitMiddleware:
+    """Refuse a request body larger than ``max_bytes`` with 413 in the error shape.
+
+    A declared ``Content-Length`` beyond it is refused before the body is read; a body sent
+    without one is counted as it arrives (the route reading it gets the 413).
+    """
+
+    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+        self.app, self.max_bytes = app, max_bytes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        declared = Headers(scope=scope).get("content-length")
+        if declared is not None and declared.isdigit() and int(declared) > self.max_bytes:
+            await self._too_large()(scope, receive, send)
+            return
+        seen = 0
+
+        async def counted() -> Message:
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.max_bytes:
+                    raise HTTPException(413, self._detail())
+            return message
+
+        await self.app(scope, counted, send)
+
+    def _detail(self) -> str:
+        return f"the body is larger than {self.max_bytes} bytes"
+
+    def _too_large(self) -> JSONResponse:
+        return error_response(self._detail(), "too_large", 413, {"Connection": "close"})

@@ -9,6 +9,7 @@ with its traceback; the connection stays usable).
 from __future__ import annotations
 
 import logging
+import re
 from typing import ClassVar
 
 from fastapi import FastAPI, Request
@@ -17,7 +18,6 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.routing import Match
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 log = logging.getLogger("fleetrec.server")
@@ -88,12 +88,13 @@ def error_response(
 
 
 def _allowed(request: Request) -> str:
-    """Every method the path takes (Starlette names only those of the first route it tried)."""
+    """Every method the OpenAPI lists for the path (Starlette names only one route's)."""
     methods: set[str] = set()
-    for route in request.app.router.routes:
-        match, _ = route.matches({**request.scope, "method": "\x00"})
-        if match == Match.PARTIAL:
-            methods |= set(getattr(route, "methods", None) or ())
+    for template, operations in request.app.openapi().get("paths", {}).items():
+        if re.fullmatch(re.sub(r"\{[^}/]+\}", "[^/]+", template), request.url.path):
+            methods |= {m.upper() for m in operations}
+    if "GET" in methods:
+        methods.add("HEAD")
     return ", ".join(sorted(methods))
 
 

@@ -63,8 +63,23 @@ class RecommendResponse(BaseModel):
     score: float | None
 
 
+def _report_forms(schema: dict[str, Any]) -> None:
+    """The two forms of a report, as the schema (a null field is an absent one)."""
+    null = {"type": "null"}
+    schema["oneOf"] = [
+        {"required": ["decision_id"], "properties": {
+            "decision_id": {"type": "string"}, "room_id": null, "machine_id": null,
+            "report_id": null}},
+        {"required": ["room_id", "machine_id", "report_id"], "properties": {
+            "decision_id": null, "room_id": {"type": "string"}, "machine_id": {"type": "integer"},
+            "report_id": {"type": "string"}}},
+    ]  # fmt: skip
+
+
 class ReportCreate(_In):
     """A run's coverage: for a decision, or for a machine the robot chose (with its report id)."""
+
+    model_config = ConfigDict(json_schema_extra=_report_forms)
 
     coverage: Coverage
     decision_id: Key | None = None

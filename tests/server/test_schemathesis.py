@@ -1,57 +1,45 @@
-"""No input a client can send gives a 5xx: schemathesis against the app's own OpenAPI, over HTTP."""
+"""schemathesis over the served OpenAPI, with an operator token and all its default checks.
+
+The CLI runs every phase (examples, coverage, fuzzing, stateful) against a real server on
+SQLite and on PostgreSQL and must find nothing: no 5xx, no status, header or body the OpenAPI
+does not list, no valid-by-schema request refused, no invalid one accepted, 405 with ``Allow``.
+The suite runs ``FLEETREC_ST_EXAMPLES`` (10) examples per operation to stay quick; the issue's
+run used 50 (``FLEETREC_ST_EXAMPLES=50``, about 3.5 minutes per engine here).
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from typing import Any
-
-import pytest
-import schemathesis
-from hypothesis import HealthCheck, given, settings
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 from fleetrec.live import live_server
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.services.tokens import create_token
+from tests.conftest import REPO
 from tests.server.conftest import seed_database
 
+EXAMPLES = os.environ.get("FLEETREC_ST_EXAMPLES", "10")
 
-@pytest.fixture(scope="module")
-def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, str]]:
-    d = tmp_path_factory.mktemp("st")
-    url = f"sqlite:///{d / 'st.db'}"
-    engine = create_db_engine(url)
+
+def test_schemathesis_finds_nothing(db_url: str, tmp_path: Path) -> None:
+    engine = create_db_engine(db_url)
     upgrade(engine)
     seed_database(engine)
     with engine.begin() as conn:
         token = create_token(conn=conn, role="operator")
         create_token(conn=conn, role="robot", room_names=["r1"])
     engine.dispose()
-    with live_server(url, d / "server.log", FLEETREC_LIBRARY_TTL_S="0") as base:
-        yield base, token
-
-
-def check_operation(operation: Any, token: str) -> None:
-    """Hypothesis cases of one operation, with and without the operator's token."""
-
-    @given(case=operation.as_strategy())
-    @settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck),
-              database=None)  # fmt: skip
-    def run(case: schemathesis.Case) -> None:
-        for headers in ({"Authorization": f"Bearer {token}"}, {}):
-            response = case.call(headers=headers)
-            where = f"{case.method} {case.formatted_path}"
-            assert response.status_code < 500, f"{where}: {response.text}"
-            if response.status_code >= 400:
-                assert set(response.json()) == {"detail", "code"}, f"{where}: {response.text}"
-
-    run()
-
-
-def test_no_input_gives_a_server_error(served: tuple[str, str]) -> None:
-    base, token = served
-    schema = schemathesis.openapi.from_url(f"{base}/openapi.json")
-    operations = [result.ok() for result in schema.get_all_operations()]
-    assert len(operations) >= 14
-    for operation in operations:
-        check_operation(operation, token)
+    with live_server(db_url, tmp_path / "server.log", FLEETREC_LIBRARY_TTL_S="0") as base:
+        st = Path(sys.executable).with_name("st")
+        run = subprocess.run(
+            [str(st), "run", f"{base}/openapi.json", "--header", f"Authorization: Bearer {token}",
+             "--max-examples", EXAMPLES, "--no-color", "--seed", "11", "--workers", "1"],
+            capture_output=True, text=True, timeout=900, cwd=REPO,
+            env={**os.environ, "SCHEMATHESIS_HOOKS": "tests.server.st_hooks",
+                 "PYTHONPATH": str(REPO)},
+        )  # fmt: skip
+    assert run.returncode == 0, run.stdout[-6000:] + run.stderr[-2000:]
+    assert " passed" in run.stdout

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -37,7 +38,14 @@ Key = Annotated[str, StringConstraints(pattern=NO_CONTROL, min_length=1, max_len
 """A decision or report id: 1 to 64 characters, no control character."""
 Label = Annotated[str, StringConstraints(pattern=NO_CONTROL, max_length=128)]
 Coverage = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
-DbId = Annotated[int, Field(ge=1, le=MAX_ID)]
+
+
+def _integral(v: Any) -> Any:
+    """A JSON number with no fraction (``3.0``) is an integer, as JSON Schema says."""
+    return int(v) if isinstance(v, float) and v.is_integer() else v
+
+
+DbId = Annotated[int, BeforeValidator(_integral), Field(ge=1, le=MAX_ID)]
 Split = Literal["train", "test", "fleet"]
 
 

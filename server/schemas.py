@@ -45,7 +45,7 @@ def _integral(v: Any) -> Any:
     return int(v) if isinstance(v, float) and v.is_integer() else v
 
 
-DbId = Annotated[int, BeforeValidator(_integral), Field(ge=1, le=MAX_ID)]
+DbId = Annotated[int, Field(ge=1, le=MAX_ID), BeforeValidator(_integral)]
 Split = Literal["train", "test", "fleet"]
 
 
@@ -74,13 +74,16 @@ class RecommendResponse(BaseModel):
 def _report_forms(schema: dict[str, Any]) -> None:
     """The two forms of a report, as the schema (a null field is an absent one)."""
     null = {"type": "null"}
+    given = {}  # each optional field's schema without its null
+    for name, prop in schema["properties"].items():
+        options = [o for o in prop.get("anyOf", [prop]) if o.get("type") != "null"]
+        given[name] = options[0]
+    own = ("room_id", "machine_id", "report_id")
     schema["oneOf"] = [
-        {"required": ["decision_id"], "properties": {
-            "decision_id": {"type": "string"}, "room_id": null, "machine_id": null,
-            "report_id": null}},
-        {"required": ["room_id", "machine_id", "report_id"], "properties": {
-            "decision_id": null, "room_id": {"type": "string"}, "machine_id": {"type": "integer"},
-            "report_id": {"type": "string"}}},
+        {"required": ["decision_id"],
+         "properties": {"decision_id": given["decision_id"], **dict.fromkeys(own, null)}},
+        {"required": list(own),
+         "properties": {"decision_id": null, **{k: given[k] for k in own}}},
     ]  # fmt: skip
 
 

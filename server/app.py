@@ -50,6 +50,7 @@ def _reader_for(url: str, lock_timeout_s: float, engine: Engine) -> Engine:
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The app; ``settings`` default to the ``FLEETREC_*`` environment (uvicorn --factory)."""
     cfg = settings or Settings()
+    cfg.recommender.check_strategies()  # a configuration no strategy can run is refused here
     metrics = Metrics()
 
     @asynccontextmanager

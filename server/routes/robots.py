@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any
 
-import numpy as np
 from fastapi import APIRouter, Header, Path, Response
 from fastapi.responses import JSONResponse
 from sqlalchemy import Engine, bindparam, select
@@ -51,7 +50,6 @@ async def post_recommend(body: RecommendRequest, state: State, caller: Caller) -
         out = await state.write(
             recommend, engine=state.engine, library=state.library.get(),
             settings=state.settings, room_name=body.room_id, principal=caller,
-            rng=np.random.default_rng(),
         )  # fmt: skip
     except NotFoundError:
         if not caller.is_operator:

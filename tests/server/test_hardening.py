@@ -403,3 +403,29 @@ def test_finding_11_a_held_sqlite_lock_freezes_nothing(
             release.set()
             holder.join()
         assert client.post("/recommend", json={"room_id": "r1"}, headers=headers).status_code == 200
+
+
+def test_the_api_states_each_strategys_parameters_as_the_strategy_checks_them() -> None:
+    from dataclasses import fields
+
+    from pydantic import ValidationError
+
+    from server.recommend.strategies import STRATEGIES
+    from server.schemas import PARAMS
+
+    for name, cls in STRATEGIES.items():
+        own = {f.name for f in fields(cls.params_type)}
+        assert set(PARAMS[name].model_fields) == own, name
+        for field in own:
+            for value in (-1.0, -1e-9, 0.0, 1e-9, 0.5, 1.0, 1.5, 1e6):
+                try:
+                    PARAMS[name].model_validate({field: value})
+                    api = True
+                except ValidationError:
+                    api = False
+                try:
+                    cls.params_type(**{field: value})
+                    strategy = True
+                except ValueError:
+                    strategy = False
+                assert api == strategy, (name, field, value)

@@ -1,10 +1,15 @@
 """Domain errors with a code and a status, and the one handler that renders them.
 
-Every error a client sees has one shape, ``{"detail": "...", "code": "..."}``.
+Every error a client sees has one shape, ``{"detail": "...", "code": "..."}``: domain errors,
+validation errors, HTTP errors (404, 405 with ``Allow``, 413), an unavailable database (503 with
+``Retry-After``) and, from ``UnexpectedErrorMiddleware``, any unexpected exception (500, logged
+with its traceback; the connection stays usable).
 """
 
 from __future__ import annotations
 
+import logging
+import re
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -12,7 +17,15 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import TimeoutError as PoolTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+log = logging.getLogger("fleetrec.server")
+
+HTTP_CODES = {400: "bad_request", 401: "unauthorized", 404: "not_found",
+              405: "method_not_allowed", 413: "too_large"}  # fmt: skip
+"""Codes of the HTTP errors the framework raises."""
 
 
 class DomainError(Exception):
@@ -56,9 +69,34 @@ class InvalidError(DomainError):
     status, code = 422, "invalid"
 
 
-def _body(detail: str, code: str, status: int) -> JSONResponse:
-    headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
-    return JSONResponse({"detail": detail, "code": code}, status_code=status, headers=headers)
+class UnavailableError(DomainError):
+    """The database cannot serve this now (busy, down or restarting): retry."""
+
+    status, code = 503, "unavailable"
+
+
+def error_response(
+    detail: str, code: str, status: int, headers: dict[str, str] | None = None
+) -> JSONResponse:
+    """The one error shape (a detail that quotes a lone surrogate is escaped, to stay UTF-8)."""
+    headers = dict(headers or {})
+    if status == 401:
+        headers["WWW-Authenticate"] = "Bearer"
+    if status == 503:
+        headers.setdefault("Retry-After", "1")
+    safe = detail.encode("utf-8", "backslashreplace").decode("utf-8")
+    return JSONResponse({"detail": safe, "code": code}, status_code=status, headers=headers)
+
+
+def _allowed(request: Request) -> str:
+    """Every method the OpenAPI lists for the path (Starlette names only one route's)."""
+    methods: set[str] = set()
+    for template, operations in request.app.openapi().get("paths", {}).items():
+        if re.fullmatch(re.sub(r"\{[^}/]+\}", "[^/]+", template), request.url.path):
+            methods |= {m.upper() for m in operations}
+    if "GET" in methods:
+        methods.add("HEAD")
+    return ", ".join(sorted(methods))
 
 
 HtmlErrors = Callable[[Request, int, str, str], Response]
@@ -71,10 +109,13 @@ def install_error_handlers(app: FastAPI, html: HtmlErrors | None = None) -> None
     Under ``/ui`` (the console's pages), ``html`` renders them as a page instead.
     """
 
-    def _out(request: Request, detail: str, code: str, status: int) -> Response:
+    def _out(
+        request: Request, detail: str, code: str, status: int,
+        headers: dict[str, str] | None = None,
+    ) -> Response:  # fmt: skip
         if html is not None and request.url.path.startswith("/ui"):
             return html(request, status, code, detail)
-        return _body(detail, code, status)
+        return error_response(detail, code, status, headers)
 
     @app.exception_handler(DomainError)
     async def _domain(request: Request, exc: DomainError) -> Response:
@@ -90,18 +131,55 @@ def install_error_handlers(app: FastAPI, html: HtmlErrors | None = None) -> None
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> Response:
-        code = {404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(
-            exc.status_code, "http_error"
-        )
-        return _out(request, str(exc.detail), code, exc.status_code)
+        headers = dict(exc.headers or {})
+        if exc.status_code == 405:
+            headers["Allow"] = _allowed(request) or headers.get("Allow", "")
+        code = HTTP_CODES.get(exc.status_code, "http_error")
+        return _out(request, str(exc.detail), code, exc.status_code, headers)
 
     @app.exception_handler(OperationalError)
     async def _unavailable(_: Request, exc: OperationalError) -> JSONResponse:
         # the database is down, restarting or locked: the client retries (a report is idempotent,
         # so a retry of one that did reach the database stores nothing twice); a broken
         # connection is dropped from the pool, and the next request opens a new one
-        response = _body(
+        return error_response(
             f"the database is unavailable, retry: {type(exc.orig).__name__}", "unavailable", 503
         )
-        response.headers["Retry-After"] = "1"
-        return response
+
+    @app.exception_handler(PoolTimeoutError)
+    async def _busy(_: Request, exc: PoolTimeoutError) -> JSONResponse:
+        return error_response("the database is busy, retry", "unavailable", 503)
+
+    app.add_middleware(UnexpectedErrorMiddleware)
+
+
+class UnexpectedErrorMiddleware:
+    """Any exception no handler took: logged with its traceback, answered 500 in the error shape.
+
+    Unlike Starlette's outermost error middleware it does not re-raise once it has answered, so
+    the server keeps the connection open for the client's next request.
+    """
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = False
+
+        async def send_tracked(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_tracked)
+        except Exception:
+            if started:  # too late for an answer of our own
+                raise
+            log.exception("unexpected error in %s %s", scope.get("method"), scope.get("path"))
+            response = error_response("internal server error", "internal", 500)
+            await response(scope, receive, send)

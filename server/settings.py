@@ -43,3 +43,10 @@ class Settings(BaseSettings):
     ui_quiet_s: float = Field(
         600.0, gt=0, description="seconds after which an open decision counts as a quiet robot"
     )
+    max_body_bytes: int = Field(
+        1_048_576, ge=1024, description="largest request body accepted (413 beyond it)"
+    )
+    lock_timeout_s: float = Field(
+        5.0, gt=0, description="seconds a write waits for the database (SQLite's write lock, a "
+        "pooled connection) before it is answered 503 with Retry-After",
+    )  # fmt: skip

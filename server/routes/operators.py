@@ -11,6 +11,8 @@ import numpy as np
 from fastapi import APIRouter, Header, Path, Query, Response
 from sqlalchemy import func, select
 
+from server.bodies import JSONRoute
+from server.db.engine import write_transaction
 from server.db.models import Decision, Machine, Rating, Room, Trial
 from server.deps import Caller, State
 from server.errors import InvalidError, NotFoundError
@@ -22,21 +24,24 @@ from server.schemas import (
     MachineStats,
     Prediction,
     RoomCreate,
+    RoomId,
     RoomRead,
+    Split,
     StrategyUpdate,
     TokenCreate,
     TokenInfoRead,
     TokenRead,
     TrialRead,
+    params_of,
 )
 from server.services.audit import record
 from server.services.decisions import room_history
 from server.services.fleet import RoomQuery, RoomSummary, room_summaries, room_summary
 from server.services.machines import create_machine
-from server.services.rooms import create_room, get_room, history, set_strategy
+from server.services.rooms import create_room, get_room, history, set_strategy, visible_room
 from server.services.tokens import TokenInfo, create_token_row, list_tokens, revoke_token
 
-router = APIRouter(tags=["operators"])
+router = APIRouter(tags=["operators"], route_class=JSONRoute)
 Offset = Annotated[int, Query(ge=0, le=MAX_ID)]
 ERRORS: dict[int | str, dict[str, Any]] = {
     s: {"model": ErrorBody} for s in (401, 403, 404, 409, 422)
@@ -57,7 +62,7 @@ def room_read(summary: RoomSummary, trials: list[TrialRead] | None = None) -> Ro
 
 def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
     library = state.library.get()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         summary = room_summary(conn=conn, library=library, settings=state.settings, name=name)
         if summary is None:
             raise NotFoundError(f"no room {name!r}")
@@ -70,7 +75,7 @@ def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
 
 @router.get("/rooms", response_model=list[RoomRead], responses=ERRORS)
 def list_rooms(
-    state: State, caller: Caller, split: str | None = None,
+    state: State, caller: Caller, split: Split | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Offset = 0,
 ) -> list[RoomRead]:  # fmt: skip
@@ -78,38 +83,41 @@ def list_rooms(
     caller.require_operator()
     query = RoomQuery(split=split, limit=limit, offset=offset)
     library = state.library.get()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         rows = room_summaries(conn=conn, library=library, settings=state.settings, query=query)
     return [room_read(r) for r in rows]
 
 
 @router.post("/rooms", response_model=RoomRead, status_code=201, responses=ERRORS)
 def post_room(body: RoomCreate, state: State, caller: Caller) -> RoomRead:
-    """Register a fleet room."""
+    """Register a fleet room, optionally with its strategy and ``meta.strategy_params``."""
     caller.require_operator()
-    with state.engine.begin() as conn:
-        create_room(conn=conn, name=body.room_id, strategy=body.strategy, meta=body.meta)
+    meta = {}
+    if body.strategy is not None:
+        meta = {"strategy_params": params_of(body.meta.strategy_params)}
+    with write_transaction(state.engine) as conn:
+        create_room(conn=conn, name=body.room_id, strategy=body.strategy, meta=meta)
     return _room_read(state, body.room_id)
 
 
 @router.get("/rooms/{room_id}", response_model=RoomRead, responses=ERRORS)
-def get_room_read(room_id: str, state: State, caller: Caller) -> RoomRead:
+def get_room_read(room_id: RoomId, state: State, caller: Caller) -> RoomRead:
     """A room's history, each machine's measured mean and count, its best estimate."""
-    with state.engine.connect() as conn:
-        caller.require_room(get_room(conn=conn, name=room_id).id)
+    with state.reader.connect() as conn:
+        visible_room(conn=conn, name=room_id, principal=caller)
     return _room_read(state, room_id)
 
 
 @router.put("/rooms/{room_id}/strategy", response_model=RoomRead, responses=ERRORS)
-def put_strategy(room_id: str, body: StrategyUpdate, state: State, caller: Caller) -> RoomRead:
+def put_strategy(room_id: RoomId, body: StrategyUpdate, state: State, caller: Caller) -> RoomRead:
     """Set the room's strategy (and its parameters)."""
     caller.require_operator()
-    with state.engine.begin() as conn:
+    with write_transaction(state.engine) as conn:
         set_strategy(
             conn=conn,
             room=get_room(conn=conn, name=room_id),
             strategy=body.strategy,
-            params=body.params,
+            params=params_of(body.params),
             config=state.settings.recommender,
         )
         record(conn=conn, principal=caller, action="strategy", target=room_id,
@@ -118,12 +126,11 @@ def put_strategy(room_id: str, body: StrategyUpdate, state: State, caller: Calle
 
 
 @router.get("/rooms/{room_id}/predictions", response_model=list[Prediction], responses=ERRORS)
-def get_predictions(room_id: str, state: State, caller: Caller) -> list[Prediction]:
+def get_predictions(room_id: RoomId, state: State, caller: Caller) -> list[Prediction]:
     """The kNN mean and deviation of every library machine, given the room's measurements."""
     library = state.library.get()
-    with state.engine.connect() as conn:
-        room = get_room(conn=conn, name=room_id)
-        caller.require_room(room.id)
+    with state.reader.connect() as conn:
+        room = visible_room(conn=conn, name=room_id, principal=caller)
         h = room_history(conn=conn, room_id=room.id, library=library)
     if not library.machine_ids:
         return []
@@ -142,7 +149,7 @@ def list_machines(
     q = select(Machine.id, Machine.name, Machine.in_library, Machine.sha256).order_by(Machine.id)
     if library is not None:
         q = q.where(Machine.in_library.is_(library))
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         rows = conn.execute(q.limit(limit).offset(offset)).all()
     return [
         MachineRead(machine_id=int(i), name=n, in_library=bool(b), sha256=h) for i, n, b, h in rows
@@ -153,7 +160,7 @@ def list_machines(
 def upload_machine(body: MachineCreate, state: State, caller: Caller) -> MachineRead:
     """Store a new state machine after validating it (422 names the bad field; 409: name taken)."""
     caller.require_operator()
-    with state.engine.begin() as conn:
+    with write_transaction(state.engine) as conn:
         out = create_machine(conn=conn, name=body.name, doc=body.machine)
         record(conn=conn, principal=caller, action="machine", target=f"machine {out.machine_id}",
                detail={"name": body.name})  # fmt: skip
@@ -162,7 +169,7 @@ def upload_machine(body: MachineCreate, state: State, caller: Caller) -> Machine
 
 @router.get("/ratings", responses={200: {"content": {"text/csv": {}}}, **ERRORS})
 def list_ratings(
-    state: State, caller: Caller, room_id: str | None = None,
+    state: State, caller: Caller, room_id: RoomId | None = None,
     machine_id: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
     limit: Annotated[int, Query(ge=1, le=100_000)] = 1000,
     offset: Offset = 0,
@@ -179,7 +186,7 @@ def list_ratings(
         q = q.where(Room.name == room_id)
     if machine_id is not None:
         q = q.where(Rating.machine_id == machine_id)
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         rows = conn.execute(q.limit(limit).offset(offset)).all()
     keys = ("room_id", "machine_id", "coverage", "runs", "source")
     if accept is not None and "text/csv" in accept:
@@ -190,7 +197,8 @@ def list_ratings(
         return Response(buf.getvalue(), media_type="text/csv")
 
     return Response(
-        json.dumps([dict(zip(keys, r, strict=True)) for r in rows]), media_type="application/json"
+        json.dumps([dict(zip(keys, r, strict=True)) for r in rows], allow_nan=False),
+        media_type="application/json",
     )
 
 
@@ -199,7 +207,7 @@ def get_stats(state: State, caller: Caller) -> dict[str, Any]:
     """Fleet statistics."""
     caller.require_operator()
     library = state.library.get()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         splits = dict(conn.execute(select(Room.split, func.count()).group_by(Room.split)).all())
 
         def count(table: Any) -> int:
@@ -220,7 +228,7 @@ def post_token(body: TokenCreate, state: State, caller: Caller) -> TokenRead:
     caller.require_operator()
     if body.role == "robot" and not body.room_ids:
         raise InvalidError("a robot token needs room_ids")
-    with state.engine.begin() as conn:
+    with write_transaction(state.engine) as conn:
         token_id, token = create_token_row(
             conn=conn, role=body.role, room_names=body.room_ids, label=body.label
         )
@@ -242,7 +250,7 @@ def get_tokens(
 ) -> list[TokenInfoRead]:  # fmt: skip
     """Tokens, newest first (label, role, rooms, created, revoked; never the token itself)."""
     caller.require_operator()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         return [_token_info(t) for t in list_tokens(conn=conn, limit=limit, offset=offset)]
 
 
@@ -252,7 +260,7 @@ def delete_token(
 ) -> TokenInfoRead:
     """Revoke a token (its console sessions end with it); revoking twice changes nothing."""
     caller.require_operator()
-    with state.engine.begin() as conn:
+    with write_transaction(state.engine) as conn:
         info = revoke_token(conn=conn, token_id=token_id)
         record(conn=conn, principal=caller, action="token.revoke", target=f"token {token_id}",
                detail={"label": info.label})  # fmt: skip

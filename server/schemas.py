@@ -255,7 +255,7 @@ def _variants(kind: str, extra: dict[str, Any], params_at: str) -> list[Any]:
         spec: dict[str, Any] = {"params": (PARAMS[name], Field(default_factory=PARAMS[name]))}
         if params_at == "meta":
             meta: type[BaseModel] = create_model(
-                f"{_camel(name)}RoomMeta", __base__=_In, strategy_params=spec["params"]
+                f"{_camel(name)}RoomMeta", __base__=RoomMetaBase, strategy_params=spec["params"]
             )
             spec = {"meta": (meta, Field(default_factory=meta))}
         fields_: dict[str, Any] = {**extra, "strategy": (Literal[name], ...), **spec}
@@ -264,7 +264,17 @@ def _variants(kind: str, extra: dict[str, Any], params_at: str) -> list[Any]:
     return out
 
 
-class EmptyMeta(_In):
+RoomRef = Annotated[str, StringConstraints(pattern=NO_CONTROL, min_length=1, max_length=1024)]
+
+
+class RoomMetaBase(_In):
+    """What a robot may say of its room: where its map comes from (``ref``) and its scale."""
+
+    ref: RoomRef | None = None
+    resolution_m: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] | None = None
+
+
+class EmptyMeta(RoomMetaBase):
     """A room's meta without a strategy of its own: no strategy parameters either."""
 
 
@@ -291,7 +301,7 @@ if TYPE_CHECKING:  # what the routes see of the unions below
         strategy: str
         params: BaseModel
 
-    class _Meta(_In):
+    class _Meta(RoomMetaBase):
         strategy_params: BaseModel
 
     class RoomCreate(_In):

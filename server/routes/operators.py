@@ -92,9 +92,9 @@ def list_rooms(
 def post_room(body: RoomCreate, state: State, caller: Caller) -> RoomRead:
     """Register a fleet room, optionally with its strategy and ``meta.strategy_params``."""
     caller.require_operator()
-    meta = {}
+    meta: dict[str, Any] = body.meta.model_dump(exclude_none=True, include={"ref", "resolution_m"})
     if body.strategy is not None:
-        meta = {"strategy_params": params_of(body.meta.strategy_params)}
+        meta["strategy_params"] = params_of(body.meta.strategy_params)
     with write_transaction(state.engine) as conn:
         create_room(conn=conn, name=body.room_id, strategy=body.strategy, meta=meta)
     return _room_read(state, body.room_id)

@@ -121,7 +121,7 @@ def put_strategy(room_id: RoomId, body: StrategyUpdate, state: State, caller: Ca
             config=state.settings.recommender,
         )
         record(conn=conn, principal=caller, action="strategy", target=room_id,
-               detail={"strategy": body.strategy, "params": body.params})  # fmt: skip
+               detail={"strategy": body.strategy, "params": params_of(body.params)})  # fmt: skip
     return _room_read(state, room_id)
 
 

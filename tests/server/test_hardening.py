@@ -288,7 +288,7 @@ WRITES = [  # (route module attribute, request) - each fails after its first wri
     ("create_room", ("POST", "/rooms", {"room_id": "f10", "strategy": "ucb"})),
     ("set_strategy", ("PUT", "/rooms/r1/strategy", {"strategy": "ucb", "params": {"c": 0.5}})),
     ("create_machine", ("POST", "/machines", {"name": "m-f10"})),
-    ("create_token", ("POST", "/tokens", {"role": "robot", "room_ids": ["t-a", "t-b"]})),
+    ("create_token_row", ("POST", "/tokens", {"role": "robot", "room_ids": ["t-a", "t-b"]})),
 ]
 
 

@@ -12,6 +12,7 @@ from dataclasses import fields
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -45,6 +46,14 @@ def _integral(v: Any) -> Any:
     """A JSON number with no fraction (``3.0``) is an integer, as JSON Schema says."""
     return int(v) if isinstance(v, float) and v.is_integer() else v
 
+
+def _utc(v: Any) -> Any:
+    """A time without its zone (SQLite keeps none) is UTC: RFC 3339 wants the offset."""
+    return v.replace(tzinfo=dt.UTC) if isinstance(v, dt.datetime) and v.tzinfo is None else v
+
+
+UtcDatetime = Annotated[dt.datetime, AfterValidator(_utc)]
+"""A time in a response, always with its offset."""
 
 DbId = Annotated[int, Field(ge=1, le=MAX_ID), BeforeValidator(_integral)]
 Split = Literal["train", "test", "fleet"]
@@ -197,8 +206,8 @@ class TokenInfoRead(BaseModel):
     label: str | None
     role: str
     room_ids: list[str]
-    created_at: dt.datetime
-    revoked_at: dt.datetime | None
+    created_at: UtcDatetime
+    revoked_at: UtcDatetime | None
 
 
 class Prediction(BaseModel):

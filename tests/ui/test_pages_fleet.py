@@ -18,7 +18,9 @@ def statements(engine: Engine) -> Iterator[list[str]]:
     seen: list[str] = []
 
     def count(*args: object) -> None:
-        seen.append(str(args[2]))
+        sql = str(args[2])
+        if sql.strip().upper() not in ("BEGIN", "BEGIN IMMEDIATE", "COMMIT", "ROLLBACK"):
+            seen.append(sql)
 
     event.listen(engine, "before_cursor_execute", count)
     try:

@@ -72,16 +72,15 @@ def recent_reports(*, conn: Connection, limit: int = 10) -> list[Recent]:
     return [Recent(utc(a), str(r), int(m), t, float(c)) for a, r, m, t, c in conn.execute(q)]
 
 
+_DECISION_COLUMNS = (Decision.created_at, Room.name, Decision.machine_id, Decision.trial,
+                     Decision.predicted_coverage)  # fmt: skip
+"""What the activity pages show of a decision."""
+
+
 def recent_decisions(*, conn: Connection, limit: int = 10) -> list[Recent]:
     """The newest decisions, newest first."""
     q = (
-        select(
-            Decision.created_at,
-            Room.name,
-            Decision.machine_id,
-            Decision.trial,
-            Decision.predicted_coverage,
-        )
+        select(*_DECISION_COLUMNS)
         .join(Room, Room.id == Decision.room_id)
         .order_by(Decision.created_at.desc(), Decision.trial.desc())
         .limit(limit)
@@ -94,13 +93,7 @@ def quiet_decisions(*, conn: Connection, older_s: float, limit: int = 50) -> lis
     newest = select(Decision.id).order_by(Decision.created_at.desc()).limit(WINDOW).subquery()
     cut = dt.datetime.now(dt.UTC) - dt.timedelta(seconds=older_s)
     q = (
-        select(
-            Decision.created_at,
-            Room.name,
-            Decision.machine_id,
-            Decision.trial,
-            Decision.predicted_coverage,
-        )
+        select(*_DECISION_COLUMNS)
         .join(newest, newest.c.id == Decision.id)
         .join(Room, Room.id == Decision.room_id)
         .outerjoin(Trial, Trial.decision_id == Decision.id)

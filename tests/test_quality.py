@@ -34,6 +34,7 @@ def test_mypy_is_clean() -> None:
 
 
 FORBIDDEN = {
+    "formats": ("simulator", "server", "robot_client", "fleetrec", "migrations"),
     "simulator": ("server", "robot_client", "fleetrec"),
     "server": ("simulator", "robot_client", "fleetrec"),
     "migrations": ("simulator", "robot_client", "fleetrec"),

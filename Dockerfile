@@ -15,6 +15,7 @@ ENV PYTHONUNBUFFERED=1 \
 # No compiler needed: numba/llvmlite, psycopg[binary], uvloop and the rest ship manylinux wheels.
 WORKDIR /src
 COPY pyproject.toml README.md ./
+COPY formats/ formats/
 COPY simulator/ simulator/
 COPY server/ server/
 COPY robot_client/ robot_client/

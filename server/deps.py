@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import functools
-import time
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Annotated, Any, TypeVar
 
 import anyio
 from anyio.to_thread import run_sync
+from cachetools import TLRUCache, TTLCache
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import Engine
@@ -29,29 +30,30 @@ class TokenCache:
     """Principals of recently seen tokens, for ``ttl_s`` seconds (a revocation takes that long)."""
 
     def __init__(self, ttl_s: float, size: int = 10_000) -> None:
-        self.ttl_s, self.size = ttl_s, size
-        self._seen: dict[str, tuple[float, Principal]] = {}
+        self.ttl_s = ttl_s
+        self._seen: TTLCache[str, Principal] | None = (
+            TTLCache(maxsize=size, ttl=ttl_s) if ttl_s > 0 else None
+        )
 
     def get(self, authorization: str | None) -> Principal | None:
         """The cached principal of a header, if fresh."""
-        if authorization is None or self.ttl_s <= 0:
+        if authorization is None or self._seen is None:
             return None
-        hit = self._seen.get(authorization)
-        if hit is None or time.monotonic() - hit[0] > self.ttl_s:
-            return None
-        return hit[1]
+        return self._seen.get(authorization)
 
     def put(self, authorization: str | None, principal: Principal) -> None:
         """Remember a header's principal."""
-        if authorization is None or self.ttl_s <= 0:
-            return
-        if len(self._seen) >= self.size:
-            self._seen.clear()
-        self._seen[authorization] = (time.monotonic(), principal)
+        if authorization is not None and self._seen is not None:
+            self._seen[authorization] = principal
 
     def clear(self) -> None:
         """Forget every cached principal (after a revocation, in this process at once)."""
-        self._seen.clear()
+        if self._seen is not None:
+            self._seen.clear()
+
+
+def _expires(_key: str, value: tuple[float, Any], now: float) -> float:
+    return now + value[0]
 
 
 @dataclass
@@ -75,19 +77,24 @@ class AppState:
     names: RoomNames = field(default_factory=RoomNames)
     charts: dict[str, bytes] = field(default_factory=dict)
     """The console's charts this process drew, by ETag."""
-    memo: dict[str, tuple[float, Any]] = field(default_factory=dict)
+    memo: TLRUCache[str, tuple[float, Any]] = field(
+        default_factory=lambda: TLRUCache(maxsize=256, ttu=_expires)
+    )
+    """Whole-table figures the console shows, each kept for its own time: key -> (ttl, value)."""
+    memo_lock: threading.Lock = field(default_factory=threading.Lock)
     trial_counts: TrialCounts = field(default_factory=TrialCounts)
     """Every room's trial count, for the console's rooms sorted by trials."""
 
     def remember(self, key: str, ttl_s: float, compute: Callable[[], T]) -> T:
         """``compute()``, or its result of less than ``ttl_s`` seconds ago (whole-table counts)."""
-        hit = self.memo.get(key)
-        now = time.monotonic()
-        if hit is not None and now - hit[0] < ttl_s:
+        with self.memo_lock:
+            hit = self.memo.get(key)
+        if hit is not None:
             value: T = hit[1]
             return value
         out = compute()
-        self.memo[key] = (now, out)
+        with self.memo_lock:
+            self.memo[key] = (ttl_s, out)
         return out
 
     async def write(self, fn: Callable[..., T], /, **kwargs: Any) -> T:

@@ -189,8 +189,3 @@ class LibraryCache:
                     return self._library or lib
                 threading.Thread(target=self._reload, name="library-reload", daemon=True).start()
         return lib
-
-    def invalidate(self) -> None:
-        """Forget the library and the training matrix (after an operator uploads machines)."""
-        self._library = None
-        self._training = None

@@ -41,8 +41,6 @@ IMAGE = "fleetrec:latest"
 REQUIRED_BY_PROFILE = {"FLEETREC_OPERATOR_TOKEN"}
 # What the interpolation below puts in for them.
 TEST_ENV = {"FLEETREC_OPERATOR_TOKEN": "test-operator-token"}
-# Sub-commands that the compose file names before they exist (being written): skipped, not failed.
-PENDING_SUBCOMMANDS = {"fleet"}
 
 _VAR = re.compile(
     r"\$(?:(?P<escaped>\$)"
@@ -176,8 +174,6 @@ def test_each_command_is_a_real_command_line(compose: dict[str, Any], name: str)
     if program == "fleetrec":
         parser = build_parser()
         if rest[0] not in _subcommands(parser):
-            if rest[0] in PENDING_SUBCOMMANDS:
-                pytest.skip(f"`fleetrec {rest[0]}` is not registered in fleetrec.cli yet")
             pytest.fail(f"{name}: `fleetrec {rest[0]}` is no fleetrec sub-command")
         err = io.StringIO()
         try:

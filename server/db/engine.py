@@ -88,11 +88,6 @@ def write_transaction(engine: Engine) -> Iterator[Connection]:
         yield conn
 
 
-def is_sqlite(engine: Engine) -> bool:
-    """Whether the engine talks to SQLite."""
-    return engine.dialect.name == "sqlite"
-
-
 def sync_sequences(conn: Connection) -> None:
     """On PostgreSQL, move the id sequences past the explicit ids a build inserted."""
     if conn.dialect.name != "postgresql":

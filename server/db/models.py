@@ -38,7 +38,7 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 SPLITS = ("train", "test", "fleet")
-ORIGINS = ("generated", "imported", "fleet")
+"""The splits a room belongs to: the build's training and test rooms, and the fleet's."""
 
 
 class Base(DeclarativeBase):
@@ -85,7 +85,7 @@ class Room(Base):
 
     __tablename__ = "rooms"
     __table_args__ = (
-        CheckConstraint("split IN ('train', 'test', 'fleet')", name="ck_rooms_split"),
+        CheckConstraint(f"split IN {SPLITS!r}", name="ck_rooms_split"),
         Index("ix_rooms_split", "split"),
     )
     id: Mapped[int] = mapped_column(Integer, primary_key=True)

@@ -112,14 +112,6 @@ def token_principal(*, conn: Connection, token: str) -> Principal:
     return Principal(role=str(row.role), room_ids=rooms, token_id=int(row.id), label=row.label)
 
 
-def room_names(*, conn: Connection, ids: frozenset[int]) -> list[str]:
-    """Names of room ids, sorted."""
-    if not ids:
-        return []
-    rows = conn.execute(select(Room.name).where(Room.id.in_(sorted(ids)))).scalars()
-    return sorted(str(r) for r in rows)
-
-
 @dataclass(frozen=True)
 class TokenInfo:
     """A stored token as operators see it (never the token itself)."""

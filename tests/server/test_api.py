@@ -23,6 +23,19 @@ def recommend(w: World, room: str = "r1") -> dict:
     return r.json()
 
 
+def report(w: World, headers: dict[str, str] | None = None, **body: object) -> dict:
+    """POST /report, which must store a new trial (201)."""
+    r = w.client.post("/report", json=body, headers=headers or w.bot)
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def add_room(w: World, name: str) -> None:
+    """POST /rooms as the operator, which must register the room (201)."""
+    r = w.client.post("/rooms", json={"room_id": name}, headers=w.op)
+    assert r.status_code == 201, r.text
+
+
 def test_recommend_stores_the_decision_before_returning_it(world: World) -> None:
     d = recommend(world)
     assert set(d) == {
@@ -134,20 +147,10 @@ def test_history_drives_the_next_choice(world: World) -> None:
     for _ in range(6):
         d = recommend(world)
         cov = 0.9 if d["machine_id"] == 1 else 0.05
-        world.client.post(
-            "/report", json={"decision_id": d["decision_id"], "coverage": cov}, headers=world.bot
-        )
+        report(world, decision_id=d["decision_id"], coverage=cov)
     # machine 1 is far the best measured once tried; make sure it was tried, then it should win
-    world.client.post(
-        "/report",
-        json={"room_id": "r1", "machine_id": 1, "coverage": 0.9, "report_id": "a"},
-        headers=world.bot,
-    )
-    world.client.post(
-        "/report",
-        json={"room_id": "r1", "machine_id": 1, "coverage": 0.92, "report_id": "b"},
-        headers=world.bot,
-    )
+    report(world, room_id="r1", machine_id=1, coverage=0.9, report_id="a")
+    report(world, room_id="r1", machine_id=1, coverage=0.92, report_id="b")
     assert recommend(world)["machine_id"] == 1
     room = world.client.get("/rooms/r1", headers=world.op).json()
     assert len(room["history"]) == 8
@@ -164,7 +167,7 @@ def test_access_control(world: World) -> None:
         ).status_code
         == 401
     )
-    world.client.post("/rooms", json={"room_id": "r3"}, headers=world.op)
+    add_room(world, "r3")
     assert (
         world.client.post("/recommend", json={"room_id": "r3"}, headers=world.bot).status_code
         == 403
@@ -248,11 +251,7 @@ def test_operators_manage_rooms_and_read_the_database(world: World) -> None:
 def test_fleet_rooms_join_the_rating_matrix(world: World) -> None:
     assert world.client.get("/stats", headers=world.op).json()["fleet_rooms_in_R"] == 0
     for m in (1, 2, 3):  # fleet_join_min is 3 in this world
-        world.client.post(
-            "/report",
-            json={"room_id": "r2", "machine_id": m, "coverage": 0.2 * m, "report_id": f"j{m}"},
-            headers=world.bot,
-        )
+        report(world, room_id="r2", machine_id=m, coverage=0.2 * m, report_id=f"j{m}")
     assert world.client.get("/stats", headers=world.op).json()["fleet_rooms_in_R"] == 1
 
 
@@ -266,7 +265,7 @@ def test_unknown_routes_and_methods_have_the_error_shape(world: World) -> None:
 
 
 def test_a_robot_cannot_report_another_rooms_decision(world: World) -> None:
-    world.client.post("/rooms", json={"room_id": "r3"}, headers=world.op)
+    add_room(world, "r3")
     d = world.client.post("/recommend", json={"room_id": "r3"}, headers=world.op).json()
     r = world.client.post(
         "/report", json={"decision_id": d["decision_id"], "coverage": 0.4}, headers=world.bot

@@ -10,6 +10,7 @@ so a reload costs O(fleet rooms x machines measured), whatever the number of tri
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from dataclasses import dataclass, field
@@ -24,6 +25,8 @@ from server.recommend.base import Strategy
 from server.recommend.config import RecommenderConfig, build_strategy
 from server.recommend.knn import KnnPredictor
 from server.settings import Settings
+
+log = logging.getLogger("fleetrec.server")
 
 
 @dataclass(frozen=True)
@@ -168,6 +171,8 @@ class LibraryCache:
     def _reload(self) -> None:
         try:
             self._library = self._load()
+        except Exception:  # a failed reload keeps the library it had; the next request retries
+            log.exception("the library's reload failed; requests go on with the one loaded before")
         finally:
             self._reloading = False
 

@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from server.recommend.base import Strategy
 from server.recommend.config import RecommenderConfig, build_strategy, decide
-from server.recommend.state import RoomHistory
+from server.recommend.history import RoomHistory
 from simulator.machine import CompiledMachine, Machine, compile_machine
 from simulator.room import Room
 from simulator.run import simulate

@@ -5,13 +5,14 @@ rooms) gets a bank of repeated runs of every library machine, fresh simulations 
 bank. From it come the run-to-run noise (the Neo-Bandit's variance floor) and, with those rooms
 taken out of R, the (k, c) that give the Neo-Bandit the lowest regret on them, run through the
 very code the evaluation runs. The kNN's leave-one-room-out RMSE over k is computed and shown
-beside it: it is flat from k = 20 to 75 and does not tell which k serves the bandit best.
+beside it (``docs/results`` says what it shows: it does not tell which k serves the bandit best).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import numpy.typing as npt
@@ -24,13 +25,15 @@ from fleetrec.build.tasks import RunsJob, runs_task
 from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, fractional_regret
 from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
-from server.recommend.config import RecommenderConfig
-from server.recommend.knn import choose_k, leave_one_out_curve
+from server.recommend import KnnPredictor, RecommenderConfig, rating_matrix
 
 K_CURVE = (1, 2, 3, 5, 8, 10, 15, 20, 30, 50, 75, 100, 150)
 K_GRID = (5, 10, 15, 20, 30, 50)
 C_GRID = (0.0, 0.001, 0.003, 0.01, 0.03, 0.1, 1.0)
 ROOMS_PER_JOB = 10
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 
 
 def jsonable(x: Any) -> Any:
@@ -44,6 +47,85 @@ def jsonable(x: Any) -> Any:
     if isinstance(x, np.generic):
         return x.item()
     return x
+
+
+class LooCurve(TypedDict):
+    """Leave-one-room-out RMSE: ``rmse[i, j]`` for ``ks[i]`` after ``n_observed[j]`` machines."""
+
+    ks: list[int]
+    n_observed: list[int]
+    rmse: FloatArray
+    baseline: FloatArray
+    cells: IntArray
+    rooms: IntArray
+
+
+def leave_one_out_curve(
+    R: FloatArray,
+    ks: Sequence[int],
+    n_observed: Sequence[int] = (1, 3, 5, 10),
+    *,
+    rng: np.random.Generator,
+    rooms: int | Sequence[int] | IntArray | None = None,
+    min_overlap: int = 1,
+) -> LooCurve:
+    """Leave-one-room-out RMSE of kNN per (k, n) and of the database-mean baseline per n.
+
+    Each held-out room reveals n random machines of its measured ones as obs; the rest of its
+    measured machines are predicted from R without that room. The same reveal serves every k and
+    the baseline (paired comparison); RMSE pools all predicted cells. A room with at most n
+    measured machines is skipped for that n. ``rooms``: None = every room, an int = that many
+    rooms drawn with ``rng``, or the indices to hold out.
+    """
+    arr = rating_matrix(R)
+    n_rooms = arr.shape[0]
+    ks_l = [int(k) for k in ks]
+    ns_l = [int(n) for n in n_observed]
+    if not ks_l or not ns_l or min(ks_l) < 1 or min(ns_l) < 1:
+        raise ValueError("ks and n_observed must be non-empty lists of positive integers")
+    if n_rooms < 2:
+        raise ValueError("leave-one-out needs at least 2 rooms")
+    if rooms is None:
+        held = np.arange(n_rooms)
+    elif isinstance(rooms, int | np.integer):
+        held = np.sort(rng.choice(n_rooms, size=min(int(rooms), n_rooms), replace=False))
+    else:
+        held = np.asarray(rooms, dtype=np.intp)
+    sse = np.zeros((len(ks_l), len(ns_l)))
+    base = np.zeros(len(ns_l))
+    cells = np.zeros(len(ns_l), dtype=np.intp)
+    for i in held:
+        row = arr[i]
+        measured = np.flatnonzero(~np.isnan(row))
+        if measured.size < 2:
+            continue
+        pred = KnnPredictor(np.delete(arr, i, axis=0), max(ks_l), min_overlap)
+        for j, n in enumerate(ns_l):
+            if measured.size <= n:
+                continue
+            reveal = rng.choice(measured, size=n, replace=False)
+            obs = np.full(row.shape, np.nan)
+            obs[reveal] = row[reveal]
+            targets = np.setdiff1d(measured, reveal)
+            truth = row[targets]
+            cells[j] += targets.size
+            base[j] += float(((pred.column_mean[targets] - truth) ** 2).sum())
+            for a, k in enumerate(ks_l):
+                err = pred.predict(obs, k).mean[targets] - truth
+                sse[a, j] += float((err * err).sum())
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rmse = np.sqrt(sse / cells)
+        baseline = np.sqrt(base / cells)
+    return LooCurve(ks=ks_l, n_observed=ns_l, rmse=rmse, baseline=baseline, cells=cells, rooms=held)
+
+
+def choose_k(curve: LooCurve) -> int:
+    """The k of lowest RMSE averaged over the n of the curve (ties to the first listed)."""
+    rmse = curve["rmse"]
+    usable = curve["cells"] > 0
+    if not usable.any():
+        raise ValueError("the curve has no predicted cells")
+    return curve["ks"][int(np.argmin(rmse[:, usable].mean(axis=1)))]
 
 
 def knn_curve(R: npt.NDArray[np.float64], seed: int, rooms: int = 300) -> dict[str, Any]:

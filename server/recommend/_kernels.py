@@ -1,4 +1,4 @@
-"""numba kernels of the kNN predictor; ``knn.predict_reference`` is their slow Python twin."""
+"""numba kernels of the kNN predictor; ``_knn_reference.predict_reference`` is their slow twin."""
 
 from __future__ import annotations
 
@@ -98,31 +98,3 @@ def knn_aggregate(
                 acc[m] += diff * diff
     for m in range(machines):
         var_out[m] = acc[m] / (cnt[m] - 1) if cnt[m] > 1 else col_var[m]
-
-
-@njit(cache=True)
-def knn_predict(
-    R0T: NDArray[np.float64],
-    WT: NDArray[np.float64],
-    R0: NDArray[np.float64],
-    W: NDArray[np.bool_],
-    obs: NDArray[np.float64],
-    k: int,
-    min_overlap: int,
-    shrink: float,
-    typical_d2: float,
-    exclude: int,
-    col_mean: NDArray[np.float64],
-    col_var: NDArray[np.float64],
-    nb_out: NDArray[np.intp],
-    mean_out: NDArray[np.float64],
-    var_out: NDArray[np.float64],
-) -> int:
-    """``knn_neighbours`` then ``knn_aggregate`` (or the column stats if there is no neighbour)."""
-    c = knn_neighbours(R0T, WT, obs, k, min_overlap, shrink, typical_d2, exclude, nb_out)
-    if c == 0:
-        mean_out[:] = col_mean
-        var_out[:] = col_var
-    else:
-        knn_aggregate(R0, W, nb_out[:c], col_mean, col_var, mean_out, var_out)
-    return c

@@ -1,73 +1,51 @@
-"""The strategy interface, and the pieces of arithmetic the strategies share (SPEC IV-E)."""
+"""The strategy interface, what a strategy answers, and the arithmetic strategies share (SPEC IV-E).
+
+``Strategy`` is the interface every strategy has; ``IndexStrategy`` is the one most of them are:
+an estimate (mean, variance) of every machine on this room, and the argmax of the index
+mean + sd + bonus_m over it, chosen by ``choose_max``.
+"""
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
+from server.recommend._params import ExplorationParams, NoParams, Params
+from server.recommend.history import RoomHistory
 from server.recommend.knn import FloatArray, KnnPredictor, Prediction
-from server.recommend.state import Choice, RoomHistory
 
 
 @dataclass(frozen=True, slots=True)
-class Params:
-    """Base of the frozen parameter objects; subclasses validate in ``check``."""
+class Choice:
+    """A strategy's pick: the machine, the index it maximised, and its estimate for that machine.
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, float | int) and not math.isfinite(value):
-                raise ValueError(f"{f.name} must be finite, got {value}")
-        self.check()
+    ``score`` is 0.0 for picks made without an index (random search, UCB's first round);
+    ``predicted_mean``/``predicted_sd`` are the strategy's estimate of the picked machine's
+    coverage on this room, or None if it has none.
+    """
 
-    def check(self) -> None:
-        """Raise ValueError naming the field if a value is out of range."""
-
-
-@dataclass(frozen=True, slots=True)
-class NoParams(Params):
-    """Parameters of a strategy that has none."""
-
-
-@dataclass(frozen=True, slots=True)
-class ExplorationParams(Params):
-    """The exploration scale c of bonus_m = c * sqrt(2 ln t / n_m) (SPEC: default 0.01)."""
-
-    c: float = 0.01
-
-    def check(self) -> None:
-        """c >= 0."""
-        if self.c < 0:
-            raise ValueError(f"c must be >= 0, got {self.c}")
-
-
-@dataclass(frozen=True, slots=True)
-class NeoParams(ExplorationParams):
-    """c, and the floor under the variance of one run (SPEC "Noise"; default 0.01 = sd 0.1)."""
-
-    noise_floor: float = 0.01
-
-    def check(self) -> None:
-        """c >= 0, noise_floor > 0."""
-        ExplorationParams.check(self)
-        if self.noise_floor <= 0:
-            raise ValueError(f"noise_floor must be > 0, got {self.noise_floor}")
+    arm: int
+    score: float
+    predicted_mean: float | None = None
+    predicted_sd: float | None = None
 
 
 P = TypeVar("P", bound=Params)
+X = TypeVar("X", bound=ExplorationParams)
 
 
 class Strategy(ABC, Generic[P]):
     """A policy choosing the next machine for one room: ``choose(history, rng) -> Choice``.
 
     Built from its frozen parameters and, if ``needs_predictor``, the kNN predictor over the
-    database. ``choose`` is a pure function of (history, rng): no state is kept between calls,
-    so the trial number is t = history.total + 1. Ties between equal scores break with rng.
+    database (what a strategy computes once per predictor it does in ``prepare``). ``choose`` is
+    a pure function of (history, rng): no state is kept between calls, so the trial number is
+    t = history.total + 1. Ties between equal scores break with rng.
     """
 
     name: ClassVar[str]
@@ -79,10 +57,15 @@ class Strategy(ABC, Generic[P]):
             params = self.params_type()  # type: ignore[assignment]
         if not isinstance(params, self.params_type):
             raise TypeError(f"{self.name} takes {self.params_type.__name__}, got {params!r}")
-        if self.needs_predictor and predictor is None:
-            raise ValueError(f"strategy {self.name!r} needs a predictor")
         self.params: P = params
         self.predictor = predictor
+        if self.needs_predictor:
+            if predictor is None:
+                raise ValueError(f"strategy {self.name!r} needs a predictor")
+            self.prepare(predictor)
+
+    def prepare(self, predictor: KnnPredictor) -> None:
+        """The work done once per predictor (nothing unless a strategy needs it)."""
 
     def _predictor(self, history: RoomHistory) -> KnnPredictor:
         """The predictor, checked against the history's number of machines."""
@@ -106,6 +89,36 @@ class Strategy(ABC, Generic[P]):
         return f"{type(self).__name__}({self.params!r})"
 
 
+class IndexStrategy(Strategy[X]):
+    """The argmax of mean + sd + bonus_m over an estimate of every machine (SPEC's bandits).
+
+    A subclass gives ``estimate(history) -> (mean, variance)``; the bonus counts n_m =
+    ``prior_count`` + times chosen (1 for the recommender-based bandits). The Choice reports the
+    picked machine's index, mean and sd.
+    """
+
+    prior_count: ClassVar[int] = 1
+
+    @abstractmethod
+    def estimate(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
+        """Mean and variance of every machine's coverage on this room."""
+
+    def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
+        """The argmax of the index (ties at random)."""
+        mean, var = self.estimate(history)
+        sd = np.sqrt(var)
+        n = history.counts + self.prior_count
+        return choose_max(mean + sd + bonus(self.params.c, history.total + 1, n), mean, sd, rng)
+
+
+def choose_max(
+    scores: FloatArray, mean: FloatArray, sd: FloatArray, rng: np.random.Generator
+) -> Choice:
+    """The machine of the largest score (ties with rng), with its score, mean and sd."""
+    arm = argmax_random(scores, rng)
+    return Choice(arm, float(scores[arm]), float(mean[arm]), float(sd[arm]))
+
+
 def argmax_random(scores: FloatArray, rng: np.random.Generator) -> int:
     """Index of the largest score, ties broken uniformly with rng (no draw without a tie)."""
     best = np.flatnonzero(scores == scores.max())
@@ -124,25 +137,3 @@ def bonus(c: float, t: int, n: NDArray[Any]) -> FloatArray:
     """bonus_m = c * sqrt(2 ln t / n_m)."""
     out: FloatArray = c * np.sqrt(2.0 * math.log(t) / np.asarray(n, dtype=np.float64))
     return out
-
-
-def neo_blend(
-    mu_p: FloatArray, var_p: FloatArray, history: RoomHistory, noise_floor: float
-) -> tuple[FloatArray, FloatArray]:
-    """SPEC's minimum-variance blend (mu_b, s_b^2) of the prediction and the room's measurements.
-
-    With n_m >= 2: s_m^2 = max(sample variance, noise_floor) / n_m, alpha = s_p^2/(s_p^2+s_m^2),
-    mu_b = alpha mu_m + (1-alpha) mu_p, s_b^2 = alpha^2 s_m^2 + (1-alpha)^2 s_p^2; otherwise the
-    prediction itself.
-    """
-    n = history.counts
-    two = n >= 2
-    mu_b = mu_p.copy()
-    var_b = var_p.copy()
-    if two.any():
-        s_m2 = np.maximum(history.variances[two], noise_floor) / n[two]
-        s_p2 = var_p[two]
-        alpha = s_p2 / (s_p2 + s_m2)
-        mu_b[two] = alpha * history.means[two] + (1.0 - alpha) * mu_p[two]
-        var_b[two] = alpha**2 * s_m2 + (1.0 - alpha) ** 2 * s_p2
-    return mu_b, var_b

@@ -11,16 +11,24 @@ decides which parameters a strategy takes.
 from __future__ import annotations
 
 import dataclasses
-import zlib
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from formats.seeds import stream
+from server.recommend._params import (
+    Bandwidth,
+    ExplorationScale,
+    RatingVariance,
+    RunVariance,
+    Share,
+)
+
 if TYPE_CHECKING:  # the kNN's kernels are imported by what predicts, not by what configures
-    from server.recommend.base import Strategy
+    from server.recommend.base import Choice, Strategy
+    from server.recommend.history import RoomHistory
     from server.recommend.knn import KnnPredictor
-    from server.recommend.state import Choice, RoomHistory
 
 
 class ConfigError(ValueError):
@@ -53,20 +61,18 @@ class RecommenderConfig(BaseModel):
     scale_rooms: bool = Field(
         True, description="bring rooms outside R's coverage-level range to it before the kNN"
     )
-    c: float = Field(
-        0.0, ge=0, description="exploration scale of the bandits (tuned: docs/results/paper)"
+    c: ExplorationScale = Field(
+        0.0, description="exploration scale of the bandits (tuned: docs/results/paper)"
     )
-    noise_floor: float = Field(
-        0.024,
-        gt=0,
-        description="floor under a machine's run variance (measured on training rooms)",
+    noise_floor: RunVariance = Field(
+        0.024, description="floor under a machine's run variance (measured on training rooms)"
     )
-    rating_noise_var: float | None = Field(
-        None, gt=0, description="gaussian/latent/mixture: noise in R's cells (None: estimated)"
+    rating_noise_var: RatingVariance = Field(
+        None, description="gaussian/latent/mixture: noise in R's cells (None: estimated)"
     )
-    bandwidth: float = Field(0.1, gt=0, description="latent: the kernel's bandwidth")
-    weight: float = Field(
-        0.5, ge=0, le=1, description="mixture: the Gaussian posterior's share of the prediction"
+    bandwidth: Bandwidth = Field(0.1, description="latent: the kernel's bandwidth")
+    weight: Share = Field(
+        0.5, description="mixture: the Gaussian posterior's share of the prediction"
     )
     fleet_join_min: int = Field(
         30, ge=1, description="machines a fleet room must have measured to join R"
@@ -78,10 +84,9 @@ class RecommenderConfig(BaseModel):
     @field_validator("strategy")
     @classmethod
     def _known(cls, name: str) -> str:
-        from server.recommend.strategies import STRATEGIES
+        from server.recommend.strategies import strategy_class
 
-        if name not in STRATEGIES:
-            raise ValueError(f"unknown strategy {name!r} (known: {', '.join(sorted(STRATEGIES))})")
+        strategy_class(name)
         return name
 
     def predictor(self, R: Any) -> KnnPredictor:
@@ -94,14 +99,9 @@ class RecommenderConfig(BaseModel):
 
     def params_for(self, name: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
         """The parameters strategy ``name`` takes: its fields from here, then ``overrides``."""
-        from server.recommend.strategies import STRATEGIES
+        from server.recommend.strategies import strategy_class
 
-        try:
-            cls = STRATEGIES[name]
-        except KeyError:
-            known = ", ".join(sorted(STRATEGIES))
-            raise ValueError(f"unknown strategy {name!r} (known: {known})") from None
-        names = [f.name for f in dataclasses.fields(cls.params_type)]
+        names = [f.name for f in dataclasses.fields(strategy_class(name).params_type)]
         params = {n: getattr(self, n) for n in names}
         for key, value in (overrides or {}).items():
             if key not in names:
@@ -111,12 +111,9 @@ class RecommenderConfig(BaseModel):
 
     def check_overrides(self, name: str, overrides: dict[str, Any] | None) -> None:
         """ValueError unless strategy ``name`` builds with a room's ``overrides`` of its params."""
-        from server.recommend.strategies import STRATEGIES
+        from server.recommend.strategies import make_params
 
-        try:
-            STRATEGIES[name].params_type(**self.params_for(name, overrides))
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"bad parameters for {name!r}: {exc}") from None
+        make_params(name, self.params_for(name, overrides))
 
     def check_library(self, machines: int) -> None:
         """ConfigError if the kNN asks neighbours to share more machines than the library has."""
@@ -128,7 +125,7 @@ class RecommenderConfig(BaseModel):
 
     def decision_rng(self, room: str, trial: int) -> np.random.Generator:
         """The random stream of trial ``trial`` of room ``room``: the same served or evaluated."""
-        return np.random.default_rng([self.seed, trial, zlib.crc32(room.encode())])
+        return stream(self.seed, trial, room)
 
     def check_strategies(self) -> None:
         """Build every registered strategy's parameters (ValueError naming the bad one)."""

@@ -20,21 +20,19 @@ Definitions used here (the team's reading, with the choices the paper leaves ope
   variance (ddof=1). Fewer than 2 such neighbours: the database-wide variance of column m; none:
   the database-wide mean of column m too.
 - obs all NaN, or no valid neighbour: the database-wide mean and variance (ddof=1) of each column.
-- The fast path is a pair of numba kernels (``_kernels``); ``predict_reference`` is their twin.
+- The fast path is a pair of numba kernels (``_kernels``); ``_knn_reference`` is their twin.
 - A column with no rating: mean 0, variance 0.25 (the largest variance of a value in [0, 1], i.e.
   "unknown"); a column with a single rating: that rating, variance 0.25.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
 
-from server.recommend._kernels import knn_neighbours, knn_predict
+from server.recommend._kernels import knn_aggregate, knn_neighbours
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -64,7 +62,7 @@ def column_stats(R: FloatArray) -> tuple[FloatArray, FloatArray]:
     return mean, var
 
 
-def _check_matrix(R: NDArray[np.floating] | FloatArray) -> FloatArray:
+def rating_matrix(R: NDArray[np.floating] | FloatArray) -> FloatArray:
     """Return a C-contiguous float64 copy of R (rooms, machines), or raise ValueError."""
     arr = np.array(R, dtype=np.float64, order="C", copy=True)
     if arr.ndim != 2:
@@ -105,7 +103,7 @@ class KnnPredictor:
         scale: bool = False,
         shrink: float = 0.0,
     ) -> None:
-        arr = _check_matrix(R)
+        arr = rating_matrix(R)
         self.scale = bool(scale)
         if k < 1:
             raise ValueError(f"k must be >= 1, got {k}")
@@ -158,11 +156,6 @@ class KnnPredictor:
         """Number of machines (columns)."""
         return int(self._R.shape[1])
 
-    def prior(self) -> Prediction:
-        """The database-wide prediction (the C-empty case)."""
-        empty = np.empty(0, dtype=np.intp)
-        return Prediction(self.column_mean.copy(), self.column_var.copy(), empty)
-
     def _check(self, obs: FloatArray, k: int | None, exclude: int = -1) -> tuple[FloatArray, int]:
         """Validate ``obs``, ``k`` and ``exclude``; return obs as contiguous float64 and k."""
         o = np.array(obs, dtype=np.float64, order="C")  # fresh, writable: one numba signature
@@ -180,6 +173,9 @@ class KnnPredictor:
     def neighbours(self, obs: FloatArray, k: int | None = None, exclude: int = -1) -> IntArray:
         """The k nearest valid rooms to ``obs`` but row ``exclude``, nearest first."""
         o, kk = self._check(obs, k, exclude)
+        return self._neighbours(o, kk, exclude)
+
+    def _neighbours(self, o: FloatArray, kk: int, exclude: int) -> IntArray:
         nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
         c = knn_neighbours(
             self._R0T, self._WT, o, kk, self.min_overlap, self.shrink, self.typical_d2,
@@ -220,28 +216,13 @@ class KnnPredictor:
         return self._predict(o, kk, exclude)
 
     def _predict(self, o: FloatArray, kk: int, exclude: int) -> Prediction:
-        M = self.n_machines
-        nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
-        mean = np.empty(M)
-        var = np.empty(M)
-        c = knn_predict(
-            self._R0T,
-            self._WT,
-            self._R0,
-            self._W,
-            o,
-            kk,
-            self.min_overlap,
-            self.shrink,
-            self.typical_d2,
-            exclude,
-            self.column_mean,
-            self.column_var,
-            nb,
-            mean,
-            var,
-        )
-        return Prediction(mean, var, nb[:c])
+        nb = self._neighbours(o, kk, exclude)
+        if nb.size == 0:
+            return Prediction(self.column_mean.copy(), self.column_var.copy(), nb)
+        mean = np.empty(self.n_machines)
+        var = np.empty(self.n_machines)
+        knn_aggregate(self._R0, self._W, nb, self.column_mean, self.column_var, mean, var)
+        return Prediction(mean, var, nb)
 
 
 def typical_d2(R: FloatArray, column_var: FloatArray) -> float:
@@ -253,126 +234,3 @@ def typical_d2(R: FloatArray, column_var: FloatArray) -> float:
 def predict(R: FloatArray, obs: FloatArray, k: int, min_overlap: int = 1) -> Prediction:
     """One-off kNN prediction (builds a ``KnnPredictor``; reuse one for repeated calls)."""
     return KnnPredictor(R, k, min_overlap).predict(obs)
-
-
-def predict_reference(
-    R: FloatArray,
-    obs: FloatArray,
-    k: int,
-    min_overlap: int = 1,
-    shrink: float = 0.0,
-    exclude: int = -1,
-) -> Prediction:
-    """Slow, obviously-correct Python-loop twin of ``predict`` (without room scaling)."""
-    rooms, machines = R.shape
-    seen = [m for m in range(machines) if not np.isnan(obs[m])]
-
-    def col_stats(m: int) -> tuple[float, float]:
-        vals = [float(R[q, m]) for q in range(rooms) if not np.isnan(R[q, m])]
-        mu = sum(vals) / len(vals) if vals else UNKNOWN_MEAN
-        if len(vals) < 2:
-            return mu, UNKNOWN_VAR
-        return mu, sum((v - mu) ** 2 for v in vals) / (len(vals) - 1)
-
-    variances = [col_stats(m) for m in range(machines)]
-    rated = [m for m in range(machines) if sum(not np.isnan(R[q, m]) for q in range(rooms)) >= 2]
-    d0 = 2.0 * sum(variances[m][1] for m in rated) / len(rated) if rated else 0.0
-    scored: list[tuple[float, int]] = []
-    for q in range(rooms):
-        common = [m for m in seen if not np.isnan(R[q, m])]
-        if len(common) < max(min(min_overlap, len(seen)), 1) or q == exclude:
-            continue
-        total = 0.0
-        for m in common:
-            total += (float(R[q, m]) - float(obs[m])) ** 2
-        scored.append((float(np.sqrt((total + shrink * d0) / (len(common) + shrink))), q))
-    scored.sort()
-    nb = [q for _, q in scored[:k]]
-    mean = np.empty(machines)
-    var = np.empty(machines)
-    for m in range(machines):
-        col_mu, col_var = variances[m]
-        vals = [float(R[q, m]) for q in nb if not np.isnan(R[q, m])]
-        mu = sum(vals) / len(vals) if vals else col_mu
-        mean[m] = mu
-        var[m] = sum((v - mu) ** 2 for v in vals) / (len(vals) - 1) if len(vals) > 1 else col_var
-    return Prediction(mean, var, np.array(nb, dtype=np.intp))
-
-
-class LooCurve(TypedDict):
-    """Leave-one-room-out RMSE: ``rmse[i, j]`` for ``ks[i]`` after ``n_observed[j]`` machines."""
-
-    ks: list[int]
-    n_observed: list[int]
-    rmse: FloatArray
-    baseline: FloatArray
-    cells: IntArray
-    rooms: IntArray
-
-
-def leave_one_out_curve(
-    R: FloatArray,
-    ks: Sequence[int],
-    n_observed: Sequence[int] = (1, 3, 5, 10),
-    *,
-    rng: np.random.Generator,
-    rooms: int | Sequence[int] | IntArray | None = None,
-    min_overlap: int = 1,
-) -> LooCurve:
-    """Leave-one-room-out RMSE of kNN per (k, n) and of the database-mean baseline per n.
-
-    Each held-out room reveals n random machines of its measured ones as obs; the rest of its
-    measured machines are predicted from R without that room. The same reveal serves every k and
-    the baseline (paired comparison); RMSE pools all predicted cells. A room with at most n
-    measured machines is skipped for that n. ``rooms``: None = every room, an int = that many
-    rooms drawn with ``rng``, or the indices to hold out.
-    """
-    arr = _check_matrix(R)
-    n_rooms = arr.shape[0]
-    ks_l = [int(k) for k in ks]
-    ns_l = [int(n) for n in n_observed]
-    if not ks_l or not ns_l or min(ks_l) < 1 or min(ns_l) < 1:
-        raise ValueError("ks and n_observed must be non-empty lists of positive integers")
-    if n_rooms < 2:
-        raise ValueError("leave-one-out needs at least 2 rooms")
-    if rooms is None:
-        held = np.arange(n_rooms)
-    elif isinstance(rooms, int | np.integer):
-        held = np.sort(rng.choice(n_rooms, size=min(int(rooms), n_rooms), replace=False))
-    else:
-        held = np.asarray(rooms, dtype=np.intp)
-    sse = np.zeros((len(ks_l), len(ns_l)))
-    base = np.zeros(len(ns_l))
-    cells = np.zeros(len(ns_l), dtype=np.intp)
-    for i in held:
-        row = arr[i]
-        measured = np.flatnonzero(~np.isnan(row))
-        if measured.size < 2:
-            continue
-        pred = KnnPredictor(np.delete(arr, i, axis=0), max(ks_l), min_overlap)
-        for j, n in enumerate(ns_l):
-            if measured.size <= n:
-                continue
-            reveal = rng.choice(measured, size=n, replace=False)
-            obs = np.full(row.shape, np.nan)
-            obs[reveal] = row[reveal]
-            targets = np.setdiff1d(measured, reveal)
-            truth = row[targets]
-            cells[j] += targets.size
-            base[j] += float(((pred.column_mean[targets] - truth) ** 2).sum())
-            for a, k in enumerate(ks_l):
-                err = pred.predict(obs, k).mean[targets] - truth
-                sse[a, j] += float((err * err).sum())
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rmse = np.sqrt(sse / cells)
-        baseline = np.sqrt(base / cells)
-    return LooCurve(ks=ks_l, n_observed=ns_l, rmse=rmse, baseline=baseline, cells=cells, rooms=held)
-
-
-def choose_k(curve: LooCurve) -> int:
-    """The k of lowest RMSE averaged over the n of the curve (ties to the first listed)."""
-    rmse = curve["rmse"]
-    usable = curve["cells"] > 0
-    if not usable.any():
-        raise ValueError("the curve has no predicted cells")
-    return curve["ks"][int(np.argmin(rmse[:, usable].mean(axis=1)))]

@@ -38,7 +38,7 @@ from server.services.audit import record
 from server.services.decisions import room_history
 from server.services.fleet import RoomQuery, RoomSummary, room_summaries, room_summary
 from server.services.machines import create_machine
-from server.services.rooms import create_room, get_room, history, set_strategy, visible_room
+from server.services.rooms import create_room, get_room, room_trials, set_strategy, visible_room
 from server.services.tokens import TokenInfo, create_token_row, list_tokens, revoke_token
 
 router = APIRouter(tags=["operators"], route_class=JSONRoute)
@@ -66,7 +66,7 @@ def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
         summary = room_summary(conn=conn, library=library, settings=state.settings, name=name)
         if summary is None:
             raise NotFoundError(f"no room {name!r}")
-        trials = history(conn=conn, room_id=summary.room.id) if with_history else []
+        trials = room_trials(conn=conn, room_id=summary.room.id) if with_history else []
     return room_read(summary, [
         TrialRead(trial_id=t, room_id=name, machine_id=m, coverage=c, decision_id=d, report_id=r)
         for t, m, c, d, r in trials

@@ -20,8 +20,7 @@ from sqlalchemy.exc import IntegrityError
 from server.db.models import Decision, Room, RoomMachineStats
 from server.errors import ConflictError, InvalidError, NotFoundError
 from server.library import Library
-from server.recommend.config import decide
-from server.recommend.state import RoomHistory
+from server.recommend import RoomHistory, decide
 from server.schemas import RecommendResponse
 from server.services.rooms import RoomRow, room_row
 from server.services.tokens import Principal
@@ -30,7 +29,7 @@ from server.settings import Settings
 RETRIES = 20
 
 _STATS = RoomMachineStats
-_SUMS = select(_STATS.machine_id, _STATS.n, _STATS.total, _STATS.total_sq).where(
+_MACHINE_STATS = select(_STATS.machine_id, _STATS.n, _STATS.total, _STATS.total_sq).where(
     _STATS.room_id == bindparam("room_id")
 )
 """A room's history summed per machine (kept at report time), by the room's id (built once)."""
@@ -58,7 +57,7 @@ _INSERT = insert(Decision).values(
 
 def room_history(*, conn: Connection, room_id: int, library: Library) -> RoomHistory:
     """The room's trials of library machines as a ``RoomHistory`` (summed at report time)."""
-    rows = conn.execute(_SUMS, {"room_id": room_id})
+    rows = conn.execute(_MACHINE_STATS, {"room_id": room_id})
     return _history(library, room_id, ((m, n, s, ss) for m, n, s, ss in rows))
 
 

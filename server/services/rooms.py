@@ -1,4 +1,4 @@
-"""Rooms: look-up, creation, a room's history and measured means, its strategy."""
+"""Rooms: look-up, creation, a room's trials and measured means, its strategy."""
 
 from __future__ import annotations
 
@@ -11,8 +11,7 @@ from sqlalchemy.exc import IntegrityError
 
 from server.db.models import Room, RoomMachineStats, Trial
 from server.errors import ConflictError, InvalidError, NotFoundError
-from server.recommend.config import RecommenderConfig
-from server.recommend.strategies import STRATEGIES
+from server.recommend import STRATEGIES, RecommenderConfig, make_params, strategy_class
 
 if TYPE_CHECKING:
     from server.services.tokens import Principal
@@ -54,18 +53,15 @@ def _stored_params(strategy: str | None, meta_text: str | None) -> dict[str, flo
 
 def check_strategy(strategy: str, params: dict[str, Any]) -> None:
     """Refuse (422) an unknown strategy, or parameters it does not take or that are out of range."""
-    if strategy not in STRATEGIES:
-        raise InvalidError(
-            f"unknown strategy {strategy!r} (known: {', '.join(sorted(STRATEGIES))})"
-        )
-    if not isinstance(params, dict) or not all(
-        isinstance(v, int | float) and not isinstance(v, bool) for v in params.values()
-    ):
-        raise InvalidError(f"bad parameters for {strategy!r}: numbers by name")
     try:
-        STRATEGIES[strategy].params_type(**params)
-    except (TypeError, ValueError) as exc:
-        raise InvalidError(f"bad parameters for {strategy!r}: {exc}") from None
+        strategy_class(strategy)
+        if not isinstance(params, dict) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in params.values()
+        ):
+            raise ValueError(f"bad parameters for {strategy!r}: numbers by name")
+        make_params(strategy, params)
+    except ValueError as exc:
+        raise InvalidError(str(exc)) from None
 
 
 _COLUMNS = (Room.id, Room.name, Room.split, Room.origin, Room.strategy, Room.meta)
@@ -146,7 +142,7 @@ def set_strategy(
     )
 
 
-def history(
+def room_trials(
     *, conn: Connection, room_id: int
 ) -> list[tuple[int, int, float, str | None, str | None]]:
     """The room's trials in order: (trial id, machine id, coverage, decision id, report id)."""

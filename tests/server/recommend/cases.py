@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from server.recommend.knn import KnnPredictor
+from server.recommend import KnnPredictor
 
 # 4 rooms x 3 machines. Column means 0.5, 0.5, 0.5; column variances (ddof=1):
 # m0: (0.09 + 0.01 + 0.01 + 0.09) / 3 = 0.2/3, m1: (0 + 0.04 + 0.04 + 0) / 3 = 0.08/3, m2: 0.2/3.

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from server.recommend.base import Strategy
-from server.recommend.state import RoomHistory
+from server.recommend import Strategy
+from server.recommend.history import RoomHistory
 
 FloatArray = NDArray[np.float64]
 

@@ -7,8 +7,7 @@ import dataclasses
 import pytest
 from pydantic import ValidationError
 
-from server.recommend.config import ConfigError, RecommenderConfig, build_strategy
-from server.recommend.strategies import STRATEGIES
+from server.recommend import STRATEGIES, ConfigError, RecommenderConfig, build_strategy
 from server.settings import Settings
 from tests.server.recommend.cases import predictor
 
@@ -29,7 +28,7 @@ def test_a_rooms_overrides_come_on_top_and_are_checked() -> None:
     assert config.params_for("random") == {}
     with pytest.raises(ValueError, match="neo takes no parameter 'bogus'"):
         config.params_for("neo", {"bogus": 1})
-    with pytest.raises(ValueError, match="c must be >= 0"):
+    with pytest.raises(ValueError, match=r"^bad parameters for 'ucb': c must be >= 0, got -5$"):
         config.check_overrides("ucb", {"c": -5})
     with pytest.raises(ValueError, match="unknown strategy 'nope'"):
         config.params_for("nope")
@@ -42,7 +41,7 @@ def test_a_rooms_overrides_come_on_top_and_are_checked() -> None:
 )  # fmt: skip
 def test_bad_values_are_refused_naming_the_field(kwargs: dict[str, object], field: str) -> None:
     with pytest.raises(ValidationError) as exc:
-        RecommenderConfig(**kwargs)  # type: ignore[arg-type]
+        RecommenderConfig(**kwargs)
     assert exc.value.errors()[0]["loc"] == (field,)
 
 

@@ -2,20 +2,14 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
-from server.recommend.knn import (
-    UNKNOWN_MEAN,
-    UNKNOWN_VAR,
-    KnnPredictor,
-    choose_k,
-    column_stats,
-    leave_one_out_curve,
-    predict,
-    predict_reference,
-)
-from tests.server.recommend.synthetic import make_world
+from server.recommend import KnnPredictor
+from server.recommend._knn_reference import predict_reference
+from server.recommend.knn import UNKNOWN_MEAN, UNKNOWN_VAR, column_stats, predict
 
 NAN = np.nan
 
@@ -200,57 +194,23 @@ def test_predictor_copies_and_freezes_the_matrix() -> None:
 
 
 @pytest.mark.parametrize(
-    ("R", "obs", "k", "min_overlap"),
+    ("R", "obs", "k", "min_overlap", "message"),
     [
-        (R4, np.zeros(2), 2, 1),
-        (R4, OBS, 0, 1),
-        (R4, OBS, 2, 0),
-        (np.zeros(3), OBS, 2, 1),
-        (np.array([[np.inf, 0.0, 0.0]]), OBS, 1, 1),
-        (R4, np.array([np.inf, NAN, NAN]), 1, 1),
+        (R4, np.zeros(2), 2, 1, "obs must have shape (3,), got (2,)"),
+        (R4, OBS, 0, 1, "k must be >= 1, got 0"),
+        (R4, OBS, 2, 0, "min_overlap must be >= 1, got 0"),
+        (np.zeros(3), OBS, 2, 1, "R must be 2-D (rooms, machines), got shape (3,)"),
+        (np.array([[np.inf, 0.0, 0.0]]), OBS, 1, 1,
+         "R must not contain infinities (use NaN for missing ratings)"),
+        (R4, np.array([np.inf, NAN, NAN]), 1, 1,
+         "obs must not contain infinities (NaN marks unmeasured machines)"),
     ],
-)
-def test_rejects_bad_input(R: np.ndarray, obs: np.ndarray, k: int, min_overlap: int) -> None:
-    with pytest.raises(ValueError, match=r"\w"):
+)  # fmt: skip
+def test_rejects_bad_input(
+    R: np.ndarray, obs: np.ndarray, k: int, min_overlap: int, message: str
+) -> None:
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         predict(R, obs, k, min_overlap)
-
-
-def test_leave_one_out_hand_worked() -> None:
-    # Constant rows, so whichever machine is revealed the numbers are the same.
-    # Held out 0 (value 0): rooms 1 (dist 1), 2 (dist 0.2); k=1 predicts 0.2, error 0.2;
-    #   baseline mean(1, 0.2) = 0.6, error 0.6.
-    # Held out 1 (value 1): rooms 0 (1), 2 (0.8) -> 0.2, error 0.8; baseline 0.1, error 0.9.
-    # Held out 2 (value 0.2): rooms 0 (0.2), 1 (0.8) -> 0, error 0.2; baseline 0.5, error 0.3.
-    # RMSE k=1: sqrt((0.04 + 0.64 + 0.04) / 3) = sqrt(0.24); baseline sqrt(1.26 / 3) = sqrt(0.42).
-    # k=2 predicts the baseline.
-    R = np.array([[0.0, 0.0], [1.0, 1.0], [0.2, 0.2]])
-    curve = leave_one_out_curve(R, [1, 2], (1,), rng=np.random.default_rng(0))
-    np.testing.assert_allclose(curve["rmse"][:, 0], [np.sqrt(0.24), np.sqrt(0.42)], atol=1e-12)
-    np.testing.assert_allclose(curve["baseline"], [np.sqrt(0.42)], atol=1e-12)
-    assert curve["cells"].tolist() == [3]
-    assert choose_k(curve) == 1
-
-
-def test_leave_one_out_on_low_rank_data_beats_the_mean() -> None:
-    world = make_world(0, train_rooms=200, machines=30)
-    ks = [1, 5, 15, 40]
-    curve = leave_one_out_curve(world.R, ks, (1, 3, 10), rng=np.random.default_rng(1), rooms=40)
-    assert curve["rmse"].shape == (4, 3)
-    assert curve["rooms"].size == 40
-    assert (curve["cells"] > 0).all()
-    best = choose_k(curve)
-    assert best in (5, 15, 40)
-    row = curve["rmse"][ks.index(best)]
-    assert (row[1:] < curve["baseline"][1:]).all()
-    assert row[-1] < row[0]  # more revealed machines, better predictions
-
-
-def test_leave_one_out_skips_rooms_with_too_few_ratings() -> None:
-    R = np.array([[0.1, 0.2, NAN], [0.3, 0.4, 0.5], [0.2, NAN, NAN]])
-    curve = leave_one_out_curve(R, [1], (1, 2), rng=np.random.default_rng(0), rooms=[0, 1, 2])
-    # n=1: room 0 predicts 1 cell, room 1 predicts 2, room 2 (one rating) none.
-    # n=2: only room 1 (three ratings) predicts 1 cell.
-    assert curve["cells"].tolist() == [3, 1]
 
 
 def test_room_scale_brings_out_of_range_rooms_to_the_database_level() -> None:

@@ -5,12 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from server.recommend.base import neo_blend
-from server.recommend.gaussian import CorrelatedGaussian, GaussianParams
-from server.recommend.knn import KnnPredictor
-from server.recommend.mixture import KnnGaussianMixture, MixtureParams
-from server.recommend.state import RoomHistory
-from server.recommend.strategies import make_strategy
+from server.recommend import (
+    CorrelatedGaussian,
+    GaussianParams,
+    KnnGaussianMixture,
+    KnnPredictor,
+    MixtureParams,
+    RoomHistory,
+    make_strategy,
+)
+from server.recommend._neo import neo_blend
 
 
 @pytest.fixture
@@ -40,7 +44,7 @@ def test_prediction_is_the_two_component_mixture(world: tuple[KnnPredictor, Room
     mix = KnnGaussianMixture(MixtureParams(noise_floor=0.02, weight=0.3), predictor)
     mean, var = mix.prediction(h)
     knn = predictor.predict(h.means)
-    mu_g, var_g = CorrelatedGaussian(GaussianParams(noise_floor=0.02), predictor).posterior(h)
+    mu_g, var_g = CorrelatedGaussian(GaussianParams(noise_floor=0.02), predictor).estimate(h)
     np.testing.assert_allclose(mean, 0.3 * mu_g + 0.7 * knn.mean)
     np.testing.assert_allclose(var, 0.3 * var_g + 0.7 * knn.var + 0.21 * (mu_g - knn.mean) ** 2)
     assert (var >= np.minimum(var_g, knn.var) - 1e-15).all()  # disagreement only widens it
@@ -52,5 +56,7 @@ def test_prediction_is_the_two_component_mixture(world: tuple[KnnPredictor, Room
 
 
 def test_bad_weight_is_refused(world: tuple[KnnPredictor, RoomHistory]) -> None:
-    with pytest.raises(ValueError, match="weight must be in"):
+    with pytest.raises(
+        ValueError, match=r"^bad parameters for 'mixture': weight must be <= 1, got 1\.5$"
+    ):
         make_strategy("mixture", world[0], weight=1.5)

@@ -7,11 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from server.recommend.gaussian import EIG_FLOOR, CorrelatedGaussian, room_covariance
-from server.recommend.knn import KnnPredictor
-from server.recommend.latent import LatentParams, LatentRoom
-from server.recommend.state import RoomHistory
-from server.recommend.strategies import make_strategy
+from server.recommend import (
+    CorrelatedGaussian,
+    KnnPredictor,
+    LatentParams,
+    LatentRoom,
+    RoomHistory,
+    make_strategy,
+)
+from server.recommend._gaussian import EIG_FLOOR, room_covariance
 from tests.server.recommend.cases import CASE_A, predictor
 
 NAN = np.nan
@@ -58,7 +62,7 @@ def latent_case() -> tuple[LatentRoom, RoomHistory]:
 def test_latent_weights_and_posterior_hand_worked() -> None:
     s, h = latent_case()
     np.testing.assert_allclose(s.weights(h), [W0, W1], atol=1e-12)
-    mean, var = s.posterior(h)
+    mean, var = s.estimate(h)
     np.testing.assert_allclose(mean, [0.25 * W0 + 0.45 * W1, 0.8 * W0 + 0.4 * W1], atol=1e-12)
     np.testing.assert_allclose(var, [0.005 + W0 * W1 * 0.04, 0.01 + W0 * W1 * 0.16], atol=1e-12)
 
@@ -77,7 +81,7 @@ def test_latent_prior_and_missing_ratings() -> None:
     # No data: uniform weights; mean = column means of A, var = diag(H) + spread of A.
     R = np.array([[0.2, NAN], [0.6, 0.4], [0.4, 0.6]])  # the hole counts as the mean, 0.5
     s = LatentRoom(LatentParams(bandwidth=0.0), KnnPredictor(R, k=1))
-    mean, var = s.posterior(RoomHistory(2))
+    mean, var = s.estimate(RoomHistory(2))
     np.testing.assert_allclose(mean, [0.4, 0.5], atol=1e-12)
     np.testing.assert_allclose(var, [0.01 + 0.08 / 3, 0.01 + 0.02 / 3], atol=1e-12)
     w = s.weights(RoomHistory.from_trials(2, [(1, 0.45)]))
@@ -93,8 +97,8 @@ def test_latent_kernel_carries_evidence_to_correlated_machines() -> None:
     R = np.column_stack([base, base + 0.1, rng.uniform(0.2, 0.7, size=50)])
     p = KnnPredictor(R, k=5)
     h = RoomHistory.from_trials(3, [(0, 0.8)] * 4)
-    flat = LatentRoom(LatentParams(bandwidth=0.0), p).posterior(h)[0][1]
-    wide = LatentRoom(LatentParams(bandwidth=1.0), p).posterior(h)[0][1]
+    flat = LatentRoom(LatentParams(bandwidth=0.0), p).estimate(h)[0][1]
+    wide = LatentRoom(LatentParams(bandwidth=1.0), p).estimate(h)[0][1]
     assert wide > flat
 
 
@@ -128,7 +132,7 @@ def test_room_covariance_is_positive_definite_with_holes() -> None:
 def test_gaussian_hand_worked() -> None:
     s = CorrelatedGaussian(predictor=KnnPredictor(R3, k=1))
     h = RoomHistory.from_trials(2, [(0, 0.5), (0, 0.7)])
-    mean, var = s.posterior(h)
+    mean, var = s.estimate(h)
     np.testing.assert_allclose(mean, [0.4 + 0.03 / 0.035 * 0.2, 0.5 + 0.02 / 0.035 * 0.2])
     np.testing.assert_allclose(var, [0.03 - 0.03**2 / 0.035, 0.03 - 0.02**2 / 0.035], atol=1e-12)
     got = s.choose(h, np.random.default_rng(0))
@@ -144,7 +148,7 @@ def test_gaussian_hand_worked() -> None:
 
 def test_gaussian_prior_is_the_database() -> None:
     s = CorrelatedGaussian(predictor=KnnPredictor(R3, k=1))
-    mean, var = s.posterior(RoomHistory(2))
+    mean, var = s.estimate(RoomHistory(2))
     np.testing.assert_allclose(mean, [0.4, 0.5], atol=1e-12)
     np.testing.assert_allclose(var, [0.03, 0.03], atol=1e-12)
     # t = 1, no bonus: m0 scores 0.4 + sqrt(0.03), m1 0.5 + sqrt(0.03) -> m1.

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from server.recommend.knn import KnnPredictor
-from server.recommend.strategies import STRATEGIES, make_strategy
+from server.recommend import STRATEGIES, KnnPredictor, make_strategy
 from tests.server.recommend.synthetic import make_world, run_regret
 
 

@@ -4,13 +4,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
 
-from server.recommend.base import NeoParams, Strategy, argmax_random, bonus, neo_blend
-from server.recommend.state import RoomHistory
-from server.recommend.strategies import STRATEGIES, Neo, Recommender, Ucb, make_strategy
+from server.recommend import (
+    STRATEGIES,
+    Neo,
+    NeoParams,
+    Recommender,
+    RoomHistory,
+    Strategy,
+    Ucb,
+    make_strategy,
+)
+from server.recommend._neo import neo_blend
+from server.recommend.base import argmax_random, bonus
 from tests.server.recommend.cases import CASE_A, LN7, predictor
 
 
@@ -175,22 +185,28 @@ def test_registry_and_factory() -> None:
         assert make_strategy(name, predictor(), noise_floor=0.02).params.noise_floor == 0.02
 
 
+KNOWN = "gaussian, latent, mixture, neo, random, recommender, thompson, ucb"
+
+
 @pytest.mark.parametrize(
-    ("name", "params", "needs"),
+    ("name", "params", "needs", "message"),
     [
-        ("nope", {}, False),
-        ("ucb", {"c": -1.0}, False),
-        ("ucb", {"gamma": 1.0}, False),
-        ("neo", {"noise_floor": 0.0}, False),
-        ("neo", {"c": float("inf")}, False),
-        ("recommender", {}, True),
+        ("nope", {}, False, f"unknown strategy 'nope' (known: {KNOWN})"),
+        ("ucb", {"c": -1.0}, False, "bad parameters for 'ucb': c must be >= 0, got -1.0"),
+        ("ucb", {"gamma": 1.0}, False,
+         "bad parameters for 'ucb': gamma: unexpected keyword argument"),
+        ("neo", {"noise_floor": 0.0}, False,
+         "bad parameters for 'neo': noise_floor must be > 0, got 0.0"),
+        ("neo", {"c": float("inf")}, False, "bad parameters for 'neo': c must be finite, got inf"),
+        ("neo", {"c": "0.5"}, False, "bad parameters for 'neo': c must be a number, got '0.5'"),
+        ("recommender", {}, True, "strategy 'recommender' needs a predictor"),
     ],
-)
-def test_factory_rejects(name: str, params: dict[str, float], needs: bool) -> None:
-    with pytest.raises(ValueError, match=r"\w"):
+)  # fmt: skip
+def test_factory_rejects(name: str, params: dict[str, object], needs: bool, message: str) -> None:
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         make_strategy(name, None if needs else predictor(), **params)
 
 
 def test_machine_count_mismatch_is_refused() -> None:
-    with pytest.raises(ValueError, match="machines"):
+    with pytest.raises(ValueError, match=r"^history has 5 machines, the predictor 3$"):
         make_strategy("neo", predictor()).choose(RoomHistory(5), np.random.default_rng(0))

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
-from server.recommend.state import RoomHistory
+from server.recommend import RoomHistory
 
 
 def test_from_trials_statistics() -> None:
@@ -18,7 +20,6 @@ def test_from_trials_statistics() -> None:
     assert np.isnan(h.means[2])
     np.testing.assert_allclose(h.variances[0], 0.02, atol=1e-12)
     assert np.isnan(h.variances[1:]).all()
-    np.testing.assert_array_equal(h.obs, h.means)
 
 
 def test_update_matches_from_trials_and_copy_is_independent() -> None:
@@ -48,14 +49,21 @@ def test_arrays_are_read_only() -> None:
         h.counts[0] = 3
 
 
-@pytest.mark.parametrize(("arm", "cov"), [(-1, 0.5), (2, 0.5), (0, float("nan"))])
-def test_update_rejects_bad_trials(arm: int, cov: float) -> None:
-    with pytest.raises(ValueError, match=r"\w"):
+@pytest.mark.parametrize(
+    ("arm", "cov", "message"),
+    [
+        (-1, 0.5, "arm -1 out of range [0, 2)"),
+        (2, 0.5, "arm 2 out of range [0, 2)"),
+        (0, float("nan"), "coverage must be finite, got nan"),
+    ],
+)
+def test_update_rejects_bad_trials(arm: int, cov: float, message: str) -> None:
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         RoomHistory(2).update(arm, cov)
 
 
 def test_needs_a_machine() -> None:
-    with pytest.raises(ValueError, match="n_machines"):
+    with pytest.raises(ValueError, match=r"^n_machines must be >= 1, got 0$"):
         RoomHistory(0)
 
 

@@ -1,4 +1,4 @@
-"""``gaussian``: a correlated-arms Gaussian bandit; beats the Neo-Bandit on low-rank ratings.
+"""``gaussian``: a correlated-arms bandit, a Gaussian over the machines conditioned on the room.
 
 Idea: treat the current room's true mean coverages theta (one per machine) as one draw from the
 distribution of rooms the database shows, approximated by a Gaussian N(mu, Sigma) with mu the
@@ -18,30 +18,28 @@ Why it can beat kNN + blend: every measurement (with its count) informs every ma
 the covariance, with no hard choice of k neighbours; a machine's own measurements and the
 evidence from the others combine exactly rather than by the two-source blend of Alg. 4; and
 the posterior sd shrinks for machines correlated with measured ones, so exploration goes where
-it is still uncertain. Measured (synthetic tests, 300 trials, noise sd 0.1, 6 world seeds x
-20 rooms): average accumulated regret 0.0105 against ``neo``'s 0.0137 on a rank-3 low-rank
-rating matrix and 0.0133 against 0.0199 on a rank-6 one (23 % and 33 % lower), but 0.0221
-against 0.0095 on a clustered one (rooms of 8 distinct kinds): one Gaussian cannot represent
-several modes, its posterior is overconfident there and it settles on a wrong machine
-(``latent`` is the more robust variant). Cost per trial: a Cholesky of |S| x |S| and a
-triangular solve against M columns, |S| the measured machines.
+it is still uncertain. Where it loses: one Gaussian cannot represent several modes (rooms of a
+few distinct kinds), its posterior is overconfident there and it settles on a wrong machine
+(``latent`` is the more robust variant). How it fares is measured in ``docs/results``. Cost per
+trial: a Cholesky of |S| x |S| and a triangular solve against M columns, |S| the measured
+machines.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+from pydantic.dataclasses import dataclass
 from scipy.linalg import cho_factor, solve_triangular
 
-from server.recommend.base import ExplorationParams, Strategy, argmax_random, bonus
+from server.recommend._params import PARAMS_CONFIG, ExplorationParams, RatingVariance, RunVariance
+from server.recommend.base import IndexStrategy
+from server.recommend.history import RoomHistory
 from server.recommend.knn import FloatArray, KnnPredictor
-from server.recommend.state import Choice, RoomHistory
 
 EIG_FLOOR = 1e-4
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, config=PARAMS_CONFIG)
 class GaussianParams(ExplorationParams):
     """c; noise_floor: the variance of one trial about the room's mean coverage.
 
@@ -51,16 +49,8 @@ class GaussianParams(ExplorationParams):
     same (R's ratings are single runs by default).
     """
 
-    noise_floor: float = 0.01
-    rating_noise_var: float | None = None
-
-    def check(self) -> None:
-        """c >= 0, noise_floor > 0, rating_noise_var >= 0."""
-        ExplorationParams.check(self)
-        if self.noise_floor <= 0:
-            raise ValueError(f"noise_floor must be > 0, got {self.noise_floor}")
-        if self.rating_noise_var is not None and self.rating_noise_var < 0:
-            raise ValueError(f"rating_noise_var must be >= 0, got {self.rating_noise_var}")
+    noise_floor: RunVariance = 0.01
+    rating_noise_var: RatingVariance = None
 
     @property
     def rating_noise(self) -> float:
@@ -83,7 +73,17 @@ def room_covariance(
     return (out + out.T) / 2.0
 
 
-class CorrelatedGaussian(Strategy[GaussianParams]):
+def prior_covariance(predictor: KnnPredictor, rating_noise_var: float) -> FloatArray:
+    """``room_covariance`` of the predictor's rating matrix."""
+    return room_covariance(
+        predictor.ratings,
+        predictor.column_mean,
+        np.asarray(predictor.column_var),
+        rating_noise_var,
+    )
+
+
+class CorrelatedGaussian(IndexStrategy[GaussianParams]):
     """UCB on the Gaussian posterior over all machines (see the module doc).
 
     The prior (column means, covariance) is computed once from the predictor's rating matrix
@@ -94,21 +94,13 @@ class CorrelatedGaussian(Strategy[GaussianParams]):
     params_type = GaussianParams
     needs_predictor = True
 
-    def __init__(
-        self, params: GaussianParams | None = None, predictor: KnnPredictor | None = None
-    ) -> None:
-        super().__init__(params, predictor)
-        assert self.predictor is not None
-        self.mean = self.predictor.column_mean.copy()
-        self.cov = room_covariance(
-            self.predictor.ratings,
-            self.mean,
-            np.asarray(self.predictor.column_var),
-            self.params.rating_noise,
-        )
+    def prepare(self, predictor: KnnPredictor) -> None:
+        """The prior: the rating matrix's column means and covariance."""
+        self.mean = predictor.column_mean.copy()
+        self.cov = prior_covariance(predictor, self.params.rating_noise)
         self._diag = np.diag(self.cov).copy()
 
-    def posterior(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
+    def estimate(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
         """Posterior mean and variance of every machine's coverage on this room."""
         f = self._predictor(history).room_scale(history.means)  # 1 unless the predictor scales
         n = history.counts
@@ -124,11 +116,3 @@ class CorrelatedGaussian(Strategy[GaussianParams]):
         mean: FloatArray = (self.mean + B.T @ a) * f
         var: FloatArray = np.maximum(self._diag - np.einsum("ij,ij->j", B, B), 1e-12) * f * f
         return mean, var
-
-    def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
-        """argmax of posterior mean + posterior sd + bonus."""
-        mean, var = self.posterior(history)
-        sd = np.sqrt(var)
-        scores = mean + sd + bonus(self.params.c, history.total + 1, history.counts + 1)
-        arm = argmax_random(scores, rng)
-        return Choice(arm, float(scores[arm]), float(mean[arm]), float(sd[arm]))

@@ -1,9 +1,8 @@
-"""What a strategy sees of one room: its measured history, and what a strategy answers."""
+"""What a strategy sees of one room: its measured history, as sufficient statistics."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import numpy as np
@@ -11,21 +10,6 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-
-@dataclass(frozen=True, slots=True)
-class Choice:
-    """A strategy's pick: the machine, the index it maximised, and its estimate for that machine.
-
-    ``score`` is 0.0 for picks made without an index (random search, UCB's first round);
-    ``predicted_mean``/``predicted_sd`` are the strategy's estimate of the picked machine's
-    coverage on this room, or None if it has none.
-    """
-
-    arm: int
-    score: float
-    predicted_mean: float | None = None
-    predicted_sd: float | None = None
 
 
 A = TypeVar("A", bound=NDArray[Any])
@@ -56,8 +40,8 @@ class RoomHistory:
             raise ValueError(f"own_row must be a row of R or -1, got {own_row}")
         self.own_row = int(own_row)
         self._counts = np.zeros(n_machines, dtype=np.int64)
-        self._sums = np.zeros(n_machines)
-        self._sumsq = np.zeros(n_machines)
+        self._coverage_sum = np.zeros(n_machines)
+        self._coverage_sum_sq = np.zeros(n_machines)
 
     @classmethod
     def from_trials(cls, n_machines: int, trials: Iterable[tuple[int, float]]) -> RoomHistory:
@@ -77,8 +61,8 @@ class RoomHistory:
             if not 0 <= arm < n_machines:
                 raise ValueError(f"arm {arm} out of range [0, {n_machines})")
             h._counts[arm] += int(count)
-            h._sums[arm] += float(total)
-            h._sumsq[arm] += float(total_sq)
+            h._coverage_sum[arm] += float(total)
+            h._coverage_sum_sq[arm] += float(total_sq)
         return h
 
     def update(self, arm: int, coverage: float) -> None:
@@ -89,15 +73,15 @@ class RoomHistory:
         if not np.isfinite(x):
             raise ValueError(f"coverage must be finite, got {coverage}")
         self._counts[arm] += 1
-        self._sums[arm] += x
-        self._sumsq[arm] += x * x
+        self._coverage_sum[arm] += x
+        self._coverage_sum_sq[arm] += x * x
 
     def copy(self) -> RoomHistory:
         """An independent copy."""
         h = RoomHistory(self.n_machines, self.own_row)
         h._counts[:] = self._counts
-        h._sums[:] = self._sums
-        h._sumsq[:] = self._sumsq
+        h._coverage_sum[:] = self._coverage_sum
+        h._coverage_sum_sq[:] = self._coverage_sum_sq
         return h
 
     @property
@@ -118,28 +102,28 @@ class RoomHistory:
     @property
     def sums(self) -> FloatArray:
         """Sum of each machine's measured coverages."""
-        return _readonly(self._sums)
+        return _readonly(self._coverage_sum)
 
     @property
     def sumsq(self) -> FloatArray:
         """Sum of squares of each machine's measured coverages."""
-        return _readonly(self._sumsq)
+        return _readonly(self._coverage_sum_sq)
 
     @property
     def means(self) -> FloatArray:
         """Sample mean per machine, NaN where unmeasured (the recommender's obs)."""
         n = self._counts
         out = np.full(n.size, np.nan)
-        np.divide(self._sums, n, out=out, where=n > 0)
+        np.divide(self._coverage_sum, n, out=out, where=n > 0)
         return out
-
-    obs = means
 
     @property
     def variances(self) -> FloatArray:
         """Sample variance (ddof=1) per machine, NaN where measured fewer than twice."""
         n = self._counts
-        ss = self._sumsq - np.divide(self._sums**2, n, out=np.zeros(n.size), where=n > 0)
+        ss = self._coverage_sum_sq - np.divide(
+            self._coverage_sum**2, n, out=np.zeros(n.size), where=n > 0
+        )
         var = np.full(n.size, np.nan)
         np.divide(ss, n - 1, out=var, where=n > 1)
         np.maximum(var, 0.0, out=var, where=n > 1)

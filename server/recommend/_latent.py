@@ -18,47 +18,36 @@ argmax of mixture mean + mixture sd + bonus_m (n_m = 1 + times chosen).
 
 Against kNN + blend: every room counts by how well it explains all the measurements (no hard
 k), a repeated measurement is evidence (n_m), the room's own means take over as they
-accumulate, and the kernel carries the evidence of one machine to correlated ones. Measured
-(synthetic tests, 300 trials, noise sd 0.1, 6 world seeds x 20 rooms, neo with k = 15), average
-accumulated regret neo / latent(bandwidth 0, 0.1, 0.2) / gaussian: low-rank (rank 3, 300 rooms)
-0.0137 / 0.0128, 0.0139, 0.0111 / 0.0105; low-rank (rank 6, 150 rooms) 0.0199 / 0.0183, 0.0172,
-0.0158 / 0.0133; clustered (8 kinds of room) 0.0095 / 0.0102, 0.0118, 0.0124 / 0.0221. So it
-sits between ``neo`` and ``gaussian``: within about 30 % of the better of them on each world,
-but not a clear winner; ``bandwidth`` (default 0.1) is a setting to tune on training rooms,
-like c. Cost per trial: O(|S|^2 (Q + M) + Q' |S| M), Q' the rooms of non-negligible weight
-(relative weight above ``WEIGHT_CUTOFF``); a missing rating counts as its column mean, so the
-model suits a dense training matrix better than sparse fleet rows.
+accumulate, and the kernel carries the evidence of one machine to correlated ones. It sits
+between ``neo`` and ``gaussian`` (``docs/results``); ``bandwidth`` (default 0.1) is a setting to
+tune on training rooms, like c. Cost per trial: O(|S|^2 (Q + M) + Q' |S| M), Q' the rooms of
+non-negligible weight (relative weight above ``WEIGHT_CUTOFF``); a missing rating counts as its
+column mean, so the model suits a dense training matrix better than sparse fleet rows.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+from pydantic.dataclasses import dataclass
 from scipy.linalg import cho_factor, solve_triangular
 
-from server.recommend.base import Strategy, argmax_random, bonus
-from server.recommend.gaussian import GaussianParams, room_covariance
+from server.recommend._gaussian import GaussianParams, prior_covariance
+from server.recommend._params import PARAMS_CONFIG, Bandwidth
+from server.recommend.base import IndexStrategy
+from server.recommend.history import RoomHistory
 from server.recommend.knn import FloatArray, KnnPredictor
-from server.recommend.state import Choice, RoomHistory
 
 WEIGHT_CUTOFF = 1e-8
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, config=PARAMS_CONFIG)
 class LatentParams(GaussianParams):
     """c, noise_floor, rating_noise_var as ``gaussian``; bandwidth: the kernel's share of Sigma."""
 
-    bandwidth: float = 0.1
-
-    def check(self) -> None:
-        """As ``GaussianParams``, and bandwidth >= 0."""
-        GaussianParams.check(self)
-        if self.bandwidth < 0:
-            raise ValueError(f"bandwidth must be >= 0, got {self.bandwidth}")
+    bandwidth: Bandwidth = 0.1
 
 
-class LatentRoom(Strategy[LatentParams]):
+class LatentRoom(IndexStrategy[LatentParams]):
     """UCB on the posterior mixture over training rooms (see the module doc).
 
     A and H are computed once from the predictor's rating matrix at construction; ``choose``
@@ -69,16 +58,12 @@ class LatentRoom(Strategy[LatentParams]):
     params_type = LatentParams
     needs_predictor = True
 
-    def __init__(
-        self, params: LatentParams | None = None, predictor: KnnPredictor | None = None
-    ) -> None:
-        super().__init__(params, predictor)
-        assert self.predictor is not None
+    def prepare(self, predictor: KnnPredictor) -> None:
+        """A (R, a missing rating its column mean) and the kernel H."""
         p = self.params
-        R = self.predictor.ratings
-        mean = self.predictor.column_mean
-        self._A = np.where(np.isnan(R), mean, R)
-        sigma = room_covariance(R, mean, np.asarray(self.predictor.column_var), p.rating_noise)
+        R = predictor.ratings
+        self._A = np.where(np.isnan(R), predictor.column_mean, R)
+        sigma = prior_covariance(predictor, p.rating_noise)
         self._H = p.bandwidth * sigma + p.rating_noise * np.eye(R.shape[1])
         self._hdiag = np.diag(self._H).copy()
 
@@ -107,7 +92,7 @@ class LatentRoom(Strategy[LatentParams]):
         w /= w.sum()
         return w, E, B
 
-    def posterior(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
+    def estimate(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
         """Mean and variance of each machine's coverage under the posterior mixture."""
         w, E, B = self._solve(history)
         keep = np.flatnonzero(w > WEIGHT_CUTOFF * w.max())
@@ -118,11 +103,3 @@ class LatentRoom(Strategy[LatentParams]):
         within = self._hdiag - np.einsum("ij,ij->j", B, B)
         var: FloatArray = np.maximum(within + spread, 1e-12)
         return mean, var
-
-    def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
-        """argmax of mixture mean + mixture sd + bonus."""
-        mean, var = self.posterior(history)
-        sd = np.sqrt(var)
-        scores = mean + sd + bonus(self.params.c, history.total + 1, history.counts + 1)
-        arm = argmax_random(scores, rng)
-        return Choice(arm, float(scores[arm]), float(mean[arm]), float(sd[arm]))

@@ -69,3 +69,21 @@ def test_decisions_have_their_own_reproducible_streams() -> None:
     assert (
         c.decision_rng("a", 1).random() != RecommenderConfig(seed=4).decision_rng("a", 1).random()
     )
+
+
+@pytest.mark.parametrize("name", sorted(STRATEGIES))
+def test_the_configuration_refuses_what_the_strategies_refuse(name: str) -> None:
+    params_type = STRATEGIES[name].params_type
+    for field in (f.name for f in dataclasses.fields(params_type)):
+        for value in (-1.0, -1e-9, 0.0, 1e-9, 0.5, 1.0, 1.5, float("inf"), float("nan")):
+            try:
+                RecommenderConfig(**{field: value})
+                config = True
+            except ValidationError:
+                config = False
+            try:
+                params_type(**{field: value})
+                strategy = True
+            except ValidationError:
+                strategy = False
+            assert config == strategy, (name, field, value)

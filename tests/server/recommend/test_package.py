@@ -1,0 +1,36 @@
+"""The recommend package's face: its names resolve, and configuring loads no kernel."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+import server.recommend
+from server.recommend.strategies import STRATEGIES
+
+
+def test_every_declared_name_resolves_and_no_other() -> None:
+    names = server.recommend.__all__
+    assert {"RecommenderConfig", "RoomHistory", "KnnPredictor", "Strategy", "STRATEGIES"} <= set(
+        names
+    )
+    for cls in STRATEGIES.values():
+        assert cls.__name__ in names
+        assert cls.params_type.__name__ in names
+    for name in names:
+        getattr(server.recommend, name)
+    with pytest.raises(
+        AttributeError, match=r"^module 'server\.recommend' has no attribute 'knn_predict'$"
+    ):
+        server.recommend.knn_predict  # noqa: B018
+
+
+def test_configuring_loads_neither_numba_nor_scipy() -> None:
+    code = (
+        "import sys; from server.recommend import RecommenderConfig; RecommenderConfig(); "
+        "print(' '.join(m for m in ('numba', 'scipy') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""

@@ -1,8 +1,9 @@
 """The recommender's configuration: one frozen, validated object that the server and every
 offline job (``evaluate``, ``fleet-learning``, ``demo``) take, with the same defaults.
 
-Every parameter of every registered strategy is a field here (a test keeps it so), as are the
-kNN's, the rule by which a fleet room joins R and the seed of the decisions. Where each default
+Every parameter of every registered strategy is a field here, of the same type, so one rule
+checks it wherever it is set (tests keep it so); so are the kNN's settings, the rule by which a
+fleet room joins R and the seed of the decisions. Where each default
 comes from is said at the field and in ``docs/results``. ``build_strategy`` turns a strategy's
 name and the configuration (and a room's own overrides) into the strategy: the one place that
 decides which parameters a strategy takes.
@@ -16,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from formats.seeds import stream
+from formats import stream
 from server.recommend._params import (
     Bandwidth,
     ExplorationScale,

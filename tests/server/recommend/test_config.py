@@ -7,8 +7,7 @@ import dataclasses
 import pytest
 from pydantic import ValidationError
 
-from server.recommend.config import ConfigError, RecommenderConfig, build_strategy
-from server.recommend.strategies import STRATEGIES
+from server.recommend import STRATEGIES, ConfigError, RecommenderConfig, build_strategy
 from server.settings import Settings
 from tests.server.recommend.cases import predictor
 
@@ -29,7 +28,7 @@ def test_a_rooms_overrides_come_on_top_and_are_checked() -> None:
     assert config.params_for("random") == {}
     with pytest.raises(ValueError, match="neo takes no parameter 'bogus'"):
         config.params_for("neo", {"bogus": 1})
-    with pytest.raises(ValueError, match="c must be >= 0"):
+    with pytest.raises(ValueError, match=r"^bad parameters for 'ucb': c must be >= 0, got -5$"):
         config.check_overrides("ucb", {"c": -5})
     with pytest.raises(ValueError, match="unknown strategy 'nope'"):
         config.params_for("nope")
@@ -42,7 +41,7 @@ def test_a_rooms_overrides_come_on_top_and_are_checked() -> None:
 )  # fmt: skip
 def test_bad_values_are_refused_naming_the_field(kwargs: dict[str, object], field: str) -> None:
     with pytest.raises(ValidationError) as exc:
-        RecommenderConfig(**kwargs)  # type: ignore[arg-type]
+        RecommenderConfig(**kwargs)
     assert exc.value.errors()[0]["loc"] == (field,)
 
 
@@ -70,3 +69,21 @@ def test_decisions_have_their_own_reproducible_streams() -> None:
     assert (
         c.decision_rng("a", 1).random() != RecommenderConfig(seed=4).decision_rng("a", 1).random()
     )
+
+
+@pytest.mark.parametrize("name", sorted(STRATEGIES))
+def test_the_configuration_refuses_what_the_strategies_refuse(name: str) -> None:
+    params_type = STRATEGIES[name].params_type
+    for field in (f.name for f in dataclasses.fields(params_type)):
+        for value in (-1.0, -1e-9, 0.0, 1e-9, 0.5, 1.0, 1.5, float("inf"), float("nan")):
+            try:
+                RecommenderConfig(**{field: value})
+                config = True
+            except ValidationError:
+                config = False
+            try:
+                params_type(**{field: value})
+                strategy = True
+            except ValidationError:
+                strategy = False
+            assert config == strategy, (name, field, value)

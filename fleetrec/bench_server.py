@@ -1,14 +1,16 @@
 """The server benchmark: a full robot trial against a bare echo, side by side, on real uvicorn.
 
 For each engine (SQLite, PostgreSQL) and number of server processes, one ``fleetrec serve`` and
-one echo app run on loopback with the same uvicorn settings; a separate load-generator process
-(``fleetrec.loadgen``) drives 1, 16 and 64 concurrent clients against each. A trial is
+one echo app run on loopback with the same uvicorn settings; a load generator (wrk, or else
+``robot_client.loadtest.closed_loop`` in this process) drives 1, 16 and 64 concurrent clients
+against each. A trial is
 ``POST /recommend`` then ``POST /report`` for the decision, each client in a room of its own,
 with a library of 200 machines over 1,000 training rooms.
 """
 
 from __future__ import annotations
 
+import asyncio
 import hashlib
 import json
 import os
@@ -20,7 +22,7 @@ import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 from sqlalchemy import Connection, Engine, insert
@@ -101,14 +103,13 @@ def _wrk(
     return result
 
 
-def _load(base: str, mode: str, clients: int, seconds: float, tokens: list[str]) -> dict[str, Any]:
-    out = subprocess.run(
-        [sys.executable, "-m", "fleetrec.loadgen", "--base", base, "--mode", mode, "--clients",
-         str(clients), "--seconds", str(seconds), "--tokens", ",".join(tokens)],
-        capture_output=True, text=True, check=True,
-    )  # fmt: skip
-    result: dict[str, Any] = json.loads(out.stdout)
-    return result
+def _load(
+    base: str, mode: Literal["trial", "echo"], clients: int, seconds: float, tokens: list[str]
+) -> dict[str, Any]:
+    from robot_client.loadtest import closed_loop
+
+    robots = [(f"bench-{i % len(tokens)}", tokens[i % len(tokens)]) for i in range(clients)]
+    return asyncio.run(closed_loop(base, mode, robots, seconds))
 
 
 @contextmanager
@@ -169,7 +170,7 @@ def bench_server(
         "results": results,
         "settings": {"seconds": seconds, "library_machines": 200, "training_rooms": 1000,
                      "load_generator": "wrk (fleetrec/lua/trial.lua)" if use_wrk
-                     else "fleetrec.loadgen (httpx, one process)",
+                     else "robot_client.loadtest (httpx, one process)",
                      "cores": os.cpu_count(), "loop": loop},
     }  # fmt: skip
 

@@ -174,8 +174,8 @@ class CRun:
         disk, edge_ptr, edge = footprint_offsets(g.radius2, inp.width)
         angles = inp.probe_angles
         self._keep: list[npt.NDArray[Any]] = [
-            g.fits_flat, disk, edge_ptr, edge, m.kinds, m.p1, m.p2, m.timer_ticks, m.trans_ptr,
-            m.trans_to, np.cos(angles), np.sin(angles),
+            g.fits_flat, disk, edge_ptr, edge, m.kinds, m.v_or_v0, m.drive_w, m.timer_ticks,
+            m.trans_ptr, m.trans_to, np.cos(angles), np.sin(angles),
         ]  # fmt: skip
         self.covered = np.zeros(g.fits_flat.size, np.uint8)
         self.events = np.zeros(m.n_events, np.int64)

@@ -1,73 +1,85 @@
 """A typed client of the fleet server's HTTP API, over an injected ``httpx.AsyncClient``.
 
 Give it a client with a ``base_url`` (a real server) or with ``httpx.ASGITransport`` (the app in
-process, for tests). Requests that fail on the network, or with 429 or a 5xx, are sent again
-after a jittered exponential backoff; other errors raise ``ApiError`` with the server's code.
-Robots only use idempotent requests in a retry loop: a report carries its decision id (or its
-report id), so a report that reached the server twice is stored once.
+process, for tests). The bodies are ``formats.wire``'s models; answers are parsed ignoring fields
+this client does not know, so a server that answers more breaks no robot.
+
+Every request, whatever its method, is sent again after a network error or a 429 or 5xx answer,
+after a jittered exponential backoff (``RetryPolicy``), until it passes or ``give_up_s`` have
+passed; any other error raises ``ApiError`` with the server's code at once. What a repeat of a
+request that did reach the server leaves behind:
+
+- ``POST /report``: nothing. A report carries its decision id (or its report id), so a report
+  stored twice is stored once; the repeat is answered 200 instead of 201.
+- ``POST /recommend``: an open decision. If an attempt was stored but its answer was lost (a
+  timeout, a dropped connection, a 5xx after the commit), the repeat makes a second decision and
+  the robot runs that one. The first is never reported: it holds its trial number, so the room's
+  trial numbers skip one (and the draw of the strategy keyed by the trial number moves on), and
+  after ``FLEETREC_UI_QUIET_S`` the console lists it among the quiet robots' decisions. The room's
+  history, summed from reports, is unchanged.
+- ``POST /rooms``: a 409 for the repeat (``exist_ok=True`` takes the stored room); ``POST
+  /tokens``: a second token, never used (an operator can revoke it). ``GET``: nothing.
 """
 
 from __future__ import annotations
 
-import asyncio
-import random
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import httpx
+from tenacity import RetryCallState
 
-from robot_client.retry import RetryPolicy, retry_after_s, retryable_error, retryable_status
+from formats.wire import (
+    ErrorBody,
+    MachineRead,
+    RecommendRequest,
+    RecommendResponse,
+    ReportCreate,
+    RoomRead,
+    TokenRead,
+    TrialRead,
+)
+from robot_client.retry import RetryPolicy, retry_after_s, retryable_status
 
 Observer = Callable[[str, int, float], None]
 """Called after every attempt with (route, status, seconds); status 0 for a network error."""
 
 
 class ApiError(Exception):
-    """The server refused a request (a 4xx other than 429), or it kept failing until give-up."""
+    """The server refused a request, or it kept failing until give-up (status 0: the network)."""
 
-    def __init__(self, status: int, code: str, detail: str) -> None:
+    def __init__(
+        self, status: int, code: str, detail: str, retry_after: float | None = None
+    ) -> None:
         super().__init__(
             f"{status} {code}: {detail}" if status else f"cannot reach the server: {detail}"
         )
         self.status, self.code, self.detail = status, code, detail
+        self.retry_after = retry_after
+        """The server's ``Retry-After``, in seconds, if it gave one."""
+
+    @property
+    def retryable(self) -> bool:
+        """Whether the same request may pass later: a network error, a 429 or a 5xx."""
+        return self.status == 0 or retryable_status(self.status)
 
 
 @dataclass(frozen=True)
-class Decision:
-    """What ``POST /recommend`` returns: the machine to run next, as stored by the server."""
+class Reported:
+    """What ``POST /report`` answered: the trial; ``new`` is False if it was stored before."""
 
-    decision_id: str
-    room_id: str
-    machine_id: int
-    trial: int
-    strategy: str
-    predicted_coverage: float | None
-    score: float | None
-
-
-@dataclass(frozen=True)
-class StoredTrial:
-    """What ``POST /report`` returns; ``new`` is False when the same report was stored before."""
-
-    trial_id: int
-    room_id: str
-    machine_id: int
-    coverage: float
-    decision_id: str | None
-    report_id: str | None
+    trial: TrialRead
     new: bool
 
 
-@dataclass(frozen=True)
-class MachineInfo:
-    """A machine of ``GET /machines``."""
+def _retryable(error: BaseException) -> bool:
+    return isinstance(error, ApiError) and error.retryable
 
-    machine_id: int
-    name: str
-    in_library: bool
-    sha256: str
+
+def _retry_after(error: BaseException) -> float | None:
+    return error.retry_after if isinstance(error, ApiError) else None
 
 
 class FleetClient:
@@ -75,11 +87,10 @@ class FleetClient:
 
     def __init__(
         self, http: httpx.AsyncClient, token: str, *, retry: RetryPolicy | None = None,
-        seed: int | None = None, observer: Observer | None = None,
+        observer: Observer | None = None,
     ) -> None:  # fmt: skip
         self.http, self.retry = http, retry or RetryPolicy()
         self._headers = {"Authorization": f"Bearer {token}"}
-        self._rng = random.Random(seed)
         self._observer = observer
         self._machines: dict[int, tuple[str, dict[str, Any]]] = {}
         self.retries = 0
@@ -91,33 +102,30 @@ class FleetClient:
         params: dict[str, Any] | None = None, headers: dict[str, str] | None = None,
         retry: RetryPolicy | None = None,
     ) -> httpx.Response:  # fmt: skip
-        policy = retry or self.retry
-        first = time.monotonic()
-        attempt = 0
-        while True:
-            t0 = time.perf_counter()
-            try:
-                r = await self.http.request(
-                    method, path, json=json, params=params,
-                    headers={**self._headers, **(headers or {})},
-                )  # fmt: skip
-            except httpx.TransportError as exc:
-                self._observe(route or path, 0, time.perf_counter() - t0, exc)
-                if not retryable_error(exc) or time.monotonic() - first > policy.give_up_s:
-                    raise ApiError(0, "network", f"{method} {path}: {exc!r}") from exc
-                wait = policy.delay(attempt, self._rng)
-            else:
-                self._observe(route or path, r.status_code, time.perf_counter() - t0)
-                if not retryable_status(r.status_code):
-                    if r.status_code >= 400:
-                        raise _error(r)
-                    return r
-                if time.monotonic() - first > policy.give_up_s:
-                    raise _error(r)
-                wait = policy.delay(attempt, self._rng, retry_after_s(r))
-            attempt += 1
-            self.retries += 1
-            await asyncio.sleep(wait)
+        loop = (retry or self.retry).retrying(_retryable, _retry_after, self._count_retry)
+        sent = {**self._headers, **(headers or {})}
+        response: httpx.Response = await loop(
+            self._attempt, method, path, route or path, json, params, sent
+        )
+        return response
+
+    async def _attempt(
+        self, method: str, path: str, route: str, json: Any, params: dict[str, Any] | None,
+        headers: dict[str, str],
+    ) -> httpx.Response:  # fmt: skip
+        t0 = time.perf_counter()
+        try:
+            r = await self.http.request(method, path, json=json, params=params, headers=headers)
+        except httpx.TransportError as exc:
+            self._observe(route, 0, time.perf_counter() - t0, exc)
+            raise ApiError(0, "network", f"{method} {path}: {exc!r}") from exc
+        self._observe(route, r.status_code, time.perf_counter() - t0)
+        if r.status_code >= 400:
+            raise _error(r)
+        return r
+
+    def _count_retry(self, _: RetryCallState) -> None:
+        self.retries += 1
 
     def _observe(
         self, route: str, status: int, seconds: float, exc: Exception | None = None
@@ -128,26 +136,27 @@ class FleetClient:
             self._observer(route, status, seconds)
 
     # -- robots ---------------------------------------------------------------------------------
-    async def recommend(self, room_id: str) -> Decision:
+    async def recommend(self, room_id: str) -> RecommendResponse:
         """The next machine for a room (the decision is stored before it is returned)."""
-        r = await self._send("POST", "/recommend", json={"room_id": room_id})
-        return Decision(**r.json())
+        body = RecommendRequest(room_id=room_id).model_dump()
+        r = await self._send("POST", "/recommend", json=body)
+        return RecommendResponse.model_validate(r.json())
 
-    async def report(self, decision_id: str, coverage: float) -> StoredTrial:
+    async def report(self, decision_id: str, coverage: float) -> Reported:
         """Report the coverage a decision's run measured (idempotent)."""
-        r = await self._send(
-            "POST", "/report", json={"decision_id": decision_id, "coverage": coverage}
-        )
-        return StoredTrial(**r.json(), new=r.status_code == 201)
+        return await self._report(ReportCreate(decision_id=decision_id, coverage=coverage))
 
     async def report_own(
         self, room_id: str, machine_id: int, coverage: float, report_id: str
-    ) -> StoredTrial:
+    ) -> Reported:
         """Report a run of a machine the robot chose itself (idempotent by ``report_id``)."""
-        body = {"room_id": room_id, "machine_id": machine_id, "coverage": coverage,
-                "report_id": report_id}  # fmt: skip
-        r = await self._send("POST", "/report", json=body)
-        return StoredTrial(**r.json(), new=r.status_code == 201)
+        return await self._report(ReportCreate(
+            room_id=room_id, machine_id=machine_id, coverage=coverage, report_id=report_id
+        ))  # fmt: skip
+
+    async def _report(self, report: ReportCreate) -> Reported:
+        r = await self._send("POST", "/report", json=report.model_dump(exclude_none=True))
+        return Reported(TrialRead.model_validate(r.json()), new=r.status_code == 201)
 
     async def machine(self, machine_id: int) -> dict[str, Any]:
         """A machine's document, fetched once and then revalidated by its ETag."""
@@ -162,15 +171,15 @@ class FleetClient:
         self._machines[machine_id] = (r.headers.get("ETag", ""), doc)
         return doc
 
-    async def machines(self, library: bool | None = None) -> list[MachineInfo]:
+    async def machines(self, library: bool | None = None) -> list[MachineRead]:
         """The server's machines (``library=True``: the columns of R)."""
         params: dict[str, Any] = {"limit": 1000}
         if library is not None:
             params["library"] = str(library).lower()
-        out: list[MachineInfo] = []
+        out: list[MachineRead] = []
         while True:
             r = await self._send("GET", "/machines", params={**params, "offset": len(out)})
-            page = [MachineInfo(**m) for m in r.json()]
+            page = [MachineRead.model_validate(m) for m in r.json()]
             out += page
             if len(page) < params["limit"]:
                 return out
@@ -183,7 +192,7 @@ class FleetClient:
     async def create_room(
         self, room_id: str, *, strategy: str | None = None, meta: dict[str, Any] | None = None,
         exist_ok: bool = False,
-    ) -> dict[str, Any]:  # fmt: skip
+    ) -> RoomRead:  # fmt: skip
         """Register a fleet room (``exist_ok``: a room of that name is fine too)."""
         body = {"room_id": room_id, "strategy": strategy, "meta": meta or {}}
         try:
@@ -192,19 +201,17 @@ class FleetClient:
             if exc.status == 409 and exist_ok:
                 return await self.room(room_id)
             raise
-        result: dict[str, Any] = r.json()
-        return result
+        return RoomRead.model_validate(r.json())
 
-    async def room(self, room_id: str) -> dict[str, Any]:
+    async def room(self, room_id: str) -> RoomRead:
         """A room: its strategy, history, measured machines and best estimate."""
         r = await self._send("GET", f"/rooms/{room_id}", route="/rooms/{id}")
-        result: dict[str, Any] = r.json()
-        return result
+        return RoomRead.model_validate(r.json())
 
     async def create_token(self, role: str, room_ids: list[str] | None = None) -> str:
         """A new token (a robot's is bound to ``room_ids``)."""
         r = await self._send("POST", "/tokens", json={"role": role, "room_ids": room_ids or []})
-        return str(r.json()["token"])
+        return TokenRead.model_validate(r.json()).token
 
     async def stats(self) -> dict[str, Any]:
         """Fleet statistics."""
@@ -213,8 +220,9 @@ class FleetClient:
 
 
 def _error(r: httpx.Response) -> ApiError:
+    after = retry_after_s(r) if retryable_status(r.status_code) else None
     try:
-        body = r.json()
-        return ApiError(r.status_code, str(body.get("code", "error")), str(body.get("detail", "")))
+        body = ErrorBody.model_validate(r.json())
     except ValueError:
-        return ApiError(r.status_code, "error", r.text[:200])
+        return ApiError(r.status_code, "error", r.text[:200], after)
+    return ApiError(r.status_code, body.code, body.detail, after)

@@ -3,7 +3,10 @@
 HTTP runs on one asyncio loop (one httpx client, its connections shared by all robots); the runs
 are simulated in a pool of processes. At the end each room's trials come from the server, with
 its best machine so far and, where the room's bank was computed (``bank_runs``: every library
-machine run that many times in the room), its average fractional regret.
+machine run that many times in the room), the best mean coverage of the library there: what the
+offline side (``fleetrec.experiment.stats``) measures the room's regret against.
+
+Run ``t`` of a room starts from the seed ``derive_seed(seed, "run", room_id, t)`` (``run_seed``).
 """
 
 from __future__ import annotations
@@ -13,7 +16,6 @@ import hashlib
 import json
 import re
 import statistics
-import zlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -21,7 +23,9 @@ from typing import Any
 
 import httpx
 
-from robot_client.api import Decision, FleetClient
+from formats.seeds import derive_seed
+from formats.wire import RecommendResponse, RoomMetaBase, RoomRead
+from robot_client.api import FleetClient
 from robot_client.outbox import Outbox, PendingReport
 from robot_client.retry import RetryPolicy
 from robot_client.robot import Robot
@@ -61,12 +65,10 @@ class RoomOutcome:
     trials: int
     best_machine_id: int | None
     best_mean: float | None
-    regret: float | None = None
-    """Average accumulated fractional regret over the room's trials (with a bank)."""
-    curve: list[float] = field(default_factory=list, repr=False)
-    """Average accumulated fractional regret after each trial (with a bank)."""
     coverages: list[float] = field(default_factory=list, repr=False)
     """The coverage of each trial, in order."""
+    bank_best: float | None = None
+    """The best mean coverage of a library machine in the room, by its bank (with a bank)."""
 
 
 @dataclass
@@ -85,18 +87,18 @@ class FleetResult:
         return len(self.acked_ids)
 
     def to_json(self) -> dict[str, Any]:
-        """A JSON-ready dict (without the regret curves)."""
+        """A JSON-ready dict (without each room's coverages and bank)."""
         rooms = [
-            {k: v for k, v in asdict(r).items() if k not in ("curve", "coverages")}
+            {k: v for k, v in asdict(r).items() if k not in ("coverages", "bank_best")}
             for r in self.rooms
         ]
         return {"rooms": rooms, "acked": self.acked, "retries": self.retries,
                 "seconds": round(self.seconds, 3)}  # fmt: skip
 
 
-def trial_seed(seed: int, room_id: str, trial: int) -> int:
-    """The start pose of a room's trial: the same room, trial and seed give the same run."""
-    return (seed * 1_000_003 + zlib.crc32(room_id.encode()) * 7919 + trial) % (2**63)
+def run_seed(seed: int, room_id: str, trial: int) -> int:
+    """The seed of a room's run of trial ``trial``: the same seed, room and trial, the same run."""
+    return derive_seed(seed, "run", room_id, trial)
 
 
 async def room_bank(
@@ -117,24 +119,16 @@ async def room_bank(
     return means
 
 
-def outcome(room: dict[str, Any], bank: dict[int, float] | None) -> RoomOutcome:
+def outcome(room: RoomRead, bank: dict[int, float] | None) -> RoomOutcome:
     """A room's outcome from ``GET /rooms/{id}`` (and its bank, if any)."""
-    stats = room.get("machines", [])
-    best = max(stats, key=lambda m: m["mean"], default=None)
-    out = RoomOutcome(
-        room_id=room["room_id"], strategy=room["strategy"], trials=int(room["trials"]),
-        best_machine_id=None if best is None else int(best["machine_id"]),
-        best_mean=None if best is None else float(best["mean"]),
-        coverages=[float(t["coverage"]) for t in room.get("history", [])],
+    best = max(room.machines, key=lambda m: m.mean, default=None)
+    return RoomOutcome(
+        room_id=room.room_id, strategy=room.strategy, trials=room.trials,
+        best_machine_id=None if best is None else best.machine_id,
+        best_mean=None if best is None else best.mean,
+        coverages=[t.coverage for t in room.history],
+        bank_best=max(bank.values()) if bank else None,
     )  # fmt: skip
-    if bank:
-        cov_o = max(bank.values())
-        total = 0.0
-        for t, trial in enumerate(room.get("history", []), start=1):
-            total += (cov_o - float(trial["coverage"])) / cov_o
-            out.curve.append(total / t)
-        out.regret = out.curve[-1] if out.curve else None
-    return out
 
 
 async def run_fleet(
@@ -152,27 +146,27 @@ async def run_fleet(
     loop = asyncio.get_running_loop()
     t0 = loop.time()
     state = Path(state_dir)
-    op = FleetClient(http, operator_token, retry=retry, seed=seed)
+    op = FleetClient(http, operator_token, retry=retry)
     await op.health()
     tokens = {}
     for room in rooms:
-        meta = {"ref": room.ref, "resolution_m": room.resolution_m}
+        meta = RoomMetaBase(ref=room.ref, resolution_m=room.resolution_m).model_dump()
         await op.create_room(room.room_id, strategy=strategy, meta=meta, exist_ok=True)
         tokens[room.room_id] = await op.create_token("robot", [room.room_id])
     gate = asyncio.Semaphore(max(1, concurrency))
 
-    def runner(room: FleetRoom) -> Callable[[Decision, dict[str, Any]], Any]:
-        async def run(d: Decision, machine: dict[str, Any]) -> float:
+    def runner(room: FleetRoom) -> Callable[[RecommendResponse, dict[str, Any]], Any]:
+        async def run(d: RecommendResponse, machine: dict[str, Any]) -> float:
             return await sim.coverage(
-                room.ref, room.resolution_m, machine, trial_seed(seed, room.room_id, d.trial)
+                room.ref, room.resolution_m, machine, run_seed(seed, room.room_id, d.trial)
             )
 
         return run
 
     robots = [
-        Robot(FleetClient(http, tokens[r.room_id], retry=retry, seed=seed * 7919 + i),
-              r.room_id, runner(r), Outbox(state / "outbox" / r.room_id), trials, on_trial)
-        for i, r in enumerate(rooms)
+        Robot(FleetClient(http, tokens[r.room_id], retry=retry), r.room_id, runner(r),
+              Outbox(state / "outbox" / r.room_id), trials, on_trial)
+        for r in rooms
     ]  # fmt: skip
 
     await asyncio.gather(*(r.run(gate) for r in robots))

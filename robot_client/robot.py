@@ -12,10 +12,11 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from robot_client.api import Decision, FleetClient
+from formats.wire import RecommendResponse
+from robot_client.api import FleetClient
 from robot_client.outbox import PendingReport
 
-RunFn = Callable[[Decision, dict[str, Any]], Awaitable[float]]
+RunFn = Callable[[RecommendResponse, dict[str, Any]], Awaitable[float]]
 """Runs a decision's machine (its document) in the robot's room; returns the coverage."""
 
 

@@ -3,7 +3,7 @@
 FastAPI's document is completed here: every error an operation can give is listed with the one
 error shape (FastAPI's own 422 schema is not what the server sends), a 503 with its
 ``Retry-After`` header, 400 and 413 where there is a body, and the machine document of
-``POST /machines`` is the format's JSON Schema (``server/machine.schema.json``), not an object.
+``POST /machines`` is the format's JSON Schema (``formats.machine.json_schema()``), not an object.
 What a JSON Schema cannot say (that the states and events a machine names exist) is said in its
 description.
 """
@@ -16,8 +16,8 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
-from server.schemas import ErrorBody
-from server.services.machines import SCHEMA_PATH
+from formats.machine import json_schema
+from formats.wire import ErrorBody
 
 ERROR = {"model": ErrorBody}
 AUTH_ERRORS: dict[int | str, dict[str, Any]] = {
@@ -56,7 +56,7 @@ def _error(status: str) -> dict[str, Any]:
 
 def _machine_schemas() -> tuple[dict[str, Any], dict[str, Any]]:
     """The machine document and its definitions, with references into the components."""
-    text = SCHEMA_PATH.read_text().replace('"#/$defs/', '"#/components/schemas/Machine')
+    text = json.dumps(json_schema()).replace('"#/$defs/', '"#/components/schemas/Machine')
     schema = json.loads(text)
     defs = {f"Machine{k}": v for k, v in schema.pop("$defs").items()}
     for key in ("$schema", "$id"):

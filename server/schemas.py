@@ -1,8 +1,10 @@
-"""Request and response bodies of the API (pydantic), apart from the tables.
+"""The server's own request and response bodies (pydantic), apart from the tables.
 
-Every request model is strict: numbers must be JSON numbers (a string or a boolean is refused),
-and every string refuses control characters (NUL included) before anything reaches SQL. Room ids
-are one type, ``RoomId``, wherever they appear (body, path or query).
+The bodies robots and the server share (``RecommendRequest``, ``ReportCreate``, ``TrialRead``,
+``RoomRead``, ``ErrorBody`` ...) are ``formats.wire``'s and are re-exported here; what is the
+server's alone is defined here: the strategies' parameters and the room forms built from the
+strategy registry, uploads, tokens' listings, predictions. Every request model is strict, as
+``formats.wire.RequestBody`` is.
 """
 
 from __future__ import annotations
@@ -14,37 +16,58 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 from pydantic import (
     AfterValidator,
     BaseModel,
-    BeforeValidator,
-    ConfigDict,
     Discriminator,
     Field,
-    StringConstraints,
     Tag,
     create_model,
-    model_validator,
 )
 
+from formats.wire import (
+    ID_PATTERN,
+    MAX_ID,
+    ErrorBody,
+    MachineRead,
+    MachineStats,
+    RecommendRequest,
+    RecommendResponse,
+    ReportCreate,
+    RoomId,
+    RoomMetaBase,
+    RoomRead,
+    TokenCreate,
+    TokenRead,
+    TrialRead,
+)
+from formats.wire import RequestBody as _In
 from server.recommend.strategies import STRATEGIES
 
-ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.:\-]{0,127}$"
-NO_CONTROL = r"^[^\x00-\x1f\x7f-\x9f]*$"
-"""No control character (C0, DEL, C1) anywhere in the string."""
-MAX_ID = 2**31 - 1
-"""Ids are SQL integers: larger numbers name nothing."""
-
-RoomId = Annotated[
-    str, StringConstraints(pattern=ID_PATTERN, max_length=128), Field(examples=["kitchen-1"])
+__all__ = [  # the shared bodies, for the server's modules, and the server's own
+    "ID_PATTERN",
+    "MAX_ID",
+    "PARAMS",
+    "PARAM_FIELDS",
+    "DefaultRoomCreate",
+    "EmptyMeta",
+    "ErrorBody",
+    "MachineCreate",
+    "MachineRead",
+    "MachineStats",
+    "Prediction",
+    "RecommendRequest",
+    "RecommendResponse",
+    "ReportCreate",
+    "RoomCreate",
+    "RoomId",
+    "RoomRead",
+    "Split",
+    "StrategyUpdate",
+    "TokenCreate",
+    "TokenInfoRead",
+    "TokenRead",
+    "TrialRead",
+    "UtcDatetime",
+    "params_of",
 ]
-"""A room's id: 1 to 128 of letters, digits and ``_.:-``, starting with a letter or a digit."""
-Key = Annotated[str, StringConstraints(pattern=NO_CONTROL, min_length=1, max_length=64)]
-"""A decision or report id: 1 to 64 characters, no control character."""
-Label = Annotated[str, StringConstraints(pattern=NO_CONTROL, max_length=128)]
-Coverage = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
-
-
-def _integral(v: Any) -> Any:
-    """A JSON number with no fraction (``3.0``) is an integer, as JSON Schema says."""
-    return int(v) if isinstance(v, float) and v.is_integer() else v
 
 
 def _utc(v: Any) -> Any:
@@ -55,111 +78,7 @@ def _utc(v: Any) -> Any:
 UtcDatetime = Annotated[dt.datetime, AfterValidator(_utc)]
 """A time in a response, always with its offset."""
 
-DbId = Annotated[int, Field(ge=1, le=MAX_ID), BeforeValidator(_integral)]
 Split = Literal["train", "test", "fleet"]
-
-
-class _In(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)
-
-
-class RecommendRequest(_In):
-    """A robot asks which machine to run next in its room."""
-
-    room_id: RoomId
-
-
-class RecommendResponse(BaseModel):
-    """The stored decision."""
-
-    decision_id: str
-    room_id: str
-    machine_id: int
-    trial: int
-    strategy: str
-    predicted_coverage: float | None
-    score: float | None
-
-
-def _report_forms(schema: dict[str, Any]) -> None:
-    """The two forms of a report, as the schema (a null field is an absent one)."""
-    null = {"type": "null"}
-    given = {}  # each optional field's schema without its null
-    for name, prop in schema["properties"].items():
-        options = [o for o in prop.get("anyOf", [prop]) if o.get("type") != "null"]
-        given[name] = options[0]
-    own = ("room_id", "machine_id", "report_id")
-    schema["oneOf"] = [
-        {"required": ["decision_id"],
-         "properties": {"decision_id": given["decision_id"], **dict.fromkeys(own, null)}},
-        {"required": list(own),
-         "properties": {"decision_id": null, **{k: given[k] for k in own}}},
-    ]  # fmt: skip
-
-
-class ReportCreate(_In):
-    """A run's coverage: for a decision, or for a machine the robot chose (with its report id)."""
-
-    model_config = ConfigDict(json_schema_extra=_report_forms)
-
-    coverage: Coverage
-    decision_id: Key | None = None
-    room_id: RoomId | None = None
-    machine_id: DbId | None = None
-    report_id: Key | None = None
-
-    @model_validator(mode="after")
-    def _one_form(self) -> ReportCreate:
-        own = (self.room_id, self.machine_id, self.report_id)
-        if self.decision_id is not None:
-            if any(v is not None for v in own):
-                raise ValueError("give either decision_id, or room_id, machine_id and report_id")
-        elif any(v is None for v in own):
-            raise ValueError("a report needs decision_id, or room_id, machine_id and report_id")
-        return self
-
-
-class TrialRead(BaseModel):
-    """A stored trial."""
-
-    trial_id: int
-    room_id: str
-    machine_id: int
-    coverage: float
-    decision_id: str | None
-    report_id: str | None
-
-
-class MachineStats(BaseModel):
-    """A machine's measured mean and count in a room."""
-
-    machine_id: int
-    count: int
-    mean: float
-
-
-class RoomRead(BaseModel):
-    """A room, its strategy and what has been measured there."""
-
-    room_id: str
-    split: str
-    origin: str
-    strategy: str
-    trials: int
-    machines: list[MachineStats] = Field(default_factory=list)
-    best_machine_id: int | None = None
-    best_estimate: float | None = None
-    predicted_regret: float | None = None
-    history: list[TrialRead] = Field(default_factory=list)
-
-
-class MachineRead(BaseModel):
-    """A machine's summary (the document itself is ``GET /machines/{id}``)."""
-
-    machine_id: int
-    name: str
-    in_library: bool
-    sha256: str
 
 
 class MachineCreate(_In):
@@ -169,34 +88,6 @@ class MachineCreate(_In):
     machine: dict[str, Any] = Field(
         description="the machine document (``fleetrec.machine/1``), validated before storing"
     )
-
-
-class RobotTokenCreate(_In):
-    """An operator creates a robot's token, bound to rooms (unknown rooms are registered)."""
-
-    role: Literal["robot"]
-    room_ids: list[RoomId] = Field(min_length=1, max_length=1000)
-    label: Label | None = None
-
-
-class OperatorTokenCreate(_In):
-    """An operator creates another operator's token."""
-
-    role: Literal["operator"]
-    room_ids: list[RoomId] = Field(default_factory=list, max_length=0)
-    label: Label | None = None
-
-
-TokenCreate = Annotated[RobotTokenCreate | OperatorTokenCreate, Field(discriminator="role")]
-
-
-class TokenRead(BaseModel):
-    """A new token: shown once, stored only hashed."""
-
-    token: str
-    role: str
-    room_ids: list[str]
-    token_id: int | None = None
 
 
 class TokenInfoRead(BaseModel):
@@ -216,13 +107,6 @@ class Prediction(BaseModel):
     machine_id: int
     mean: float
     sd: float
-
-
-class ErrorBody(BaseModel):
-    """Every error."""
-
-    detail: str
-    code: str
 
 
 # -- strategies and their parameters ---------------------------------------------------------------
@@ -271,16 +155,6 @@ def _variants(kind: str, extra: dict[str, Any], params_at: str) -> list[Any]:
         model: type[BaseModel] = create_model(f"{_camel(name)}{kind}", __base__=_In, **fields_)
         out.append(Annotated[model, Tag(name)])
     return out
-
-
-RoomRef = Annotated[str, StringConstraints(pattern=NO_CONTROL, min_length=1, max_length=1024)]
-
-
-class RoomMetaBase(_In):
-    """What a robot may say of its room: where its map comes from (``ref``) and its scale."""
-
-    ref: RoomRef | None = None
-    resolution_m: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] | None = None
 
 
 class EmptyMeta(RoomMetaBase):

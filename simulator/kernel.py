@@ -68,8 +68,8 @@ def run_kernel(
     y0: float,
     th0: float,
     kinds: npt.NDArray[np.int64],
-    p1: npt.NDArray[np.float64],
-    p2: npt.NDArray[np.float64],
+    v_or_v0: npt.NDArray[np.float64],
+    drive_w: npt.NDArray[np.float64],
     timer_ticks: npt.NDArray[np.int64],
     trans_ptr: npt.NDArray[np.int64],
     trans_to: npt.NDArray[np.int64],
@@ -124,11 +124,11 @@ def run_kernel(
             traj[tick, 4] = s
         # instruction -> (v, w) in cells/s and rad/s
         if kinds[s] == 0:
-            v = p1[s] * v_max
-            w = p2[s] * w_max
+            v = v_or_v0[s] * v_max
+            w = drive_w[s] * w_max
         else:
             v = spiral_speed * v_max
-            w = p1[s] / math.sqrt(in_state * dt + 1.0)
+            w = v_or_v0[s] / math.sqrt(in_state * dt + 1.0)
             if w > w_max:
                 w = w_max
             elif w < -w_max:
@@ -248,8 +248,8 @@ def run_batch(
     task_machine: npt.NDArray[np.int64],
     state_ptr: npt.NDArray[np.int64],
     kinds: npt.NDArray[np.int64],
-    p1: npt.NDArray[np.float64],
-    p2: npt.NDArray[np.float64],
+    v_or_v0: npt.NDArray[np.float64],
+    drive_w: npt.NDArray[np.float64],
     timer_ptr: npt.NDArray[np.int64],
     timer_ticks: npt.NDArray[np.int64],
     ptr_ptr: npt.NDArray[np.int64],
@@ -272,7 +272,7 @@ def run_batch(
     """Many runs in one call, in one room: run i is machine ``task_machine[i]`` from
     ``starts[i]`` = (x, y, heading) with xorshift64* state ``rng_seeds[i]``; its covered cells go
     to ``n_cov_out[i]``. The machines are laid end to end: machine j's states are
-    ``state_ptr[j]:state_ptr[j+1]`` of ``kinds``/``p1``/``p2``, its timers
+    ``state_ptr[j]:state_ptr[j+1]`` of ``kinds``/``v_or_v0``/``drive_w``, its timers
     ``timer_ptr[j]:timer_ptr[j+1]``, its CSR ``trans_ptr[ptr_ptr[j]:ptr_ptr[j+1]]`` (pointing into
     its own ``trans_to[to_ptr[j]:to_ptr[j+1]]``). Each run is ``run_kernel`` exactly; the batch
     only saves the per-call dispatch and the allocations of many short runs.
@@ -290,8 +290,8 @@ def run_batch(
         rng[0] = rng_seeds[i]
         n_cov, _ = run_kernel(
             fits, width, disk, edge_ptr, edge, starts[i, 0], starts[i, 1], starts[i, 2],
-            kinds[state_ptr[j] : state_ptr[j + 1]], p1[state_ptr[j] : state_ptr[j + 1]],
-            p2[state_ptr[j] : state_ptr[j + 1]], timer_ticks[timer_ptr[j] : timer_ptr[j + 1]],
+            kinds[state_ptr[j] : state_ptr[j + 1]], v_or_v0[state_ptr[j] : state_ptr[j + 1]],
+            drive_w[state_ptr[j] : state_ptr[j + 1]], timer_ticks[timer_ptr[j] : timer_ptr[j + 1]],
             trans_ptr[ptr_ptr[j] : ptr_ptr[j + 1]], trans_to[to_ptr[j] : to_ptr[j + 1]],
             n_events[j], initial[j], probe_cos, probe_sin, probe_dist, v_max, w_max,
             spiral_speed, dt, n_ticks, rng, covered, events[: n_events[j]], traj,

@@ -60,11 +60,11 @@ def python_kernel(
     for tick in range(s.n_ticks):
         traj.append((tick * s.tick_s, x, y, th, state))
         if m.kinds[state] == 0:
-            v = m.p1[state] * inp.v_max_cells
-            w = m.p2[state] * s.max_turn_rad_s
+            v = m.v_or_v0[state] * inp.v_max_cells
+            w = m.drive_w[state] * s.max_turn_rad_s
         else:
             v = s.spiral_speed * inp.v_max_cells
-            w = m.p1[state] / math.sqrt(in_state * s.tick_s + 1.0)
+            w = m.v_or_v0[state] / math.sqrt(in_state * s.tick_s + 1.0)
             w = min(max(w, -s.max_turn_rad_s), s.max_turn_rad_s)
         th1 = th + w * s.tick_s
         if abs(w) > 1e-12:  # the exact arc of radius v / w

@@ -193,7 +193,8 @@ def numba_kernel(
     n_cov, n_trans = run_kernel(
         g.fits_flat, inp.width, disk, edge_ptr, edge,
         inp.start.x, inp.start.y, inp.start.heading,
-        m.kinds, m.p1, m.p2, m.timer_ticks, m.trans_ptr, m.trans_to, m.n_events, m.initial,
+        m.kinds, m.v_or_v0, m.drive_w, m.timer_ticks, m.trans_ptr, m.trans_to, m.n_events,
+        m.initial,
         np.cos(angles), np.sin(angles), inp.probe_dist,
         inp.v_max_cells, s.max_turn_rad_s, s.spiral_speed, s.tick_s, s.n_ticks,
         np.array([inp.rng_seed], np.uint64), covered, events, traj,
@@ -207,8 +208,8 @@ class MachineTable:
 
     state_ptr: npt.NDArray[np.int64]
     kinds: npt.NDArray[np.int64]
-    p1: npt.NDArray[np.float64]
-    p2: npt.NDArray[np.float64]
+    v_or_v0: npt.NDArray[np.float64]
+    drive_w: npt.NDArray[np.float64]
     timer_ptr: npt.NDArray[np.int64]
     timer_ticks: npt.NDArray[np.int64]
     ptr_ptr: npt.NDArray[np.int64]
@@ -232,8 +233,8 @@ class MachineTable:
         return cls(
             state_ptr=ptr([m.kinds.size for m in ms]),
             kinds=cat([m.kinds for m in ms], np.int64),
-            p1=cat([m.p1 for m in ms], np.float64),
-            p2=cat([m.p2 for m in ms], np.float64),
+            v_or_v0=cat([m.v_or_v0 for m in ms], np.float64),
+            drive_w=cat([m.drive_w for m in ms], np.float64),
             timer_ptr=ptr([m.timer_ticks.size for m in ms]),
             timer_ticks=cat([m.timer_ticks for m in ms], np.int64),
             ptr_ptr=ptr([m.trans_ptr.size for m in ms]),
@@ -271,8 +272,8 @@ def simulate_batch(
     t = table
     run_batch(
         g.fits_flat, width, disk, edge_ptr, edge, starts, rng_seeds, task_machine,
-        t.state_ptr, t.kinds, t.p1, t.p2, t.timer_ptr, t.timer_ticks, t.ptr_ptr, t.trans_ptr,
-        t.to_ptr, t.trans_to, t.n_events, t.initial, cos_sin[0], cos_sin[1],
+        t.state_ptr, t.kinds, t.v_or_v0, t.drive_w, t.timer_ptr, t.timer_ticks, t.ptr_ptr,
+        t.trans_ptr, t.to_ptr, t.trans_to, t.n_events, t.initial, cos_sin[0], cos_sin[1],
         s.bump_distance_radii * s.radius_cells, s.max_speed_m_s / s.cell_m, s.max_turn_rad_s,
         s.spiral_speed, s.tick_s, s.n_ticks, np.zeros(g.fits_flat.size, np.uint8), n_cov,
     )  # fmt: skip

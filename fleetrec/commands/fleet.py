@@ -71,7 +71,21 @@ async def _fleet(args: argparse.Namespace) -> dict[str, Any]:
                 state_dir=Path(args.state) / name, concurrency=args.concurrency,
                 bank_runs=args.bank_runs, seed=args.seed, on_trial=lambda *_: bar.update(),
             )  # fmt: skip
-    return {"name": name, **result.to_json()}
+    out = {"name": name, **result.to_json()}
+    for row, room in zip(out["rooms"], result.rooms, strict=True):
+        row["regret"] = _regret(room.bank_best, room.coverages)
+    return out
+
+
+def _regret(best: float | None, coverages: list[float]) -> float | None:
+    """A room's average accumulated fractional regret against its bank's best (with a bank)."""
+    if best is None or not coverages:
+        return None
+    import numpy as np
+
+    from fleetrec.experiment.stats import accumulated, fractional_regret
+
+    return float(accumulated(fractional_regret(best, np.array(coverages)))[-1])
 
 
 def _run_fleet(args: argparse.Namespace) -> int:

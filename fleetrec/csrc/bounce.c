@@ -26,7 +26,7 @@ static inline double next_uniform(uint64_t *state) {
 int64_t fleetrec_c_run(
     const uint8_t *fits, int64_t width, const int64_t *disk, int64_t n_disk,
     const int64_t *edge_ptr, const int64_t *edge, double x, double y, double th,
-    int64_t n_states, const int64_t *kinds, const double *p1, const double *p2,
+    int64_t n_states, const int64_t *kinds, const double *v_or_v0, const double *drive_w,
     int64_t n_timers, const int64_t *timer_ticks, const int64_t *trans_ptr,
     const int64_t *trans_to, int64_t n_events, int64_t initial, int64_t n_bumps,
     const double *probe_cos, const double *probe_sin, double probe_dist, double v_max,
@@ -45,11 +45,11 @@ int64_t fleetrec_c_run(
     for (int64_t tick = 0; tick < n_ticks; tick++) {
         double v, w;
         if (kinds[s] == 0) {
-            v = p1[s] * v_max;
-            w = p2[s] * w_max;
+            v = v_or_v0[s] * v_max;
+            w = drive_w[s] * w_max;
         } else {
             v = spiral_speed * v_max;
-            w = p1[s] / sqrt((double)in_state * dt + 1.0);
+            w = v_or_v0[s] / sqrt((double)in_state * dt + 1.0);
             if (w > w_max) w = w_max; else if (w < -w_max) w = -w_max;
         }
         double nx, ny;

@@ -3,18 +3,15 @@
 from __future__ import annotations
 
 import asyncio
+import json
 from pathlib import Path
 
 from sqlalchemy import select
 
+from formats.seeds import derive_seed
+from formats.wire import RecommendResponse
 from robot_client.api import FleetClient
-from robot_client.fleet import (
-    FleetResult,
-    folder_fleet_rooms,
-    generated_rooms,
-    run_fleet,
-    trial_seed,
-)
+from robot_client.fleet import FleetResult, folder_fleet_rooms, generated_rooms, run_fleet, run_seed
 from robot_client.outbox import Outbox, PendingReport
 from robot_client.robot import Robot
 from robot_client.sim import SimPool
@@ -42,8 +39,8 @@ def test_a_robot_runs_its_trials_and_its_pending_reports_first(
                 box = Outbox(tmp_path / "robot")
                 box.put(PendingReport(d.decision_id, d.machine_id, d.trial, 0.123))
 
-                async def run(dec: object, machine: dict) -> float:
-                    seed = trial_seed(0, room.room_id, getattr(dec, "trial", 0))
+                async def run(dec: RecommendResponse, machine: dict) -> float:
+                    seed = run_seed(0, room.room_id, dec.trial)
                     return await sim.coverage(room.ref, room.resolution_m, machine, seed)
 
                 log = await Robot(bot, room.room_id, run, Outbox(tmp_path / "robot"), 4).run()
@@ -66,7 +63,7 @@ def test_a_fleet_run_registers_rooms_runs_robots_and_sums_up(
     rooms = generated_rooms(3, seed=5, prefix="f")
     seen: list[str] = []
 
-    async def go() -> None:
+    async def go() -> FleetResult:
         with SimPool(QUICK, workers=0) as sim:
             async with server.http() as http:
                 return await run_fleet(
@@ -75,7 +72,6 @@ def test_a_fleet_run_registers_rooms_runs_robots_and_sums_up(
                 )  # fmt: skip
 
     result = asyncio.run(go())
-    assert result is not None
     assert result.acked == 15
     assert len(seen) == 15
     assert [r.room_id for r in result.rooms] == ["f-0000", "f-0001", "f-0002"]
@@ -83,10 +79,12 @@ def test_a_fleet_run_registers_rooms_runs_robots_and_sums_up(
         assert r.trials == 5
         assert r.strategy == "ucb"
         assert r.best_machine_id is not None
-        assert r.regret is not None
-        assert len(r.curve) == 5
-        assert -1.0 < r.regret < 1.0
-    assert len(list((tmp_path / "banks").glob("*.json"))) == 3
+        assert len(r.coverages) == 5
+    banks = [json.loads(p.read_text()) for p in (tmp_path / "banks").glob("*.json")]
+    assert [b["runs"] for b in banks] == [2, 2, 2]
+    assert sorted(max(b["means"].values()) for b in banks) == sorted(
+        r.bank_best for r in result.rooms
+    )
     with server.engine.connect() as conn:
         stored = sorted(conn.execute(select(Trial.decision_id)).scalars())
     assert stored == sorted(result.acked_ids)
@@ -105,3 +103,8 @@ def test_a_fleet_runs_in_real_maps(server: Server, tmp_path: Path, floorplans_di
     result = asyncio.run(go())
     assert result.acked == 6
     assert [r.trials for r in result.rooms] == [3, 3]
+
+
+def test_a_run_is_seeded_by_the_one_rule_for_seeds() -> None:
+    assert run_seed(7, "kitchen", 3) == derive_seed(7, "run", "kitchen", 3)
+    assert len({run_seed(0, room, t) for room in ("a", "b") for t in range(50)}) == 100

@@ -20,15 +20,14 @@ from fastapi.testclient import TestClient
 from sqlalchemy import func, select, update
 
 from fleetrec.live import InProcessServer, live_server
+from formats.machine import MAX_TRANSITIONS, json_schema, machine_problems
 from server.app import create_app
 from server.db.engine import create_db_engine, write_transaction
 from server.db.migrate import upgrade
 from server.db.models import Machine, Room, Token, TokenRoom, Trial
-from server.services.machines import SCHEMA_PATH, machine_problems
 from server.services.rooms import create_room
 from server.services.tokens import create_token
 from server.settings import Settings
-from simulator.machine import MAX_TRANSITIONS, json_schema
 from simulator.randmachine import random_machines
 from tests.server.conftest import World, seed_database
 
@@ -218,12 +217,11 @@ def test_finding_7_bodies_and_documents_have_size_limits(db_url: str) -> None:
         assert conn.execute(select(func.count()).select_from(Machine).where(
             Machine.in_library.is_(False))).scalar_one() == 0  # fmt: skip
     engine.dispose()
-    schema = json.loads(SCHEMA_PATH.read_text())
+    schema = json_schema()
     assert schema["properties"]["states"]["maxItems"] == 64
     assert schema["properties"]["timers"]["maxItems"] == 16
     assert schema["properties"]["transitions"]["maxItems"] == MAX_TRANSITIONS
     assert schema["$defs"]["Transition"]["properties"]["to"]["maxItems"] == 64
-    assert schema == json_schema()
 
 
 def test_finding_8_robots_learn_nothing_of_other_rooms(world: World) -> None:

@@ -86,7 +86,7 @@ def test_from_is_the_only_name_of_a_transitions_source() -> None:
 def _with(path: str, value: Any) -> dict[str, Any]:
     doc = copy.deepcopy(SPEC_EXAMPLE)
     keys = [int(k) if k.isdigit() else k for k in path.split(".")]
-    target = doc
+    target: Any = doc
     for k in keys[:-1]:
         target = target[k]
     if value is KeyError:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import json
 from pathlib import Path
+from typing import Any
 
 from sqlalchemy import select
 
@@ -39,7 +40,7 @@ def test_a_robot_runs_its_trials_and_its_pending_reports_first(
                 box = Outbox(tmp_path / "robot")
                 box.put(PendingReport(d.decision_id, d.machine_id, d.trial, 0.123))
 
-                async def run(dec: RecommendResponse, machine: dict) -> float:
+                async def run(dec: RecommendResponse, machine: dict[str, Any]) -> float:
                     seed = run_seed(0, room.room_id, dec.trial)
                     return await sim.coverage(room.ref, room.resolution_m, machine, seed)
 
@@ -54,7 +55,7 @@ def test_a_robot_runs_its_trials_and_its_pending_reports_first(
     assert box.acked_count == 4
     with server.engine.connect() as conn:
         stored = conn.execute(select(Trial.decision_id, Trial.coverage)).all()
-    assert sorted(d for d, _ in stored) == sorted(r.decision_id for r in box.acked())
+    assert sorted(str(d) for d, _ in stored) == sorted(r.decision_id for r in box.acked())
 
 
 def test_a_fleet_run_registers_rooms_runs_robots_and_sums_up(
@@ -83,10 +84,10 @@ def test_a_fleet_run_registers_rooms_runs_robots_and_sums_up(
     banks = [json.loads(p.read_text()) for p in (tmp_path / "banks").glob("*.json")]
     assert [b["runs"] for b in banks] == [2, 2, 2]
     assert sorted(max(b["means"].values()) for b in banks) == sorted(
-        r.bank_best for r in result.rooms
+        r.bank_best or 0.0 for r in result.rooms
     )
     with server.engine.connect() as conn:
-        stored = sorted(conn.execute(select(Trial.decision_id)).scalars())
+        stored = sorted(str(d) for d in conn.execute(select(Trial.decision_id)).scalars())
     assert stored == sorted(result.acked_ids)
 
 

@@ -10,7 +10,8 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 from functools import lru_cache
 from typing import Any
 
-from simulator.machine import CompiledMachine, Machine, compile_machine
+from formats.machine import Machine
+from simulator.machine import CompiledMachine, compile_machine
 from simulator.room import Room
 from simulator.run import simulate
 from simulator.settings import SimSettings

@@ -10,8 +10,20 @@ import time
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
+from formats import stream
 from server.recommend.knn import KnnPredictor
+
+
+def synthetic_ratings(
+    rng: np.random.Generator, rooms: int, machines: int
+) -> npt.NDArray[np.float64]:
+    """The benchmarks' R: dense and of rank 3 like the build's, 0.4 x (U V) + 0.05 within [0, 1]."""
+    R: npt.NDArray[np.float64] = np.clip(
+        rng.random((rooms, 3)) @ rng.random((3, machines)) * 0.4 + 0.05, 0, 1
+    )
+    return R
 
 
 def _median_s(fn: Any, repeats: int) -> float:
@@ -29,10 +41,10 @@ def bench_knn(
     repeats: int = 20, seed: int = 0,
 ) -> dict[str, Any]:  # fmt: skip
     """Build and predict times for every size of R and number of measured machines."""
-    rng = np.random.default_rng(seed)
+    rng = stream(seed)
     results = []
     for n in rooms:
-        R = np.clip(rng.random((n, 3)) @ rng.random((3, machines)) * 0.4 + 0.05, 0, 1)
+        R = synthetic_ratings(rng, n, machines)
         t0 = time.perf_counter()
         predictor = KnnPredictor(R, k, min_overlap)
         build_s = time.perf_counter() - t0

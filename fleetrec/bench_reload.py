@@ -20,6 +20,7 @@ import numpy as np
 from sqlalchemy import func, insert, select
 
 from fleetrec.bench_server import seed_synthetic
+from formats import stream
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.db.models import Room, Trial
@@ -35,7 +36,7 @@ LEGACY_MEANS = (
 
 
 def _seed_fleet(engine: Any, rooms: int, trials: int, machines: int, seed: int) -> int:
-    rng = np.random.default_rng(seed)
+    rng = stream(seed)
     first = 1_000_000
     with engine.begin() as conn:
         conn.execute(insert(Room), [

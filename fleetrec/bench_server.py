@@ -9,7 +9,6 @@ with a library of 200 machines over 1,000 training rooms.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -22,37 +21,24 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
 
-import numpy as np
-from sqlalchemy import Connection, Engine, insert
+from sqlalchemy import Connection, Engine
 
+from fleetrec.bench_knn import synthetic_ratings
+from fleetrec.build import store
 from fleetrec.live import free_port, running, serve_command
-from server.db.engine import create_db_engine, sync_sequences
+from formats import stream
+from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
-from server.db.models import Machine, Rating, Room
 from server.services.tokens import create_token
 from simulator.randmachine import random_machines
 
 
 def seed_synthetic(engine: Engine, rooms: int = 1000, machines: int = 200, seed: int = 0) -> None:
-    """A library of random machines and a low-rank R over generated-looking training rooms."""
-    rng = np.random.default_rng(seed)
-    R = np.clip(rng.random((rooms, 3)) @ rng.random((3, machines)) * 0.4 + 0.05, 0, 1)
+    """The benchmarks' world: a library of random machines and a low-rank R on bare rooms."""
+    R = synthetic_ratings(stream(seed), rooms, machines)
     docs = [m.to_json(indent=None) for m in random_machines(machines, seed)]
     with engine.begin() as conn:
-        conn.execute(insert(Room), [
-            {"id": i + 1, "name": f"train-{i:04d}", "split": "train", "origin": "generated",
-             "rows": 0, "cols": 0, "cell_m": 0.0254, "meta": "{}"} for i in range(rooms)
-        ])  # fmt: skip
-        conn.execute(insert(Machine), [
-            {"id": j + 1, "name": f"lib-{j:03d}", "doc": d, "in_library": True,
-             "sha256": hashlib.sha256(d.encode()).hexdigest()} for j, d in enumerate(docs)
-        ])  # fmt: skip
-        conn.execute(insert(Rating), [
-            {"room_id": i + 1, "machine_id": j + 1, "coverage": float(R[i, j]), "runs": 1,
-             "seed": 0}
-            for i in range(rooms) for j in range(machines)
-        ])  # fmt: skip
-        sync_sequences(conn)
+        store.insert_synthetic(conn, R, docs)
 
 
 T = TypeVar("T")

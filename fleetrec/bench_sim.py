@@ -42,15 +42,8 @@ C_FLAGS = ("-O3", "-march=native", "-shared", "-fPIC")
 
 _COMPILE_PROBE = """
 import time
-from simulator.run import simulate
-from simulator.room import Room
-from simulator.randmachine import random_machines
-from simulator.settings import SimSettings
-import numpy as np
-free = np.ones((40, 40), bool); free[:2] = free[-2:] = False; free[:, :2] = free[:, -2:] = False
-room, m = Room(free), random_machines(1, 0)[0]
-room.geometry(SimSettings().radius2_cells)
-t = time.perf_counter(); simulate(room, m, 0, SimSettings(duration_s=1.0))
+from simulator.run import warm_up
+t = time.perf_counter(); warm_up(batch=False)
 print(time.perf_counter() - t)
 """
 
@@ -122,7 +115,8 @@ def moving_machines() -> dict[str, Machine]:
 
 
 def compile_seconds() -> float:
-    """numba's cold compile cost of the kernel, in a fresh process with an empty cache."""
+    """numba's cold compile cost of the kernel: ``warm_up`` (one short run, its small room's set-up
+    included) in a fresh process with an empty cache."""
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         out = subprocess.run(

@@ -5,13 +5,17 @@ Two forms, one naming:
 - ``derive_seed(*keys)`` is a 63-bit integer seed for the thing the keys name: the BLAKE2b-64
   digest of the keys written as text and joined by ``:``, shifted right once. It is the same in
   any process, on any machine, in any order. A build names its runs
-  ``(build_seed, phase, room, machine, k)``, the experiment its fresh simulations
+  ``(build_seed, phase, room, machine, k)`` (the phase's number, ``fleetrec.build.params.PHASES``),
+  a library room's candidates ``(build_seed, 2, room)`` and their runs
+  ``(build_seed, 3, room, candidate)``, the experiment its fresh simulations
   ``(seed, "trial", room, strategy, trial)``, a simulated robot its runs
   ``(seed, "run", room, trial)``.
 - ``stream(*keys)`` is a numpy generator for keys that are integers (a string key stands for its
   CRC-32): ``default_rng(SeedSequence(keys))``. The room generator (``seed, index``), the random
-  machines (``seed, index``), a run's start pose (``seed, 0x5EED``) and the server's decisions
-  (``seed, trial, room``) draw from it.
+  machines (``seed, index``; a library room's candidates with the seed above), a run's start pose
+  (``seed, 0x5EED``), the server's decisions (``seed, trial, room``) and the experiment's draws
+  from a test room's bank (``seed, room, strategy, 1``; ``seed, room, 1`` in the fleet-learning
+  arms) draw from it.
 """
 
 from __future__ import annotations

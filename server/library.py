@@ -71,8 +71,8 @@ class TrainingMatrix:
     """Training rooms (rows, in ``room_ids`` order) x library machines; NaN where missing."""
 
 
-def load_training(conn: Connection) -> TrainingMatrix:
-    """The library and the training ratings, as the build stored them."""
+def load_training(conn: Connection, split: str = "train") -> TrainingMatrix:
+    """The library and the training ratings (or another split's), as the build stored them."""
     ids = tuple(
         int(i)
         for i in conn.execute(
@@ -82,7 +82,7 @@ def load_training(conn: Connection) -> TrainingMatrix:
     column = {m: j for j, m in enumerate(ids)}
     rooms = [
         int(r)
-        for r in conn.execute(select(Room.id).where(Room.split == "train").order_by(Room.id))
+        for r in conn.execute(select(Room.id).where(Room.split == split).order_by(Room.id))
         .scalars()
     ]  # fmt: skip
     row = {r: a for a, r in enumerate(rooms)}
@@ -90,7 +90,7 @@ def load_training(conn: Connection) -> TrainingMatrix:
     q = (
         select(Rating.room_id, Rating.machine_id, Rating.coverage)
         .join(Room, Room.id == Rating.room_id)
-        .where(Room.split == "train")
+        .where(Room.split == split)
     )
     for room_id, machine_id, cov in conn.execute(q):
         j = column.get(int(machine_id))

@@ -1,7 +1,7 @@
 """A seeded generator of random state machines covering the behaviours of the paper's Fig. 5.
 
-Machine ``i`` of seed ``s`` is drawn from ``default_rng(SeedSequence([s, i]))``, so it does not
-depend on how many machines are drawn. The distributions (``MachineDistribution``'s defaults):
+Machine ``i`` of seed ``s`` is drawn from the stream ``(s, i)`` (``formats.seeds``), so it does
+not depend on how many machines are drawn. The distributions (``MachineDistribution``'s defaults):
 
 - **states**: uniform on 1..6.
 - **instruction**: ``spiral`` with probability 0.35, else ``drive``.
@@ -27,6 +27,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from formats import stream
 from simulator.machine import Drive, Machine, Spiral, State, Timer, Transition
 
 N_BUMPS_DEFAULT = 3
@@ -110,13 +111,8 @@ def random_machine(
     return Machine(states=states, initial=names[0], timers=timers, transitions=transitions)
 
 
-def machine_rng(seed: int, index: int) -> np.random.Generator:
-    """The generator of machine ``index`` of ``seed``."""
-    return np.random.default_rng(np.random.SeedSequence([seed, index]))
-
-
 def random_machines(
     count: int, seed: int, start: int = 0, dist: MachineDistribution = DEFAULT_DISTRIBUTION
 ) -> list[Machine]:
     """Machines ``start .. start+count-1`` of ``seed``."""
-    return [random_machine(machine_rng(seed, i), dist) for i in range(start, start + count)]
+    return [random_machine(stream(seed, i), dist) for i in range(start, start + count)]

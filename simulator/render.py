@@ -1,17 +1,19 @@
-"""Pictures of runs from above: floor, obstacles, covered cells, the path red -> blue in time."""
+"""Pictures of runs from above: floor, obstacles, covered cells, the path red -> blue in time.
+
+Drawn with matplotlib's object API (``Figure``): no pyplot state, no backend chosen.
+"""
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
+from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
 
 from simulator.room import Room
 from simulator.run import RunResult
@@ -47,17 +49,20 @@ def draw_run(
     ax.set_title(title or f"coverage {result.coverage:.3f}", fontsize=9)
 
 
+def _figure(
+    room: Room, width_in: float, min_height_in: float, extra_in: float, **kw: Any
+) -> Figure:
+    """A figure ``width_in`` wide whose height follows the room's aspect."""
+    w, h = room.size_m
+    aspect = h / w if w else 1.0
+    return Figure(figsize=(width_in, max(min_height_in, width_in * aspect) + extra_in), **kw)
+
+
 def run_png(
     room: Room, result: RunResult, radius2: int, title: str | None = None, width_in: float = 4.8
 ) -> bytes:
-    """A picture of one run as PNG bytes, drawn with matplotlib's object API (no pyplot)."""
-    import io
-
-    from matplotlib.figure import Figure
-
-    w, h = room.size_m
-    aspect = h / w if w else 1.0
-    fig = Figure(figsize=(width_in, max(2.0, width_in * aspect) + 0.5), layout="constrained")
+    """A picture of one run as PNG bytes."""
+    fig = _figure(room, width_in, 2.0, 0.5, layout="constrained")
     draw_run(fig.add_subplot(), room, result, radius2, title)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=80, metadata={"Software": None})
@@ -68,12 +73,9 @@ def render_run(
     room: Room, result: RunResult, radius2: int, path: str | Path, title: str | None = None
 ) -> Path:
     """Write a picture of one run to ``path`` (PNG)."""
-    w, h = room.size_m
-    aspect = h / w if w else 1.0
-    fig, ax = plt.subplots(figsize=(7.0, max(2.5, 7.0 * aspect) + 0.6), dpi=120)
-    draw_run(ax, room, result, radius2, title)
+    fig = _figure(room, 7.0, 2.5, 0.6, dpi=120)
+    draw_run(fig.add_subplot(), room, result, radius2, title)
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out)
-    plt.close(fig)
     return out

@@ -1,6 +1,7 @@
 """Seeded generator of furnished rooms on a 2.54 cm grid (True = free floor, False = obstacle).
 
-Room ``index`` of ``seed`` draws everything from ``SeedSequence([seed, index])``. Distributions:
+Room ``index`` of ``seed`` draws everything from the stream ``(seed, index)`` (``formats.seeds``).
+Distributions:
 
 - size: long inner side Triangular(3, 6.5, 10) m, short side that times Uniform(0.45, 1) but at
   least 2.5 m; either is the width w.p. 1/2. Walls 2-4 cells; the grid is the inner bounding box
@@ -40,6 +41,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
+from formats import stream
 from simulator.room import Room, compute_geometry
 from simulator.settings import CELL_M
 
@@ -368,7 +370,7 @@ def generate_room(
             raise ValueError(f"{name} must be at least {MIN_SIDE_CELLS} cells, got {v}")
     if shape not in (None, "rect", "L"):
         raise ValueError(f"shape must be 'rect' or 'L', got {shape!r}")
-    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
+    rng = stream(seed, index)
     density = float(rng.uniform(0.0, 1.0))
     use = str(rng.choice(list(USES), p=[u[0] for u in USES.values()]))
     inside, kind = _outline(rng, width_cells, height_cells, shape)

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from formats import stream
 from simulator.footprint import footprint_offsets
 from simulator.kernel import run_batch, run_kernel, splitmix64
 from simulator.machine import CompiledMachine, Machine, compile_machine
@@ -96,10 +97,10 @@ def start_poses(
 ) -> npt.NDArray[np.float64]:
     """(x, y, heading) of each seed's start: a uniformly random pose in the pose region.
 
-    The draws are those of ``np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))``:
-    ``integers(n)`` picks the region cell, ``random(2)`` the point in it, ``uniform(-pi, pi)``
-    the heading (computed bit for bit by ``seeding.start_draws``, for a whole batch at once):
-    the same poses as ``start_pose``.
+    The draws are those of the stream ``(seed, 0x5EED)`` (``formats.seeds``): ``integers(n)``
+    picks the region cell, ``random(2)`` the point in it, ``uniform(-pi, pi)`` the heading
+    (computed bit for bit by ``seeding.start_draws``, for a whole batch at once): the same poses
+    as ``start_pose``.
     """
     if any(seed < 0 for seed in seeds):
         raise ValueError("seeds must be non-negative")
@@ -118,7 +119,7 @@ def start_pose(geometry: RoomGeometry, width: int, seed: int) -> StartPose:
     One run's draws in numpy; ``start_poses`` makes the same draws for a batch in numba (loading
     a second compiled function from numba's cache would cost a single run more than it saves).
     """
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))
+    rng = stream(seed, 0x5EED)
     cell = int(geometry.start_cells[rng.integers(geometry.start_cells.size)])
     row, col = divmod(cell, width)
     fx, fy = rng.random(2)
@@ -320,3 +321,21 @@ def simulate(
         trajectory=trj,
         covered=covered.reshape(room.shape).astype(bool) if keep_covered else None,
     )
+
+
+def warm_up(batch: bool = True) -> None:
+    """Load the numba kernels of ``simulate`` (and ``simulate_batch``): a 1 s run in a small box.
+
+    The first call of a kernel in a process loads it from numba's cache, or compiles it on a
+    cold cache; a pool worker or a benchmark pays for it here, before its clock starts.
+    """
+    from simulator.randmachine import random_machines
+
+    free = np.ones((40, 40), bool)
+    free[:2] = free[-2:] = False
+    free[:, :2] = free[:, -2:] = False
+    room, s = Room(free), SimSettings(duration_s=1.0)
+    m = random_machines(1, 0)[0]
+    simulate(room, m, 0, s)
+    if batch:
+        simulate_batch(room, [compile_machine(m, s.n_bumps, s.tick_s)], [(0, 0)], s)

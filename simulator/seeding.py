@@ -1,8 +1,8 @@
 """Start poses of many runs at once: numpy's draws, bit for bit, without numpy's per-seed cost.
 
 A run's start pose is defined (SPEC, and ``run.start_pose`` before this module) as the draws of
-``np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))``: ``integers(n)`` for the start
-cell, ``random(2)`` for the point in it, ``uniform(-pi, pi)`` for the heading. Building a
+the stream ``(seed, 0x5EED)`` of ``formats.seeds`` (a SeedSequence and PCG64): ``integers(n)`` for
+the start cell, ``random(2)`` for the point in it, ``uniform(-pi, pi)`` for the heading. Building a
 SeedSequence and a PCG64 costs about 40 us per run in numpy, a twentieth of a five-minute run;
 here the same algorithms (SeedSequence's entropy mixing, PCG64's XSL-RR generator, Lemire's
 bounded integers, the 53-bit doubles) run in numba for a whole batch. ``tests`` hold the two equal

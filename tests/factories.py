@@ -1,12 +1,16 @@
-"""Factories that make the tests' world: rooms, machines, settings."""
+"""Factories that make the tests' world: rooms, machines, settings, a seeded library."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import numpy as np
+from sqlalchemy import Engine
 
+from fleetrec.build import store
+from formats import stream
 from simulator.machine import Machine
+from simulator.randmachine import random_machines
 from simulator.room import Room
 
 
@@ -59,3 +63,12 @@ def bouncer() -> Machine:
         [("go", "collision", ["turn"]), ("turn", "t0", ["go"])],
         timers={"t0": 0.4},
     )
+
+
+def synthetic_library(engine: Engine, rooms: int = 40, machines: int = 10, seed: int = 0) -> None:
+    """``machines`` random machines rated by a rank-3 R on ``rooms`` bare training rooms."""
+    rng = stream(seed)
+    R = np.clip(rng.random((rooms, 3)) @ rng.random((3, machines)) * 0.4 + 0.05, 0, 1)
+    docs = [m.to_json(indent=None) for m in random_machines(machines, seed)]
+    with engine.begin() as conn:
+        store.insert_synthetic(conn, R, docs)

@@ -46,23 +46,19 @@ class InlineExecutor:
         """Nothing to release."""
 
 
-def _warm_worker() -> None:
-    """Load the numba kernel once per worker, off the clock of the first batch."""
-    import numpy as np
+def _start_worker() -> None:
+    """A pool worker's start: one BLAS thread (the workers fill the cores), numba's kernels loaded.
 
-    from simulator.machine import compile_machine
-    from simulator.randmachine import random_machines
-    from simulator.room import Room
-    from simulator.run import simulate, simulate_batch
-    from simulator.settings import SimSettings
+    The limit is set on the BLAS libraries themselves (threadpoolctl), SciPy's loaded first so
+    that it holds for them too; the kernels load here, off the clock of the first batch.
+    """
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_limits
 
-    free = np.ones((40, 40), bool)
-    free[:2] = free[-2:] = False
-    free[:, :2] = free[:, -2:] = False
-    s = SimSettings(duration_s=1.0)
-    m = random_machines(1, 0)[0]
-    simulate(Room(free), m, 0, s)
-    simulate_batch(Room(free), [compile_machine(m, s.n_bumps, s.tick_s)], [(0, 0)], s)
+    from simulator.run import warm_up
+
+    threadpool_limits(limits=1)
+    warm_up()
 
 
 class PoolExecutor:
@@ -72,11 +68,8 @@ class PoolExecutor:
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
-        # one BLAS thread per worker: the workers already fill the cores
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ.setdefault(var, "1")
         self._pool = ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=mp.get_context("spawn"), initializer=_warm_worker
+            max_workers=self.workers, mp_context=mp.get_context("spawn"), initializer=_start_worker
         )
 
     def imap_unordered(self, fn: Callable[[J], R], jobs: Sequence[J]) -> Iterator[R]:

@@ -1,4 +1,4 @@
-"""The parameters of a build, stored with it, and the seeds every run derives from them."""
+"""The parameters of a build, stored with it, and the numbers of its phases in its seeds."""
 
 from __future__ import annotations
 
@@ -49,10 +49,7 @@ class BuildParams(BaseModel):
         return {k: (a[k], b[k]) for k in a if a[k] != b[k]}
 
 
-_PHASES = {"room": 1, "candidate": 2, "library": 3, "matrix": 4, "bank": 5, "noise": 6}
-
-
-def derive_seed(build_seed: int, purpose: str, *keys: int) -> int:
-    """A 63-bit seed for one random thing of a build, the same in any process or order."""
-    text = ":".join(str(k) for k in (build_seed, _PHASES[purpose], *keys))
-    return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=8).digest(), "big") >> 1
+PHASES = {"room": 1, "candidate": 2, "library": 3, "matrix": 4, "bank": 5, "noise": 6}
+"""The number of each phase: the key after the build seed in the seeds of its runs (the rule is
+``formats.seeds``'s). Fixed for good, as every stored build depends on them; ``room`` is taken
+but unused (the rooms come from ``tasks.room_generator_seed``)."""

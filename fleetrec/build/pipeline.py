@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import hashlib
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 from sqlalchemy import Engine
@@ -40,8 +40,6 @@ BANK_ROOMS_PER_BATCH = 1
 IMPORTS_PER_BATCH = 8
 
 OnCommit = Callable[[str, int], None]
-J = TypeVar("J")
-R = TypeVar("R")
 
 
 @dataclass
@@ -85,9 +83,9 @@ class BuildReport:
         }
 
 
-def test_room_id(params: BuildParams, j: int) -> int:
-    """Id of test room j."""
-    return params.train_rooms + j + 1
+def room_id(params: BuildParams, split: str, index: int) -> int:
+    """Id of room ``index`` of a split: training rooms first, then test rooms."""
+    return index + 1 if split == "train" else params.train_rooms + index + 1
 
 
 def _room_row(
@@ -100,33 +98,33 @@ def _room_row(
     }  # fmt: skip
 
 
+@dataclass(frozen=True)
+class _Build:
+    """What every phase of one invocation works with."""
+
+    engine: Engine
+    params: BuildParams
+    executor: Executor
+    progress: bool
+    on_commit: OnCommit | None
+
+
 class _Phase:
     """Runs one phase's batches and commits each result with its ledger row."""
 
-    def __init__(
-        self,
-        engine: Engine,
-        name: str,
-        unit_runs: Sequence[int],
-        progress: bool,
-        on_commit: OnCommit | None,
-        unit: str = "run",
-    ) -> None:
-        self.engine, self.on_commit = engine, on_commit
-        self.done = store.done_batches(engine, name)
+    def __init__(self, b: _Build, name: str, unit_runs: Sequence[int], unit: str = "run") -> None:
+        self.engine, self.on_commit = b.engine, b.on_commit
+        self.done = store.done_batches(b.engine, name)
         self.report = PhaseReport(name, unit=unit, resumed=len(self.done))
         self.unit_runs = unit_runs
         total = int(sum(unit_runs))
-        initial = int(sum(unit_runs[b] for b in self.done if b < len(unit_runs)))
+        initial = int(sum(unit_runs[i] for i in self.done if i < len(unit_runs)))
         self.bar = tqdm(total=total, initial=initial, desc=f"{name:<11}", unit=unit,
-                        disable=not progress, smoothing=0.05, dynamic_ncols=True)  # fmt: skip
+                        disable=not b.progress, smoothing=0.05, dynamic_ncols=True)  # fmt: skip
         self.t0 = time.perf_counter()
 
     def todo(self) -> list[int]:
-        return [b for b in range(len(self.unit_runs)) if b not in self.done]
-
-    def run(self, executor: Executor, fn: Callable[[J], R], jobs: list[J]) -> Iterator[R]:
-        yield from executor.imap_unordered(fn, jobs)
+        return [i for i in range(len(self.unit_runs)) if i not in self.done]
 
     def commit(self, batch: int, rows: dict[type[Any], list[dict[str, Any]]]) -> None:
         runs = self.unit_runs[batch]
@@ -149,20 +147,13 @@ def _chunks(n: int, size: int) -> list[range]:
     return [range(i, min(n, i + size)) for i in range(0, n, size)]
 
 
-def room_id(params: BuildParams, split: str, index: int) -> int:
-    """Id of room ``index`` of a split: training rooms first, then test rooms."""
-    return index + 1 if split == "train" else test_room_id(params, index)
-
-
-def _generated_rooms_phase(
-    engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None,
-    split: str, count: int,
-) -> PhaseReport:  # fmt: skip
+def _generated_rooms_phase(b: _Build, split: str, count: int) -> PhaseReport:
+    params = b.params
     chunks = _chunks(count, ROOMS_PER_BATCH)
-    ph = _Phase(engine, f"rooms-{split}", [len(c) for c in chunks], progress, hook, "room")
+    ph = _Phase(b, f"rooms-{split}", [len(c) for c in chunks], "room")
     radius2 = params.sim.radius2_cells
-    jobs = [RoomsJob(b, split, params.seed, tuple(chunks[b]), radius2) for b in ph.todo()]
-    for batch, made in ph.run(ex, rooms_task, jobs):
+    jobs = [RoomsJob(i, split, params.seed, tuple(chunks[i]), radius2) for i in ph.todo()]
+    for batch, made in b.executor.imap_unordered(rooms_task, jobs):
         rows = [
             _room_row(split, room_id(params, split, r.index), "generated", r, params.sim.cell_m)
             for r in made
@@ -171,41 +162,35 @@ def _generated_rooms_phase(
     return ph.close()
 
 
-def _rooms_phase(
-    engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None
-) -> PhaseReport:
-    return _generated_rooms_phase(engine, params, ex, progress, hook, "train", params.train_rooms)
-
-
-def _test_rooms_phase(
-    engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None
-) -> PhaseReport:
+def _test_rooms_phase(b: _Build) -> PhaseReport:
+    params = b.params
     if params.rooms_dir is None:
-        return _generated_rooms_phase(engine, params, ex, progress, hook, "test", params.test_rooms)
+        return _generated_rooms_phase(b, "test", params.test_rooms)
     maps = folder_rooms(params.rooms_dir)[: params.test_rooms]
     chunks = _chunks(len(maps), IMPORTS_PER_BATCH)
-    ph = _Phase(engine, "rooms-test", [len(c) for c in chunks], progress, hook, "room")
-    for b in ph.todo():
+    ph = _Phase(b, "rooms-test", [len(c) for c in chunks], "room")
+    for i in ph.todo():
         rows = []
-        for j in chunks[b]:
+        for j in chunks[i]:
             ref = maps[j]
             room = load_room(ref.path, ref.resolution_m)
             desc = describe_room(j, f"test-{ref.name}", room, params.sim.radius2_cells)
-            rows.append(_room_row("test", test_room_id(params, j), "imported", desc, room.cell_m))
-        ph.commit(b, {Room: rows})
+            rows.append(
+                _room_row("test", room_id(params, "test", j), "imported", desc, room.cell_m)
+            )
+        ph.commit(i, {Room: rows})
     return ph.close()
 
 
-def _library_phase(
-    engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None
-) -> PhaseReport:
-    ph = _Phase(engine, "library", [params.candidates] * params.library_rooms, progress, hook)
+def _library_phase(b: _Build) -> PhaseReport:
+    params = b.params
+    ph = _Phase(b, "library", [params.candidates] * params.library_rooms)
     todo = ph.todo()
-    rooms = dict(store.rooms_of(engine, "train", [b + 1 for b in todo]))
+    rooms = dict(store.rooms_of(b.engine, "train", [i + 1 for i in todo]))
     jobs = [
-        LibraryJob(b, b + 1, rooms[b + 1], params.seed, params.candidates, params.sim) for b in todo
+        LibraryJob(i, i + 1, rooms[i + 1], params.seed, params.candidates, params.sim) for i in todo
     ]
-    for res in ph.run(ex, library_task, jobs):
+    for res in b.executor.imap_unordered(library_task, jobs):
         ph.commit(res.batch, {Machine: [_library_row(res)]})
     return ph.close()
 
@@ -219,23 +204,24 @@ def _library_row(res: LibraryResult) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def _runs_phase(
-    engine: Engine, params: BuildParams, ex: Executor, progress: bool, hook: OnCommit | None,
-    *, phase: str, split: str, per_batch: int, runs: int,
-) -> PhaseReport:  # fmt: skip
-    rooms = store.rooms_of(engine, split)
-    machines = tuple(store.library_of(engine))
+def _runs_phase(b: _Build, phase: str) -> PhaseReport:
+    """The matrix (every library machine on the training rooms) or the bank (on the test rooms)."""
+    split, per_batch, runs, to_rows = (
+        ("train", MATRIX_ROOMS_PER_BATCH, b.params.rating_runs, _matrix_rows)
+        if phase == "matrix"
+        else ("test", BANK_ROOMS_PER_BATCH, b.params.bank_runs, _bank_rows)
+    )
+    rooms = store.rooms_of(b.engine, split)
+    machines = tuple(store.library_of(b.engine))
     chunks = _chunks(len(rooms), per_batch)
-    ph = _Phase(engine, phase, [len(c) * len(machines) * runs for c in chunks], progress, hook)
-    purpose = "matrix" if phase == "matrix" else "bank"
+    ph = _Phase(b, phase, [len(c) * len(machines) * runs for c in chunks])
     jobs = [
-        RunsJob(
-            b, purpose, params.seed, tuple(rooms[i] for i in chunks[b]), machines, runs, params.sim
-        )
-        for b in ph.todo()
-    ]
-    for res in ph.run(ex, runs_task, jobs):
-        ph.commit(res.batch, _matrix_rows(res) if purpose == "matrix" else _bank_rows(res))
+        RunsJob(i, phase, b.params.seed, tuple(rooms[r] for r in chunks[i]), machines, runs,
+                b.params.sim)
+        for i in ph.todo()
+    ]  # fmt: skip
+    for res in b.executor.imap_unordered(runs_task, jobs):
+        ph.commit(res.batch, to_rows(res))
     return ph.close()
 
 
@@ -270,28 +256,12 @@ def run_build(
 ) -> BuildReport:
     """Build (or resume building) the library, the matrix and the test bank into ``engine``."""
     report = BuildReport(resumed=store.ensure_build(engine, params))
-    a = (engine, params, executor, progress, on_commit)
-    report.phases.append(_rooms_phase(*a))
-    report.phases.append(_test_rooms_phase(*a))
-    report.phases.append(_library_phase(*a))
-    report.phases.append(
-        _runs_phase(
-            *a,
-            phase="matrix",
-            split="train",
-            per_batch=MATRIX_ROOMS_PER_BATCH,
-            runs=params.rating_runs,
-        )
-    )
+    b = _Build(engine, params, executor, progress, on_commit)
+    report.phases.append(_generated_rooms_phase(b, "train", params.train_rooms))
+    report.phases.append(_test_rooms_phase(b))
+    report.phases.append(_library_phase(b))
+    report.phases.append(_runs_phase(b, "matrix"))
     if params.bank_runs > 0:
-        report.phases.append(
-            _runs_phase(
-                *a,
-                phase="bank",
-                split="test",
-                per_batch=BANK_ROOMS_PER_BATCH,
-                runs=params.bank_runs,
-            )
-        )
+        report.phases.append(_runs_phase(b, "bank"))
     store.mark_complete(engine)
     return report

@@ -7,11 +7,22 @@ import json
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
+import numpy as np
+import numpy.typing as npt
 from sqlalchemy import Connection, Engine, Table, func, insert, select, update
 
 from fleetrec.build.params import BuildParams
 from server.db.engine import sync_sequences
-from server.db.models import BankRun, Build, BuildBatch, Machine, Rating, Room, RunSettings
+from server.db.models import (
+    SPLITS,
+    BankRun,
+    Build,
+    BuildBatch,
+    Machine,
+    Rating,
+    Room,
+    RunSettings,
+)
 
 BUILD_ID = 1
 SETTINGS_ID = 1
@@ -121,7 +132,7 @@ def counts(conn: Connection) -> dict[str, Any]:
     """Row counts of the build's tables."""
     by_split = dict(conn.execute(select(Room.split, func.count()).group_by(Room.split)).all())
     return {
-        "rooms": {s: int(by_split.get(s, 0)) for s in ("train", "test", "fleet")},
+        "rooms": {s: int(by_split.get(s, 0)) for s in SPLITS},
         "machines": int(conn.execute(select(func.count()).select_from(Machine)).scalar_one()),
         "library": int(
             conn.execute(select(func.count()).where(Machine.in_library.is_(True))).scalar_one()
@@ -129,3 +140,25 @@ def counts(conn: Connection) -> dict[str, Any]:
         "ratings": int(conn.execute(select(func.count()).select_from(Rating)).scalar_one()),
         "bank_runs": int(conn.execute(select(func.count()).select_from(BankRun)).scalar_one()),
     }
+
+
+def insert_synthetic(conn: Connection, R: npt.NDArray[np.float64], docs: Sequence[str]) -> None:
+    """A library (``docs``) rated by ``R`` on as many bare training rooms: a world without a build.
+
+    Room i is ``train-{i:04d}`` (id i + 1, no grid) and machine j ``lib-{j:03d}`` (id j + 1), as a
+    build numbers them; the benchmarks and the tests seed their databases with it.
+    """
+    rooms, machines = R.shape
+    conn.execute(insert(_table(Room)), [
+        {"id": i + 1, "name": f"train-{i:04d}", "split": "train", "origin": "generated",
+         "rows": 0, "cols": 0, "cell_m": 0.0254, "meta": "{}"} for i in range(rooms)
+    ])  # fmt: skip
+    conn.execute(insert(_table(Machine)), [
+        {"id": j + 1, "name": f"lib-{j:03d}", "doc": d, "in_library": True,
+         "sha256": hashlib.sha256(d.encode()).hexdigest()} for j, d in enumerate(docs)
+    ])  # fmt: skip
+    conn.execute(insert(_table(Rating)), [
+        {"room_id": i + 1, "machine_id": j + 1, "coverage": float(R[i, j]), "runs": 1, "seed": 0}
+        for i in range(rooms) for j in range(machines)
+    ])  # fmt: skip
+    sync_sequences(conn)

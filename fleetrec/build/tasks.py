@@ -1,7 +1,8 @@
 """The work of a build, cut into batches: pure functions of picklable jobs, run on any worker.
 
-Every random thing a job does is seeded from the build seed and the keys of what it makes
-(``derive_seed``), so a batch gives the same result in any process, on any engine, in any order.
+Every random thing a job does is named by the build seed, its phase's number (``PHASES``) and
+the keys of what it makes, by the rule of ``formats.seeds``; so a batch gives the same result in
+any process, on any engine, in any order.
 """
 
 from __future__ import annotations
@@ -12,9 +13,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from fleetrec.build.params import derive_seed
+from fleetrec.build.params import PHASES
+from formats import derive_seed, stream
 from simulator.machine import CompiledMachine, Machine, compile_machine
-from simulator.randmachine import machine_rng, random_machine
+from simulator.randmachine import random_machine
 from simulator.room import Room
 from simulator.roomgen import generate_room
 from simulator.run import MachineTable, simulate_batch
@@ -110,7 +112,7 @@ class LibraryResult:
 
 def candidate_machine(build_seed: int, room_id: int, index: int) -> Machine:
     """Candidate ``index`` of library room ``room_id``."""
-    return random_machine(machine_rng(derive_seed(build_seed, "candidate", room_id), index))
+    return random_machine(stream(derive_seed(build_seed, PHASES["candidate"], room_id), index))
 
 
 def library_task(job: LibraryJob) -> LibraryResult:
@@ -120,7 +122,8 @@ def library_task(job: LibraryJob) -> LibraryResult:
     candidates = [candidate_machine(job.build_seed, job.room_id, i) for i in range(job.candidates)]
     compiled = [compile_machine(m, s.n_bumps, s.tick_s) for m in candidates]
     tasks = [
-        (i, derive_seed(job.build_seed, "library", job.room_id, i)) for i in range(len(compiled))
+        (i, derive_seed(job.build_seed, PHASES["library"], job.room_id, i))
+        for i in range(len(compiled))
     ]
     coverages = [float(c) for c in simulate_batch(room, compiled, tasks, s)]
     best_i, best_cov, best_m = -1, -1.0, None
@@ -140,7 +143,8 @@ def library_task(job: LibraryJob) -> LibraryResult:
 
 @dataclass(frozen=True)
 class RunsJob:
-    """Run every machine ``runs`` times on every room: a batch of the matrix or the bank."""
+    """Run every machine ``runs`` times on every room: a batch of the matrix, the bank or the
+    tuning's noise bank (``purpose``, a key of ``PHASES``)."""
 
     batch: int
     purpose: str
@@ -162,21 +166,17 @@ class RunsResult:
     seeds: np.ndarray
 
 
-def run_seed(build_seed: int, purpose: str, room_id: int, machine_id: int, k: int) -> int:
-    """Seed of run ``k`` of a machine on a room, for the matrix or the bank."""
-    return derive_seed(build_seed, purpose, room_id, machine_id, k)
-
-
 def runs_task(job: RunsJob) -> RunsResult:
     """Run the job's machines on its rooms."""
     s = job.settings
     table = _table(tuple(doc for _, doc in job.machines), s.n_bumps, s.tick_s)
     shape = (len(job.rooms), len(job.machines), job.runs)
+    phase = PHASES[job.purpose]
     seeds = np.zeros(shape, np.int64)
     for a, (room_id, _) in enumerate(job.rooms):
         for b, (machine_id, _) in enumerate(job.machines):
             for k in range(job.runs):
-                seeds[a, b, k] = run_seed(job.build_seed, job.purpose, room_id, machine_id, k)
+                seeds[a, b, k] = derive_seed(job.build_seed, phase, room_id, machine_id, k)
     cov = np.zeros(shape)
     for a, (_, data) in enumerate(job.rooms):
         tasks = [(b, int(seeds[a, b, k])) for b in range(shape[1]) for k in range(shape[2])]

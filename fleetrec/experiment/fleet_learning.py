@@ -21,6 +21,7 @@ from tqdm import tqdm
 from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
 from fleetrec.experiment.trials import BankOutcome, run_room
+from formats import stream
 from server.library import fleet_rows
 from server.recommend.config import RecommenderConfig, build_strategy
 
@@ -59,7 +60,7 @@ def fleet_learning(
             rows = joined[arm]
             predictor = config.predictor(np.vstack([data.R, *rows])) if rows else fixed
             strategy = build_strategy(config.strategy, config, predictor)
-            draw = np.random.default_rng(np.random.SeedSequence([seed, data.test_ids[i], 1]))
+            draw = stream(seed, data.test_ids[i], 1)
             outcome = BankOutcome(data.bank[i], draw)
             cov, picked = run_room(strategy, config, data.test_names[i], n_m, trials, outcome)
             curves[arm][i] = accumulated(fractional_regret(float(cov_o[i]), cov))

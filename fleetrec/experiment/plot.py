@@ -1,15 +1,15 @@
-"""The regret plot (the paper's Fig. 6): mean accumulated fractional regret with 95% bands."""
+"""The regret plot (the paper's Fig. 6): mean accumulated fractional regret with 95% bands.
+
+Drawn with matplotlib's object API (``Figure``): no pyplot state, no backend chosen.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 LABELS = {
     "random": "Random search",
@@ -19,9 +19,18 @@ LABELS = {
 }
 
 
+def _save(fig: Figure, path: str | Path) -> Path:
+    """Lay the figure out and write it to ``path``."""
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out)
+    return out
+
+
 def plot_regret(result: dict[str, Any], path: str | Path, title: str | None = None) -> Path:
     """Draw every strategy's curve with its band; x is the trial, y the regret."""
-    fig, ax = plt.subplots(figsize=(10, 5), dpi=120)
+    fig = Figure(figsize=(10, 5), dpi=120)
+    ax = fig.subplots()
     for name, s in result["strategies"].items():
         curve = np.asarray(s["curve"])
         t = np.arange(1, curve.size + 1)
@@ -37,17 +46,14 @@ def plot_regret(result: dict[str, Any], path: str | Path, title: str | None = No
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, frameon=False)
     ax.set_title(title or f"{result['rooms']} test rooms, {result['trials']} trials", fontsize=10)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def plot_tuning(result: dict[str, Any], path: str | Path) -> Path:
     """How k was chosen: the kNN's leave-one-room-out RMSE, and the Neo-Bandit's held-out regret."""
     tuning = result["tuning"]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=120)
+    fig = Figure(figsize=(11, 4.2), dpi=120)
+    a, b = fig.subplots(1, 2)
     loo = tuning["knn_loo"]["curve"]
     ks = np.asarray(loo["ks"])
     rmse = np.asarray(loo["rmse"])
@@ -85,8 +91,4 @@ def plot_tuning(result: dict[str, Any], path: str | Path) -> Path:
         b.set_ylabel("final average accumulated regret")
         b.legend(fontsize=8)
         b.grid(alpha=0.3)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return _save(fig, path)

@@ -4,12 +4,11 @@ A strategy sees only its room's history; it is never told the number of trials. 
 decided by ``server.recommend.config.decide``, as the server decides it: the same strategy built
 from the same configuration, with the same random stream for (room, trial). Each trial's
 coverage is drawn from the room's bank of runs of the chosen machine, or comes from a fresh
-simulation of it, seeded by (experiment seed, room, strategy).
+simulation of it; the keys of both are in ``formats.seeds``.
 """
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Literal
@@ -17,6 +16,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from formats import derive_seed, stream
 from server.recommend.base import Strategy
 from server.recommend.config import RecommenderConfig, build_strategy, decide
 from server.recommend.state import RoomHistory
@@ -87,12 +87,6 @@ class TrialsResult:
     arms: npt.NDArray[np.int64]
 
 
-def trial_seed(seed: int, room_id: int, strategy: int, trial: int) -> int:
-    """Seed of a fresh simulation for one trial."""
-    text = f"{seed}:trial:{room_id}:{strategy}:{trial}"
-    return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=8).digest(), "big") >> 1
-
-
 @lru_cache(maxsize=8)
 def _library(docs: tuple[str, ...], n_bumps: int, tick_s: float) -> tuple[CompiledMachine, ...]:
     return tuple(compile_machine(Machine.from_json(d), n_bumps, tick_s) for d in docs)
@@ -123,7 +117,7 @@ class SimulatedOutcome:
 
     def __call__(self, arm: int, t: int) -> float:
         """Coverage of trial ``t`` with machine ``arm``."""
-        seed = trial_seed(self.seed, self.room_id, self.strategy, t)
+        seed = derive_seed(self.seed, "trial", self.room_id, self.strategy, t)
         return simulate(self.room, self.library[arm], seed, self.settings).coverage
 
 
@@ -164,7 +158,7 @@ def trials_task(job: TrialsJob) -> TrialsResult:
         for s, strategy in enumerate(strategies):
             outcome: BankOutcome | SimulatedOutcome
             if room is None:
-                draw = np.random.default_rng(np.random.SeedSequence([job.seed, room_id, s, 1]))
+                draw = stream(job.seed, room_id, s, 1)
                 outcome = BankOutcome(job.banks[a], draw)
             else:
                 outcome = SimulatedOutcome(room, library, job.seed, room_id, s, job.settings)

@@ -18,11 +18,12 @@ from sqlalchemy import Engine, func, select
 
 from fleetrec.build import store
 from fleetrec.build.executor import DaskExecutor, InlineExecutor, PoolExecutor
-from fleetrec.build.params import BuildParams, derive_seed
+from fleetrec.build.params import PHASES, BuildParams
 from fleetrec.build.pipeline import run_build
 from fleetrec.build.status import db_status
 from fleetrec.build.tasks import candidate_machine
 from fleetrec.cli import main
+from formats import derive_seed
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.db.models import BUILD_TABLES, BuildBatch, Machine, Rating, Room
@@ -219,7 +220,7 @@ def test_library_machine_is_the_best_of_its_candidates(tmp_path: Path) -> None:
             simulate(
                 room,
                 candidate_machine(SMALL.seed, room_id, i),
-                derive_seed(SMALL.seed, "library", room_id, i),
+                derive_seed(SMALL.seed, PHASES["library"], room_id, i),
                 SMALL.sim,
             ).coverage
             for i in range(SMALL.candidates)

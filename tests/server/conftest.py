@@ -9,20 +9,20 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import Engine
 
-from fleetrec.bench_server import seed_synthetic
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.recommend.config import RecommenderConfig
 from server.services.tokens import create_token
 from server.settings import Settings
+from tests.factories import synthetic_library
 
 N_TRAIN, N_MACHINES = 40, 10
 
 
 def seed_database(engine: Engine, seed: int = 0) -> None:
     """Training rooms with a low-rank R over a small library of random machines."""
-    seed_synthetic(engine, rooms=N_TRAIN, machines=N_MACHINES, seed=seed)
+    synthetic_library(engine, rooms=N_TRAIN, machines=N_MACHINES, seed=seed)
 
 
 def seeded_with_operator(url: str) -> str:

@@ -1,0 +1,89 @@
+"""One fast smoke test per benchmark: the shape of its JSON and what must hold in it, no timing.
+
+The figures themselves are never pass or fail (README): only that the counts add up, the
+percentiles are in order and the settings are the ones asked for.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+
+import pytest
+
+from fleetrec.cli import main
+
+
+def _ordered(*values: float) -> bool:
+    return all(a <= b for a, b in itertools.pairwise(values))
+
+
+def test_bench_server_json(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["bench", "server", "--seconds", "0.5", "--workers", "1", "--clients", "1,4",
+            "--engines", "sqlite", "--generator", "python", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [(r["engine"], r["workers"], r["clients"]) for r in out["results"]] == [
+        ("sqlite", 1, 1),
+        ("sqlite", 1, 4),
+    ]
+    for r in out["results"]:
+        trial, echo = r["trial"], r["echo"]
+        assert (trial["mode"], echo["mode"]) == ("trial", "echo")
+        assert trial["clients"] == echo["clients"] == r["clients"]
+        assert trial["errors"] == echo["errors"] == 0
+        assert trial["trials"] > 0
+        assert trial["requests"] == 2 * trial["trials"]  # a trial: POST /recommend, POST /report
+        assert echo["trials"] == 0
+        for side in (trial, echo):
+            assert side["rps"] == pytest.approx(side["requests"] / side["seconds"], rel=1e-2)
+            assert _ordered(0, side["p50_ms"], side["p99_ms"])
+        assert trial["trials_per_s"] == pytest.approx(trial["trials"] / trial["seconds"], rel=1e-2)
+        assert r["trial_rate_over_echo_rps"] == pytest.approx(trial["trials_per_s"] / echo["rps"])
+    settings = out["settings"]
+    assert (settings["library_machines"], settings["training_rooms"]) == (200, 1000)
+    assert settings["load_generator"].startswith("fleetrec.loadgen")
+    assert (settings["seconds"], settings["cores"]) == (0.5, os.cpu_count())
+
+
+def test_bench_load_json(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["bench", "load", "--clients", "8", "--seconds", "2", "--workers", "1",
+            "--engines", "sqlite", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    (r,) = json.loads(capsys.readouterr().out)["results"]
+    assert (r["engine"], r["clients"], r["workers"]) == ("sqlite", 8, 1)
+    assert (r["library_machines"], r["training_rooms"]) == (200, 1000)
+    assert r["errors"] == r["failed"] == 0
+    assert r["reports_acked"] > 0
+    assert r["reports_stored"] == r["reports_acked"]
+    assert r["lost"] == r["stored_twice"] == 0
+    assert r["requests"] == sum(route["requests"] for route in r["routes"].values())
+    assert {"POST /recommend", "POST /report"} <= set(r["routes"])
+    assert _ordered(0, r["p50_ms"], r["p90_ms"], r["p99_ms"], r["max_ms"])
+
+
+def test_bench_knn_figures() -> None:
+    from fleetrec.bench_knn import bench_knn
+
+    out = bench_knn(rooms=(50, 200), observed=(1, 10), repeats=2, k=7, min_overlap=3)
+    assert (out["machines"], out["k"], out["min_overlap"]) == (200, 7, 3)
+    rows = out["results"]
+    assert [(r["rooms"], r["observed"]) for r in rows] == [(50, 1), (50, 10), (200, 1), (200, 10)]
+    for n in (50, 200):  # one predictor per size of R: one build time, whatever was observed
+        assert len({r["build_s"] for r in rows if r["rooms"] == n}) == 1
+    assert all(set(r) == {"rooms", "observed", "predict_ms", "build_s"} for r in rows)
+    assert all(r["predict_ms"] >= 0 and r["build_s"] >= 0 for r in rows)
+
+
+def test_bench_reload_figures() -> None:
+    from fleetrec.bench_reload import bench_reload
+
+    out = bench_reload(fleet_rooms=12, trials=600, train_rooms=10, machines=60, repeats=2)
+    assert out["same_means"] is True  # the aggregates give the means the trials give
+    assert out["trials"] == 600  # 50 a room
+    assert (out["fleet_rooms"], out["train_rooms"], out["machines"]) == (12, 10, 60)
+    assert 12 <= out["cells"] <= 12 * 59  # a room measures some of the 5 to 59 it tries
+    assert out["engine"] == "sqlite"
+    assert out["before_s"] >= 0
+    assert out["after_s"] >= 0

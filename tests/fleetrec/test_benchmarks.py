@@ -59,7 +59,7 @@ def test_bench_load_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert r["reports_stored"] == r["reports_acked"]
     assert r["lost"] == r["stored_twice"] == 0
     assert r["requests"] == sum(route["requests"] for route in r["routes"].values())
-    assert {"POST /recommend", "POST /report"} <= set(r["routes"])
+    assert {"/recommend", "/report"} <= set(r["routes"])
     assert _ordered(0, r["p50_ms"], r["p90_ms"], r["p99_ms"], r["max_ms"])
 
 

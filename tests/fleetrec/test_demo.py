@@ -3,12 +3,51 @@
 from __future__ import annotations
 
 import json
+import statistics
 from pathlib import Path
+
+import pytest
+from sqlalchemy import select
 
 from fleetrec.build.params import BuildParams
 from fleetrec.demo import STRATEGIES, print_table, run_demo
+from server.db.engine import create_db_engine
+from server.db.models import BankRun, Room, Trial
 from server.recommend.config import RecommenderConfig
 from simulator.settings import SimSettings
+
+
+def regret_from_the_database(db: Path) -> dict[str, list[float]]:
+    """Per strategy, each room's average fractional regret: its reported trials against the best
+    mean of the test bank of the build's test room with the same grid (room i of each)."""
+    engine = create_db_engine(f"sqlite:///{db}")
+    with engine.connect() as conn:
+        tests = conn.execute(select(Room.id).where(Room.split == "test").order_by(Room.id))
+        bank = conn.execute(select(BankRun.room_id, BankRun.machine_id, BankRun.coverage)).all()
+        runs: dict[tuple[int, int], list[float]] = {}
+        for room, machine, cov in bank:
+            runs.setdefault((room, machine), []).append(cov)
+        best = [
+            max(statistics.fmean(c) for (r, _), c in runs.items() if r == room)
+            for room in tests.scalars()
+        ]
+        out: dict[str, list[float]] = {}
+        for name in STRATEGIES:
+            out[name] = []
+            for i, cov_o in enumerate(best):
+                covs = (
+                    conn.execute(
+                        select(Trial.coverage)
+                        .join(Room, Room.id == Trial.room_id)
+                        .where(Room.name == f"demo-{name}-{i:04d}")
+                        .order_by(Trial.id)
+                    )
+                    .scalars()
+                    .all()
+                )
+                out[name].append(statistics.fmean((cov_o - c) / cov_o for c in covs))
+    engine.dispose()
+    return out
 
 
 def test_the_demo_runs_end_to_end(tmp_path: Path, capsys: object) -> None:
@@ -21,9 +60,11 @@ def test_the_demo_runs_end_to_end(tmp_path: Path, capsys: object) -> None:
     )
     assert set(summary["strategies"]) == set(STRATEGIES)
     assert summary["rooms"] == 3
+    by_room = regret_from_the_database(tmp_path / "demo.db")
     for name, s in summary["strategies"].items():
         assert len(s["curve"]) == 6, name
-        assert -1.0 < s["final_regret"] < 1.0
+        assert s["final_regret"] == pytest.approx(statistics.fmean(by_room[name]), rel=1e-12)
+        assert s["stderr"] == pytest.approx(statistics.stdev(by_room[name]) / 3**0.5, rel=1e-9)
         rooms = summary["rooms_detail"][name]
         assert [r["trials"] for r in rooms] == [6, 6, 6]
         assert {r["strategy"] for r in rooms} == {name}

@@ -13,9 +13,10 @@ from fleetrec.build.executor import InlineExecutor, PoolExecutor
 from fleetrec.build.params import BuildParams
 from fleetrec.build.pipeline import run_build
 from fleetrec.cli import main
+from fleetrec.experiment.data import ExperimentData, load_experiment_data
 from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
-from fleetrec.experiment.trials import StrategySpec
+from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.recommend.config import RecommenderConfig
@@ -90,15 +91,46 @@ def test_strategy_specs_parse() -> None:
         StrategySpec.parse("neo:c")
 
 
+def _regret_by_hand(data: ExperimentData, specs: tuple[StrategySpec, ...]) -> dict[str, Any]:
+    """Each strategy's trials on every test room, and the regret they give, in plain Python."""
+    job = TrialsJob(
+        batch=0, room_ids=data.test_ids, banks=data.bank, grids=(), room_names=data.test_names,
+        R=data.R, recommender=CONFIG, strategies=specs, trials=20, seed=0, outcomes="bank",
+        machine_docs=(), settings=data.params.sim,
+    )  # fmt: skip
+    res = trials_task(job)
+    out: dict[str, Any] = {}
+    for s, spec in enumerate(specs):
+        finals, found = [], 0
+        for a in range(len(data.test_ids)):
+            means = [sum(runs) / len(runs) for runs in data.bank[a].tolist()]
+            cov_o = max(means)
+            covs, arms = res.coverage[a, s].tolist(), res.arms[a, s].tolist()
+            for c, m in zip(covs, arms, strict=True):  # each outcome: a stored run of its machine
+                assert c in data.bank[a, m].tolist()
+            finals.append(sum((cov_o - c) / cov_o for c in covs) / len(covs))
+            found += arms[-1] == means.index(cov_o)
+        mean = sum(finals) / len(finals)
+        var = sum((f - mean) ** 2 for f in finals) / (len(finals) - 1)
+        out[spec.label] = {"final": mean, "stderr": (var / len(finals)) ** 0.5, "found": found}
+    return out
+
+
 def test_evaluate_bank_outcomes(built: str) -> None:
     res = run(built)
     assert res["trials"] == 20
     assert res["rooms"] == 6
     assert set(res["strategies"]) == set(FOUR)
-    for s in res["strategies"].values():
+    engine = create_db_engine(built)
+    data = load_experiment_data(engine)
+    engine.dispose()
+    by_hand = _regret_by_hand(data, tuple(StrategySpec.parse(n) for n in FOUR))
+    for name, s in res["strategies"].items():
         assert len(s["curve"]) == 20
-        assert -1 < s["final_regret"] < 1
-        assert s["stderr"] >= 0
+        assert s["final_regret"] == pytest.approx(by_hand[name]["final"], rel=1e-12, abs=1e-15)
+        assert s["curve"][-1] == pytest.approx(by_hand[name]["final"], abs=1e-6)  # rounded to 6
+        assert s["stderr"] == pytest.approx(by_hand[name]["stderr"], rel=1e-9, abs=1e-15)
+        assert s["found_best_rooms"] == by_hand[name]["found"]
     assert {t["strategy"] for t in res["table"]} == set(FOUR)
     assert len(res["paired_tests"]) == 6
     assert res["settings"]["outcomes"] == "bank"
@@ -168,7 +200,6 @@ def test_evaluate_refuses_an_empty_database(
 
 
 def test_fleet_learning_runs_both_arms_on_the_same_rooms(built: str) -> None:
-    from fleetrec.experiment.data import load_experiment_data
     from fleetrec.experiment.fleet_learning import fleet_learning
 
     engine = create_db_engine(built)

@@ -60,8 +60,8 @@ class MachineDistribution(BaseModel):
 DEFAULT_DISTRIBUTION = MachineDistribution()
 
 
-def _sign(rng: np.random.Generator) -> float:
-    return 1.0 if rng.random() < 0.5 else -1.0
+def _sign(rng: np.random.Generator, p_plus: float = 0.5) -> float:
+    return 1.0 if rng.random() < p_plus else -1.0
 
 
 def _r4(x: float) -> float:
@@ -72,7 +72,7 @@ def _instruction(rng: np.random.Generator, d: MachineDistribution) -> Drive | Sp
     """One random instruction."""
     if rng.random() < d.p_spiral:
         return Spiral(kind="spiral", v0=_r4(_sign(rng) * rng.uniform(d.min_v0, d.max_v0)))
-    v = rng.uniform(d.min_speed, 1.0) * (1.0 if rng.random() < d.p_forward else -1.0)
+    v = rng.uniform(d.min_speed, 1.0) * _sign(rng, d.p_forward)
     w = (
         0.0
         if rng.random() < d.p_straight

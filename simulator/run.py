@@ -142,7 +142,7 @@ class KernelInputs:
     @property
     def probe_dist(self) -> float:
         """Bump probe distance from the centre, cells."""
-        return self.settings.bump_distance_radii * self.settings.radius_cells
+        return _probe_dist(self.settings)
 
     @property
     def probe_angles(self) -> npt.NDArray[np.float64]:
@@ -152,7 +152,23 @@ class KernelInputs:
     @property
     def v_max_cells(self) -> float:
         """Maximum speed in cells per second."""
-        return self.settings.max_speed_m_s / self.settings.cell_m
+        return _v_max_cells(self.settings)
+
+
+def _probe_dist(s: SimSettings) -> float:
+    return s.bump_distance_radii * s.radius_cells
+
+
+def _v_max_cells(s: SimSettings) -> float:
+    return s.max_speed_m_s / s.cell_m
+
+
+@lru_cache(maxsize=16)
+def _probe_cos_sin(
+    angles_deg: tuple[float, ...],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    a = np.radians(np.array(angles_deg, np.float64))
+    return np.cos(a), np.sin(a)
 
 
 def prepare(
@@ -190,12 +206,12 @@ def numba_kernel(
     covered = np.zeros(g.fits_flat.size, np.uint8)
     events = np.zeros(m.n_events, np.int64)
     traj = np.zeros((s.n_ticks + 1 if record else 0, 5), np.float64)
-    angles = inp.probe_angles
+    probe_cos, probe_sin = _probe_cos_sin(s.bump_angles_deg)
     n_cov, n_trans = run_kernel(
         g.fits_flat, inp.width, disk, edge_ptr, edge,
         inp.start.x, inp.start.y, inp.start.heading,
         m.kinds, m.p1, m.p2, m.timer_ticks, m.trans_ptr, m.trans_to, m.n_events, m.initial,
-        np.cos(angles), np.sin(angles), inp.probe_dist,
+        probe_cos, probe_sin, inp.probe_dist,
         inp.v_max_cells, s.max_turn_rad_s, s.spiral_speed, s.tick_s, s.n_ticks,
         np.array([inp.rng_seed], np.uint64), covered, events, traj,
     )  # fmt: skip
@@ -267,26 +283,18 @@ def simulate_batch(
     rng_seeds = np.array([splitmix64(seed) for seed in seeds], np.uint64)
     task_machine = np.array([j for j, _ in tasks], np.int64)
     disk, edge_ptr, edge = footprint_offsets(g.radius2, width)
-    cos_sin = _probe_cos_sin(s.bump_angles_deg)
+    probe_cos, probe_sin = _probe_cos_sin(s.bump_angles_deg)
     n_cov = np.zeros(n, np.int64)
     t = table
     run_batch(
         g.fits_flat, width, disk, edge_ptr, edge, starts, rng_seeds, task_machine,
         t.state_ptr, t.kinds, t.p1, t.p2, t.timer_ptr, t.timer_ticks, t.ptr_ptr, t.trans_ptr,
-        t.to_ptr, t.trans_to, t.n_events, t.initial, cos_sin[0], cos_sin[1],
-        s.bump_distance_radii * s.radius_cells, s.max_speed_m_s / s.cell_m, s.max_turn_rad_s,
-        s.spiral_speed, s.tick_s, s.n_ticks, np.zeros(g.fits_flat.size, np.uint8), n_cov,
+        t.to_ptr, t.trans_to, t.n_events, t.initial, probe_cos, probe_sin,
+        _probe_dist(s), _v_max_cells(s), s.max_turn_rad_s, s.spiral_speed, s.tick_s, s.n_ticks,
+        np.zeros(g.fits_flat.size, np.uint8), n_cov,
     )  # fmt: skip
     result: npt.NDArray[np.float64] = n_cov / g.floor_cells
     return result
-
-
-@lru_cache(maxsize=16)
-def _probe_cos_sin(
-    angles_deg: tuple[float, ...],
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    a = np.radians(np.array(angles_deg, np.float64))
-    return np.cos(a), np.sin(a)
 
 
 def simulate(

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from formats import stream
 from simulator.footprint import footprint_offsets
 from simulator.kernel import run_batch, run_kernel, splitmix64
 from simulator.machine import CompiledMachine, Machine, compile_machine
@@ -96,10 +97,10 @@ def start_poses(
 ) -> npt.NDArray[np.float64]:
     """(x, y, heading) of each seed's start: a uniformly random pose in the pose region.
 
-    The draws are those of ``np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))``:
-    ``integers(n)`` picks the region cell, ``random(2)`` the point in it, ``uniform(-pi, pi)``
-    the heading (computed bit for bit by ``seeding.start_draws``, for a whole batch at once):
-    the same poses as ``start_pose``.
+    The draws are those of the stream ``(seed, 0x5EED)`` (``formats.seeds``): ``integers(n)``
+    picks the region cell, ``random(2)`` the point in it, ``uniform(-pi, pi)`` the heading
+    (computed bit for bit by ``seeding.start_draws``, for a whole batch at once): the same poses
+    as ``start_pose``.
     """
     if any(seed < 0 for seed in seeds):
         raise ValueError("seeds must be non-negative")
@@ -118,7 +119,7 @@ def start_pose(geometry: RoomGeometry, width: int, seed: int) -> StartPose:
     One run's draws in numpy; ``start_poses`` makes the same draws for a batch in numba (loading
     a second compiled function from numba's cache would cost a single run more than it saves).
     """
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))
+    rng = stream(seed, 0x5EED)
     cell = int(geometry.start_cells[rng.integers(geometry.start_cells.size)])
     row, col = divmod(cell, width)
     fx, fy = rng.random(2)
@@ -141,7 +142,7 @@ class KernelInputs:
     @property
     def probe_dist(self) -> float:
         """Bump probe distance from the centre, cells."""
-        return self.settings.bump_distance_radii * self.settings.radius_cells
+        return _probe_dist(self.settings)
 
     @property
     def probe_angles(self) -> npt.NDArray[np.float64]:
@@ -151,7 +152,23 @@ class KernelInputs:
     @property
     def v_max_cells(self) -> float:
         """Maximum speed in cells per second."""
-        return self.settings.max_speed_m_s / self.settings.cell_m
+        return _v_max_cells(self.settings)
+
+
+def _probe_dist(s: SimSettings) -> float:
+    return s.bump_distance_radii * s.radius_cells
+
+
+def _v_max_cells(s: SimSettings) -> float:
+    return s.max_speed_m_s / s.cell_m
+
+
+@lru_cache(maxsize=16)
+def _probe_cos_sin(
+    angles_deg: tuple[float, ...],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    a = np.radians(np.array(angles_deg, np.float64))
+    return np.cos(a), np.sin(a)
 
 
 def prepare(
@@ -189,13 +206,13 @@ def numba_kernel(
     covered = np.zeros(g.fits_flat.size, np.uint8)
     events = np.zeros(m.n_events, np.int64)
     traj = np.zeros((s.n_ticks + 1 if record else 0, 5), np.float64)
-    angles = inp.probe_angles
+    probe_cos, probe_sin = _probe_cos_sin(s.bump_angles_deg)
     n_cov, n_trans = run_kernel(
         g.fits_flat, inp.width, disk, edge_ptr, edge,
         inp.start.x, inp.start.y, inp.start.heading,
         m.kinds, m.v_or_v0, m.drive_w, m.timer_ticks, m.trans_ptr, m.trans_to, m.n_events,
         m.initial,
-        np.cos(angles), np.sin(angles), inp.probe_dist,
+        probe_cos, probe_sin, inp.probe_dist,
         inp.v_max_cells, s.max_turn_rad_s, s.spiral_speed, s.tick_s, s.n_ticks,
         np.array([inp.rng_seed], np.uint64), covered, events, traj,
     )  # fmt: skip
@@ -267,26 +284,18 @@ def simulate_batch(
     rng_seeds = np.array([splitmix64(seed) for seed in seeds], np.uint64)
     task_machine = np.array([j for j, _ in tasks], np.int64)
     disk, edge_ptr, edge = footprint_offsets(g.radius2, width)
-    cos_sin = _probe_cos_sin(s.bump_angles_deg)
+    probe_cos, probe_sin = _probe_cos_sin(s.bump_angles_deg)
     n_cov = np.zeros(n, np.int64)
     t = table
     run_batch(
         g.fits_flat, width, disk, edge_ptr, edge, starts, rng_seeds, task_machine,
         t.state_ptr, t.kinds, t.v_or_v0, t.drive_w, t.timer_ptr, t.timer_ticks, t.ptr_ptr,
-        t.trans_ptr, t.to_ptr, t.trans_to, t.n_events, t.initial, cos_sin[0], cos_sin[1],
-        s.bump_distance_radii * s.radius_cells, s.max_speed_m_s / s.cell_m, s.max_turn_rad_s,
-        s.spiral_speed, s.tick_s, s.n_ticks, np.zeros(g.fits_flat.size, np.uint8), n_cov,
+        t.trans_ptr, t.to_ptr, t.trans_to, t.n_events, t.initial, probe_cos, probe_sin,
+        _probe_dist(s), _v_max_cells(s), s.max_turn_rad_s, s.spiral_speed, s.tick_s, s.n_ticks,
+        np.zeros(g.fits_flat.size, np.uint8), n_cov,
     )  # fmt: skip
     result: npt.NDArray[np.float64] = n_cov / g.floor_cells
     return result
-
-
-@lru_cache(maxsize=16)
-def _probe_cos_sin(
-    angles_deg: tuple[float, ...],
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    a = np.radians(np.array(angles_deg, np.float64))
-    return np.cos(a), np.sin(a)
 
 
 def simulate(
@@ -321,3 +330,21 @@ def simulate(
         trajectory=trj,
         covered=covered.reshape(room.shape).astype(bool) if keep_covered else None,
     )
+
+
+def warm_up(batch: bool = True) -> None:
+    """Load the numba kernels of ``simulate`` (and ``simulate_batch``): a 1 s run in a small box.
+
+    The first call of a kernel in a process loads it from numba's cache, or compiles it on a
+    cold cache; a pool worker or a benchmark pays for it here, before its clock starts.
+    """
+    from simulator.randmachine import random_machines
+
+    free = np.ones((40, 40), bool)
+    free[:2] = free[-2:] = False
+    free[:, :2] = free[:, -2:] = False
+    room, s = Room(free), SimSettings(duration_s=1.0)
+    m = random_machines(1, 0)[0]
+    simulate(room, m, 0, s)
+    if batch:
+        simulate_batch(room, [compile_machine(m, s.n_bumps, s.tick_s)], [(0, 0)], s)

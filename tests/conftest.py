@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-FLOORPLANS = Path(
-    os.environ.get("FLEETREC_FLOORPLANS", REPO.parent / "shared" / "data" / "floorplans")
-)
+from tests.databases import PG_ADMIN_URL, drop_pg_database, new_pg_database
+from tests.paths import FLOORPLANS
 
 
 @pytest.fixture(scope="session")
@@ -20,9 +17,6 @@ def floorplans_dir() -> Path:
     if not (FLOORPLANS / "index.csv").exists():
         pytest.fail(f"real maps not found at {FLOORPLANS} (set FLEETREC_FLOORPLANS)")
     return FLOORPLANS
-
-
-PG_ADMIN_URL = os.environ.get("FLEETREC_TEST_PG", "postgresql://postgres@127.0.0.1:5432/postgres")
 
 
 @pytest.fixture(scope="session")
@@ -36,27 +30,6 @@ def pg_admin() -> str:
     except psycopg.OperationalError as exc:
         pytest.fail(f"PostgreSQL is not reachable at {PG_ADMIN_URL}: {exc}")
     return PG_ADMIN_URL
-
-
-def new_pg_database(admin_url: str) -> str:
-    """Create an empty database; return its URL."""
-    import uuid
-
-    import psycopg
-
-    name = f"fleetrec_test_{uuid.uuid4().hex[:12]}"
-    with psycopg.connect(admin_url, autocommit=True) as conn:
-        conn.execute(f'CREATE DATABASE "{name}"')
-    return admin_url.rsplit("/", 1)[0] + f"/{name}"
-
-
-def drop_pg_database(admin_url: str, url: str) -> None:
-    """Drop a database made by ``new_pg_database``."""
-    import psycopg
-
-    name = url.rsplit("/", 1)[1]
-    with psycopg.connect(admin_url, autocommit=True) as conn:
-        conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])

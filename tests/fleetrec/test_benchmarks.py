@@ -43,7 +43,7 @@ def test_bench_server_json(capsys: pytest.CaptureFixture[str]) -> None:
         assert r["trial_rate_over_echo_rps"] == pytest.approx(trial["trials_per_s"] / echo["rps"])
     settings = out["settings"]
     assert (settings["library_machines"], settings["training_rooms"]) == (200, 1000)
-    assert settings["load_generator"].startswith("fleetrec.loadgen")
+    assert settings["load_generator"].startswith("robot_client.loadtest")
     assert (settings["seconds"], settings["cores"]) == (0.5, os.cpu_count())
 
 

@@ -30,7 +30,7 @@ from server.db.models import BUILD_TABLES, BuildBatch, Machine, Rating, Room
 from simulator.room import Room as SimRoom
 from simulator.run import simulate
 from simulator.settings import SimSettings
-from tests.conftest import drop_pg_database, new_pg_database
+from tests.databases import drop_pg_database, new_pg_database
 
 SMALL = BuildParams(
     train_rooms=14, library_rooms=4, candidates=10, test_rooms=3, bank_runs=2, seed=3,

@@ -20,7 +20,7 @@ from fleetrec.pictures import draw_pictures
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.db.models import Machine
-from tests.server.conftest import seed_database
+from tests.server.world import seed_database
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from fleetrec.live import live_server
-from tests.server.conftest import seeded_with_operator
+from tests.server.world import seed
 
 
 def fleetrec(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -22,7 +22,7 @@ def fleetrec(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
 @pytest.fixture
 def served(tmp_path: Path) -> Iterator[tuple[str, str]]:
     url = f"sqlite:///{tmp_path / 'fleet.db'}"
-    operator = seeded_with_operator(url)
+    operator = seed(url).operator
     with live_server(url, tmp_path / "server.log", workers=2) as base:
         yield base, operator
 

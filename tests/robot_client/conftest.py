@@ -1,44 +1,20 @@
-"""The robots' world: the real app in-process on a seeded database, and an operator token."""
+"""The robots' fixture: the real app in-process on a seeded database."""
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator, Iterator
-from contextlib import asynccontextmanager
-from dataclasses import dataclass
+from collections.abc import Iterator
 
-import httpx
 import pytest
-from sqlalchemy import Engine
 
-from server.app import create_app
 from server.db.engine import create_db_engine
 from server.settings import Settings
-from tests.server.conftest import seeded_with_operator
-
-
-@dataclass
-class Server:
-    """A seeded database, the app's settings and an operator token."""
-
-    engine: Engine
-    settings: Settings
-    operator: str
-
-    @asynccontextmanager
-    async def http(self, transport: httpx.AsyncBaseTransport | None = None) -> AsyncIterator[
-        httpx.AsyncClient
-    ]:  # fmt: skip
-        """An httpx client on the app in-process (its lifespan run), or on ``transport``."""
-        app = create_app(self.settings)
-        async with app.router.lifespan_context(app):
-            t = transport or httpx.ASGITransport(app=app)
-            async with httpx.AsyncClient(transport=t, base_url="http://fleet") as client:
-                yield client
+from tests.robot_client.world import Server
+from tests.server.world import seed
 
 
 @pytest.fixture
 def server(db_url: str) -> Iterator[Server]:
-    operator = seeded_with_operator(db_url)
+    operator = seed(db_url).operator
     engine = create_db_engine(db_url)
     yield Server(engine, Settings(database_url=db_url, library_ttl_s=0.0), operator)
     engine.dispose()

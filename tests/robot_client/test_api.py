@@ -9,7 +9,7 @@ import pytest
 
 from robot_client.api import ApiError, FleetClient, Reported
 from robot_client.retry import RetryPolicy
-from tests.robot_client.conftest import Server
+from tests.robot_client.world import Server
 
 FAST = RetryPolicy(base_s=0.001, cap_s=0.01, give_up_s=5.0)
 

@@ -24,7 +24,7 @@ from server.db.engine import create_db_engine
 from server.db.models import Trial
 from simulator.settings import SimSettings
 from tests.server.aggregates import aggregate_mismatches
-from tests.server.conftest import seeded_with_operator
+from tests.server.world import seed
 
 QUICK = SimSettings(duration_s=20.0)
 PATIENT = RetryPolicy(base_s=0.02, cap_s=0.5, give_up_s=120.0)
@@ -105,7 +105,7 @@ def two_workers(db_url: str, log: Path) -> ServerProcess:
 def test_the_server_killed_mid_run_and_restarted_loses_no_report(
     db_url: str, tmp_path: Path
 ) -> None:
-    operator = seeded_with_operator(db_url)
+    operator = seed(db_url).operator
     server = two_workers(db_url, tmp_path / "server.log")
     base = server.start()
     try:
@@ -134,7 +134,7 @@ def _pg_restart() -> None:
 def test_postgresql_restarted_under_load_loses_no_report(pg_url: str, tmp_path: Path) -> None:
     if shutil.which("pg_ctlcluster") is None or not Path("/etc/postgresql").is_dir():
         pytest.fail("this test restarts the local PostgreSQL cluster with pg_ctlcluster")
-    operator = seeded_with_operator(pg_url)
+    operator = seed(pg_url).operator
     server = two_workers(pg_url, tmp_path / "server.log")
     base = server.start()
     try:

@@ -18,7 +18,7 @@ from robot_client.robot import Robot
 from robot_client.sim import SimPool
 from server.db.models import Trial
 from simulator.settings import SimSettings
-from tests.robot_client.conftest import Server
+from tests.robot_client.world import Server
 
 QUICK = SimSettings(duration_s=20.0)
 

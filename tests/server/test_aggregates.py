@@ -9,7 +9,7 @@ from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.db.models import Machine, Room, RoomMachineStats, Trial
 from tests.server.aggregates import aggregate_mismatches
-from tests.server.conftest import World
+from tests.server.world import World
 
 EXTREMES = (0.0, -0.0, 5e-324, 1e-200, 1e-160, 1.0)
 """Valid coverages at the edges of float8: once, 1e-200 broke every later read on PostgreSQL."""

@@ -9,7 +9,7 @@ from server.app import create_app
 from server.db.models import Decision, Trial
 from server.recommend.config import RecommenderConfig
 from server.settings import Settings
-from tests.server.conftest import N_MACHINES, World
+from tests.server.world import N_MACHINES, World
 
 
 def trials_stored(w: World) -> int:

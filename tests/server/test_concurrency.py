@@ -11,10 +11,8 @@ from sqlalchemy import func, select
 
 from fleetrec.live import live_server
 from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
 from server.db.models import Decision, Room, Trial
-from server.services.tokens import create_token
-from tests.server.conftest import seed_database
+from tests.server.world import seed
 
 ROOMS = ["busy", "a", "b", "c"]
 ROBOTS_PER_ROOM = {"busy": 12, "a": 3, "b": 3, "c": 3}
@@ -44,11 +42,8 @@ async def fleet(base: str, token: str) -> list[str]:
 
 
 def test_concurrent_robots_on_two_server_processes(db_url: str, tmp_path: Path) -> None:
+    token = seed(db_url, robot_rooms=ROOMS).robot
     engine = create_db_engine(db_url)
-    upgrade(engine)
-    seed_database(engine)
-    with engine.begin() as conn:
-        token = create_token(conn=conn, role="robot", room_names=ROOMS)
     with live_server(db_url, tmp_path / "server.log", workers=2) as base:
         acked = asyncio.run(fleet(base, token))
     assert len(acked) == sum(ROBOTS_PER_ROOM.values()) * TRIALS

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from sqlalchemy import func, select
 
 from server.db.models import Decision, Room, Token, TokenRoom, Trial
-from tests.server.conftest import World
+from tests.server.world import World
 
 REFUSALS = {401, 403, 404, 409, 413, 422}
 """What the OpenAPI documents for these operations (and 503 only if the database is down)."""

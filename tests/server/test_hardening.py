@@ -26,10 +26,9 @@ from server.db.engine import create_db_engine, write_transaction
 from server.db.migrate import upgrade
 from server.db.models import Machine, Room, Token, TokenRoom, Trial
 from server.services.rooms import create_room
-from server.services.tokens import create_token
 from server.settings import Settings
 from simulator.randmachine import random_machines
-from tests.server.conftest import World, seed_database
+from tests.server.world import Tokens, World, seed
 
 TABLES = (Room, Machine, Token, TokenRoom, Trial)
 
@@ -187,12 +186,9 @@ def test_finding_6_nan_is_refused_and_never_served(world: World) -> None:
     assert set(r.json()) == {"detail", "code"}
 
 
-def test_finding_7_bodies_and_documents_have_size_limits(db_url: str) -> None:
+def test_finding_7_bodies_and_documents_have_size_limits(db_url: str, seeded: Tokens) -> None:
     engine = create_db_engine(db_url)
-    upgrade(engine)
-    seed_database(engine)
-    with engine.begin() as conn:
-        op = {"Authorization": f"Bearer {create_token(conn=conn, role='operator')}"}
+    op = seeded.headers(seeded.operator)
     settings = Settings(database_url=db_url, max_body_bytes=64 * 1024)
     assert Settings().max_body_bytes == 1_048_576
     doc = random_machines(1, seed=9)[0].to_json_dict()
@@ -344,12 +340,7 @@ def test_finding_10_savepoints_are_part_of_their_transaction(db_url: str) -> Non
 def sqlite_served(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
     path = tmp_path / "f11.db"
     url = f"sqlite:///{path}"
-    engine = create_db_engine(url)
-    upgrade(engine)
-    seed_database(engine)
-    with engine.begin() as conn:
-        token = create_token(conn=conn, role="robot", room_names=["r1"])
-    engine.dispose()
+    token = seed(url, robot_rooms=["r1"]).robot
     with live_server(url, tmp_path / "server.log", FLEETREC_LOCK_TIMEOUT_S="1") as base:
         yield base, token, path
 

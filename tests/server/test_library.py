@@ -13,7 +13,7 @@ import server.library as library_module
 from server.library import Library, LibraryCache
 from server.recommend.config import RecommenderConfig
 from server.settings import Settings
-from tests.server.conftest import N_MACHINES, World
+from tests.server.world import N_MACHINES, World
 
 
 def join_r2(world: World) -> None:

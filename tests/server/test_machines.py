@@ -8,7 +8,7 @@ from sqlalchemy import func, select
 from formats.machine import Machine
 from server.db.models import Machine as MachineRow
 from simulator.randmachine import random_machines
-from tests.server.conftest import World
+from tests.server.world import World
 
 
 def test_operators_upload_machines_that_robots_can_run(world: World) -> None:

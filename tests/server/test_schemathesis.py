@@ -15,23 +15,14 @@ import sys
 from pathlib import Path
 
 from fleetrec.live import live_server
-from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
-from server.services.tokens import create_token
-from tests.conftest import REPO
-from tests.server.conftest import seed_database
+from tests.paths import REPO
+from tests.server.world import Tokens
 
 EXAMPLES = os.environ.get("FLEETREC_ST_EXAMPLES", "10")
 
 
-def test_schemathesis_finds_nothing(db_url: str, tmp_path: Path) -> None:
-    engine = create_db_engine(db_url)
-    upgrade(engine)
-    seed_database(engine)
-    with engine.begin() as conn:
-        token = create_token(conn=conn, role="operator")
-        create_token(conn=conn, role="robot", room_names=["r1"])
-    engine.dispose()
+def test_schemathesis_finds_nothing(db_url: str, seeded: Tokens, tmp_path: Path) -> None:
+    token = seeded.operator
     with live_server(db_url, tmp_path / "server.log", FLEETREC_LIBRARY_TTL_S="0") as base:
         st = Path(sys.executable).with_name("st")
         run = subprocess.run(

@@ -13,14 +13,12 @@ from fastapi.testclient import TestClient
 from fleetrec.experiment.trials import run_room
 from server.app import create_app
 from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
 from server.library import load_training
 from server.recommend.config import RecommenderConfig, build_strategy
 from server.recommend.knn import KnnPredictor
 from server.recommend.strategies import STRATEGIES
-from server.services.tokens import create_token
 from server.settings import Settings
-from tests.server.conftest import seed_database
+from tests.server.world import Tokens
 
 TRIALS = 12
 
@@ -31,13 +29,13 @@ def coverage_of(arm: int, t: int) -> float:
 
 
 @pytest.fixture
-def served(db_url: str) -> Iterator[tuple[TestClient, dict[str, str], np.ndarray, tuple[int, ...]]]:
+def served(
+    db_url: str, seeded: Tokens
+) -> Iterator[tuple[TestClient, dict[str, str], np.ndarray, tuple[int, ...]]]:
     """The app on a seeded database (no fleet room joins R), an operator, R and the library."""
+    operator = seeded.operator
     engine = create_db_engine(db_url)
-    upgrade(engine)
-    seed_database(engine)
-    with engine.begin() as conn:
-        operator = create_token(conn=conn, role="operator")
+    with engine.connect() as conn:
         training = load_training(conn)
     engine.dispose()
     config = RecommenderConfig(fleet_join_min=10_000, seed=7)
@@ -95,12 +93,10 @@ def test_the_served_sequence_is_the_evaluated_one(
         assert (got is None and want is None) or got == pytest.approx(want, rel=1e-12, abs=1e-15)
 
 
-def test_a_joined_room_is_never_its_own_neighbour(db_url: str) -> None:
+def test_a_joined_room_is_never_its_own_neighbour(db_url: str, seeded: Tokens) -> None:
+    operator = seeded.operator
     engine = create_db_engine(db_url)
-    upgrade(engine)
-    seed_database(engine)
-    with engine.begin() as conn:
-        operator = create_token(conn=conn, role="operator")
+    with engine.connect() as conn:
         R = load_training(conn).R
     engine.dispose()
     config = RecommenderConfig(fleet_join_min=3, scale_rooms=False)

@@ -1,0 +1,71 @@
+"""The API's world: a seeded database (a small library and R), its tokens, an in-process client."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from fastapi.testclient import TestClient
+from sqlalchemy import Engine
+
+from server.db.engine import create_db_engine
+from server.db.migrate import upgrade
+from server.services.tokens import create_token
+from tests.factories import synthetic_library
+
+N_TRAIN, N_MACHINES = 40, 10
+
+
+def seed_database(engine: Engine, seed: int = 0) -> None:
+    """Training rooms with a low-rank R over a small library of random machines."""
+    synthetic_library(engine, rooms=N_TRAIN, machines=N_MACHINES, seed=seed)
+
+
+@dataclass(frozen=True)
+class Tokens:
+    """The tokens of a seeded database: an operator's, and a robot's (if it was asked for)."""
+
+    operator: str
+    robot: str
+
+    def headers(self, token: str) -> dict[str, str]:
+        """Bearer headers for one of the tokens."""
+        return {"Authorization": f"Bearer {token}"}
+
+
+def seed(url: str, robot_rooms: Sequence[str] = ("r1", "r2")) -> Tokens:
+    """Upgrade and seed the database at ``url``; an operator token and a robot's for its rooms."""
+    engine = create_db_engine(url)
+    try:
+        upgrade(engine)
+        seed_database(engine)
+        with engine.begin() as conn:
+            operator = create_token(conn=conn, role="operator")
+            robot = create_token(conn=conn, role="robot", room_names=list(robot_rooms))
+        return Tokens(operator, robot)
+    finally:
+        engine.dispose()
+
+
+@dataclass
+class World:
+    """A client on a seeded database, and its tokens."""
+
+    client: TestClient
+    engine: Engine
+    operator: str
+    robot: str
+
+    def auth(self, token: str) -> dict[str, str]:
+        """Headers for a token."""
+        return {"Authorization": f"Bearer {token}"}
+
+    @property
+    def op(self) -> dict[str, str]:
+        """Operator headers."""
+        return self.auth(self.operator)
+
+    @property
+    def bot(self) -> dict[str, str]:
+        """Headers of the robot of rooms r1 and r2."""
+        return self.auth(self.robot)

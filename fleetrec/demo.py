@@ -36,7 +36,7 @@ from fleetrec.experiment.data import load_experiment_data
 from fleetrec.experiment.plot import LABELS, plot_regret
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret
 from fleetrec.live import InProcessServer
-from fleetrec.pictures import draw_pictures
+from fleetrec.pictures import draw_pictures_at
 from robot_client.fleet import FleetResult, generated_rooms, run_fleet
 from robot_client.sim import SimPool
 from server.app import create_app
@@ -100,7 +100,6 @@ def run_demo(
         executor.close()
     with engine.begin() as conn:
         operator = create_token(conn=conn, role="operator", label="demo")
-    draw_pictures(engine, sim=sim)  # the console's picture of each library machine
     cov_o = load_experiment_data(engine).cov_o
     engine.dispose()
     build_s = time.perf_counter() - t0
@@ -127,6 +126,7 @@ def run_demo(
                         )  # fmt: skip
 
         asyncio.run(fleets())
+    draw_pictures_at(url, sim=sim, seed=seed)  # the console's maps of the fleet's rooms
     summary = _summary(results, trials, cov_o, config)
     plot = plot_regret(summary, out / "regret.png", title=(
         f"fleetrec demo: {summary['rooms']} rooms, {trials} trials each, over HTTP"))  # fmt: skip

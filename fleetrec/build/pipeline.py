@@ -293,5 +293,8 @@ def run_build(
                 runs=params.bank_runs,
             )
         )
+    from fleetrec.build.pictures import pictures_phase  # the console's pictures (imports us)
+
+    report.phases.append(pictures_phase(*a))
     store.mark_complete(engine)
     return report

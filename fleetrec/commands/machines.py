@@ -64,7 +64,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = ms.add_parser("schema", help="print the JSON Schema of the machine format")
     p.set_defaults(run=_schema)
     p = ms.add_parser(
-        "pictures", help="draw a run of each library machine for the console, stored in the DB"
+        "pictures", help="draw the console's runs of machines and of rooms' best machines"
     )
     p.add_argument(
         "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"

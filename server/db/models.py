@@ -13,7 +13,8 @@
 - ``tokens``, ``token_rooms``: bearer tokens (hashed) and the rooms a robot token may use;
 - ``ui_sessions``: browser sessions of the operators' console (ids stored hashed), by token;
 - ``audit``: who (which token) changed what, and when;
-- ``evaluations``: uploaded results of ``fleetrec evaluate``, for the strategies page.
+- ``evaluations``: uploaded results of ``fleetrec evaluate``, for the strategies page;
+- ``room_pictures``: a run of a room's best machine drawn on its map, for the console.
 """
 
 from __future__ import annotations
@@ -249,6 +250,35 @@ class Evaluation(Base):
     label: Mapped[str] = mapped_column(String(128), nullable=False)
     doc: Mapped[str] = mapped_column(Text, nullable=False)
     uploaded_at: Mapped[dt.datetime] = _now()
+
+
+class RoomPicture(Base):
+    """A run of a room's best machine on its map, drawn where the simulator is (the build,
+    ``fleetrec machines pictures``): the server stores and serves it, never draws it.
+
+    ``basis`` says how the machine was found best: ``ratings`` (a training room's row of R),
+    ``bank`` (a test room's bank of runs) or ``trials`` (the measured means of the room's trials).
+    """
+
+    __tablename__ = "room_pictures"
+    __table_args__ = (
+        CheckConstraint("basis IN ('ratings', 'bank', 'trials')", name="ck_room_pictures_basis"),
+    )
+    room_id: Mapped[int] = mapped_column(ForeignKey("rooms.id"), primary_key=True)
+    machine_id: Mapped[int] = mapped_column(ForeignKey("machines.id"), nullable=False)
+    basis: Mapped[str] = mapped_column(String(16), nullable=False)
+    mean: Mapped[float | None] = mapped_column(Float)
+    """The machine's mean on that basis when the picture was drawn."""
+    coverage: Mapped[float] = mapped_column(Float, nullable=False)
+    """The coverage of the run drawn."""
+    png: Mapped[bytes] = mapped_column(LargeBinary, nullable=False)
+    sha256: Mapped[str] = mapped_column(String(64), nullable=False)
+    drawn_at: Mapped[dt.datetime] = mapped_column(
+        DateTime(timezone=True), server_default=func.now(), nullable=False
+    )
+
+
+Index("ix_decisions_machine", Decision.machine_id)  # the console's times chosen per machine
 
 
 BUILD_TABLES = (RunSettings, Room, Machine, Rating, BankRun)

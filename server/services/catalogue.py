@@ -1,19 +1,18 @@
-"""The library as operators see it: machine cards, the rating matrix, uploaded evaluations."""
+"""The library as operators see it: machine cards, the rating matrix, rooms' maps."""
 
 from __future__ import annotations
 
 import datetime as dt
 import hashlib
 import json
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from sqlalchemy import Connection, func, insert, select
+from sqlalchemy import Connection, func, select
 
-from server.db.models import Decision, Evaluation, Machine, Rating, Room, Trial
+from server.db.models import Decision, Machine, Rating, Room, RoomPicture, Trial
 from server.errors import InvalidError, NotFoundError
 from server.library import Library
 
@@ -230,83 +229,41 @@ def cell_ratings(*, conn: Connection, room_id: int, machine_id: int) -> dict[str
 
 
 @dataclass(frozen=True)
-class EvaluationRow:
-    """An uploaded result: its label, when, and per strategy its final regret and curve."""
+class RoomMap:
+    """What the console holds of a room's map: whether it knows one, and its stored picture."""
 
-    id: int
-    label: str
-    uploaded_at: dt.datetime
-    trials: int
-    rooms: int
-    strategies: dict[str, dict[str, Any]]
-
-
-def parse_evaluation(text: str) -> dict[str, Any]:
-    """The parts of a ``fleetrec evaluate``/``demo`` result the page shows; 422 naming the field."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InvalidError(
-            f"not JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}"
-        ) from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("strategies"), dict):
-        raise InvalidError("strategies: missing (a result of fleetrec evaluate or fleetrec demo)")
-    out: dict[str, dict[str, Any]] = {}
-    for name, s in doc["strategies"].items():
-        if not isinstance(s, dict):
-            raise InvalidError(f"strategies.{name}: not an object")
-        try:
-            final, se = float(s["final_regret"]), float(s.get("stderr", math.nan))
-            curve = [float(v) for v in s["curve"]]
-        except (KeyError, TypeError, ValueError):
-            raise InvalidError(f"strategies.{name}: needs final_regret and curve") from None
-        out[str(name)[:64]] = {"final_regret": final, "stderr": se, "curve": curve}
-    if not out:
-        raise InvalidError("strategies: empty")
-    trials, rooms = doc.get("trials"), doc.get("rooms")
-    return {
-        "trials": int(trials) if isinstance(trials, int) else 0,
-        "rooms": int(rooms) if isinstance(rooms, int) else 0,
-        "strategies": out,
-    }
+    has_map: bool
+    """A grid stored (training and test rooms) or a map reference its robot sent (fleet)."""
+    machine_id: int | None = None
+    basis: str | None = None
+    """How that machine was found best: ``ratings``, ``bank`` or ``trials``."""
+    mean: float | None = None
+    coverage: float | None = None
+    sha256: str | None = None
+    drawn_at: dt.datetime | None = None
 
 
-def store_evaluation(*, conn: Connection, text: str, label: str) -> int:
-    """Validate and store an uploaded result (the same one twice is stored once); its id."""
-    parsed = parse_evaluation(text)
-    doc = json.dumps(parsed, separators=(",", ":"))
-    sha = hashlib.sha256(doc.encode()).hexdigest()
-    found = conn.execute(select(Evaluation.id).where(Evaluation.sha256 == sha)).scalar()
-    if found is not None:
-        return int(found)
-    return int(
-        conn.execute(
-            insert(Evaluation)
-            .values(sha256=sha, label=label[:128], doc=doc)
-            .returning(Evaluation.id)
-        ).scalar_one()
-    )
-
-
-def evaluations(*, conn: Connection, limit: int = 20) -> list[tuple[int, str, dt.datetime]]:
-    """Uploaded results, newest first: (id, label, uploaded)."""
-    q = select(Evaluation.id, Evaluation.label, Evaluation.uploaded_at)
-    return [
-        (int(i), str(lb), t)
-        for i, lb, t in conn.execute(q.order_by(Evaluation.id.desc()).limit(limit))
-    ]
-
-
-def evaluation(*, conn: Connection, evaluation_id: int) -> EvaluationRow:
-    """One uploaded result (404 if none)."""
+def room_map(*, conn: Connection, room_id: int) -> RoomMap:
+    """A room's map: known or not, and what its stored picture shows (not the picture itself)."""
+    p = RoomPicture
     row = conn.execute(
-        select(Evaluation.id, Evaluation.label, Evaluation.uploaded_at, Evaluation.doc).where(
-            Evaluation.id == evaluation_id
-        )
-    ).first()
+        select(Room.split, Room.grid.is_not(None).label("grid"), Room.meta, p.machine_id,
+               p.basis, p.mean, p.coverage, p.sha256, p.drawn_at)
+        .outerjoin(p, p.room_id == Room.id)
+        .where(Room.id == room_id)
+    ).first()  # fmt: skip
     if row is None:
-        raise NotFoundError(f"no evaluation {evaluation_id}")
-    doc = json.loads(row.doc)
-    return EvaluationRow(
-        int(row.id), str(row.label), row.uploaded_at, doc["trials"], doc["rooms"], doc["strategies"]
-    )
+        raise NotFoundError(f"no room {room_id}")
+    has_map = bool(row.grid) or (row.split == "fleet" and '"ref"' in (row.meta or ""))
+    if row.machine_id is None:
+        return RoomMap(has_map)
+    return RoomMap(True, int(row.machine_id), str(row.basis), row.mean, float(row.coverage),
+                   str(row.sha256), row.drawn_at)  # fmt: skip
+
+
+def room_map_png(*, conn: Connection, room_id: int) -> bytes:
+    """A room's stored picture (404 if none)."""
+    png = conn.execute(select(RoomPicture.png).where(RoomPicture.room_id == room_id)).scalar()
+    if png is None:
+        raise NotFoundError(f"room {room_id} has no stored picture of its map")
+    return bytes(png)

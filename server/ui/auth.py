@@ -14,6 +14,7 @@ from urllib.parse import urlsplit
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import RedirectResponse, Response
+from sqlalchemy import Engine
 from starlette.datastructures import FormData
 
 from server.deps import State
@@ -60,10 +61,17 @@ async def read_form(request: Request, state: State) -> FormData:
     return await request.form()
 
 
+def _session_user(engine: Engine, session_id: str | None) -> Principal | None:
+    with engine.connect() as conn:
+        return lookup(conn=conn, session_id=session_id)
+
+
 async def current_user(request: Request, state: State) -> Principal:
-    """The operator of the request's session cookie, or LoginRequiredError."""
-    with state.engine.connect() as conn:
-        user = lookup(conn=conn, session_id=request.cookies.get(SESSION_COOKIE))
+    """The operator of the request's session cookie (read on a worker), or LoginRequiredError."""
+    session_id = request.cookies.get(SESSION_COOKIE)
+    user = None
+    if session_id:
+        user = await state.read(_session_user, engine=state.reader, session_id=session_id)
     if user is None:
         raise LoginRequiredError("log in with an operator token")
     return user

@@ -29,7 +29,7 @@ def activity_page(
 ) -> Response:
     """Open decisions with no report after a while (quiet robots), busy rooms, rejections."""
     older_s = quiet_min * 60 if quiet_min is not None else state.settings.ui_quiet_s
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         quiet = activity.quiet_decisions(conn=conn, older_s=older_s)
         rates = activity.room_rates(conn=conn)
     ctx = {
@@ -45,7 +45,7 @@ def activity_page(
 def _tokens_page(
     request: Request, state: State, user: User, extra: dict[str, Any], status: int = 200
 ) -> Response:
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         tokens = list_tokens(conn=conn)
     ctx: dict[str, Any] = {"tokens": tokens, "errors": {}, "form": {}, "created": None}
     ctx.update(extra)
@@ -130,7 +130,7 @@ def audit_page(
     size = 100
     if action and action not in ACTIONS:
         raise InvalidError(f"action: one of {', '.join(ACTIONS)}")
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         total, rows = list_audit(
             conn=conn, action=action or None, limit=size, offset=(page_no - 1) * size
         )

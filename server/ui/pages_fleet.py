@@ -16,7 +16,7 @@ from server.db.models import Decision, Trial
 from server.deps import AppState, State
 from server.errors import DomainError, NotFoundError
 from server.recommend.strategies import STRATEGIES
-from server.services import activity
+from server.services import activity, catalogue
 from server.services.audit import record
 from server.services.decisions import room_history
 from server.services.fleet import (
@@ -38,7 +38,7 @@ PAGE_SIZES = (20, 50, 100, 200)
 
 def _overview(state: AppState) -> dict[str, Any]:
     statuses = state.metrics.status_counts()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         return {
             "counts": activity.counts(conn=conn),
             "per_minute": activity.trials_per_minute(conn=conn),
@@ -100,7 +100,7 @@ def rooms(
     """One row per room: sort, filter, page."""
     query = _room_query(split, strategy, name, sort, desc, size, page_no)
     library = state.library.get()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         total = count_rooms(conn=conn, query=query, settings=state.settings)
         rows = room_summaries(
             conn=conn,
@@ -197,7 +197,7 @@ def rooms_csv(
     """The rows of a rooms page, as CSV (``size`` up to 10,000 rooms for more at once)."""
     del user
     query = _room_query(split, strategy, name, sort, desc, size, page_no)
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         rows = room_summaries(
             conn=conn,
             library=state.library.get(),
@@ -238,12 +238,13 @@ def _trials(conn: Connection, room_id: int) -> list[tuple[int, int, float]]:
 
 def _room_context(state: AppState, name: str) -> dict[str, Any]:
     library = state.library.get()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         summary = room_summary(conn=conn, library=library, settings=state.settings, name=name)
         if summary is None:
             raise NotFoundError(f"no room {name!r}")
         h = room_history(conn=conn, room_id=summary.room.id, library=library)
         decisions = _decisions(conn, summary.room.id)
+        room_map = catalogue.room_map(conn=conn, room_id=summary.room.id)
     measured = {m.machine_id: m for m in summary.machines}
     predictions: list[dict[str, Any]] = []
     if library.machine_ids:
@@ -267,6 +268,7 @@ def _room_context(state: AppState, name: str) -> dict[str, Any]:
         "chart_tag": summary.trials,
         "strategies": sorted(STRATEGIES),
         "params": summary.room.params,
+        "map": room_map,
     }
 
 
@@ -280,18 +282,35 @@ def room_page(request: Request, name: str, state: State, user: User) -> Response
 def room_chart(request: Request, name: str, state: State, user: User) -> Response:
     """Coverage per trial coloured by machine, best so far (ETag: trial count and last trial)."""
     del user
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         room = get_room(conn=conn, name=name)
         n, last = conn.execute(
             select(func.count(), func.max(Trial.id)).where(Trial.room_id == room.id)
         ).one()
 
     def draw() -> bytes:
-        with state.engine.connect() as conn:
+        with state.reader.connect() as conn:
             trials = _trials(conn, room.id)
         return coverage_chart(trials, f"{name}: coverage per trial")
 
     return chart_response(request, state, f"room-{room.id}-{n}-{last or 0}", draw)
+
+
+@router.get("/rooms/{name}/map.png")
+def room_map_picture(request: Request, name: str, state: State, user: User) -> Response:
+    """The stored run of the room's best machine on its map (404 if none was drawn)."""
+    del user
+    with state.reader.connect() as conn:
+        room = get_room(conn=conn, name=name)
+        sha = catalogue.room_map(conn=conn, room_id=room.id).sha256
+    if sha is None:
+        raise NotFoundError(f"room {name!r} has no stored picture of its map")
+
+    def stored() -> bytes:
+        with state.reader.connect() as conn:
+            return catalogue.room_map_png(conn=conn, room_id=room.id)
+
+    return chart_response(request, state, f"map-{room.id}-{sha[:16]}", stored)
 
 
 def _float_field(form: CheckedForm, key: str, errors: dict[str, str]) -> float | None:

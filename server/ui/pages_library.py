@@ -8,13 +8,14 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
-from sqlalchemy import Connection
+from sqlalchemy import Connection, func, select
 from starlette.datastructures import UploadFile
 
+from server.db.models import Trial
 from server.deps import AppState, State
 from server.errors import ConflictError, InvalidError, NotFoundError
 from server.schemas import ID_PATTERN, MAX_ID
-from server.services import catalogue
+from server.services import catalogue, results
 from server.services.audit import record
 from server.services.machines import create_machine
 from server.ui.auth import CheckedForm, User
@@ -25,7 +26,7 @@ from server.ui.charts import (
     regret_chart,
     state_diagram,
 )
-from server.ui.render import page
+from server.ui.render import keyed, page
 
 router = APIRouter(prefix="/ui", include_in_schema=False)
 MachineId = Annotated[int, Path(ge=1, le=MAX_ID)]
@@ -42,7 +43,7 @@ def _machines_page(
     request: Request, state: State, user: User, extra: dict[str, Any], status: int = 200
 ) -> Response:
     library = state.library.get()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         chosen = _chosen(state, conn)
         cards = catalogue.machine_cards(conn=conn, library=library, chosen=chosen)
         uploaded = catalogue.machine_cards(
@@ -115,7 +116,7 @@ async def machines_upload(
 @router.get("/machines/{machine_id}")
 def machine_page(request: Request, machine_id: MachineId, state: State, user: User) -> Response:
     """One machine: its card, picture, state diagram and document."""
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         m = catalogue.machine_doc(
             conn=conn,
             library=state.library.get(),
@@ -130,7 +131,7 @@ def machine_page(request: Request, machine_id: MachineId, state: State, user: Us
 def machine_picture(request: Request, machine_id: MachineId, state: State, user: User) -> Response:
     """The stored picture of a run of the machine (404 if none was drawn)."""
     del user
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         sha, pic = catalogue.machine_picture(conn=conn, machine_id=machine_id)
     if pic is None:
         raise NotFoundError(f"machine {machine_id} has no stored picture")
@@ -141,7 +142,7 @@ def machine_picture(request: Request, machine_id: MachineId, state: State, user:
 def machine_diagram(request: Request, machine_id: MachineId, state: State, user: User) -> Response:
     """The machine's state diagram, drawn from its document (ETag: the document's hash)."""
     del user
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         m = catalogue.machine_doc(
             conn=conn, library=state.library.get(), machine_id=machine_id, chosen={}
         )
@@ -158,7 +159,7 @@ def machine_diagram(request: Request, machine_id: MachineId, state: State, user:
 def matrix_page(request: Request, state: State, user: User) -> Response:
     """R as a heatmap (a click on a cell opens its ratings)."""
     library = state.library.get()
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         tag = catalogue.matrix_tag(conn=conn, library=library)
         counts = catalogue.rating_matrix_size(conn=conn)
     ctx = {"tag": tag, "machines": len(library.machine_ids), **counts}
@@ -166,7 +167,7 @@ def matrix_page(request: Request, state: State, user: User) -> Response:
 
 
 def _matrix(state: AppState) -> catalogue.Matrix:
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         return catalogue.rating_matrix(conn=conn, library=state.library.get())
 
 
@@ -174,7 +175,7 @@ def _matrix(state: AppState) -> catalogue.Matrix:
 def matrix_chart(request: Request, state: State, user: User) -> Response:
     """The heatmap (ETag: the library, the ratings' count and the last trial)."""
     del user
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         tag = catalogue.matrix_tag(conn=conn, library=state.library.get())
 
     def draw() -> bytes:
@@ -203,9 +204,34 @@ def matrix_cell(
         if cell is None:
             return RedirectResponse("/ui/matrix", status_code=303)
         room, machine = m.room_ids[cell[0]], m.machine_ids[cell[1]]
-    with state.engine.connect() as conn:
+    with state.reader.connect() as conn:
         ctx = catalogue.cell_ratings(conn=conn, room_id=room, machine_id=machine)
     return page(request, "cell.html", ctx, user=user, active="matrix")
+
+
+Horizon = Annotated[int | None, Query(ge=1, le=10**6)]
+
+
+def _fleet_regret(
+    state: AppState, conn: Connection, horizon: int | None
+) -> tuple[str, results.FleetRegret]:
+    """The fleet's regret and its ETag, recomputed only when a trial, a room or the bank is new."""
+    tag = results.oracle_tag(conn=conn)
+    oracle = keyed(state, "oracle", tag, lambda: results.oracles(conn=conn))
+    last = conn.execute(select(func.max(Trial.id))).scalar() or 0
+    full = f"{tag}-{last}-{horizon or 0}"
+    return full, keyed(
+        state, "fleet-regret", full,
+        lambda: results.fleet_regret(conn=conn, oracle=oracle, horizon=horizon),
+    )  # fmt: skip
+
+
+def _by_regret(strategies: dict[str, dict[str, Any]]) -> list[tuple[str, dict[str, Any]]]:
+    def key(kv: tuple[str, dict[str, Any]]) -> tuple[bool, float, str]:
+        final = kv[1]["final_regret"]
+        return final is None, final or 0.0, kv[0]
+
+    return sorted(strategies.items(), key=key)
 
 
 @router.get("/strategies")
@@ -214,9 +240,10 @@ def strategies_page(
     state: State,
     user: User,
     result: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
+    horizon: Horizon = None,
 ) -> Response:
-    """Final regret and curves of an uploaded ``fleetrec evaluate`` result; the upload form."""
-    return _strategies(request, state, user, result, {}, {})
+    """The fleet's regret per strategy from its trials, an uploaded evaluate result, the form."""
+    return _strategies(request, state, user, result, {}, {}, horizon=horizon)
 
 
 def _strategies(
@@ -227,16 +254,31 @@ def _strategies(
     errors: dict[str, str],
     form: dict[str, str],
     status: int = 200,
+    horizon: int | None = None,
 ) -> Response:
-    with state.engine.connect() as conn:
-        listed = catalogue.evaluations(conn=conn)
+    with state.reader.connect() as conn:
+        listed = results.evaluations(conn=conn)
         chosen = result or (listed[0][0] if listed else None)
-        ev = catalogue.evaluation(conn=conn, evaluation_id=chosen) if chosen else None
-    table = []
-    if ev is not None:
-        table = sorted(ev.strategies.items(), key=lambda kv: kv[1]["final_regret"])
-    ctx = {"listed": listed, "ev": ev, "table": table, "errors": errors, "form": form}
+        ev = results.evaluation(conn=conn, evaluation_id=chosen) if chosen else None
+        fleet_tag, fleet = _fleet_regret(state, conn, horizon)
+    table = _by_regret(ev.strategies) if ev is not None else []
+    ctx = {"listed": listed, "ev": ev, "table": table, "errors": errors, "form": form,
+           "fleet": fleet, "fleet_table": _by_regret(fleet.strategies),
+           "fleet_tag": fleet_tag[-24:], "horizon": horizon}  # fmt: skip
     return page(request, "strategies.html", ctx, user=user, active="strategies", status=status)
+
+
+@router.get("/strategies/fleet.png")
+def fleet_chart(request: Request, state: State, user: User, horizon: Horizon = None) -> Response:
+    """The fleet's regret curves (ETag: the bank, the rooms, the newest trial, the horizon)."""
+    del user
+    with state.reader.connect() as conn:
+        tag, fleet = _fleet_regret(state, conn, horizon)
+    curves = {n: s["curve"] for n, s in fleet.strategies.items() if s["curve"]}
+    title = f"the fleet's trials: {fleet.counted} rooms, at trial {fleet.horizon}"
+    return chart_response(
+        request, state, f"fleet-regret-{tag}", lambda: regret_chart(curves, title)
+    )
 
 
 @router.post("/strategies")
@@ -254,7 +296,7 @@ async def strategies_upload(
     if not errors:
         try:
             with state.engine.begin() as conn:
-                new = catalogue.store_evaluation(conn=conn, text=text, label=label)
+                new = results.store_evaluation(conn=conn, text=text, label=label)
                 record(
                     conn=conn,
                     principal=user,
@@ -277,8 +319,8 @@ def strategies_chart(
 ) -> Response:
     """The uploaded result's regret curves (an uploaded result never changes)."""
     del user
-    with state.engine.connect() as conn:
-        ev = catalogue.evaluation(conn=conn, evaluation_id=evaluation_id)
+    with state.reader.connect() as conn:
+        ev = results.evaluation(conn=conn, evaluation_id=evaluation_id)
     curves = {name: s["curve"] for name, s in ev.strategies.items()}
     title = f"{ev.label}: {ev.rooms} rooms, {ev.trials} trials"
     return chart_response(

@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 import datetime as dt
+import time
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from fastapi import Request
 from fastapi.templating import Jinja2Templates
 from starlette.responses import Response
 
+from server.deps import AppState
 from server.services.sessions import csrf_token
 from server.services.tokens import Principal
 
+T = TypeVar("T")
 HERE = Path(__file__).parent
 NAV = (
     ("overview", "Overview"),
@@ -63,3 +67,14 @@ def page(
     ctx = {"user": user, "csrf": csrf_token(session) if session else "", "active": active}
     ctx.update(context or {})
     return templates().TemplateResponse(request, name, ctx, status_code=status)
+
+
+def keyed(state: AppState, key: str, tag: str, compute: Callable[[], T]) -> T:
+    """``compute()``, or the value kept under ``key`` if it was computed for the same ``tag``."""
+    hit = state.memo.get(key)
+    if hit is not None and hit[1][0] == tag:
+        value: T = hit[1][1]
+        return value
+    out = compute()
+    state.memo[key] = (time.monotonic(), (tag, out))
+    return out

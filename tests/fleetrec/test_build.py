@@ -245,6 +245,7 @@ def test_status_and_export(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
         "library",
         "matrix",
         "bank",
+        "pictures",
     ]
     assert main(["db", "status", "--db", url, "--json"]) == 0
     st = json.loads(capsys.readouterr().out)

@@ -1,8 +1,10 @@
-"""The console's world: a seeded database with some fleet history, and logged-in clients."""
+"""The console's worlds: a seeded database with some fleet history, a tiny real build, and
+logged-in clients."""
 
 from __future__ import annotations
 
 import re
+import shutil
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,12 +13,16 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import Engine
 
+from fleetrec.build.executor import InlineExecutor
+from fleetrec.build.pipeline import BuildReport, run_build
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
+from server.recommend.config import RecommenderConfig
 from server.services.tokens import create_token
 from server.settings import Settings
 from tests.server.conftest import seed_database
+from tests.ui.built import TINY
 
 BASE = "http://testserver"
 ORIGIN = {"Origin": BASE}
@@ -102,6 +108,39 @@ def console(tmp_path: Path) -> Iterator[Console]:
 def console_any(db_url: str, tmp_path: Path) -> Iterator[Console]:
     """A console on SQLite and on PostgreSQL."""
     yield from make_console(db_url, tmp_path)
+
+
+@pytest.fixture(scope="session")
+def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, BuildReport]:
+    """The tiny build, once: its SQLite file and its report."""
+    path = tmp_path_factory.mktemp("built") / "built.db"
+    engine = create_db_engine(f"sqlite:///{path}")
+    upgrade(engine)
+    report = run_build(engine, TINY, InlineExecutor(), progress=False)
+    engine.dispose()
+    return path, report
+
+
+@pytest.fixture
+def built_engine(built: tuple[Path, BuildReport], tmp_path: Path) -> Iterator[Engine]:
+    """A copy of the tiny build for one test."""
+    shutil.copy(built[0], tmp_path / "copy.db")
+    e = create_db_engine(f"sqlite:///{tmp_path / 'copy.db'}")
+    yield e
+    e.dispose()
+
+
+@pytest.fixture
+def built_client(built_engine: Engine) -> Iterator[TestClient]:
+    """A logged-in console on the copy of the build."""
+    with built_engine.begin() as conn:
+        operator = create_token(conn=conn, role="operator", label="alice")
+    settings = Settings(
+        database_url=str(built_engine.url), library_ttl_s=0.0, token_cache_s=0,
+        recommender=RecommenderConfig(min_overlap=1),
+    )  # fmt: skip
+    with TestClient(create_app(settings), base_url=BASE) as c:
+        yield log_in(c, operator)
 
 
 @pytest.hookimpl(wrapper=True)

@@ -13,25 +13,29 @@ from tests.ui.conftest import ORIGIN, Console
 
 
 @contextmanager
-def statements(engine: Engine) -> Iterator[list[str]]:
-    """The SQL statements ``engine`` runs inside the block."""
+def statements(*engines: Engine) -> Iterator[list[str]]:
+    """The SQL statements the ``engines`` run inside the block (each engine counted once)."""
     seen: list[str] = []
+    unique = list({id(e): e for e in engines}.values())
 
     def count(*args: object) -> None:
         sql = str(args[2])
         if sql.strip().upper() not in ("BEGIN", "BEGIN IMMEDIATE", "COMMIT", "ROLLBACK"):
             seen.append(sql)
 
-    event.listen(engine, "before_cursor_execute", count)
+    for engine in unique:
+        event.listen(engine, "before_cursor_execute", count)
     try:
         yield seen
     finally:
-        event.remove(engine, "before_cursor_execute", count)
+        for engine in unique:
+            event.remove(engine, "before_cursor_execute", count)
 
 
-def app_engine(c: Console) -> Engine:
-    engine: Engine = c.client.app.state.fleetrec.engine  # type: ignore[attr-defined]
-    return engine
+def app_engines(c: Console) -> tuple[Engine, Engine]:
+    """The app's reader (where the console and the JSON API read) and its writer."""
+    state = c.client.app.state.fleetrec  # type: ignore[attr-defined]
+    return state.reader, state.engine
 
 
 def test_overview_shows_the_fleet_and_refreshes_itself(console: Console) -> None:
@@ -94,13 +98,14 @@ def test_the_rooms_page_and_api_take_a_handful_of_statements(console: Console) -
     for room in ("r1", "r2"):
         console.trials(room, 3)
     c = console.logged_in()
-    engine = app_engine(console)
-    with statements(engine) as seen:
+    reader, writer = app_engines(console)
+    with statements(reader) as seen:
         assert c.get("/rooms?limit=40", headers=console.op).status_code == 200
-    assert len(seen) <= 4, seen
-    with statements(engine) as seen:
+    assert 2 <= len(seen) <= 4, seen
+    with statements(reader, writer) as seen, statements(writer) as written:
         assert c.get("/ui/rooms?size=50").status_code == 200
-    assert len(seen) <= 5, seen
+    assert 2 <= len(seen) <= 5, seen
+    assert written == [] or reader is writer  # the pages only read, on the reader
 
 
 def test_a_room_shows_its_chart_machines_decisions_and_strategy(console: Console) -> None:

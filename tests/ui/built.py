@@ -1,0 +1,42 @@
+"""A tiny real build for the console's tests, and trials written as the server writes them."""
+
+from __future__ import annotations
+
+import uuid
+
+from sqlalchemy import Engine, func, insert, select
+
+from fleetrec.build.params import BuildParams
+from server.db.models import Decision, Room, Trial
+from server.services.rooms import create_room
+from simulator.settings import SimSettings
+
+TINY = BuildParams(
+    train_rooms=4, library_rooms=2, candidates=3, test_rooms=2, bank_runs=2, seed=5,
+    sim=SimSettings(duration_s=20.0),
+)  # fmt: skip
+TEST_MAP = "generated:11:{}"
+"""The map of test room j of build seed 5 (test rooms are generated from seed 2 * 5 + 1)."""
+
+
+def add_trials(
+    engine: Engine, room: str, runs: list[tuple[int, float]], strategy: str = "neo"
+) -> None:
+    """Decided and reported trials, as the server stores them: (machine, coverage) in order."""
+    with engine.begin() as conn:
+        room_id = conn.execute(select(Room.id).where(Room.name == room)).scalar_one()
+        first = conn.execute(
+            select(func.coalesce(func.max(Decision.trial), 0)).where(Decision.room_id == room_id)
+        ).scalar_one()
+        for k, (machine, coverage) in enumerate(runs, start=first + 1):
+            did = str(uuid.uuid4())
+            conn.execute(insert(Decision).values(id=did, room_id=room_id, machine_id=machine,
+                                                 trial=k, strategy=strategy))  # fmt: skip
+            conn.execute(insert(Trial).values(room_id=room_id, machine_id=machine,
+                                              decision_id=did, coverage=coverage))  # fmt: skip
+
+
+def fleet_room(engine: Engine, name: str, ref: str | None) -> None:
+    """A fleet room, with the map reference its robot sent (or none)."""
+    with engine.begin() as conn:
+        create_room(conn=conn, name=name, meta={"ref": ref} if ref else {})

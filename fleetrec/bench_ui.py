@@ -9,6 +9,8 @@ and the 95th percentile of the time from request to response, and the statements
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
+import io
 import re
 import statistics
 import tempfile
@@ -18,14 +20,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from sqlalchemy import Engine, event, insert
+from sqlalchemy import Engine, event, insert, update
 
 from fleetrec.bench_server import seed_synthetic
 from server.db.engine import create_db_engine, sync_sequences
 from server.db.migrate import upgrade
-from server.db.models import Decision, Room, Trial
+from server.db.models import Decision, Machine, Room, RoomPicture, Trial
 from server.services.tokens import create_token
 
+TRANSACTION_CONTROL = ("BEGIN", "BEGIN IMMEDIATE", "COMMIT", "ROLLBACK")
+"""Statements not counted (SQLite's BEGIN is sent explicitly)."""
 PAGES = (
     "/ui/",
     "/ui/overview/panel",
@@ -35,13 +39,16 @@ PAGES = (
     "/ui/rooms.csv?split=fleet",
     "/ui/rooms/{room}",
     "/ui/rooms/{room}/coverage.png",
+    "/ui/rooms/{room}/map.png",
     "/ui/machines",
     "/ui/machines/1",
     "/ui/machines/1/diagram.png",
+    "/ui/machines/1/picture.png",
     "/ui/matrix",
     "/ui/matrix.png",
     "/ui/matrix/cell?room=1&machine=1",
     "/ui/strategies",
+    "/ui/strategies/fleet.png",
     "/ui/activity",
     "/ui/tokens",
     "/ui/audit",
@@ -130,6 +137,21 @@ def seed_console(
                 conn.execute(insert(Decision), decisions)
                 conn.execute(insert(Trial), rows)
                 decisions, rows = [], []
+        picture = _blank_png()  # what the build and fleetrec machines pictures store
+        conn.execute(update(Machine).where(Machine.id == 1).values(picture=picture))
+        conn.execute(insert(RoomPicture).values(
+            room_id=first_fleet + 7, machine_id=1, basis="trials", mean=0.5, coverage=0.4,
+            png=picture, sha256=hashlib.sha256(picture).hexdigest(),
+        ))  # fmt: skip
+
+
+def _blank_png(size: tuple[int, int] = (384, 300)) -> bytes:
+    """A plain PNG of a stored picture's size."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", size, "white").save(buf, format="PNG")
+    return buf.getvalue()
 
 
 def _percentile(values: list[float], q: float) -> float:
@@ -163,13 +185,16 @@ def bench_ui(*, repeats: int = 15, url: str | None = None, trials: int = 300_000
             client.post(
                 "/ui/login", data={"csrf": csrf[1], "token": token}, headers={"Origin": base}
             )
-            app_engine: Engine = client.app.state.fleetrec.engine  # type: ignore[attr-defined]
+            state = client.app.state.fleetrec  # type: ignore[attr-defined]
+            engines: list[Engine] = list({id(e): e for e in (state.reader, state.engine)}.values())
             seen: list[int] = [0]
 
-            def count(*_: Any) -> None:
-                seen[0] += 1
+            def count(*args: Any) -> None:
+                if str(args[2]).strip().upper() not in TRANSACTION_CONTROL:
+                    seen[0] += 1
 
-            event.listen(app_engine, "before_cursor_execute", count)
+            for e in engines:  # the console reads on the reader; writes (none here) on the engine
+                event.listen(e, "before_cursor_execute", count)
             headers = {"Authorization": f"Bearer {token}"}
             for path in PAGES:
                 target = path.format(room="fleet-0007")
@@ -193,7 +218,8 @@ def bench_ui(*, repeats: int = 15, url: str | None = None, trials: int = 300_000
                         "statements": seen[0],
                     }
                 )
-            event.remove(app_engine, "before_cursor_execute", count)
+            for e in engines:
+                event.remove(e, "before_cursor_execute", count)
         return {
             "engine": db.split(":", 1)[0],
             "repeats": repeats,

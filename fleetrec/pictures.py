@@ -17,6 +17,7 @@ import hashlib
 import json
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from itertools import chain
 from typing import Any
 
 from sqlalchemy import Connection, Engine, delete, func, insert, select, update
@@ -235,24 +236,20 @@ def draw_and_store(
     jobs = [
         PictureJob(tuple(pictures[i : i + PER_JOB]), sim) for i in range(0, len(pictures), PER_JOB)
     ]
-    stored, failed, pending = 0, [], []
-    batch = 0
-
-    def flush() -> None:
-        nonlocal stored, batch, pending
-        with engine.begin() as conn:
-            stored += store_drawn(conn, pending)
-        if on_stored is not None:
-            on_stored(batch, pending)
-        batch, pending = batch + 1, []
-
-    for drawn in (executor or InlineExecutor()).imap_unordered(picture_task, jobs):
-        failed += [d for d in drawn if d.png is None]
-        pending += drawn
-        if len(pending) >= PER_COMMIT:
-            flush()
-    if pending:
-        flush()
+    stored, batch = 0, 0
+    failed: list[Drawn] = []
+    pending: list[Drawn] = []
+    done = (executor or InlineExecutor()).imap_unordered(picture_task, jobs)
+    for drawn in chain(done, [None]):  # None: the end, store what is left
+        if drawn is not None:
+            failed += [d for d in drawn if d.png is None]
+            pending += drawn
+        if pending and (drawn is None or len(pending) >= PER_COMMIT):
+            with engine.begin() as conn:
+                stored += store_drawn(conn, pending)
+            if on_stored is not None:
+                on_stored(batch, pending)
+            batch, pending = batch + 1, []
     return stored, failed
 
 

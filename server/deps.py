@@ -17,7 +17,7 @@ from sqlalchemy import Engine
 from server.errors import UnauthorizedError, UnavailableError
 from server.library import LibraryCache
 from server.metrics import Metrics
-from server.services.fleet import TrialCounts
+from server.services.fleet import SummaryCache, TrialCounts
 from server.services.rooms import RoomNames
 from server.services.tokens import Principal, authenticate
 from server.settings import Settings
@@ -78,6 +78,8 @@ class AppState:
     memo: dict[str, tuple[float, Any]] = field(default_factory=dict)
     trial_counts: TrialCounts = field(default_factory=TrialCounts)
     """Every room's trial count, for the console's rooms sorted by trials."""
+    summaries: SummaryCache = field(default_factory=SummaryCache)
+    """The console's room summaries, each kept while its room and the library are unchanged."""
 
     def remember(self, key: str, ttl_s: float, compute: Callable[[], T]) -> T:
         """``compute()``, or its result of less than ``ttl_s`` seconds ago (whole-table counts)."""

@@ -8,12 +8,14 @@ sums. ``GET /rooms`` and the console's rooms page both call ``room_summaries``.
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from sqlalchemy import Connection, func, literal, select
 
 from server.db.models import Room, Trial
@@ -50,9 +52,9 @@ class RoomQuery:
             raise InvalidError(f"strategy: unknown strategy {self.strategy!r}")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class MachineMeasure:
-    """A machine's measured count and mean in a room."""
+    """A machine's measured count and mean in a room (not frozen: built by the thousand)."""
 
     machine_id: int
     count: int
@@ -184,14 +186,16 @@ def room_summaries(
     settings: Settings,
     query: RoomQuery,
     counts: TrialCounts | None = None,
+    cache: SummaryCache | None = None,
 ) -> list[RoomSummary]:
     """One page of rooms with their measurements and the kNN's best machine.
 
-    Sorted by trials or last trial, with ``counts``, the rooms are ordered by those counts.
+    Sorted by trials or last trial, with ``counts``, the rooms are ordered by those counts;
+    with ``cache``, the summaries of rooms unchanged since they were made are reused.
     """
     if counts is not None and query.sort in ("trials", "last_trial"):
         rows = _sorted_by_counts(conn, query, settings, counts)
-        return summarise(conn=conn, library=library, settings=settings, rows=rows)
+        return summarise(conn=conn, library=library, settings=settings, rows=rows, cache=cache)
     q, n, last = _counted()
     order: dict[str, Any] = {
         "id": Room.id,
@@ -205,62 +209,169 @@ def room_summaries(
     q = _filtered(q, query, settings.recommender.strategy)
     q = q.order_by(key.desc() if query.descending else key.asc(), Room.id)
     found = conn.execute(q.limit(query.limit).offset(query.offset)).all()
-    return summarise(conn=conn, library=library, settings=settings, rows=found)
+    return summarise(conn=conn, library=library, settings=settings, rows=found, cache=cache)
 
 
 def room_summary(
-    *, conn: Connection, library: Library, settings: Settings, name: str
+    *,
+    conn: Connection,
+    library: Library,
+    settings: Settings,
+    name: str,
+    cache: SummaryCache | None = None,
 ) -> RoomSummary | None:
     """One room's summary by name, or None."""
     found = conn.execute(_counted()[0].where(Room.name == name)).all()
     if not found:
         return None
-    return summarise(conn=conn, library=library, settings=settings, rows=found)[0]
+    return summarise(conn=conn, library=library, settings=settings, rows=found, cache=cache)[0]
+
+
+class SummaryCache:
+    """Room summaries a process made, each reused while nothing it was made from has changed.
+
+    A summary is made from the room's row (name, strategy, meta), its trials (their count and
+    newest id: trials are only ever added) and the library (R, with the fleet rooms that joined
+    it, and its machines: compared by a digest when a reload brings a new ``Library``); it is
+    reused only while all of these are the same, so it is exact, with no time to live.
+    """
+
+    def __init__(self, size: int = 2000) -> None:
+        self.size = size
+        self._lock = threading.Lock()
+        self._library: Library | None = None
+        self._digest = b""
+        self._kept: dict[int, tuple[tuple[Any, ...], RoomSummary]] = {}
+
+    @staticmethod
+    def _key(r: Any) -> tuple[Any, ...]:
+        return (r.n, r.last, r.name, r.strategy, r.meta)
+
+    @staticmethod
+    def digest(library: Library) -> bytes:
+        """What a library's predictions depend on, hashed (R, its fleet rows, its machines)."""
+        h = hashlib.blake2b(np.ascontiguousarray(library.R).tobytes(), digest_size=16)
+        h.update(repr((library.machine_ids, sorted(library.own_row.items()))).encode())
+        h.update(library.config.model_dump_json().encode())
+        return h.digest()
+
+    def _use(self, library: Library) -> None:
+        if library is not self._library:
+            digest = self.digest(library)
+            if digest != self._digest:
+                self._digest, self._kept = digest, {}
+            self._library = library
+
+    def hits(self, library: Library, rows: Sequence[Any]) -> dict[int, RoomSummary]:
+        """The kept summaries of ``rows`` that are still exact, by room id."""
+        with self._lock:
+            self._use(library)
+            found = ((int(r.id), self._key(r)) for r in rows)
+            return {i: hit[1] for i, k in found if (hit := self._kept.get(i)) and hit[0] == k}
+
+    def keep(self, library: Library, rows: Sequence[Any], made: Sequence[RoomSummary]) -> None:
+        """Keep the summaries ``made`` of ``rows`` (all forgotten when too many are kept)."""
+        with self._lock:
+            self._use(library)
+            if len(rows) > self.size // 2:
+                return
+            if len(self._kept) + len(rows) > self.size:
+                self._kept = {}
+            for r, s in zip(rows, made, strict=True):
+                self._kept[int(r.id)] = (self._key(r), s)
 
 
 def summarise(
-    *, conn: Connection, library: Library, settings: Settings, rows: Sequence[Any]
+    *,
+    conn: Connection,
+    library: Library,
+    settings: Settings,
+    rows: Sequence[Any],
+    cache: SummaryCache | None = None,
 ) -> list[RoomSummary]:
-    """Summaries of room rows (with ``n`` and ``last``): their sums and last trials' times.
+    """Summaries of room rows (with ``n`` and ``last``), those of ``cache`` that still hold
+    and the others made from their sums (``_made``)."""
+    hits = cache.hits(library, rows) if cache is not None else {}
+    todo = [r for r in rows if int(r.id) not in hits]
+    made = _made(conn, library, settings, todo)
+    if cache is not None:
+        cache.keep(library, todo, made)
+    new = {int(r.id): s for r, s in zip(todo, made, strict=True)}
+    return [hits.get(int(r.id)) or new[int(r.id)] for r in rows]
 
-    The sums come from ``room_machine_stats`` (migration 0002), which a trigger keeps.
+
+def _made(
+    conn: Connection, library: Library, settings: Settings, rows: Sequence[Any]
+) -> list[RoomSummary]:
+    """Summaries of room rows: their sums and their last trials' times, read.
+
+    The sums come from ``room_machine_stats`` (migration 0002), which a trigger keeps: one
+    statement for the rooms, split per room as arrays.
     """
+    if not rows:
+        return []
     ids = [int(r.id) for r in rows]
-    sums: dict[int, list[tuple[int, int, float, float]]] = {i: [] for i in ids}
     lasts = [int(r.last) for r in rows if r.last is not None]
     when: dict[int, dt.datetime] = {}
     if lasts:
         when = dict(
             conn.execute(select(Trial.id, Trial.created_at).where(Trial.id.in_(lasts))).all()
         )
+    sums = np.empty((0, 3))
     if ids:
         q = (
-            select(S.room_id, S.machine_id, S.n, S.total, S.total_sq)
+            select(S.room_id, S.machine_id, S.n, S.total)
             .where(S.room_id.in_(ids), S.n > 0)
             .order_by(S.room_id, S.machine_id)
         )  # the sums the trigger keeps per (room, machine): no trial is read
-        for room_id, m, cnt, s, ss in conn.execute(q):
-            sums[int(room_id)].append((int(m), int(cnt), float(s), float(ss)))
-    return [_summary(r, sums[int(r.id)], when.get(r.last), library, settings) for r in rows]
+        data = conn.execute(q).all()
+        if data:
+            sums = np.array([tuple(x) for x in data], dtype=np.float64)
+    room_of = sums[:, 0].astype(np.int64) if len(sums) else np.empty(0, np.int64)
+    starts = np.searchsorted(room_of, ids, side="left")
+    ends = np.searchsorted(room_of, ids, side="right")
+    cols = _columns(library, sums[:, 1].astype(np.int64) if len(sums) else np.empty(0, np.int64))
+    return [
+        _summary(r, sums[a:b], cols[a:b], when.get(r.last), library, settings)
+        for r, a, b in zip(rows, starts.tolist(), ends.tolist(), strict=True)
+    ]
+
+
+def _columns(library: Library, machine_ids: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+    """Each machine's column of R, or -1 for a machine outside the library."""
+    if not machine_ids.size:
+        return machine_ids
+    top = max(int(machine_ids.max()), max(library.machine_ids, default=0))
+    col_of = np.full(top + 1, -1, dtype=np.int64)
+    for m, j in library.column.items():
+        col_of[m] = j
+    return col_of[machine_ids]
 
 
 def _summary(
     r: Any,
-    sums: list[tuple[int, int, float, float]],
+    sums: npt.NDArray[np.float64],
+    cols: npt.NDArray[np.int64],
     last: dt.datetime | None,
     library: Library,
     settings: Settings,
 ) -> RoomSummary:
+    """A room from its rows of sums (machine, n, total, in machine order) and their columns."""
     room = room_row(r)
-    machines = [MachineMeasure(m, c, s / c) for m, c, s, _ in sums]
-    best = max(machines, key=lambda x: (x.mean, -x.machine_id), default=None)
+    mids, counts, means = sums[:, 1].astype(np.int64), sums[:, 2], sums[:, 2] * 0.0
+    if len(sums):
+        means = sums[:, 3] / counts
+    machines = [
+        MachineMeasure(m, c, v)
+        for m, c, v in zip(mids.tolist(), counts.astype(np.int64).tolist(), means.tolist(),
+                           strict=True)
+    ]  # fmt: skip
+    best = machines[int(np.argmax(means))] if machines else None  # the lowest id of equals
     out: dict[str, Any] = {}
     if library.machine_ids:
         obs = np.full(len(library.machine_ids), np.nan)
-        for m, c, s, _ in sums:
-            j = library.column.get(m)
-            if j is not None:
-                obs[j] = s / c
+        known = cols >= 0
+        obs[cols[known]] = means[known]
         pred = library.predictor.predict(obs, exclude=library.own_row.get(room.id, -1))
         j = int(np.argmax(pred.mean))
         mean = float(pred.mean[j])

@@ -108,6 +108,7 @@ def rooms(
             settings=state.settings,
             query=query,
             counts=state.trial_counts,
+            cache=state.summaries,
         )
     params = {
         "split": split or "",
@@ -204,6 +205,7 @@ def rooms_csv(
             settings=state.settings,
             query=query,
             counts=state.trial_counts,
+            cache=state.summaries,
         )
     return Response(
         csv_rows(rows),
@@ -239,7 +241,9 @@ def _trials(conn: Connection, room_id: int) -> list[tuple[int, int, float]]:
 def _room_context(state: AppState, name: str) -> dict[str, Any]:
     library = state.library.get()
     with state.reader.connect() as conn:
-        summary = room_summary(conn=conn, library=library, settings=state.settings, name=name)
+        summary = room_summary(
+            conn=conn, library=library, settings=state.settings, name=name, cache=state.summaries
+        )
         if summary is None:
             raise NotFoundError(f"no room {name!r}")
         h = room_history(conn=conn, room_id=summary.room.id, library=library)

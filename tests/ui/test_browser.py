@@ -8,18 +8,22 @@ pictures in ``docs/img`` come from such a run).
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
 import pytest
+from sqlalchemy import Connection, insert, update
 
 from fleetrec.live import InProcessServer
 from fleetrec.pictures import draw_pictures
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
+from server.db.models import BankRun, Room
+from server.services.results import store_evaluation
 from server.services.tokens import create_token
 from server.settings import Settings
 from tests.server.conftest import seed_database
@@ -27,6 +31,7 @@ from tests.server.conftest import seed_database
 CHROMIUM = Path(os.environ.get("FLEETREC_CHROMIUM", "/usr/bin/chromium"))
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "test-artifacts" / "browser"
+DEMO = REPO / "docs" / "results" / "demo" / "demo.json"
 BAD_MACHINE = '{"states": [{"name": "go", "instruction": {"kind": "drive", "v": 1, "w": 0}}],'
 BAD_MACHINE += (
     ' "initial": "go", "transitions": [{"from": "go", "on": "collision", "to": ["dock"]}]}'
@@ -63,14 +68,33 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Site]:
     with engine.begin() as conn:
         operator = create_token(conn=conn, role="operator", label="operator-alice")
         robot = create_token(conn=conn, role="robot", room_names=rooms, label="vacuum-1")
-    draw_pictures(engine)
-    engine.dispose()
+        on_test_maps(conn, rooms)
+        store_evaluation(conn=conn, text=DEMO.read_text(), label="fleetrec demo")
     app = create_app(Settings(database_url=url, library_ttl_s=0.0, token_cache_s=0))
     with InProcessServer(app) as base:
         s = Site(base, operator, robot)
         s.fleet(tuple(rooms), 25)
+        draw_pictures(engine)  # the machines' runs and the rooms' maps (fleetrec does this)
         yield s
         s.api.close()
+    engine.dispose()
+
+
+def on_test_maps(conn: Connection, rooms: list[str]) -> None:
+    """Test rooms with a bank of runs (cov_o known), and the fleet's rooms on their maps."""
+    for j, name in enumerate(rooms):
+        test_id = conn.execute(
+            insert(Room)
+            .values(name=f"test-{j:04d}", split="test", origin="generated", rows=0, cols=0,
+                    cell_m=0.0254, meta=json.dumps({"seed": 7, "index": j}))
+            .returning(Room.id)
+        ).scalar_one()  # fmt: skip
+        conn.execute(insert(BankRun), [
+            {"room_id": test_id, "machine_id": m, "rep": 0, "coverage": 0.5 + m / 50, "seed": 0}
+            for m in range(1, 11)
+        ])  # fmt: skip
+        meta = json.dumps({"ref": f"generated:7:{j}"})
+        conn.execute(update(Room).where(Room.name == name).values(meta=meta))
 
 
 @pytest.fixture(scope="module")
@@ -165,6 +189,8 @@ def test_a_rooms_chart_loads(page: object, site: Site) -> None:
     pg.wait_for_function("document.querySelector('#coverage-chart').complete")
     assert pg.evaluate("document.querySelector('#coverage-chart').naturalWidth") == 800
     assert pg.locator("#predictions tr").count() == 11
+    pg.wait_for_function("document.querySelector('#room-map img').complete")
+    assert pg.evaluate("document.querySelector('#room-map img').naturalWidth") > 300
     photograph(pg, "room")
     assert pg.errors == []
 
@@ -242,6 +268,11 @@ def test_the_other_pages_render(page: object, site: Site) -> None:
         pg.goto(f"{site.base}/ui/{name}")
         assert pg.locator("h1").count() == 1
         photograph(pg, name)
+    pg.goto(site.base + "/ui/strategies")
+    assert pg.text_content("#fleet-regret tr.fleet-row td:first-child") == "neo"
+    assert pg.text_content("#fleet-regret tr.fleet-row td:nth-child(4)") == "3"
+    pg.wait_for_function("document.querySelector('#fleet-chart').complete")
+    assert pg.evaluate("document.querySelector('#fleet-chart').naturalWidth") == 800
     pg.goto(site.base + "/ui/matrix")
     pg.wait_for_function("document.querySelector('#matrix').complete")
     pg.click("#matrix", position={"x": 80, "y": 52})

@@ -7,6 +7,7 @@ import io
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+import pytest
 from sqlalchemy import Engine, event
 
 from tests.ui.conftest import ORIGIN, Console
@@ -193,3 +194,47 @@ def test_trial_counts_are_kept_incrementally_and_match_sql(console: Console) -> 
     assert sum(n for n, _ in first.values()) == 4
     assert now == truth
     assert sorted(n for n, _ in now.values()) == [3, 5]
+
+
+def test_room_summaries_are_kept_until_their_room_changes(console: Console) -> None:
+    console.trials("r1", 2, coverage=0.3)
+    c = console.logged_in()
+    reader, writer = app_engines(console)
+    assert c.get("/ui/rooms?split=fleet").status_code == 200
+    with statements(reader, writer) as seen:
+        assert c.get("/ui/rooms.csv?split=fleet").status_code == 200
+    assert not [s for s in seen if "room_machine_stats" in s]  # both rooms' summaries kept
+    console.trials("r1", 1, coverage=0.9)
+    with statements(reader, writer) as seen:
+        r = c.get("/ui/rooms.csv?split=fleet")
+    assert len([s for s in seen if "room_machine_stats" in s]) == 1  # r1's summary, made again
+    rows = {x["room_id"]: x for x in csv.DictReader(io.StringIO(r.text))}
+    api = c.get("/rooms/r1", headers=console.op).json()
+    best = max(api["machines"], key=lambda m: (m["mean"], -m["machine_id"]))
+    assert rows["r1"]["trials"] == "3"
+    assert float(rows["r1"]["best_mean"]) == pytest.approx(best["mean"], abs=1e-6)
+    ok = c.post(
+        "/ui/rooms/r2/strategy",
+        headers=ORIGIN,
+        follow_redirects=False,
+        data={"csrf": console.form("/ui/rooms/r2"), "strategy": "ucb", "confirm": "yes"},
+    )
+    assert ok.status_code == 303
+    rows = {x["room_id"]: x for x in csv.DictReader(io.StringIO(c.get("/ui/rooms.csv").text))}
+    assert rows["r2"]["strategy"] == "ucb"  # a room's row changed: its summary is made again
+
+
+def test_summaries_outlive_a_reload_of_the_same_library_only(console: Console) -> None:
+    import dataclasses
+
+    from server.services.fleet import SummaryCache
+
+    state = console.client.app.state.fleetrec  # type: ignore[attr-defined]
+    first = state.library.get()
+    again = state.library.get()  # no TTL in these tests: read again, a new library
+    assert first is not again
+    digest = SummaryCache.digest(first)
+    assert SummaryCache.digest(again) == digest
+    other_r = dataclasses.replace(first, R=first.R * 0.5)
+    joined = dataclasses.replace(first, own_row={41: 40})
+    assert len({digest, SummaryCache.digest(other_r), SummaryCache.digest(joined)}) == 3

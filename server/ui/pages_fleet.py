@@ -36,11 +36,17 @@ router = APIRouter(prefix="/ui", include_in_schema=False)
 PAGE_SIZES = (20, 50, 100, 200)
 
 
+COUNTS_TTL_S = 5.0
+"""Seconds the overview keeps its whole-table counts (it refreshes itself every 10 s)."""
+
+
 def _overview(state: AppState) -> dict[str, Any]:
     statuses = state.metrics.status_counts()
     with state.reader.connect() as conn:
         return {
-            "counts": activity.counts(conn=conn),
+            "counts": state.remember(
+                "overview-counts", COUNTS_TTL_S, lambda: activity.counts(conn=conn)
+            ),
             "per_minute": activity.trials_per_minute(conn=conn),
             "decisions": activity.recent_decisions(conn=conn),
             "reports": activity.recent_reports(conn=conn),

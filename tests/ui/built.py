@@ -1,10 +1,14 @@
-"""A tiny real build for the console's tests, and trials written as the server writes them."""
+"""The console's test helpers: a tiny real build, trials written as the server writes them, and
+the statements an app runs."""
 
 from __future__ import annotations
 
 import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
 
-from sqlalchemy import Engine, func, insert, select
+from sqlalchemy import Engine, event, func, insert, select
 
 from fleetrec.build.params import BuildParams
 from server.db.models import Decision, Room, Trial
@@ -40,3 +44,29 @@ def fleet_room(engine: Engine, name: str, ref: str | None) -> None:
     """A fleet room, with the map reference its robot sent (or none)."""
     with engine.begin() as conn:
         create_room(conn=conn, name=name, meta={"ref": ref} if ref else {})
+
+
+@contextmanager
+def statements(*engines: Engine) -> Iterator[list[str]]:
+    """The SQL statements the ``engines`` run inside the block (each engine counted once)."""
+    seen: list[str] = []
+    unique = list({id(e): e for e in engines}.values())
+
+    def count(*args: object) -> None:
+        sql = str(args[2])
+        if sql.strip().upper() not in ("BEGIN", "BEGIN IMMEDIATE", "COMMIT", "ROLLBACK"):
+            seen.append(sql)
+
+    for engine in unique:
+        event.listen(engine, "before_cursor_execute", count)
+    try:
+        yield seen
+    finally:
+        for engine in unique:
+            event.remove(engine, "before_cursor_execute", count)
+
+
+def app_engines(c: Any) -> tuple[Engine, Engine]:
+    """The reader (where the console and the JSON API read) and the writer of a ``Console``."""
+    state = c.client.app.state.fleetrec
+    return state.reader, state.engine

@@ -4,39 +4,11 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 import pytest
-from sqlalchemy import Engine, event
 
+from tests.ui.built import app_engines, statements
 from tests.ui.conftest import ORIGIN, Console
-
-
-@contextmanager
-def statements(*engines: Engine) -> Iterator[list[str]]:
-    """The SQL statements the ``engines`` run inside the block (each engine counted once)."""
-    seen: list[str] = []
-    unique = list({id(e): e for e in engines}.values())
-
-    def count(*args: object) -> None:
-        sql = str(args[2])
-        if sql.strip().upper() not in ("BEGIN", "BEGIN IMMEDIATE", "COMMIT", "ROLLBACK"):
-            seen.append(sql)
-
-    for engine in unique:
-        event.listen(engine, "before_cursor_execute", count)
-    try:
-        yield seen
-    finally:
-        for engine in unique:
-            event.remove(engine, "before_cursor_execute", count)
-
-
-def app_engines(c: Console) -> tuple[Engine, Engine]:
-    """The app's reader (where the console and the JSON API read) and its writer."""
-    state = c.client.app.state.fleetrec  # type: ignore[attr-defined]
-    return state.reader, state.engine
 
 
 def test_overview_shows_the_fleet_and_refreshes_itself(console: Console) -> None:

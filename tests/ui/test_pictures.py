@@ -94,7 +94,9 @@ def test_fleet_rooms_are_drawn_once_they_have_trials_and_redrawn_when_their_best
     assert draw_pictures(built_engine) == 0
     add_trials(built_engine, "f-map", [(1, 0.9), (1, 0.9)])  # machine 1 now has the higher mean
     assert draw_pictures(built_engine) == 1
-    assert pictures(built_engine)["f-map"][:3] == (1, "trials", pytest.approx(0.7))
+    machine, basis, mean, _ = pictures(built_engine)["f-map"]
+    assert (machine, basis) == (1, "trials")
+    assert mean == pytest.approx(0.7)
     with built_engine.begin() as conn:
         doc = conn.execute(select(Machine.doc).where(Machine.id == 1)).scalar_one()
         create_machine(conn=conn, name="uploaded", doc=json.loads(doc))

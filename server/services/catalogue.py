@@ -254,11 +254,20 @@ def room_map(*, conn: Connection, room_id: int) -> RoomMap:
     ).first()  # fmt: skip
     if row is None:
         raise NotFoundError(f"no room {room_id}")
-    has_map = bool(row.grid) or (row.split == "fleet" and '"ref"' in (row.meta or ""))
+    has_map = bool(row.grid) or (row.split == "fleet" and _sent_map(row.meta))
     if row.machine_id is None:
         return RoomMap(has_map)
     return RoomMap(True, int(row.machine_id), str(row.basis), row.mean, float(row.coverage),
                    str(row.sha256), row.drawn_at)  # fmt: skip
+
+
+def _sent_map(meta: str | None) -> bool:
+    """Whether a fleet room's robot sent a map reference (``meta.ref``)."""
+    try:
+        ref = json.loads(meta or "{}").get("ref")
+    except (ValueError, AttributeError):
+        return False
+    return isinstance(ref, str) and bool(ref)
 
 
 def room_map_png(*, conn: Connection, room_id: int) -> bytes:

@@ -161,3 +161,13 @@ def test_the_room_pictures_migration_goes_down_and_up(built_engine: Engine) -> N
     assert upgrade(built_engine) == "0004"
     assert "room_pictures" in inspect(built_engine).get_table_names()
     assert "ix_decisions_machine" in indexes()
+
+
+def test_a_null_map_reference_is_no_map(built_engine: Engine, built_client: TestClient) -> None:
+    from sqlalchemy import update
+
+    fleet_room(built_engine, "f-null", None)
+    with built_engine.begin() as conn:
+        conn.execute(update(Room).where(Room.name == "f-null").values(meta='{"ref": null}'))
+    page = built_client.get("/ui/rooms/f-null")
+    assert "the server has no map of it" in page.text

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import hashlib
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -19,6 +19,8 @@ from tqdm import tqdm
 from fleetrec.build import store
 from fleetrec.build.executor import Executor
 from fleetrec.build.params import BuildParams
+from fleetrec.build.pictures import pictures_phase
+from fleetrec.build.report import BuildReport, OnCommit, PhaseReport
 from fleetrec.build.tasks import (
     GeneratedRoom,
     LibraryJob,
@@ -38,49 +40,6 @@ ROOMS_PER_BATCH = 25
 MATRIX_ROOMS_PER_BATCH = 10
 BANK_ROOMS_PER_BATCH = 1
 IMPORTS_PER_BATCH = 8
-
-OnCommit = Callable[[str, int], None]
-
-
-@dataclass
-class PhaseReport:
-    """What one phase did in this invocation."""
-
-    phase: str
-    unit: str = "run"
-    batches: int = 0
-    resumed: int = 0
-    runs: int = 0
-    seconds: float = 0.0
-
-    def record(self) -> dict[str, Any]:
-        """JSON-ready figures."""
-        rate = self.runs / self.seconds if self.seconds > 0 else 0.0
-        return {
-            "phase": self.phase,
-            "unit": self.unit,
-            "batches": self.batches,
-            "batches_already_done": self.resumed,
-            "runs": self.runs,
-            "seconds": round(self.seconds, 3),
-            "runs_per_s": round(rate, 1),  # rooms per second for the rooms phases
-        }
-
-
-@dataclass
-class BuildReport:
-    """Every phase's report, and whether this was a resumption."""
-
-    resumed: bool
-    phases: list[PhaseReport] = field(default_factory=list)
-
-    def record(self) -> dict[str, Any]:
-        """JSON-ready figures."""
-        return {
-            "resumed": self.resumed,
-            "seconds": round(sum(p.seconds for p in self.phases), 3),
-            "phases": [p.record() for p in self.phases],
-        }
 
 
 def room_id(params: BuildParams, split: str, index: int) -> int:
@@ -263,5 +222,6 @@ def run_build(
     report.phases.append(_runs_phase(b, "matrix"))
     if params.bank_runs > 0:
         report.phases.append(_runs_phase(b, "bank"))
+    report.phases.append(pictures_phase(b.engine, b.params, b.executor, b.progress, b.on_commit))
     store.mark_complete(engine)
     return report

@@ -3,10 +3,8 @@ logged-in clients."""
 
 from __future__ import annotations
 
-import re
 import shutil
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -24,64 +22,7 @@ from server.services.tokens import create_token
 from server.settings import Settings
 from tests.server.world import seed_database
 from tests.ui.built import TINY
-
-BASE = "http://testserver"
-ORIGIN = {"Origin": BASE}
-
-
-def csrf_of(html: str) -> str:
-    """The CSRF token of the first form of a page."""
-    found = re.search(r'name="csrf" value="([^"]+)"', html)
-    assert found is not None, "no CSRF field on the page"
-    return found.group(1)
-
-
-def log_in(client: TestClient, token: str) -> TestClient:
-    """Log ``client`` in with ``token`` through the login form."""
-    form = client.get("/ui/login")
-    r = client.post(
-        "/ui/login",
-        data={"csrf": csrf_of(form.text), "token": token},
-        headers=ORIGIN,
-        follow_redirects=False,
-    )
-    assert r.status_code == 303, r.text
-    return client
-
-
-@dataclass
-class Console:
-    """A client on a seeded database with a little fleet history, and its tokens."""
-
-    client: TestClient
-    engine: Engine
-    operator: str
-    robot: str
-
-    @property
-    def op(self) -> dict[str, str]:
-        """Operator bearer headers (the JSON API)."""
-        return {"Authorization": f"Bearer {self.operator}"}
-
-    def trials(self, room: str = "r1", n: int = 4, coverage: float = 0.4) -> None:
-        """``n`` decided and reported trials in ``room``."""
-        h = {"Authorization": f"Bearer {self.robot}"}
-        for i in range(n):
-            d = self.client.post("/recommend", json={"room_id": room}, headers=h).json()
-            r = self.client.post(
-                "/report",
-                json={"decision_id": d["decision_id"], "coverage": coverage + i / 100},
-                headers=h,
-            )
-            assert r.status_code == 201, r.text
-
-    def logged_in(self) -> TestClient:
-        """The client, logged in as the operator."""
-        return log_in(self.client, self.operator)
-
-    def form(self, path: str) -> str:
-        """The CSRF token of the page at ``path``."""
-        return csrf_of(self.client.get(path).text)
+from tests.ui.console import BASE, Console, log_in
 
 
 def make_console(url: str, tmp: Path) -> Iterator[Console]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from sqlalchemy import func, select
 
 from server.db.models import UiSession
-from tests.ui.conftest import BASE, ORIGIN, Console, csrf_of, log_in
+from tests.ui.console import BASE, ORIGIN, Console, csrf_of, log_in
 
 
 def test_pages_send_a_browser_without_a_session_to_the_login_form(console: Console) -> None:

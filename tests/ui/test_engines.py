@@ -21,7 +21,7 @@ from server.services.results import fleet_regret, oracles
 from server.services.tokens import create_token
 from server.settings import Settings
 from tests.ui.built import TEST_MAP, TINY, add_trials, app_engines, fleet_room, statements
-from tests.ui.conftest import BASE, Console, log_in
+from tests.ui.console import BASE, Console, log_in
 
 
 def test_pictures_and_the_fleet_regret(db_url: str) -> None:

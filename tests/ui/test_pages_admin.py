@@ -8,7 +8,7 @@ import re
 from sqlalchemy import update
 
 from server.db.models import Decision
-from tests.ui.conftest import ORIGIN, Console
+from tests.ui.console import ORIGIN, Console
 
 
 def test_tokens_are_listed_created_once_and_revoked(console: Console) -> None:

@@ -8,7 +8,7 @@ import io
 import pytest
 
 from tests.ui.built import app_engines, statements
-from tests.ui.conftest import ORIGIN, Console
+from tests.ui.console import ORIGIN, Console
 
 
 def test_overview_shows_the_fleet_and_refreshes_itself(console: Console) -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 from sqlalchemy import select, update
 
 from server.db.models import Machine
-from tests.ui.conftest import ORIGIN, Console
+from tests.ui.console import ORIGIN, Console
 
 REPO = Path(__file__).resolve().parents[2]
 GOOD = {

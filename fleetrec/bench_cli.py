@@ -20,7 +20,7 @@ COMMANDS = (
     "demo", "simulate", "render", "rooms", "machines", "build", "db", "evaluate",
     "fleet-learning", "serve", "tokens", "fleet", "loadtest", "bench",
 )  # fmt: skip
-HEAVY = ("matplotlib", "numba", "sqlalchemy", "dask", "scipy", "pydantic")
+HEAVY = ("matplotlib", "numba", "sqlalchemy", "dask", "scipy", "pydantic", "numpy", "fastapi")
 
 
 def _wall(argv: list[str], repeats: int) -> float:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 
@@ -17,6 +16,8 @@ from fleetrec.commands import (
     runs,
     service,
 )
+from fleetrec.commands.config import environment_settings, field_errors
+from fleetrec.options import Parser, UsageError
 
 USER_ERRORS = (
     ("simulator.room", "RoomError"),
@@ -31,9 +32,15 @@ USER_ERRORS = (
     ("robot_client.api", "ApiError"),
     ("server.recommend.config", "ConfigError"),
 )
-"""Errors that are the user's (printed as one line): (module, class). Only the modules a command
-has imported are looked at (an error of a module never imported cannot have been raised), so the
-command line does not import SQLAlchemy or the simulator to start."""
+"""Errors that are the user's (printed as one line) besides ``UsageError``: (module, class). Only
+the modules a command has imported are looked at (an error of a module never imported cannot have
+been raised), so the command line does not import SQLAlchemy or the simulator to start. Any other
+exception is a bug: its traceback is shown."""
+
+EPILOG = """\
+Each option's default is shown in COMMAND --help. A value the command cannot take is refused
+in one line on stderr, exit status 2. FLEETREC_DATABASE_URL and FLEETREC_RECOMMENDER__* set
+what --db and the recommender options leave out."""
 
 
 def user_errors() -> tuple[type[Exception], ...]:
@@ -41,12 +48,14 @@ def user_errors() -> tuple[type[Exception], ...]:
     return tuple(getattr(sys.modules[mod], name) for mod, name in USER_ERRORS if mod in sys.modules)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> Parser:
     """The whole command tree."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="fleetrec",
         description="Pick a state machine for each robot vacuum of a fleet.",
+        epilog=EPILOG,
     )
+    parser.set_defaults(with_settings=False)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in (demo, runs, rooms, machines, database, experiment, service, fleet, bench):
         module.register(sub)
@@ -54,13 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _one_line(exc: Exception) -> str:
-    from pydantic import ValidationError
-
-    if isinstance(exc, ValidationError):
-        return "; ".join(
-            f"{'.'.join(str(p) for p in e['loc'])}: {e['msg'].removeprefix('Value error, ')}"
-            for e in exc.errors()
-        )
+    pydantic = sys.modules.get("pydantic")
+    if pydantic is not None and isinstance(exc, pydantic.ValidationError):
+        return field_errors(exc)
     exc_mod = sys.modules.get("sqlalchemy.exc")
     if exc_mod is not None and isinstance(exc, exc_mod.OperationalError):
         return f"database: {str(exc.orig).strip().splitlines()[0] if exc.orig else exc}"
@@ -68,17 +73,28 @@ def _one_line(exc: Exception) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Entry point of the console script: the command's status, 2 for the user's errors.
+
+    The settings (``FLEETREC_*``) are built here, once, for the commands that take them.
+    """
+    command = "fleetrec"
     try:
-        code: int = args.run(args)
+        args = build_parser().parse_args(argv)
+        command = args.prog
+        code: int = args.run(args, environment_settings()) if args.with_settings else args.run(args)
+    except UsageError as exc:
+        return _refuse(exc.prog or command, str(exc))
     except Exception as exc:
         if not isinstance(exc, user_errors()):
             raise
-        print(f"fleetrec {args.command}: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
+        return _refuse(command, _one_line(exc))
     return code
+
+
+def _refuse(command: str, message: str) -> int:
+    lines = (line.strip() for line in message.splitlines())
+    print(f"{command}: error: {' '.join(line for line in lines if line)}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

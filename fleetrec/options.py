@@ -1,165 +1,269 @@
-"""Command-line options shared by commands: the simulation settings, each with its default."""
+"""The command line's parser: one-line errors, defaults shown by the formatter, checked values.
+
+Every option that several commands take is declared once here (``shared("db", "seed", ...)``
+gives the parent parsers, argparse's ``parents=``); every value is checked by its ``type`` as it
+is parsed, so that a bad one is refused before any work, in one line naming the option. This
+module imports nothing but the standard library: building the parser, and ``--help``, stay fast.
+"""
 
 from __future__ import annotations
 
 import argparse
-from typing import TYPE_CHECKING, Any
-
-from server.recommend.config import ConfigError
-
-if TYPE_CHECKING:
-    from simulator.settings import SimSettings
-
-_ALIASES = {"duration_s": ["--duration"], "tick_s": ["--tick"]}
-
-SIM_FIELDS: tuple[tuple[str, float | tuple[float, ...], str], ...] = (
-    ("cell_m", 0.0254, "grid cell side, metres"),
-    ("robot_radius_m", 0.178, "robot disk radius, metres"),
-    ("max_speed_m_s", 0.356, "maximum linear speed, m/s"),
-    ("max_turn_rad_s", 12.0, "maximum turn rate, rad/s"),
-    ("tick_s", 0.05, "simulation tick, seconds"),
-    ("duration_s", 300.0, "run length, seconds"),
-    ("bump_angles_deg", (-45.0, 0.0, 45.0), "bump probe directions from the heading, degrees"),
-    ("bump_distance_radii", 0.5, "bump probe distance from the centre, in robot radii"),
-    ("spiral_speed", 1.0, "linear speed of the spiral instruction, fraction of max"),
-)
-"""``SimSettings``' fields as (name, default, description), written out so that building the
-parser (and ``--help``) imports no pydantic; a test holds them equal to the model's."""
+import math
+import re
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+from urllib.parse import urlsplit
 
 
-def add_sim_settings(parser: argparse.ArgumentParser) -> None:
-    """One option per ``SimSettings`` field (``--tick-s``...), default shown in ``--help``."""
-    group = parser.add_argument_group("simulation settings")
-    for name, default, description in SIM_FIELDS:
-        flags = [*_ALIASES.get(name, []), "--" + name.replace("_", "-")]
-        if isinstance(default, tuple):
-            group.add_argument(
-                *flags, dest=f"sim_{name}", default=None, metavar="A,B,...",
-                help=f"{description} (default: {','.join(str(v) for v in default)})",
-            )  # fmt: skip
-        else:
-            group.add_argument(
-                *flags, dest=f"sim_{name}", type=float, default=None, metavar="X",
-                help=f"{description} (default: {default})",
-            )  # fmt: skip
+class UsageError(Exception):
+    """What the user asked cannot be done: printed as one line, exit status 2.
 
-
-def sim_settings_from(args: argparse.Namespace, **overrides: Any) -> SimSettings:
-    """The settings the options ask for (unset options keep their defaults)."""
-    from simulator.settings import SimSettings
-
-    values: dict[str, Any] = {}
-    for name in SimSettings.model_fields:
-        raw = getattr(args, f"sim_{name}", None)
-        if raw is None:
-            continue
-        if isinstance(SimSettings.model_fields[name].default, tuple):
-            values[name] = tuple(float(v) for v in str(raw).split(",") if v.strip())
-        else:
-            values[name] = raw
-    values.update(overrides)
-    return SimSettings(**values)
-
-
-_RECOMMENDER_FLAGS = {"fleet_join_min": ["--fleet-join-min", "--join-min"],
-                      "seed": ["--decision-seed"]}  # fmt: skip
-
-
-def add_recommender_options(parser: argparse.ArgumentParser) -> None:
-    """One option per ``RecommenderConfig`` field (``--k``, ``--min-overlap``...).
-
-    Unset options keep the configuration's value (``FLEETREC_RECOMMENDER__*`` or the default,
-    shown in ``--help``).
+    Raised by the parser (``prog`` names the command) and by commands for a bad combination of
+    values; ``cli.main`` prints ``PROG: error: MESSAGE``.
     """
-    from server.recommend.config import RecommenderConfig
 
-    group = parser.add_argument_group(
-        "recommender (each overrides one field of the configuration, FLEETREC_RECOMMENDER__*)"
-    )
-    for name, field in RecommenderConfig.model_fields.items():
-        flags = _RECOMMENDER_FLAGS.get(name, ["--" + name.replace("_", "-")])
-        text = f"{field.description} (default: {field.default})"
-        if field.annotation is bool:
-            group.add_argument(
-                *flags, dest=f"rec_{name}", default=None, action=argparse.BooleanOptionalAction,
-                help=text,
-            )  # fmt: skip
-        else:
-            kind: Any = field.annotation if field.annotation in (int, float, str) else float
-            group.add_argument(
-                *flags, dest=f"rec_{name}", type=kind, default=None, metavar="X", help=text
-            )
+    def __init__(self, message: str, prog: str | None = None) -> None:
+        super().__init__(message)
+        self.prog = prog
 
 
-def library_size(url: str) -> int:
-    """How many library machines the database at ``url`` holds (0 if it has no schema yet)."""
-    from sqlalchemy import func, inspect, select
+class Unset:
+    """The default of an option whose absence means something: shown as ``meaning`` in ``--help``.
 
-    from server.db.engine import create_db_engine
-    from server.db.models import Machine
+    The parser turns it into ``None`` once parsed, so that a command sees ``None`` for "not given".
+    """
 
-    engine = create_db_engine(url)
+    def __init__(self, meaning: str) -> None:
+        self.meaning = meaning
+
+    def __str__(self) -> str:
+        return self.meaning
+
+    def __repr__(self) -> str:
+        return f"Unset({self.meaning!r})"
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Each option's default after its help (none for flags and required options); descriptions
+    keep their line breaks."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False or action.required:
+            return action.help
+        return super()._get_help_string(action)
+
+
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (a ``UsageError``) and whose ``Unset``
+    defaults come out as ``None``; sub-command parsers are of this class too. ``args.prog`` is
+    the command that was parsed (``fleetrec db status``)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+        self.set_defaults(prog=self.prog)  # the command that runs: ``fleetrec db status``
+
+    def error(self, message: str) -> NoReturn:
+        """Raise the one line instead of printing the usage and exiting."""
+        raise UsageError(message, prog=self.prog)
+
+    def parse_known_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        """Parse, then every ``Unset`` default becomes ``None``."""
+        ns, rest = super().parse_known_args(args, namespace)
+        for name, value in vars(ns).items():
+            if isinstance(value, Unset):
+                setattr(ns, name, None)
+        return ns, rest
+
+
+# Value types: each checks the text and says what it wants (argparse adds the option's name).
+
+
+def _number(kind: Callable[[str], Any], text: str, what: str) -> Any:
     try:
-        if not inspect(engine).has_table("machines"):
-            return 0
-        with engine.connect() as conn:
-            q = select(func.count()).select_from(Machine).where(Machine.in_library.is_(True))
-            return int(conn.execute(q).scalar_one())
-    finally:
-        engine.dispose()
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+    if isinstance(value, float) and not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not {what}")
+    return value
 
 
-class RecommenderOptionError(ConfigError):
-    """A recommender option or variable has a bad value (the message names it)."""
+def number(text: str) -> float:
+    """A finite number."""
+    value: float = _number(float, text, "a number")
+    return value
 
 
-def recommender_from(args: argparse.Namespace, base: Any = None) -> Any:
-    """The configuration: ``base`` (default: the environment's) with the options set on it."""
-    from pydantic import ValidationError
-
-    from server.recommend.config import RecommenderConfig
-
-    if base is None:
-        base = environment_settings().recommender
-    values = {
-        n: getattr(args, f"rec_{n}")
-        for n in RecommenderConfig.model_fields
-        if getattr(args, f"rec_{n}", None) is not None
-    }
-    try:
-        config = RecommenderConfig(**{**base.model_dump(), **values})
-        config.check_strategies()
-    except ValidationError as exc:
-        raise RecommenderOptionError(_named(exc, _flag)) from None
-    except ValueError as exc:
-        raise RecommenderOptionError(str(exc)) from None
-    return config
+def positive_int(text: str) -> int:
+    """A whole number of at least 1 (a count)."""
+    value: int = _number(int, text, "a whole number")
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, not {value}")
+    return value
 
 
-def _flag(name: str) -> str:
-    return _RECOMMENDER_FLAGS.get(name, ["--" + name.replace("_", "-")])[0]
+def non_negative_int(text: str) -> int:
+    """A whole number of at least 0 (a seed, an index, an optional count)."""
+    value: int = _number(int, text, "a whole number")
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be at least 0, not {value}")
+    return value
 
 
-def environment_settings() -> Any:
-    """``Settings()`` from the ``FLEETREC_*`` variables, errors naming the variable."""
-    from pydantic import ValidationError
-
-    from server.settings import Settings
-
-    try:
-        settings = Settings()
-        settings.recommender.check_strategies()
-    except ValidationError as exc:
-        raise RecommenderOptionError(
-            _named(exc, lambda f: f"FLEETREC_{f.upper().replace('.', '__')}")
-        ) from None
-    except ValueError as exc:
-        raise RecommenderOptionError(f"FLEETREC_RECOMMENDER__*: {exc}") from None
-    return settings
+def port(text: str) -> int:
+    """A TCP port, 1 to 65535."""
+    value: int = _number(int, text, "a port number")
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a port from 1 to 65535, not {value}")
+    return value
 
 
-def _named(exc: Any, name: Any) -> str:
-    return "; ".join(
-        f"{name('.'.join(str(p) for p in e['loc']))}: {e['msg'].removeprefix('Value error, ')}"
-        for e in exc.errors()
-    )
+def positive_float(text: str) -> float:
+    """A finite number above 0 (a duration, a size)."""
+    value = number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be more than 0, not {value:g}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """A finite number of at least 0 (a pause that may be none)."""
+    value = number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be at least 0, not {value:g}")
+    return value
+
+
+def float_list(text: str) -> tuple[float, ...]:
+    """Numbers separated by commas, at least one."""
+    values = tuple(number(v.strip()) for v in text.split(",") if v.strip())
+    if not values:
+        raise argparse.ArgumentTypeError("needs at least one number")
+    return values
+
+
+def positive_int_list(text: str) -> tuple[int, ...]:
+    """Whole numbers of at least 1 separated by commas, at least one."""
+    values = tuple(positive_int(v.strip()) for v in text.split(",") if v.strip())
+    if not values:
+        raise argparse.ArgumentTypeError("needs at least one number")
+    return values
+
+
+def names_list(*known: str) -> Callable[[str], tuple[str, ...]]:
+    """A type: names of ``known`` separated by commas, at least one."""
+
+    def names(text: str) -> tuple[str, ...]:
+        values = tuple(v.strip() for v in text.split(",") if v.strip())
+        bad = [v for v in values if v not in known]
+        if bad or not values:
+            wanted = f"names among {', '.join(known)}"
+            raise argparse.ArgumentTypeError(f"{text!r} is not {wanted} separated by commas")
+        return values
+
+    return names
+
+
+def http_url(text: str) -> str:
+    """An http:// or https:// address with a host."""
+    parts = urlsplit(text)
+    if parts.scheme not in ("http", "https") or not parts.netloc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an http:// or https:// URL")
+    return text
+
+
+_DATABASE_URL = re.compile(r"(sqlite|postgresql|postgres)(\+\w+)?://")
+
+
+def database_url(text: str) -> str:
+    """A database URL of a kind fleetrec runs on (the rest is checked when it is opened)."""
+    if not _DATABASE_URL.match(text):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a database URL (sqlite:///FILE or postgresql://USER@HOST/DB)"
+        )
+    return text
+
+
+def existing_dir(text: str) -> str:
+    """A folder that exists."""
+    if not Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: no such folder")
+    return text
+
+
+def existing_file(text: str) -> str:
+    """A file that exists."""
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(f"{text}: no such file")
+    return text
+
+
+def new_file(text: str) -> str:
+    """A file to write: its folder exists and it is no folder itself."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder")
+    if not path.resolve().parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: no such folder {str(path.parent)!r}")
+    return text
+
+
+# Options several commands take, each declared once.
+
+DATABASE_DEFAULT = Unset("$FLEETREC_DATABASE_URL, else sqlite:///fleetrec.db")
+"""What ``--db`` is when not given (``server.settings``' default; a test keeps them equal)."""
+
+
+def _db(p: Parser) -> None:
+    p.add_argument("--db", metavar="URL", type=database_url, default=DATABASE_DEFAULT,
+                   help="database URL")  # fmt: skip
+
+
+def _json(p: Parser) -> None:
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _quiet(p: Parser) -> None:
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _workers(p: Parser) -> None:
+    p.add_argument("--workers", type=positive_int, metavar="N", default=Unset("all cores"),
+                   help="simulation processes on this machine")  # fmt: skip
+
+
+def _scheduler(p: Parser) -> None:
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run on this Dask scheduler (tcp://HOST:8786), not --workers")  # fmt: skip
+
+
+def _seed(p: Parser) -> None:
+    p.add_argument("--seed", type=non_negative_int, default=0,
+                   help="seed of all drawn at random: the same seed, the same result")  # fmt: skip
+
+
+def _series(p: Parser) -> None:
+    p.add_argument("--count", type=positive_int, required=True, help="how many to write")
+    p.add_argument("--start", type=non_negative_int, default=0, help="index of the first")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder to write (made if missing)")
+
+
+_SHARED: dict[str, Callable[[Parser], None]] = {
+    "db": _db, "json": _json, "quiet": _quiet, "workers": _workers, "scheduler": _scheduler,
+    "seed": _seed, "series": _series,
+}  # fmt: skip
+
+
+def shared(*names: str) -> list[argparse.ArgumentParser]:
+    """Parent parsers (``parents=``) of the shared options ``names`` ("db", "json", ...)."""
+    parents: list[argparse.ArgumentParser] = []
+    for name in names:
+        parent = Parser(add_help=False)
+        _SHARED[name](parent)
+        parents.append(parent)
+    return parents

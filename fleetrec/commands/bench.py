@@ -5,6 +5,21 @@ from __future__ import annotations
 import argparse
 import json
 
+from fleetrec.options import (
+    Parser,
+    Unset,
+    database_url,
+    names_list,
+    non_negative_float,
+    positive_float,
+    positive_int,
+    positive_int_list,
+    shared,
+)
+
+ENGINES = ("sqlite", "postgresql")
+PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
+
 
 def _sim(args: argparse.Namespace) -> int:
     from fleetrec.bench_sim import bench_sim
@@ -40,10 +55,8 @@ def _server(args: argparse.Namespace) -> int:
     from fleetrec.bench_server import bench_server
 
     out = bench_server(
-        seconds=args.seconds, workers=tuple(int(w) for w in args.workers.split(",")),
-        clients=tuple(int(c) for c in args.clients.split(",")),
-        engines=tuple(args.engines.split(",")), pg_admin=args.pg, generator=args.generator,
-        loop=args.loop,
+        seconds=args.seconds, workers=args.workers, clients=args.clients, engines=args.engines,
+        pg_admin=args.pg, generator=args.generator, loop=args.loop,
     )  # fmt: skip
     if args.json:
         print(json.dumps(out))
@@ -64,7 +77,7 @@ def _load(args: argparse.Namespace) -> int:
     results = [
         bench_load(engine_name=e, clients=args.clients, seconds=args.seconds,
                    workers=args.workers, pg_admin=args.pg, pace_s=args.pace)
-        for e in args.engines.split(",")
+        for e in args.engines
     ]  # fmt: skip
     if args.json:
         print(json.dumps({"results": results}))
@@ -80,7 +93,7 @@ def _load(args: argparse.Namespace) -> int:
 def _knn(args: argparse.Namespace) -> int:
     from fleetrec.bench_knn import bench_knn
 
-    out = bench_knn(rooms=tuple(int(n) for n in args.rooms.split(",")), repeats=args.repeats)
+    out = bench_knn(rooms=args.rooms, repeats=args.repeats)
     if args.json:
         print(json.dumps(out))
     else:
@@ -120,79 +133,79 @@ def _reload(args: argparse.Namespace) -> int:
     return 0 if out["same_means"] else 1
 
 
+def _databases(engines: str) -> Parser:
+    p = Parser(add_help=False)
+    p.add_argument("--engines", type=names_list(*ENGINES), default=engines, metavar="LIST",
+                   help=f"databases, among {','.join(ENGINES)}")  # fmt: skip
+    p.add_argument("--pg", type=database_url, default=PG_ADMIN, metavar="URL",
+                   help="PostgreSQL server to create the benchmark database on")  # fmt: skip
+    return p
+
+
+def _repeats(default: int, what: str) -> Parser:
+    p = Parser(add_help=False)
+    p.add_argument("--repeats", type=positive_int, default=default, help=what)
+    return p
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``bench`` group."""
     group = sub.add_parser("bench", help="benchmarks")
     bs = group.add_subparsers(dest="bench_command", required=True, metavar="TARGET")
-    p = bs.add_parser("sim", help="simulator speed: a standard 300x180 room, 20 machines, 10 min")
-    p.add_argument("--repeats", type=int, default=5, help="runs per machine (default: 5)")
-    p.add_argument(
-        "--parallel-runs", type=int, default=400, help="runs for the all-cores rate (default: 400)"
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p = bs.add_parser("sim", help="simulator speed: a standard 300x180 room, 20 machines, 10 min",
+                      parents=[_repeats(5, "runs per machine"), *shared("json")])  # fmt: skip
+    p.add_argument("--parallel-runs", type=positive_int, default=400,
+                   help="runs for the all-cores rate")  # fmt: skip
     p.set_defaults(run=_sim)
-    p = bs.add_parser("cli", help="start-up: --help of every command, one simulate run")
-    p.add_argument("--repeats", type=int, default=5, help="fresh processes per figure")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p = bs.add_parser(
+        "cli",
+        help="start-up: --help of every command, one simulate run",
+        parents=[_repeats(5, "fresh processes per figure"), *shared("json")],
+    )
     p.set_defaults(run=_cli)
-    p = bs.add_parser("server", help="a robot trial against a bare echo on uvicorn, side by side")
-    p.add_argument("--seconds", type=float, default=5.0, help="load per configuration (default: 5)")
-    p.add_argument("--workers", default="1,2", help="server processes to try (default: 1,2)")
-    p.add_argument("--clients", default="1,16,64", help="concurrent clients (default: 1,16,64)")
-    p.add_argument("--engines", default="sqlite,postgresql", help="databases (default: both)")
-    p.add_argument(
-        "--pg", default="postgresql://postgres@127.0.0.1:5432/postgres",
-        help="PostgreSQL server to create the benchmark database on",
-    )  # fmt: skip
+    p = bs.add_parser("server", help="a robot trial against a bare echo on uvicorn, side by side",
+                      parents=[_databases("sqlite,postgresql"), *shared("json")])  # fmt: skip
+    p.add_argument("--seconds", type=positive_float, default=5.0, help="load per configuration")
+    p.add_argument("--workers", type=positive_int_list, default="1,2", metavar="LIST",
+                   help="server processes to try")  # fmt: skip
+    p.add_argument("--clients", type=positive_int_list, default="1,16,64", metavar="LIST",
+                   help="concurrent clients")  # fmt: skip
     p.add_argument(
         "--generator", choices=("auto", "wrk", "python"), default="auto",
         help="load generator: wrk if installed (Debian package wrk), else our Python one",
     )  # fmt: skip
     p.add_argument(
-        "--loop", choices=("asyncio", "uvloop"), default="asyncio",
-        help="uvicorn event loop of both servers (default: asyncio, as fleetrec serve)",
-    )  # fmt: skip
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+        "--loop",
+        choices=("asyncio", "uvloop"),
+        default="asyncio",
+        help="uvicorn event loop of both servers (asyncio: as fleetrec serve)",
+    )
     p.set_defaults(run=_server)
-    p = bs.add_parser("knn", help="the kNN's prediction time as R grows")
-    p.add_argument("--rooms", default="1000,10000,100000", help="rows of R to try")
-    p.add_argument("--repeats", type=int, default=20, help="calls per figure (default: 20)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p = bs.add_parser("knn", help="the kNN's prediction time as R grows",
+                      parents=[_repeats(20, "calls per figure"), *shared("json")])  # fmt: skip
+    p.add_argument("--rooms", type=positive_int_list, default="1000,10000,100000",
+                   metavar="LIST", help="rows of R to try")  # fmt: skip
     p.set_defaults(run=_knn)
     p = bs.add_parser(
-        "reload", help="reading R's fleet part: summed from the trials against the aggregates"
-    )
-    p.add_argument("--fleet-rooms", type=int, default=10_000, help="fleet rooms (default: 10000)")
-    p.add_argument("--trials", type=int, default=1_000_000, help="trials (default: 1000000)")
-    p.add_argument("--repeats", type=int, default=5, help="reads of each kind (default: 5)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+        "reload", help="reading R's fleet part: summed from the trials against the aggregates",
+        parents=[_repeats(5, "reads of each kind"), *shared("json")],
+    )  # fmt: skip
+    p.add_argument("--fleet-rooms", type=positive_int, default=10_000, help="fleet rooms")
+    p.add_argument("--trials", type=positive_int, default=1_000_000, help="trials")
     p.set_defaults(run=_reload)
-
-    p = bs.add_parser("load", help="fleetrec loadtest against fleetrec serve on a fresh database")
-    p.add_argument("--clients", type=int, default=1000, help="robots (default: 1000)")
-    p.add_argument("--seconds", type=float, default=60.0, help="seconds of load (default: 60)")
-    p.add_argument("--workers", type=int, default=2, help="server processes (default: 2)")
-    p.add_argument("--engines", default="postgresql,sqlite", help="databases (default: both)")
-    p.add_argument(
-        "--pace", type=float, default=0.0, metavar="S",
-        help="mean seconds between a robot's trials (default: 0, as fast as served)",
-    )  # fmt: skip
-    p.add_argument(
-        "--pg", default="postgresql://postgres@127.0.0.1:5432/postgres",
-        help="PostgreSQL server to create the benchmark database on",
-    )  # fmt: skip
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p = bs.add_parser("load", help="fleetrec loadtest against fleetrec serve on a fresh database",
+                      parents=[_databases("postgresql,sqlite"), *shared("json")])  # fmt: skip
+    p.add_argument("--clients", type=positive_int, default=1000, help="robots")
+    p.add_argument("--seconds", type=positive_float, default=60.0, help="seconds of load")
+    p.add_argument("--workers", type=positive_int, default=2, help="server processes")
+    p.add_argument("--pace", type=non_negative_float, default=0.0, metavar="S",
+                   help="mean seconds between a robot's trials (0: as fast as served)")  # fmt: skip
     p.set_defaults(run=_load)
     p = bs.add_parser(
-        "ui", help="the console's pages on a paper-sized database (1,000+526+1,000 rooms)"
-    )
-    p.add_argument("--repeats", type=int, default=15, help="requests per page (default: 15)")
-    p.add_argument("--trials", type=int, default=300_000, help="fleet trials (default: 300000)")
-    p.add_argument(
-        "--db",
-        metavar="URL",
-        default=None,
-        help="an empty database to fill (default: a temporary SQLite file)",
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+        "ui", help="the console's pages on a paper-sized database (1,000+526+1,000 rooms)",
+        parents=[_repeats(15, "requests per page"), *shared("json")],
+    )  # fmt: skip
+    p.add_argument("--trials", type=positive_int, default=300_000, help="fleet trials")
+    p.add_argument("--db", metavar="URL", type=database_url, help="an empty database to fill",
+                   default=Unset("a temporary SQLite file"))  # fmt: skip
     p.set_defaults(run=_ui)

@@ -5,54 +5,46 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-from fleetrec.options import add_sim_settings, sim_settings_from
+from fleetrec.commands.config import database_url, open_database, sim_options, sim_settings_from
+from fleetrec.options import existing_dir, new_file, non_negative_int, positive_int, shared
 
-BUILD_OPTIONS = (
-    ("--train-rooms", "train_rooms", 1000, "training rooms (columns of R)"),
-    ("--library-rooms", "library_rooms", 200, "training rooms that each give a machine"),
-    ("--candidates", "candidates", 700, "random machines tried on each library room"),
-    ("--test-rooms", "test_rooms", 526, "held-out test rooms"),
-    ("--bank-runs", "bank_runs", 10, "runs of every library machine on each test room"),
-    ("--rating-runs", "rating_runs", 1, "runs averaged into one rating"),
-)
-"""(flag, ``BuildParams`` field, its default, its description): written out so that ``--help``
-imports no pydantic; a test holds them equal to the model's."""
-
-
-def _db_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--db", metavar="URL", default=None,
-        help="database URL (default: $FLEETREC_DATABASE_URL or sqlite:///fleetrec.db)",
-    )  # fmt: skip
-
-
-def _url(args: argparse.Namespace) -> str:
+if TYPE_CHECKING:
     from server.settings import Settings
 
-    return str(args.db or Settings().database_url)
+BUILD_OPTIONS: tuple[tuple[str, str, int, str, Callable[[str], int]], ...] = (
+    ("--train-rooms", "train_rooms", 1000, "training rooms (columns of R)", positive_int),
+    ("--library-rooms", "library_rooms", 200, "training rooms that each give a machine",
+     positive_int),
+    ("--candidates", "candidates", 700, "random machines tried on each library room",
+     positive_int),
+    ("--test-rooms", "test_rooms", 526, "held-out test rooms", non_negative_int),
+    ("--bank-runs", "bank_runs", 10, "runs of every library machine on each test room",
+     non_negative_int),
+    ("--rating-runs", "rating_runs", 1, "runs averaged into one rating", positive_int),
+)  # fmt: skip
+"""(flag, ``BuildParams`` field, its default, its description, its type: the field's lower bound):
+written out so that ``--help`` imports no pydantic; a test holds them equal to the model's."""
 
 
-def _build(args: argparse.Namespace) -> int:
+def _build(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.build.executor import make_executor
     from fleetrec.build.params import BuildParams
     from fleetrec.build.pipeline import run_build
-    from server.db.engine import create_db_engine
-    from server.db.migrate import upgrade
 
-    values = {dest: getattr(args, dest) for _, dest, _, _ in BUILD_OPTIONS}
+    values = {dest: getattr(args, dest) for _, dest, _, _, _ in BUILD_OPTIONS}
     params = BuildParams(
         seed=args.seed, rooms_dir=args.rooms, sim=sim_settings_from(args), **values
     )
-    engine = create_db_engine(_url(args))
-    upgrade(engine)
-    executor = make_executor(args.workers, args.scheduler)
-    t0 = time.perf_counter()
-    try:
-        report = run_build(engine, params, executor, progress=not args.quiet)
-    finally:
-        executor.close()
-        engine.dispose()
+    with open_database(database_url(args, settings), upgrade=True) as engine:
+        executor = make_executor(args.workers, args.scheduler)
+        t0 = time.perf_counter()
+        try:
+            report = run_build(engine, params, executor, progress=not args.quiet)
+        finally:
+            executor.close()
     out = report.record() | {"wall_seconds": round(time.perf_counter() - t0, 3),
                              "executor": executor.name, "workers": executor.workers}  # fmt: skip
     if args.json:
@@ -69,24 +61,19 @@ def _build(args: argparse.Namespace) -> int:
     return 0
 
 
-def _upgrade(args: argparse.Namespace) -> int:
-    from server.db.engine import create_db_engine
+def _upgrade(args: argparse.Namespace, settings: Settings) -> int:
     from server.db.migrate import upgrade
 
-    engine = create_db_engine(_url(args))
-    rev = upgrade(engine)
-    engine.dispose()
-    print(f"schema at revision {rev}")
+    with open_database(database_url(args, settings)) as engine:
+        print(f"schema at revision {upgrade(engine)}")
     return 0
 
 
-def _status(args: argparse.Namespace) -> int:
+def _status(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.build.status import db_status
-    from server.db.engine import create_db_engine
 
-    engine = create_db_engine(_url(args))
-    out = db_status(engine)
-    engine.dispose()
+    with open_database(database_url(args, settings)) as engine:
+        out = db_status(engine)
     if args.json:
         print(json.dumps(out))
     else:
@@ -101,13 +88,11 @@ def _status(args: argparse.Namespace) -> int:
     return 0
 
 
-def _export(args: argparse.Namespace) -> int:
+def _export(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.build.status import export_matrix
-    from server.db.engine import create_db_engine
 
-    engine = create_db_engine(_url(args))
-    n_rooms, n_machines = export_matrix(engine, args.matrix, args.split)
-    engine.dispose()
+    with open_database(database_url(args, settings)) as engine:
+        n_rooms, n_machines = export_matrix(engine, args.matrix, args.split)
     print(f"wrote {args.matrix}: {n_rooms} rooms x {n_machines} machines")
     return 0
 
@@ -115,44 +100,25 @@ def _export(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``build`` and the ``db`` group."""
     p = sub.add_parser(
-        "build", help="build the policy library, the rating matrix and the test bank"
-    )
-    _db_arg(p)
-    for flag, dest, default, description in BUILD_OPTIONS:
-        p.add_argument(
-            flag, dest=dest, type=int, default=default, help=f"{description} (default: {default})"
-        )
-    p.add_argument("--seed", type=int, default=0, help="build seed (default: 0)")
-    p.add_argument(
-        "--rooms", metavar="DIR", default=None, help="take the test rooms from the maps of DIR"
-    )
-    p.add_argument(
-        "--workers", type=int, default=None, help="local worker processes (default: all cores)"
-    )
-    p.add_argument(
-        "--scheduler", metavar="ADDRESS", default=None, help="run on this Dask scheduler"
-    )
+        "build", help="build the policy library, the rating matrix and the test bank",
+        parents=[*shared("db", "seed", "workers", "scheduler", "quiet"), sim_options()],
+    )  # fmt: skip
+    for flag, dest, default, description, kind in BUILD_OPTIONS:
+        p.add_argument(flag, dest=dest, type=kind, default=default, help=description)
+    p.add_argument("--rooms", metavar="DIR", type=existing_dir, default=None,
+                   help="take the test rooms from the maps of DIR")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the phase report as one JSON object")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
-    add_sim_settings(p)
-    p.set_defaults(run=_build)
+    p.set_defaults(run=_build, with_settings=True)
 
     group = sub.add_parser("db", help="the rating database: schema, status, export")
     ds = group.add_subparsers(dest="db_command", required=True, metavar="ACTION")
-    p = ds.add_parser("upgrade", help="bring the database to the newest schema")
-    _db_arg(p)
-    p.set_defaults(run=_upgrade)
-    p = ds.add_parser("status", help="what the database holds")
-    _db_arg(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(run=_status)
-    p = ds.add_parser("export", help="write the rating matrix R as CSV")
-    _db_arg(p)
-    p.add_argument("--matrix", required=True, metavar="FILE.csv", help="CSV file to write")
-    p.add_argument(
-        "--split",
-        default="train",
-        choices=("train", "test", "fleet"),
-        help="rooms (default: train)",
-    )
-    p.set_defaults(run=_export)
+    p = ds.add_parser("upgrade", help="bring the database to the newest schema",
+                      parents=shared("db"))  # fmt: skip
+    p.set_defaults(run=_upgrade, with_settings=True)
+    p = ds.add_parser("status", help="what the database holds", parents=shared("db", "json"))
+    p.set_defaults(run=_status, with_settings=True)
+    p = ds.add_parser("export", help="write the rating matrix R as CSV", parents=shared("db"))
+    p.add_argument("--matrix", required=True, metavar="FILE.csv", type=new_file,
+                   help="CSV file to write")  # fmt: skip
+    p.add_argument("--split", default="train", choices=("train", "test", "fleet"), help="rooms")
+    p.set_defaults(run=_export, with_settings=True)

@@ -4,19 +4,24 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from fleetrec.options import (
-    add_recommender_options,
-    add_sim_settings,
+from fleetrec.commands.config import (
     recommender_from,
+    recommender_options,
+    sim_options,
     sim_settings_from,
 )
+from fleetrec.options import port, positive_int, shared
+
+if TYPE_CHECKING:
+    from server.settings import Settings
 
 
-def _demo(args: argparse.Namespace) -> int:
+def _demo(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.demo import print_table, run_demo
 
-    config = recommender_from(args)
+    config = recommender_from(args, settings.recommender)
     summary = run_demo(
         Path(args.out), robots=args.robots, trials=args.trials, bank_runs=args.bank_runs,
         seed=args.seed, sim=sim_settings_from(args), workers=args.workers, recommender=config,
@@ -34,23 +39,17 @@ def _demo(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``demo``."""
     p = sub.add_parser(
-        "demo", help="the main job: a small database, the server, a fleet over HTTP, regret"
-    )
-    p.add_argument(
-        "--out", default="fleetrec-out", metavar="DIR", help="output folder (default: fleetrec-out)"
-    )
-    p.add_argument("--robots", type=int, default=16, help="rooms, one robot each (default: 16)")
-    p.add_argument("--trials", type=int, default=50, help="trials per robot (default: 50)")
-    p.add_argument(
-        "--bank-runs", type=int, default=5, help="runs of each machine per room (default: 5)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
-    p.add_argument("--workers", type=int, help="simulation processes (default: all cores)")
+        "demo", help="the main job: a small database, the server, a fleet over HTTP, regret",
+        parents=[*shared("seed", "workers"), sim_options(), recommender_options()],
+    )  # fmt: skip
+    p.add_argument("--out", default="fleetrec-out", metavar="DIR", help="output folder")
+    p.add_argument("--robots", type=positive_int, default=16, help="rooms, one robot each")
+    p.add_argument("--trials", type=positive_int, default=50, help="trials per robot")
+    p.add_argument("--bank-runs", type=positive_int, default=5,
+                   help="runs of each machine per room")  # fmt: skip
     p.add_argument(
         "--serve", action="store_true",
         help="keep the server (and its operators' console) up after the table, until Ctrl-C",
     )  # fmt: skip
-    p.add_argument("--port", type=int, default=8000, help="port of --serve (default: 8000)")
-    add_sim_settings(p)
-    add_recommender_options(p)
-    p.set_defaults(run=_demo)
+    p.add_argument("--port", type=port, default=8000, help="port of --serve")
+    p.set_defaults(run=_demo, with_settings=True)

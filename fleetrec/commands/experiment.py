@@ -5,9 +5,18 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from fleetrec.options import add_recommender_options, environment_settings, recommender_from
+from fleetrec.commands.config import (
+    database_url,
+    open_database,
+    recommender_from,
+    recommender_options,
+)
+from fleetrec.options import Unset, new_file, positive_int, shared
+
+if TYPE_CHECKING:
+    from server.settings import Settings
 
 
 def table_markdown(result: dict[str, Any]) -> str:
@@ -32,27 +41,23 @@ def split_strategies(text: str) -> tuple[str, ...]:
     return tuple(s.strip() for s in text.split(sep) if s.strip())
 
 
-def _evaluate(args: argparse.Namespace) -> int:
+def _evaluate(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.build.executor import make_executor
     from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
     from fleetrec.experiment.plot import plot_regret, plot_tuning
-    from server.db.engine import create_db_engine
 
-    settings = environment_settings()
     opts = EvaluateOptions(
-        strategies=split_strategies(args.strategies), recommender=recommender_from(args),
-        trials=args.trials, test_rooms=args.test_rooms, outcomes=args.outcomes, seed=args.seed,
-        tune=args.tune, tune_rooms=args.tune_rooms, tune_runs=args.tune_runs,
+        strategies=split_strategies(args.strategies),
+        recommender=recommender_from(args, settings.recommender), trials=args.trials,
+        test_rooms=args.test_rooms, outcomes=args.outcomes, seed=args.seed, tune=args.tune,
+        tune_rooms=args.tune_rooms, tune_runs=args.tune_runs,
     )  # fmt: skip
-    if opts.trials < 1:
-        raise ValueError("--trials must be at least 1")
-    engine = create_db_engine(str(args.db or settings.database_url))
-    executor = make_executor(args.workers, args.scheduler)
-    try:
-        result = evaluate(engine, opts, executor, progress=not args.quiet)
-    finally:
-        executor.close()
-        engine.dispose()
+    with open_database(database_url(args, settings)) as engine:
+        executor = make_executor(args.workers, args.scheduler)
+        try:
+            result = evaluate(engine, opts, executor, progress=not args.quiet)
+        finally:
+            executor.close()
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1))
     if args.plot:
@@ -66,18 +71,13 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fleet_learning(args: argparse.Namespace) -> int:
+def _fleet_learning(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.experiment.data import load_experiment_data
     from fleetrec.experiment.fleet_learning import fleet_learning
-    from server.db.engine import create_db_engine
 
-    settings = environment_settings()
     config = recommender_from(args, settings.recommender)
-    engine = create_db_engine(str(args.db or settings.database_url))
-    try:
+    with open_database(database_url(args, settings)) as engine:
         data = load_experiment_data(engine, args.test_rooms)
-    finally:
-        engine.dispose()
     result = fleet_learning(
         data, config, trials=args.trials, seed=args.seed, oracle=args.oracle,
         progress=not args.quiet,
@@ -94,79 +94,59 @@ def _fleet_learning(args: argparse.Namespace) -> int:
     return 0
 
 
+def _results(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--trials", type=positive_int, default=300,
+                   help="trials per room")  # fmt: skip
+    p.add_argument("--test-rooms", type=positive_int, metavar="N", default=Unset("all"),
+                   help="use the first N test rooms")  # fmt: skip
+    p.add_argument("--json", metavar="OUT.json", type=new_file, default=None,
+                   help="write the result document")  # fmt: skip
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``evaluate`` and ``fleet-learning``."""
     from fleetrec.experiment import DEFAULT_STRATEGIES
 
     p = sub.add_parser(
-        "evaluate", help="run the strategies on the test rooms: regret curves, Table I"
-    )
-    p.add_argument(
-        "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
-    )
+        "evaluate", help="run the strategies on the test rooms: regret curves, Table I",
+        parents=[*shared("db", "seed", "workers", "scheduler", "quiet"), recommender_options()],
+    )  # fmt: skip
     p.add_argument(
         "--strategies", default=DEFAULT_STRATEGIES, metavar="LIST",
         help="strategies, name[:key=value,...] separated by commas, or by ';' when they carry "
-        f"parameters, e.g. 'neo;neo:c=1' (default: {DEFAULT_STRATEGIES})",
+        "parameters, e.g. 'neo;neo:c=1'",
     )  # fmt: skip
-    p.add_argument(
-        "--trials",
-        type=int,
-        default=300,
-        help="trials per room, not told to the strategies (default: 300)",
-    )
-    p.add_argument(
-        "--test-rooms", type=int, default=None, help="use the first N test rooms (default: all)"
-    )
+    _results(p)
     p.add_argument(
         "--outcomes", choices=("bank", "simulate"), default="bank",
-        help="each trial's coverage: a draw from the test bank or a new simulation (default: bank)",
+        help="each trial's coverage: a draw from the test bank or a new simulation",
     )  # fmt: skip
-    p.add_argument("--seed", type=int, default=0, help="seed of choices and outcomes (default: 0)")
     p.add_argument(
         "--tune", action="store_true",
         help="choose k, c and the noise floor on held-out training rooms instead of taking the "
         "configuration's (how its defaults were chosen)",
     )  # fmt: skip
+    p.add_argument("--tune-rooms", type=positive_int, default=60,
+                   help="with --tune: training rooms held out")  # fmt: skip
+    p.add_argument("--tune-runs", type=positive_int, default=10,
+                   help="with --tune: runs per machine")  # fmt: skip
+    p.add_argument("--plot", metavar="OUT.png", type=new_file, default=None,
+                   help="write the regret plot")  # fmt: skip
     p.add_argument(
-        "--tune-rooms", type=int, default=60,
-        help="with --tune: training rooms held out (default: 60)",
-    )  # fmt: skip
-    p.add_argument(
-        "--tune-runs", type=int, default=10, help="with --tune: runs per machine (default: 10)"
-    )
-    p.add_argument(
-        "--workers", type=int, default=None, help="local worker processes (default: all cores)"
-    )
-    p.add_argument(
-        "--scheduler", metavar="ADDRESS", default=None, help="run on this Dask scheduler"
-    )
-    p.add_argument("--json", metavar="OUT.json", default=None, help="write the result document")
-    p.add_argument("--plot", metavar="OUT.png", default=None, help="write the regret plot")
-    p.add_argument(
-        "--plot-tuning", metavar="OUT.png", default=None,
+        "--plot-tuning", metavar="OUT.png", type=new_file, default=None,
         help="write how k and c were chosen (RMSE and held-out regret over k)",
     )  # fmt: skip
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_recommender_options(p)
-    p.set_defaults(run=_evaluate)
+    p.set_defaults(run=_evaluate, with_settings=True)
 
     p = sub.add_parser(
         "fleet-learning",
         help="regret of later rooms when the fleet's rooms join R, against a fixed R",
-    )
-    p.add_argument(
-        "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
-    )
-    p.add_argument("--trials", type=int, default=300, help="trials per room (default: 300)")
-    p.add_argument("--test-rooms", type=int, default=None, help="the first N test rooms, in order")
+        parents=[*shared("db", "seed", "quiet"), recommender_options()],
+    )  # fmt: skip
+    _results(p)
     p.add_argument(
         "--oracle", action="store_true",
         help="a third arm whose rooms join R with every machine's bank mean: the most the "
         "fleet's rows could give",
     )  # fmt: skip
-    p.add_argument("--seed", type=int, default=0, help="seed of the outcomes (default: 0)")
-    p.add_argument("--json", metavar="OUT.json", default=None, help="write the result document")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_recommender_options(p)
-    p.set_defaults(run=_fleet_learning)
+    p.set_defaults(run=_fleet_learning, with_settings=True)

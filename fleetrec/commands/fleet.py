@@ -11,7 +11,18 @@ import uuid
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from fleetrec.options import add_sim_settings, sim_settings_from
+from fleetrec.commands.config import sim_options, sim_settings_from
+from fleetrec.options import (
+    Parser,
+    Unset,
+    existing_dir,
+    http_url,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    shared,
+)
 
 if TYPE_CHECKING:
     import httpx
@@ -113,43 +124,44 @@ def _run_loadtest(args: argparse.Namespace) -> int:
     return 0 if out["lost"] == 0 else 1
 
 
+def _server() -> Parser:
+    p = Parser(add_help=False)
+    p.add_argument("--server", required=True, metavar="URL", type=http_url,
+                   help="the fleet server's base URL")  # fmt: skip
+    p.add_argument("--token", required=True, help="an operator token (fleetrec tokens create)")
+    return p
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``fleet`` and ``loadtest``."""
-    p = sub.add_parser("fleet", help="run a fleet of simulated robots against a server")
-    p.add_argument("--server", required=True, metavar="URL", help="the fleet server's base URL")
-    p.add_argument("--token", required=True, help="an operator token (fleetrec tokens create)")
-    p.add_argument("--robots", type=int, default=8, help="robots, one per room (default: 8)")
-    p.add_argument("--trials", type=int, default=20, help="trials per robot (default: 20)")
-    p.add_argument("--rooms", metavar="DIR", help="rooms of a folder (default: generated ones)")
-    p.add_argument("--room-seed", type=int, default=7, help="seed of generated rooms (default: 7)")
-    p.add_argument("--concurrency", type=int, default=64, help="trials at once (default: 64)")
-    p.add_argument("--strategy", help="strategy of the new rooms (default: the server's)")
-    p.add_argument(
-        "--bank-runs", type=int, default=0, metavar="N",
-        help="run every library machine N times in each room to know its regret (default: 0)",
+    p = sub.add_parser(
+        "fleet", help="run a fleet of simulated robots against a server",
+        parents=[_server(), *shared("seed", "workers", "quiet", "json"), sim_options()],
     )  # fmt: skip
+    p.add_argument("--robots", type=positive_int, default=8, help="robots, one per room")
+    p.add_argument("--trials", type=positive_int, default=20, help="trials per robot")
+    p.add_argument("--rooms", metavar="DIR", type=existing_dir, default=Unset("generated ones"),
+                   help="rooms of a folder")  # fmt: skip
+    p.add_argument("--room-seed", type=non_negative_int, default=7, help="seed of generated rooms")
+    p.add_argument("--concurrency", type=positive_int, default=64, help="trials at once")
+    p.add_argument("--strategy", default=Unset("the server's"), help="strategy of the new rooms")
     p.add_argument(
-        "--name", help="rooms are NAME-...; the same name and --state resume (default: random)"
-    )
-    p.add_argument(
-        "--state", default="fleetrec-fleet", metavar="DIR",
-        help="robots' outboxes and banks (default: fleetrec-fleet)",
+        "--bank-runs", type=non_negative_int, default=0, metavar="N",
+        help="run every library machine N times in each room to know its regret",
     )  # fmt: skip
-    p.add_argument("--workers", type=int, help="simulation processes (default: all cores)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the runs (default: 0)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    add_sim_settings(p)
+    p.add_argument("--name", default=Unset("random"),
+                   help="rooms are NAME-...; the same name and --state resume")  # fmt: skip
+    p.add_argument("--state", default="fleetrec-fleet", metavar="DIR",
+                   help="robots' outboxes and banks")  # fmt: skip
     p.set_defaults(run=_run_fleet)
-    p = sub.add_parser("loadtest", help="many robots without simulation hammer a server")
-    p.add_argument("--server", required=True, metavar="URL", help="the fleet server's base URL")
-    p.add_argument("--token", required=True, help="an operator token (fleetrec tokens create)")
-    p.add_argument("--clients", type=int, default=64, help="concurrent robots (default: 64)")
-    p.add_argument("--duration", type=float, default=10.0, help="seconds of load (default: 10)")
-    p.add_argument(
-        "--pace", type=float, default=0.0, metavar="S",
-        help="mean seconds a robot cleans between trials (default: 0, no pause: the hardest load)",
+    p = sub.add_parser(
+        "loadtest", help="many robots without simulation hammer a server",
+        parents=[_server(), *shared("seed", "json")],
     )  # fmt: skip
-    p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--clients", type=positive_int, default=64, help="concurrent robots")
+    p.add_argument("--duration", type=positive_float, default=10.0, help="seconds of load")
+    p.add_argument(
+        "--pace", type=non_negative_float, default=0.0, metavar="S",
+        help="mean seconds a robot cleans between trials (0: no pause, the hardest load)",
+    )  # fmt: skip
     p.set_defaults(run=_run_loadtest)

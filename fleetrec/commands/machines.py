@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
+from typing import TYPE_CHECKING
+
+from fleetrec.commands.config import database_url, open_database, write_series
+from fleetrec.options import shared
+
+if TYPE_CHECKING:
+    from server.settings import Settings
 
 
 def _random(args: argparse.Namespace) -> int:
     from simulator.randmachine import random_machines
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    for i, m in enumerate(random_machines(args.count, args.seed, args.start), start=args.start):
-        m.save(out / f"machine-{args.seed}-{i}.json")
-    print(f"wrote {args.count} random machines of seed {args.seed} to {out}")
+    machines = random_machines(args.count, args.seed, args.start)
+    files = ((f"machine-{args.seed}-{i}.json", m) for i, m in enumerate(machines, args.start))
+    write_series(args, files, "random machines")
     return 0
 
 
@@ -34,16 +38,11 @@ def _schema(args: argparse.Namespace) -> int:
     return 0
 
 
-def _pictures(args: argparse.Namespace) -> int:
+def _pictures(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.pictures import draw_pictures
-    from server.db.engine import create_db_engine
-    from server.db.migrate import upgrade
-    from server.settings import Settings
 
-    engine = create_db_engine(str(args.db or Settings().database_url))
-    upgrade(engine)
-    n = draw_pictures(engine, redraw=args.redraw)
-    engine.dispose()
+    with open_database(database_url(args, settings), upgrade=True) as engine:
+        n = draw_pictures(engine, redraw=args.redraw)
     print(f"drew {n} pictures")
     return 0
 
@@ -52,11 +51,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``machines`` group."""
     group = sub.add_parser("machines", help="random state machines, validation, JSON Schema")
     ms = group.add_subparsers(dest="machines_command", required=True, metavar="ACTION")
-    p = ms.add_parser("random", help="write random machines INDEX.. of SEED as JSON files")
-    p.add_argument("--count", type=int, required=True, help="number of machines")
-    p.add_argument("--seed", type=int, default=0, help="generator seed (default: 0)")
-    p.add_argument("--start", type=int, default=0, help="first machine index (default: 0)")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder to write")
+    p = ms.add_parser("random", help="write random machines INDEX.. of SEED as JSON files",
+                      parents=shared("series", "seed"))  # fmt: skip
     p.set_defaults(run=_random)
     p = ms.add_parser("validate", help="check machine files against the format")
     p.add_argument("files", nargs="+", metavar="MACHINE.json")
@@ -64,10 +60,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = ms.add_parser("schema", help="print the JSON Schema of the machine format")
     p.set_defaults(run=_schema)
     p = ms.add_parser(
-        "pictures", help="draw a run of each library machine for the console, stored in the DB"
-    )
-    p.add_argument(
-        "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
-    )
+        "pictures", help="draw a run of each library machine for the console, stored in the DB",
+        parents=shared("db"),
+    )  # fmt: skip
     p.add_argument("--redraw", action="store_true", help="draw those that have one too")
-    p.set_defaults(run=_pictures)
+    p.set_defaults(run=_pictures, with_settings=True)

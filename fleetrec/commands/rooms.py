@@ -5,18 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from simulator.units import CELL_M
+from fleetrec.commands.config import CELL_M, write_series
+from fleetrec.options import positive_float, shared
 
 
 def _generate(args: argparse.Namespace) -> int:
     from simulator.roomgen import generate_room
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    for i in range(args.start, args.start + args.count):
-        room = generate_room(args.seed, i)
-        room.save(out / f"{room.name}.room")
-    print(f"wrote {args.count} rooms of seed {args.seed} to {out}")
+    rooms = (generate_room(args.seed, i) for i in range(args.start, args.start + args.count))
+    write_series(args, ((f"{room.name}.room", room) for room in rooms), "rooms")
     return 0
 
 
@@ -35,17 +32,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``rooms`` group."""
     group = sub.add_parser("rooms", help="generate furnished rooms or import occupancy images")
     rs = group.add_subparsers(dest="rooms_command", required=True, metavar="ACTION")
-    p = rs.add_parser("generate", help="write generated rooms INDEX.. of SEED as .room files")
-    p.add_argument("--count", type=int, required=True, help="number of rooms")
-    p.add_argument("--seed", type=int, default=0, help="generator seed (default: 0)")
-    p.add_argument("--start", type=int, default=0, help="first room index (default: 0)")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder to write")
+    p = rs.add_parser("generate", help="write generated rooms INDEX.. of SEED as .room files",
+                      parents=shared("series", "seed"))  # fmt: skip
     p.set_defaults(run=_generate)
     p = rs.add_parser("import", help="resample a PNG/PGM occupancy image to a .room file")
     p.add_argument("image", metavar="IMAGE", help="PNG or PGM, white = free")
-    p.add_argument(
-        "--resolution", type=float, default=CELL_M, metavar="R",
-        help=f"metres per pixel of the image (default: {CELL_M})",
-    )  # fmt: skip
+    p.add_argument("--resolution", type=positive_float, default=CELL_M, metavar="R",
+                   help="metres per pixel of the image")  # fmt: skip
     p.add_argument("--out", required=True, metavar="FILE", help="room file to write (.room)")
     p.set_defaults(run=_import)

@@ -7,8 +7,8 @@ import json
 import statistics
 from typing import TYPE_CHECKING, Any
 
-from fleetrec.options import add_sim_settings, sim_settings_from
-from simulator.units import CELL_M
+from fleetrec.commands.config import CELL_M, sim_options, sim_settings_from
+from fleetrec.options import Parser, new_file, positive_float, positive_int, shared
 
 if TYPE_CHECKING:
     from simulator.room import Room
@@ -16,14 +16,13 @@ if TYPE_CHECKING:
 ROOM_HELP = "generated:SEED:INDEX, a .room file of ours, or a PNG/PGM occupancy image"
 
 
-def _add_room_machine(p: argparse.ArgumentParser) -> None:
+def _room_machine() -> Parser:
+    p = Parser(add_help=False)
     p.add_argument("--room", required=True, metavar="ROOM", help=ROOM_HELP)
     p.add_argument("--machine", required=True, metavar="MACHINE.json", help="state machine file")
-    p.add_argument(
-        "--resolution", type=float, default=CELL_M, metavar="M_PER_CELL",
-        help=f"metres per pixel of an image ROOM (default: {CELL_M})",
-    )  # fmt: skip
-    p.add_argument("--seed", type=int, default=0, help="seed of the first run (default: 0)")
+    p.add_argument("--resolution", type=positive_float, default=CELL_M, metavar="M_PER_CELL",
+                   help="metres per pixel of an image ROOM")  # fmt: skip
+    return p
 
 
 def room_record(room: Room) -> dict[str, Any]:
@@ -39,8 +38,6 @@ def _simulate(args: argparse.Namespace) -> int:
     settings = sim_settings_from(args)
     room = load_room(args.room, args.resolution)
     machine = Machine.load(args.machine)
-    if args.runs < 1:
-        raise ValueError("--runs must be at least 1")
     results = []
     for i in range(args.runs):
         want_trace = bool(args.trace) and i == 0
@@ -92,16 +89,19 @@ def _render(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``simulate`` and ``render``."""
-    p = sub.add_parser("simulate", help="run a state machine in a room and print its coverage")
-    _add_room_machine(p)
-    p.add_argument("--runs", type=int, default=1, help="runs, seeds SEED..SEED+N-1 (default: 1)")
-    p.add_argument("--trace", metavar="FILE.csv", help="write the first run's t,x,y,heading,state")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    add_sim_settings(p)
+    p = sub.add_parser(
+        "simulate", help="run a state machine in a room and print its coverage",
+        parents=[_room_machine(), *shared("seed", "json"), sim_options()],
+    )  # fmt: skip
+    p.add_argument("--runs", type=positive_int, default=1, help="runs, seeds SEED..SEED+N-1")
+    p.add_argument("--trace", metavar="FILE.csv", type=new_file,
+                   help="write the first run's t,x,y,heading,state")  # fmt: skip
     p.set_defaults(run=_simulate)
 
-    p = sub.add_parser("render", help="draw a run from above (path red -> blue in time)")
-    _add_room_machine(p)
-    p.add_argument("-o", "--output", required=True, metavar="run.png", help="picture to write")
-    add_sim_settings(p)
+    p = sub.add_parser(
+        "render", help="draw a run from above (path red -> blue in time)",
+        parents=[_room_machine(), *shared("seed"), sim_options()],
+    )  # fmt: skip
+    p.add_argument("-o", "--output", required=True, metavar="run.png", type=new_file,
+                   help="picture to write")  # fmt: skip
     p.set_defaults(run=_render)

@@ -4,34 +4,34 @@ from __future__ import annotations
 
 import argparse
 import os
+from typing import TYPE_CHECKING
 
-from fleetrec.options import (
-    add_recommender_options,
-    environment_settings,
+from fleetrec.commands.config import (
+    database_url,
     library_size,
+    open_database,
     recommender_from,
+    recommender_options,
 )
+from fleetrec.options import UsageError, port, positive_int, shared
 
-
-def _url(args: argparse.Namespace) -> str:
+if TYPE_CHECKING:
     from server.settings import Settings
 
-    return str(args.db or Settings().database_url)
+LOG_LEVELS = ("critical", "error", "warning", "info", "debug", "trace")
+"""uvicorn's log levels."""
 
 
-def _serve(args: argparse.Namespace) -> int:
+def _serve(args: argparse.Namespace, settings: Settings) -> int:
     import uvicorn
 
-    from server.db.engine import create_db_engine
     from server.db.migrate import upgrade
 
-    settings = environment_settings()  # bad FLEETREC_* values stop here, before any write
     config = recommender_from(args, settings.recommender)
-    url = str(args.db or settings.database_url)
-    config.check_library(library_size(url))
-    engine = create_db_engine(url)
-    rev = upgrade(engine)
-    engine.dispose()
+    url = database_url(args, settings)
+    with open_database(url) as engine:
+        config.check_library(library_size(engine))  # before any write
+        rev = upgrade(engine)
     print(f"schema at revision {rev}; serving {url} on http://{args.host}:{args.port}")
     os.environ["FLEETREC_DATABASE_URL"] = url  # the workers build their Settings from these
     for name, value in config.model_dump(mode="json").items():
@@ -48,60 +48,57 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
-def _tokens_create(args: argparse.Namespace) -> int:
-    from server.db.engine import create_db_engine
-    from server.db.migrate import upgrade
+def _tokens_create(args: argparse.Namespace, settings: Settings) -> int:
     from server.services.tokens import create_token
 
-    engine = create_db_engine(_url(args))
-    upgrade(engine)
-    with engine.begin() as conn:
+    if args.role == "robot" and not args.room:
+        raise UsageError("a robot token needs at least one --room")
+    with (
+        open_database(database_url(args, settings), upgrade=True) as engine,
+        engine.begin() as conn,
+    ):
         token = create_token(conn=conn, role=args.role, room_names=args.room, label=args.label)
-    engine.dispose()
     print(token)
     return 0
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``serve`` and the ``tokens`` group."""
-    p = sub.add_parser("serve", help="upgrade the schema and serve the fleet API with uvicorn")
-    p.add_argument(
-        "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
-    )
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1)")
-    p.add_argument("--port", type=int, default=8000, help="port (default: 8000)")
-    p.add_argument("--workers", type=int, default=1, help="server processes (default: 1)")
-    p.add_argument("--log-level", default="warning", help="uvicorn log level (default: warning)")
+    p = sub.add_parser(
+        "serve", help="upgrade the schema and serve the fleet API with uvicorn",
+        parents=[*shared("db"), recommender_options()],
+    )  # fmt: skip
+    p.add_argument("--host", default="127.0.0.1", help="address to bind")
+    p.add_argument("--port", type=port, default=8000, help="port")
+    p.add_argument("--workers", type=positive_int, default=1, help="server processes")
+    p.add_argument("--log-level", choices=LOG_LEVELS, default="warning", help="uvicorn log level")
     p.add_argument(
         "--loop",
         choices=("asyncio", "uvloop", "auto"),
         default="asyncio",
-        help="event loop (default: asyncio, which serves the queue fairly under load; uvloop is "
-        "faster per request but lets a busy worker starve some requests)",
+        help="event loop (asyncio serves the queue fairly under load; uvloop is faster per "
+        "request but lets a busy worker starve some requests)",
     )
     p.add_argument(
-        "--keep-alive-s", type=int, default=75, metavar="S",
-        help="close idle client connections after S seconds (default: 75; clients should give "
-        "up theirs sooner, as fleetrec's robots do after 30 s)",
+        "--keep-alive-s", type=positive_int, default=75, metavar="S",
+        help="close idle client connections after S seconds (clients should give up theirs "
+        "sooner, as fleetrec's robots do after 30 s)",
     )  # fmt: skip
     p.add_argument(
-        "--worker-start-s", type=int, default=60, metavar="S",
+        "--worker-start-s", type=positive_int, default=60, metavar="S",
         help="with --workers > 1: seconds a worker may take to answer the supervisor's health "
-        "check (default: 60; a worker compiling numba's kernels on a loaded machine takes long)",
+        "check (a worker compiling numba's kernels on a loaded machine takes long)",
     )  # fmt: skip
-    add_recommender_options(p)
-    p.set_defaults(run=_serve)
+    p.set_defaults(run=_serve, with_settings=True)
     group = sub.add_parser("tokens", help="bearer tokens")
     ts = group.add_subparsers(dest="tokens_command", required=True, metavar="ACTION")
     p = ts.add_parser(
-        "create", help="print a new token (a robot token for a new room registers it)"
-    )
-    p.add_argument(
-        "--db", metavar="URL", default=None, help="database URL (default: $FLEETREC_DATABASE_URL)"
-    )
+        "create", help="print a new token (a robot token for a new room registers it)",
+        parents=shared("db"),
+    )  # fmt: skip
     p.add_argument("--role", required=True, choices=("robot", "operator"))
     p.add_argument(
         "--room", action="append", metavar="ID", help="room of a robot token (repeatable)"
     )
     p.add_argument("--label", default=None, help="a note stored with the token")
-    p.set_defaults(run=_tokens_create)
+    p.set_defaults(run=_tokens_create, with_settings=True)

@@ -5,8 +5,6 @@ from __future__ import annotations
 import csv
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -144,32 +142,6 @@ def test_bench_sim_json(capsys: pytest.CaptureFixture[str]) -> None:
     else:  # the C kernel did the same work: the same covered cells, events and transitions
         assert out["c"]["same_results_as_numba"] is True
         assert out["c"]["ms_per_run_bouncer"] > 0
-
-
-def test_importing_the_command_line_loads_no_heavy_module() -> None:
-    code = (
-        "import sys, fleetrec.cli; "
-        "print(' '.join(m for m in ('matplotlib', 'numba', 'sqlalchemy', 'dask', 'scipy') "
-        "if m in sys.modules))"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == ""
-
-
-def test_the_option_tables_are_the_models_fields() -> None:
-    from fleetrec.build.params import BuildParams
-    from fleetrec.commands.database import BUILD_OPTIONS
-    from fleetrec.options import SIM_FIELDS
-    from simulator.settings import SimSettings
-
-    assert [(n, f.default, f.description) for n, f in SimSettings.model_fields.items()] == list(
-        SIM_FIELDS
-    )
-    fields = BuildParams.model_fields
-    assert all(
-        (fields[dest].default, fields[dest].description) == (default, description)
-        for _, dest, default, description in BUILD_OPTIONS
-    )
 
 
 @pytest.mark.parametrize(

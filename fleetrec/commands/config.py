@@ -1,0 +1,207 @@
+"""What commands share beyond options: the models' fields as options, the settings, the database.
+
+``SIM_FIELDS`` and ``RECOMMENDER_FIELDS`` are the fields of ``SimSettings`` and
+``RecommenderConfig`` written out (name, type, default, description), so that building the
+parser, and ``--help``, import neither pydantic nor numpy; a test holds them equal to the models'.
+An option left out keeps the model's value (``FLEETREC_RECOMMENDER__*`` for the recommender).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from fleetrec.options import Parser, Unset, UsageError, float_list, number
+
+if TYPE_CHECKING:
+    from sqlalchemy.engine import Engine
+
+    from server.recommend.config import RecommenderConfig
+    from server.settings import Settings
+    from simulator.settings import SimSettings
+
+CELL_M = 0.0254
+"""The grid's cell side (``simulator.units.CELL_M``), the default scale of an imported image."""
+
+SIM_FIELDS: tuple[tuple[str, float | tuple[float, ...], str], ...] = (
+    ("cell_m", CELL_M, "grid cell side, metres"),
+    ("robot_radius_m", 0.178, "robot disk radius, metres"),
+    ("max_speed_m_s", 0.356, "maximum linear speed, m/s"),
+    ("max_turn_rad_s", 12.0, "maximum turn rate, rad/s"),
+    ("tick_s", 0.05, "simulation tick, seconds"),
+    ("duration_s", 300.0, "run length, seconds"),
+    ("bump_angles_deg", (-45.0, 0.0, 45.0), "bump probe directions from the heading, degrees"),
+    ("bump_distance_radii", 0.5, "bump probe distance from the centre, in robot radii"),
+    ("spiral_speed", 1.0, "linear speed of the spiral instruction, fraction of max"),
+)
+"""``SimSettings``' fields as (name, default, description)."""
+
+_SIM_FLAGS = {"duration_s": ["--duration"], "tick_s": ["--tick"]}
+
+RECOMMENDER_FIELDS: tuple[tuple[str, type, Any, str], ...] = (
+    ("strategy", str, "neo", "strategy of a room no operator has set one for (any registered one)"),
+    ("k", int, 50, "neighbours of the kNN (tuned on training rooms: docs/results/paper)"),
+    ("min_overlap", int, 10, "machines a neighbour must share with the room, or all the room has "
+     "measured if fewer (docs/results/fleet)"),
+    ("overlap_shrink", float, 5.0, "pseudo-machines pulling a neighbour's distance towards the "
+     "typical one: neighbours that share few machines count as farther (docs/results/fleet)"),
+    ("scale_rooms", bool, True,
+     "bring rooms outside R's coverage-level range to it before the kNN"),
+    ("c", float, 0.0, "exploration scale of the bandits (tuned: docs/results/paper)"),
+    ("noise_floor", float, 0.024,
+     "floor under a machine's run variance (measured on training rooms)"),
+    ("rating_noise_var", float, None,
+     "gaussian/latent/mixture: noise in R's cells (None: estimated)"),
+    ("bandwidth", float, 0.1, "latent: the kernel's bandwidth"),
+    ("weight", float, 0.5, "mixture: the Gaussian posterior's share of the prediction"),
+    ("fleet_join_min", int, 30, "machines a fleet room must have measured to join R"),
+    ("seed", int, 0, "seed of the decisions (each from the seed, the room and the trial)"),
+)  # fmt: skip
+"""``RecommenderConfig``'s fields as (name, type, default, description); ``float`` stands for
+``float | None`` too."""
+
+_RECOMMENDER_FLAGS = {"fleet_join_min": ["--fleet-join-min", "--join-min"],
+                      "seed": ["--decision-seed"]}  # fmt: skip
+
+
+def _flags(name: str, special: dict[str, list[str]]) -> list[str]:
+    return special.get(name, ["--" + name.replace("_", "-")])
+
+
+def sim_options() -> Parser:
+    """The parent parser of one option per ``SimSettings`` field (``--tick-s``...)."""
+    parent = Parser(add_help=False)
+    group = parent.add_argument_group("simulation settings")
+    for name, default, description in SIM_FIELDS:
+        kind: Callable[[str], Any]
+        flags = [*_SIM_FLAGS.get(name, []), *_flags(name, {})]
+        if isinstance(default, tuple):
+            shown, kind, metavar = ",".join(str(v) for v in default), float_list, "A,B,..."
+        else:
+            shown, kind, metavar = str(default), number, "X"
+        group.add_argument(*flags, dest=f"sim_{name}", type=kind, default=Unset(shown),
+                           metavar=metavar, help=description)  # fmt: skip
+    return parent
+
+
+def sim_settings_from(args: argparse.Namespace, **overrides: Any) -> SimSettings:
+    """The settings the options ask for (unset options keep their defaults)."""
+    from simulator.settings import SimSettings
+
+    values = {n: getattr(args, f"sim_{n}") for n, _, _ in SIM_FIELDS}
+    values = {n: v for n, v in values.items() if v is not None} | overrides
+    return SimSettings(**values)
+
+
+def recommender_options() -> Parser:
+    """The parent parser of one option per ``RecommenderConfig`` field (``--k``...)."""
+    parent = Parser(add_help=False)
+    group = parent.add_argument_group(
+        "recommender (each overrides one field of the configuration, FLEETREC_RECOMMENDER__*)"
+    )
+    for name, field_type, default, description in RECOMMENDER_FIELDS:
+        flags = _flags(name, _RECOMMENDER_FLAGS)
+        kind: Callable[[str], Any] = number if field_type is float else field_type
+        if field_type is bool:
+            group.add_argument(*flags, dest=f"rec_{name}", default=Unset(str(default)),
+                               action=argparse.BooleanOptionalAction, help=description)  # fmt: skip
+        else:
+            metavar = {int: "N", str: "NAME"}.get(field_type, "X")
+            group.add_argument(*flags, dest=f"rec_{name}", type=kind, default=Unset(str(default)),
+                               metavar=metavar, help=description)  # fmt: skip
+    return parent
+
+
+class RecommenderOptionError(UsageError):
+    """A recommender option or variable has a bad value (the message names it)."""
+
+
+def recommender_from(args: argparse.Namespace, base: RecommenderConfig) -> RecommenderConfig:
+    """The configuration ``base`` (the environment's) with the options set on it."""
+    from pydantic import ValidationError
+
+    from server.recommend.config import RecommenderConfig
+
+    values = {n: getattr(args, f"rec_{n}") for n, _, _, _ in RECOMMENDER_FIELDS}
+    values = {n: v for n, v in values.items() if v is not None}
+    try:
+        config = RecommenderConfig(**{**base.model_dump(), **values})
+        config.check_strategies()
+    except ValidationError as exc:
+        raise RecommenderOptionError(
+            field_errors(exc, lambda f: _flags(f, _RECOMMENDER_FLAGS)[0])
+        ) from None
+    except ValueError as exc:
+        raise RecommenderOptionError(str(exc)) from None
+    return config
+
+
+def environment_settings() -> Settings:
+    """``Settings()`` from the ``FLEETREC_*`` variables, errors naming the variable."""
+    from pydantic import ValidationError
+
+    from server.settings import Settings
+
+    try:
+        settings = Settings()
+        settings.recommender.check_strategies()
+    except ValidationError as exc:
+        raise RecommenderOptionError(
+            field_errors(exc, lambda f: f"FLEETREC_{f.upper().replace('.', '__')}")
+        ) from None
+    except ValueError as exc:
+        raise RecommenderOptionError(f"FLEETREC_RECOMMENDER__*: {exc}") from None
+    return settings
+
+
+def field_errors(exc: Any, name: Callable[[str], str] = str) -> str:
+    """A pydantic ``ValidationError`` in one line, each field named by ``name(dotted.path)``."""
+    return "; ".join(
+        f"{name('.'.join(str(p) for p in e['loc']))}: {e['msg'].removeprefix('Value error, ')}"
+        for e in exc.errors()
+    )
+
+
+def database_url(args: argparse.Namespace, settings: Settings) -> str:
+    """The ``--db`` given, else the settings' (``FLEETREC_DATABASE_URL`` or the default)."""
+    return str(args.db or settings.database_url)
+
+
+@contextmanager
+def open_database(url: str, *, upgrade: bool = False) -> Iterator[Engine]:
+    """An engine on ``url`` (its schema made the newest first if ``upgrade``), disposed after."""
+    from server.db.engine import create_db_engine
+    from server.db.migrate import upgrade as upgrade_schema
+
+    engine = create_db_engine(url)
+    try:
+        if upgrade:
+            upgrade_schema(engine)
+        yield engine
+    finally:
+        engine.dispose()
+
+
+def library_size(engine: Engine) -> int:
+    """How many library machines the database holds (0 if it has no schema yet)."""
+    from sqlalchemy import func, inspect, select
+
+    from server.db.models import Machine
+
+    if not inspect(engine).has_table("machines"):
+        return 0
+    with engine.connect() as conn:
+        q = select(func.count()).select_from(Machine).where(Machine.in_library.is_(True))
+        return int(conn.execute(q).scalar_one())
+
+
+def write_series(args: argparse.Namespace, files: Iterable[tuple[str, Any]], what: str) -> None:
+    """Save each (file name, item with ``save(path)``) in ``--out``, then say so."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, item in files:
+        item.save(out / name)
+    print(f"wrote {args.count} {what} of seed {args.seed} to {out}")

@@ -13,7 +13,7 @@ import math
 import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, TypeAlias
 from urllib.parse import urlsplit
 
 
@@ -78,6 +78,17 @@ class Parser(argparse.ArgumentParser):
             if isinstance(value, Unset):
                 setattr(ns, name, None)
         return ns, rest
+
+
+Commands: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
+"""The sub-commands of a parser (``add_parser`` adds one)."""
+
+
+def command_group(sub: Commands, name: str, help: str, metavar: str = "ACTION") -> Commands:
+    """Add the command ``name`` whose own sub-commands (``fleetrec NAME ACTION``) are returned."""
+    group = sub.add_parser(name, help=help)
+    actions: Commands = group.add_subparsers(dest=f"{name}_command", required=True, metavar=metavar)
+    return actions
 
 
 # Value types: each checks the text and says what it wants (argparse adds the option's name).

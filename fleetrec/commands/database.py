@@ -9,7 +9,15 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from fleetrec.commands.config import database_url, open_database, sim_options, sim_settings_from
-from fleetrec.options import existing_dir, new_file, non_negative_int, positive_int, shared
+from fleetrec.options import (
+    Commands,
+    command_group,
+    existing_dir,
+    new_file,
+    non_negative_int,
+    positive_int,
+    shared,
+)
 
 if TYPE_CHECKING:
     from server.settings import Settings
@@ -97,7 +105,7 @@ def _export(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Commands) -> None:
     """Add ``build`` and the ``db`` group."""
     p = sub.add_parser(
         "build", help="build the policy library, the rating matrix and the test bank",
@@ -110,8 +118,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--json", action="store_true", help="print the phase report as one JSON object")
     p.set_defaults(run=_build, with_settings=True)
 
-    group = sub.add_parser("db", help="the rating database: schema, status, export")
-    ds = group.add_subparsers(dest="db_command", required=True, metavar="ACTION")
+    ds = command_group(sub, "db", "the rating database: schema, status, export")
     p = ds.add_parser("upgrade", help="bring the database to the newest schema",
                       parents=shared("db"))  # fmt: skip
     p.set_defaults(run=_upgrade, with_settings=True)

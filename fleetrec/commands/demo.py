@@ -12,7 +12,7 @@ from fleetrec.commands.config import (
     sim_options,
     sim_settings_from,
 )
-from fleetrec.options import port, positive_int, shared
+from fleetrec.options import Commands, port, positive_int, shared
 
 if TYPE_CHECKING:
     from server.settings import Settings
@@ -36,7 +36,7 @@ def _demo(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Commands) -> None:
     """Add ``demo``."""
     p = sub.add_parser(
         "demo", help="the main job: a small database, the server, a fleet over HTTP, regret",

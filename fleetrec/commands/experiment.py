@@ -13,7 +13,7 @@ from fleetrec.commands.config import (
     recommender_from,
     recommender_options,
 )
-from fleetrec.options import Unset, new_file, positive_int, shared
+from fleetrec.options import Commands, Unset, new_file, positive_int, shared
 
 if TYPE_CHECKING:
     from server.settings import Settings
@@ -103,7 +103,7 @@ def _results(p: argparse.ArgumentParser) -> None:
                    help="write the result document")  # fmt: skip
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Commands) -> None:
     """Add ``evaluate`` and ``fleet-learning``."""
     from fleetrec.experiment import DEFAULT_STRATEGIES
 

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from fleetrec.commands.config import sim_options, sim_settings_from
 from fleetrec.options import (
+    Commands,
     Parser,
     Unset,
     existing_dir,
@@ -132,7 +133,7 @@ def _server() -> Parser:
     return p
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Commands) -> None:
     """Add ``fleet`` and ``loadtest``."""
     p = sub.add_parser(
         "fleet", help="run a fleet of simulated robots against a server",

@@ -7,7 +7,7 @@ import json
 from typing import TYPE_CHECKING
 
 from fleetrec.commands.config import database_url, open_database, write_series
-from fleetrec.options import shared
+from fleetrec.options import Commands, command_group, shared
 
 if TYPE_CHECKING:
     from server.settings import Settings
@@ -47,10 +47,9 @@ def _pictures(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Commands) -> None:
     """Add the ``machines`` group."""
-    group = sub.add_parser("machines", help="random state machines, validation, JSON Schema")
-    ms = group.add_subparsers(dest="machines_command", required=True, metavar="ACTION")
+    ms = command_group(sub, "machines", "random state machines, validation, JSON Schema")
     p = ms.add_parser("random", help="write random machines INDEX.. of SEED as JSON files",
                       parents=shared("series", "seed"))  # fmt: skip
     p.set_defaults(run=_random)

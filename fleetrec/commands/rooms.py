@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from fleetrec.commands.config import CELL_M, write_series
-from fleetrec.options import positive_float, shared
+from fleetrec.options import Commands, command_group, positive_float, shared
 
 
 def _generate(args: argparse.Namespace) -> int:
@@ -28,10 +28,9 @@ def _import(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Commands) -> None:
     """Add the ``rooms`` group."""
-    group = sub.add_parser("rooms", help="generate furnished rooms or import occupancy images")
-    rs = group.add_subparsers(dest="rooms_command", required=True, metavar="ACTION")
+    rs = command_group(sub, "rooms", "generate furnished rooms or import occupancy images")
     p = rs.add_parser("generate", help="write generated rooms INDEX.. of SEED as .room files",
                       parents=shared("series", "seed"))  # fmt: skip
     p.set_defaults(run=_generate)

@@ -8,7 +8,7 @@ import statistics
 from typing import TYPE_CHECKING, Any
 
 from fleetrec.commands.config import CELL_M, sim_options, sim_settings_from
-from fleetrec.options import Parser, new_file, positive_float, positive_int, shared
+from fleetrec.options import Commands, Parser, new_file, positive_float, positive_int, shared
 
 if TYPE_CHECKING:
     from simulator.room import Room
@@ -87,7 +87,7 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Commands) -> None:
     """Add ``simulate`` and ``render``."""
     p = sub.add_parser(
         "simulate", help="run a state machine in a room and print its coverage",

@@ -13,7 +13,7 @@ from fleetrec.commands.config import (
     recommender_from,
     recommender_options,
 )
-from fleetrec.options import UsageError, port, positive_int, shared
+from fleetrec.options import Commands, UsageError, command_group, port, positive_int, shared
 
 if TYPE_CHECKING:
     from server.settings import Settings
@@ -62,7 +62,7 @@ def _tokens_create(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Commands) -> None:
     """Add ``serve`` and the ``tokens`` group."""
     p = sub.add_parser(
         "serve", help="upgrade the schema and serve the fleet API with uvicorn",
@@ -90,8 +90,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "check (a worker compiling numba's kernels on a loaded machine takes long)",
     )  # fmt: skip
     p.set_defaults(run=_serve, with_settings=True)
-    group = sub.add_parser("tokens", help="bearer tokens")
-    ts = group.add_subparsers(dest="tokens_command", required=True, metavar="ACTION")
+    ts = command_group(sub, "tokens", "bearer tokens")
     p = ts.add_parser(
         "create", help="print a new token (a robot token for a new room registers it)",
         parents=shared("db"),

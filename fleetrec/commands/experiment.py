@@ -13,9 +13,10 @@ from fleetrec.commands.config import (
     recommender_from,
     recommender_options,
 )
-from fleetrec.options import Commands, Unset, new_file, positive_int, shared
+from fleetrec.options import Commands, Unset, UsageError, new_file, positive_int, shared
 
 if TYPE_CHECKING:
+    from server.recommend.config import RecommenderConfig
     from server.settings import Settings
 
 
@@ -41,14 +42,32 @@ def split_strategies(text: str) -> tuple[str, ...]:
     return tuple(s.strip() for s in text.split(sep) if s.strip())
 
 
+def checked_strategies(text: str, config: RecommenderConfig) -> tuple[str, ...]:
+    """The strategies of ``--strategies``, each known and its parameters ones it takes."""
+    from fleetrec.experiment.trials import StrategySpec
+
+    strategies = split_strategies(text)
+    if not strategies:
+        raise UsageError("--strategies: no strategy given")
+    for item in strategies:
+        try:
+            spec = StrategySpec.parse(item)
+            config.params_for(spec.name, spec.params)  # an unknown name: a ValueError first
+            config.check_overrides(spec.name, spec.params)
+        except ValueError as exc:
+            raise UsageError(f"--strategies: {exc}") from None
+    return strategies
+
+
 def _evaluate(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.build.executor import make_executor
     from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
     from fleetrec.experiment.plot import plot_regret, plot_tuning
 
+    config = recommender_from(args, settings.recommender)
     opts = EvaluateOptions(
-        strategies=split_strategies(args.strategies),
-        recommender=recommender_from(args, settings.recommender), trials=args.trials,
+        strategies=checked_strategies(args.strategies, config), recommender=config,
+        trials=args.trials,
         test_rooms=args.test_rooms, outcomes=args.outcomes, seed=args.seed, tune=args.tune,
         tune_rooms=args.tune_rooms, tune_runs=args.tune_runs,
     )  # fmt: skip

@@ -181,6 +181,28 @@ def test_no_trials_no_runs_and_a_bad_combination_are_refused_cleanly(
     assert not db.exists()
 
 
+@pytest.mark.parametrize(
+    ("strategies", "message"),
+    [
+        ("", "no strategy given"),
+        (";", "no strategy given"),
+        ("neo:c", "strategy 'neo:c': expected key=value, got 'c'"),
+        ("random;nope", "unknown strategy 'nope' (known: "),
+        ("neo:zz=1", "neo takes no parameter 'zz' (it takes: "),
+        ("neo:c=-1", "bad parameters for 'neo': "),
+    ],
+)
+def test_bad_strategies_are_refused_before_the_database_is_opened(
+    strategies: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    db = tmp_path / "never.db"
+    assert main(["evaluate", "--db", f"sqlite:///{db}", "--strategies", strategies]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"fleetrec evaluate: error: --strategies: {message}"), err
+    assert len(err.splitlines()) == 1
+    assert not db.exists()
+
+
 def test_a_bug_still_shows_its_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
     from fleetrec.commands import machines
 

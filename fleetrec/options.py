@@ -224,6 +224,35 @@ def new_file(text: str) -> str:
     return text
 
 
+PICTURE_SUFFIXES = (".png", ".svg", ".pdf", ".jpg", ".jpeg", ".webp")
+"""The kinds of picture a command writes (matplotlib's usual formats), told by the suffix."""
+
+
+def new_picture(text: str) -> str:
+    """A picture to write (``new_file``) whose suffix says a kind of ``PICTURE_SUFFIXES``."""
+    if Path(text).suffix.lower() not in PICTURE_SUFFIXES:
+        kinds = ", ".join(PICTURE_SUFFIXES)
+        raise argparse.ArgumentTypeError(f"{text}: not a picture file name (one of {kinds})")
+    return new_file(text)
+
+
+def out_dir(text: str) -> str:
+    """A folder to write into: it exists, or it is made (so no file may stand there)."""
+    if Path(text).exists() and not Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a file, not a folder")
+    return text
+
+
+_ADDRESS = re.compile(r"([a-z][a-z0-9+]*://)?\S+:\d+")
+
+
+def scheduler_address(text: str) -> str:
+    """A Dask scheduler's address: ``[tcp://]HOST:PORT``."""
+    if not _ADDRESS.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a scheduler address (tcp://HOST:PORT)")
+    return text
+
+
 # Options several commands take, each declared once.
 
 DATABASE_DEFAULT = Unset("$FLEETREC_DATABASE_URL, else sqlite:///fleetrec.db")
@@ -249,7 +278,7 @@ def _workers(p: Parser) -> None:
 
 
 def _scheduler(p: Parser) -> None:
-    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+    p.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_address, default=None,
                    help="run on this Dask scheduler (tcp://HOST:8786), not --workers")  # fmt: skip
 
 
@@ -261,7 +290,8 @@ def _seed(p: Parser) -> None:
 def _series(p: Parser) -> None:
     p.add_argument("--count", type=positive_int, required=True, help="how many to write")
     p.add_argument("--start", type=non_negative_int, default=0, help="index of the first")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder to write (made if missing)")
+    p.add_argument("--out", required=True, metavar="DIR", type=out_dir,
+                   help="folder to write (made if missing)")  # fmt: skip
 
 
 _SHARED: dict[str, Callable[[Parser], None]] = {

@@ -19,6 +19,7 @@ from fleetrec.options import Parser, Unset, UsageError, float_list, number
 if TYPE_CHECKING:
     from sqlalchemy.engine import Engine
 
+    from fleetrec.build.executor import Executor
     from server.recommend.config import RecommenderConfig
     from server.settings import Settings
     from simulator.settings import SimSettings
@@ -205,3 +206,20 @@ def write_series(args: argparse.Namespace, files: Iterable[tuple[str, Any]], wha
     for name, item in files:
         item.save(out / name)
     print(f"wrote {args.count} {what} of seed {args.seed} to {out}")
+
+
+@contextmanager
+def executor_of(args: argparse.Namespace) -> Iterator[Executor]:
+    """The executor of ``--workers`` or ``--scheduler`` (one that answers), closed after."""
+    from fleetrec.build.executor import make_executor
+
+    try:
+        executor = make_executor(args.workers, args.scheduler)
+    except OSError as exc:  # only a scheduler is connected to
+        if not args.scheduler:
+            raise
+        raise UsageError(f"--scheduler: {exc}") from None
+    try:
+        yield executor
+    finally:
+        executor.close()

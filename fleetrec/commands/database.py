@@ -8,7 +8,13 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from fleetrec.commands.config import database_url, open_database, sim_options, sim_settings_from
+from fleetrec.commands.config import (
+    database_url,
+    executor_of,
+    open_database,
+    sim_options,
+    sim_settings_from,
+)
 from fleetrec.options import (
     Commands,
     command_group,
@@ -38,7 +44,6 @@ written out so that ``--help`` imports no pydantic; a test holds them equal to t
 
 
 def _build(args: argparse.Namespace, settings: Settings) -> int:
-    from fleetrec.build.executor import make_executor
     from fleetrec.build.params import BuildParams
     from fleetrec.build.pipeline import run_build
 
@@ -46,13 +51,12 @@ def _build(args: argparse.Namespace, settings: Settings) -> int:
     params = BuildParams(
         seed=args.seed, rooms_dir=args.rooms, sim=sim_settings_from(args), **values
     )
-    with open_database(database_url(args, settings), upgrade=True) as engine:
-        executor = make_executor(args.workers, args.scheduler)
+    with (
+        open_database(database_url(args, settings), upgrade=True) as engine,
+        executor_of(args) as executor,
+    ):
         t0 = time.perf_counter()
-        try:
-            report = run_build(engine, params, executor, progress=not args.quiet)
-        finally:
-            executor.close()
+        report = run_build(engine, params, executor, progress=not args.quiet)
     out = report.record() | {"wall_seconds": round(time.perf_counter() - t0, 3),
                              "executor": executor.name, "workers": executor.workers}  # fmt: skip
     if args.json:

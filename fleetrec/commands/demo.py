@@ -12,7 +12,7 @@ from fleetrec.commands.config import (
     sim_options,
     sim_settings_from,
 )
-from fleetrec.options import Commands, port, positive_int, shared
+from fleetrec.options import Commands, out_dir, port, positive_int, shared
 
 if TYPE_CHECKING:
     from server.settings import Settings
@@ -42,7 +42,8 @@ def register(sub: Commands) -> None:
         "demo", help="the main job: a small database, the server, a fleet over HTTP, regret",
         parents=[*shared("seed", "workers"), sim_options(), recommender_options()],
     )  # fmt: skip
-    p.add_argument("--out", default="fleetrec-out", metavar="DIR", help="output folder")
+    p.add_argument("--out", default="fleetrec-out", metavar="DIR", type=out_dir,
+                   help="output folder")  # fmt: skip
     p.add_argument("--robots", type=positive_int, default=16, help="rooms, one robot each")
     p.add_argument("--trials", type=positive_int, default=50, help="trials per robot")
     p.add_argument("--bank-runs", type=positive_int, default=5,

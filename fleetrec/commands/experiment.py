@@ -9,11 +9,20 @@ from typing import TYPE_CHECKING, Any
 
 from fleetrec.commands.config import (
     database_url,
+    executor_of,
     open_database,
     recommender_from,
     recommender_options,
 )
-from fleetrec.options import Commands, Unset, UsageError, new_file, positive_int, shared
+from fleetrec.options import (
+    Commands,
+    Unset,
+    UsageError,
+    new_file,
+    new_picture,
+    positive_int,
+    shared,
+)
 
 if TYPE_CHECKING:
     from server.recommend.config import RecommenderConfig
@@ -60,7 +69,6 @@ def checked_strategies(text: str, config: RecommenderConfig) -> tuple[str, ...]:
 
 
 def _evaluate(args: argparse.Namespace, settings: Settings) -> int:
-    from fleetrec.build.executor import make_executor
     from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
     from fleetrec.experiment.plot import plot_regret, plot_tuning
 
@@ -71,12 +79,8 @@ def _evaluate(args: argparse.Namespace, settings: Settings) -> int:
         test_rooms=args.test_rooms, outcomes=args.outcomes, seed=args.seed, tune=args.tune,
         tune_rooms=args.tune_rooms, tune_runs=args.tune_runs,
     )  # fmt: skip
-    with open_database(database_url(args, settings)) as engine:
-        executor = make_executor(args.workers, args.scheduler)
-        try:
-            result = evaluate(engine, opts, executor, progress=not args.quiet)
-        finally:
-            executor.close()
+    with open_database(database_url(args, settings)) as engine, executor_of(args) as executor:
+        result = evaluate(engine, opts, executor, progress=not args.quiet)
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1))
     if args.plot:
@@ -149,10 +153,10 @@ def register(sub: Commands) -> None:
                    help="with --tune: training rooms held out")  # fmt: skip
     p.add_argument("--tune-runs", type=positive_int, default=10,
                    help="with --tune: runs per machine")  # fmt: skip
-    p.add_argument("--plot", metavar="OUT.png", type=new_file, default=None,
+    p.add_argument("--plot", metavar="OUT.png", type=new_picture, default=None,
                    help="write the regret plot")  # fmt: skip
     p.add_argument(
-        "--plot-tuning", metavar="OUT.png", type=new_file, default=None,
+        "--plot-tuning", metavar="OUT.png", type=new_picture, default=None,
         help="write how k and c were chosen (RMSE and held-out regret over k)",
     )  # fmt: skip
     p.set_defaults(run=_evaluate, with_settings=True)

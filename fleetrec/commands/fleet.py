@@ -20,6 +20,7 @@ from fleetrec.options import (
     http_url,
     non_negative_float,
     non_negative_int,
+    out_dir,
     positive_float,
     positive_int,
     shared,
@@ -152,7 +153,7 @@ def register(sub: Commands) -> None:
     )  # fmt: skip
     p.add_argument("--name", default=Unset("random"),
                    help="rooms are NAME-...; the same name and --state resume")  # fmt: skip
-    p.add_argument("--state", default="fleetrec-fleet", metavar="DIR",
+    p.add_argument("--state", default="fleetrec-fleet", metavar="DIR", type=out_dir,
                    help="robots' outboxes and banks")  # fmt: skip
     p.set_defaults(run=_run_fleet)
     p = sub.add_parser(

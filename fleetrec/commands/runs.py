@@ -8,7 +8,15 @@ import statistics
 from typing import TYPE_CHECKING, Any
 
 from fleetrec.commands.config import CELL_M, sim_options, sim_settings_from
-from fleetrec.options import Commands, Parser, new_file, positive_float, positive_int, shared
+from fleetrec.options import (
+    Commands,
+    Parser,
+    new_file,
+    new_picture,
+    positive_float,
+    positive_int,
+    shared,
+)
 
 if TYPE_CHECKING:
     from simulator.room import Room
@@ -102,6 +110,6 @@ def register(sub: Commands) -> None:
         "render", help="draw a run from above (path red -> blue in time)",
         parents=[_room_machine(), *shared("seed"), sim_options()],
     )  # fmt: skip
-    p.add_argument("-o", "--output", required=True, metavar="run.png", type=new_file,
+    p.add_argument("-o", "--output", required=True, metavar="run.png", type=new_picture,
                    help="picture to write")  # fmt: skip
     p.set_defaults(run=_render)

@@ -133,6 +133,11 @@ BAD_VALUES = [
          "argument --bump-angles-deg: 'a' is not a number"),
         (["evaluate", "--db", "DB", "--k", "many"], "argument --k: invalid int value: 'many'"),
         (["demo", "--weight", "nan"], "argument --weight: 'nan' is not a number"),
+        (["evaluate", "--db", "DB", "--scheduler", "scheduler"],
+         "argument --scheduler: 'scheduler' is not a scheduler address (tcp://HOST:PORT)"),
+        (["render", "--room", "generated:0:0", "--machine", "m.json", "-o", "run.xyz"],
+         "argument -o/--output: run.xyz: not a picture file name (one of .png, "),
+        (["demo", "--out", "/dev/null"], "argument --out: /dev/null: is a file, not a folder"),
 ]  # fmt: skip
 """(argv, the start of the one line after ``PROG: error: ``): a bad value for each command."""
 
@@ -212,6 +217,25 @@ def test_a_bug_still_shows_its_traceback(monkeypatch: pytest.MonkeyPatch) -> Non
     monkeypatch.setattr(machines, "_schema", broken)
     with pytest.raises(ValueError, match="a bug, not the user's"):
         main(["machines", "schema"])
+
+
+def test_an_unreachable_scheduler_is_one_line_other_os_errors_are_bugs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from fleetrec.build import executor
+
+    def unreachable(workers: int | None = None, scheduler: str | None = None) -> None:
+        raise OSError(f"Timed out trying to connect to {scheduler} after 30 s")
+
+    monkeypatch.setattr(executor, "make_executor", unreachable)
+    url = f"sqlite:///{tmp_path / 'b.db'}"
+    assert main(["build", "--db", url, "--scheduler", "tcp://10.0.0.9:8786"]) == 2
+    assert capsys.readouterr().err == (
+        "fleetrec build: error: --scheduler: Timed out trying to connect to tcp://10.0.0.9:8786 "
+        "after 30 s\n"
+    )
+    with pytest.raises(OSError, match="Timed out trying to connect to None"):
+        main(["build", "--db", url, "--workers", "2"])
 
 
 def test_the_settings_are_built_once_and_only_for_the_commands_that_take_them(

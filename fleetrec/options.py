@@ -46,8 +46,11 @@ class Unset:
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Each option's default after its help (none for flags and required options); descriptions
-    keep their line breaks."""
+    """The help of ``fleetrec``: each option's default after its help.
+
+    None is shown for flags, required options and options whose absence means nothing; the
+    descriptions keep their line breaks.
+    """
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         if action.default is None or action.default is False or action.required:
@@ -56,9 +59,12 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
 
 
 class Parser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose errors are one line (a ``UsageError``) and whose ``Unset``
-    defaults come out as ``None``; sub-command parsers are of this class too. ``args.prog`` is
-    the command that was parsed (``fleetrec db status``)."""
+    """An ``ArgumentParser`` whose errors are one line and whose ``Unset`` defaults are ``None``.
+
+    An error raises ``UsageError`` (``cli.main`` prints it) instead of printing the usage and
+    exiting; sub-command parsers are of this class too; ``args.prog`` is the command that was
+    parsed (``fleetrec db status``).
+    """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("formatter_class", HelpFormatter)

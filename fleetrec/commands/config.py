@@ -1,9 +1,11 @@
-"""What commands share beyond options: the models' fields as options, the settings, the database.
+"""What commands share beyond ``fleetrec.options``: the models' fields as options, the settings,
+the database, the executor.
 
 ``SIM_FIELDS`` and ``RECOMMENDER_FIELDS`` are the fields of ``SimSettings`` and
 ``RecommenderConfig`` written out (name, type, default, description), so that building the
 parser, and ``--help``, import neither pydantic nor numpy; a test holds them equal to the models'.
 An option left out keeps the model's value (``FLEETREC_RECOMMENDER__*`` for the recommender).
+``environment_settings`` is what ``cli.main`` builds once and hands to the commands that take it.
 """
 
 from __future__ import annotations

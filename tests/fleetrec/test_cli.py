@@ -245,9 +245,9 @@ def test_an_overlap_above_the_library_is_refused(
     settings = Settings(database_url=url, recommender=RecommenderConfig(min_overlap=201))
     from fastapi.testclient import TestClient
 
-    from tests.server.conftest import seeded_with_operator
+    from tests.server.world import seed
 
-    seeded_with_operator(url)
+    seed(url)
     before = (tmp_path / "lib.db").read_bytes()
     capsys.readouterr()
     assert main(["serve", "--db", url, "--min-overlap", "11", "--port", "1"]) == 2

@@ -20,7 +20,6 @@ COPY simulator/ simulator/
 COPY server/ server/
 COPY robot_client/ robot_client/
 COPY fleetrec/ fleetrec/
-COPY migrations/ migrations/
 # A regular (not editable) install; bokeh only serves the Dask dashboard on :8787.
 RUN pip install --no-cache-dir . "bokeh>=3.1" \
     && rm -rf /src

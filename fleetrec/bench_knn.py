@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from formats import stream
-from server.recommend.knn import KnnPredictor
+from server.recommend import KnnPredictor
 
 
 def synthetic_ratings(

@@ -21,10 +21,8 @@ from sqlalchemy import func, insert, select
 
 from fleetrec.bench_server import seed_synthetic
 from formats import stream
-from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
-from server.db.models import Room, Trial
-from server.library import fleet_means, load_training
+from server import fleet_means, load_training
+from server.db import Room, Trial, create_db_engine, upgrade
 
 LEGACY_MEANS = (
     select(Trial.room_id, Trial.machine_id, func.avg(Trial.coverage))

@@ -29,10 +29,9 @@ from fleetrec.bench_knn import synthetic_ratings
 from fleetrec.build import store
 from fleetrec.live import free_port, running, serve_command
 from formats import stream
-from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
-from server.services.tokens import create_token
-from simulator.randmachine import random_machines
+from server.db import create_db_engine, upgrade
+from server.services import create_token
+from simulator import random_machines
 
 
 def seed_synthetic(engine: Engine, rooms: int = 1000, machines: int = 200, seed: int = 0) -> None:
@@ -92,7 +91,7 @@ def _wrk(
 def _load(
     base: str, mode: Literal["trial", "echo"], clients: int, seconds: float, tokens: list[str]
 ) -> dict[str, Any]:
-    from robot_client.loadtest import closed_loop
+    from robot_client import closed_loop
 
     robots = [(f"bench-{i % len(tokens)}", tokens[i % len(tokens)]) for i in range(clients)]
     return asyncio.run(closed_loop(base, mode, robots, seconds))

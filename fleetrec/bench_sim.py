@@ -29,10 +29,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from simulator.machine import CompiledMachine, Machine, compile_machine
-from simulator.room import Room
-from simulator.run import prepare, simulate
-from simulator.settings import SimSettings
+from simulator import (
+    CompiledMachine,
+    Machine,
+    Room,
+    SimSettings,
+    compile_machine,
+    prepare,
+    simulate,
+)
 
 BENCH_SETTINGS = SimSettings(duration_s=600.0)
 BENCH_MACHINES = 20
@@ -50,14 +55,14 @@ print(time.perf_counter() - t)
 
 def standard_room() -> Room:
     """The benchmark's room: generated room 0 of seed 0 at exactly 300 x 180 cells."""
-    from simulator.roomgen import generate_room
+    from simulator import generate_room
 
     return generate_room(0, 0, width_cells=300, height_cells=180, shape="rect")
 
 
 def standard_machines() -> list[Machine]:
     """The benchmark's fixed 20 random machines."""
-    from simulator.randmachine import random_machines
+    from simulator import random_machines
 
     return random_machines(BENCH_MACHINES, BENCH_MACHINE_SEED)
 
@@ -161,7 +166,7 @@ class CRun:
     """One run's inputs laid out for the C kernel, so that the timed call is the kernel alone."""
 
     def __init__(self, room: Room, machine: CompiledMachine, seed: int, s: SimSettings) -> None:
-        from simulator.footprint import footprint_offsets
+        from simulator import footprint_offsets
 
         inp = prepare(room, machine, seed, s)
         g, m = inp.geometry, inp.machine

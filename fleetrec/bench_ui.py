@@ -23,10 +23,17 @@ import numpy as np
 from sqlalchemy import Engine, event, insert, update
 
 from fleetrec.bench_server import seed_synthetic
-from server.db.engine import create_db_engine, sync_sequences
-from server.db.migrate import upgrade
-from server.db.models import Decision, Machine, Room, RoomPicture, Trial
-from server.services.tokens import create_token
+from server.db import (
+    Decision,
+    Machine,
+    Room,
+    RoomPicture,
+    Trial,
+    create_db_engine,
+    sync_sequences,
+    upgrade,
+)
+from server.services import create_token
 
 TRANSACTION_CONTROL = ("BEGIN", "BEGIN IMMEDIATE", "COMMIT", "ROLLBACK")
 """Statements not counted (SQLite's BEGIN is sent explicitly)."""
@@ -163,8 +170,7 @@ def bench_ui(*, repeats: int = 15, url: str | None = None, trials: int = 300_000
     """Median and p95 milliseconds and the statements of every page (a fresh database)."""
     from fastapi.testclient import TestClient
 
-    from server.app import create_app
-    from server.settings import Settings
+    from server import Settings, create_app
 
     with tempfile.TemporaryDirectory() as tmp:
         db = url or f"sqlite:///{Path(tmp) / 'console.db'}"

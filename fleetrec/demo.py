@@ -37,19 +37,12 @@ from fleetrec.experiment.plot import LABELS, plot_regret
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret
 from fleetrec.live import InProcessServer
 from fleetrec.pictures import draw_pictures_at
-from robot_client.fleet import FleetResult, generated_rooms, run_fleet
-from robot_client.sim import SimPool
-from server.app import create_app
-from server.db.engine import create_db_engine
-from server.db.migrate import upgrade
-from server.recommend.config import RecommenderConfig
-from server.services.tokens import create_token
-from server.settings import Settings
-from simulator.machine import Machine
-from simulator.render import render_run
-from simulator.run import simulate
-from simulator.settings import SimSettings
-from simulator.sources import load_room
+from robot_client import FleetResult, SimPool, generated_rooms, run_fleet
+from server import Settings, create_app
+from server.db import create_db_engine, upgrade
+from server.recommend import RecommenderConfig
+from server.services import create_token
+from simulator import Machine, SimSettings, load_room, render_run, simulate
 
 STRATEGIES = ("neo", "recommender", "ucb", "random")
 
@@ -144,7 +137,7 @@ def _picture(res: FleetResult, ref: str, out: Path, sim: SimSettings, app_db: st
     """A run of the best machine the Neo-Bandit found in its first room."""
     from sqlalchemy import select
 
-    from server.db.models import Machine as MachineRow
+    from server.db import Machine as MachineRow
 
     room_out = res.rooms[0]
     engine = create_db_engine(app_db)

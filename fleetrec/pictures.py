@@ -23,16 +23,11 @@ from typing import Any
 from sqlalchemy import Connection, Engine, delete, func, insert, select, update
 
 from fleetrec.build.executor import Executor, InlineExecutor
-from formats.seeds import derive_seed
-from server.db.models import BankRun, Rating, Room, RoomMachineStats, RoomPicture
-from server.db.models import Machine as MachineRow
-from simulator.machine import Machine
-from simulator.render import run_png
-from simulator.room import Room as SimRoom
-from simulator.roomgen import generate_room
-from simulator.run import simulate
-from simulator.settings import CELL_M, SimSettings
-from simulator.sources import load_room
+from formats import derive_seed
+from server.db import BankRun, Rating, Room, RoomMachineStats, RoomPicture
+from server.db import Machine as MachineRow
+from simulator import CELL_M, Machine, SimSettings, generate_room, load_room, run_png, simulate
+from simulator import Room as SimRoom
 
 STANDARD_ROOM = (0, 0)
 """The standard room every machine is shown in: generated room 0 of seed 0."""
@@ -275,7 +270,7 @@ def draw_pictures(
 
 def draw_pictures_at(url: str, *, sim: SimSettings | None = None, seed: int = 0) -> int:
     """``draw_pictures`` on the database at ``url``."""
-    from server.db.engine import create_db_engine
+    from server.db import create_db_engine
 
     engine = create_db_engine(url)
     try:

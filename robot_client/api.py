@@ -31,7 +31,7 @@ from typing import Any
 import httpx
 from tenacity import RetryCallState
 
-from formats.wire import (
+from formats import (
     ErrorBody,
     MachineRead,
     RecommendRequest,

@@ -23,15 +23,13 @@ from typing import Any
 
 import httpx
 
-from formats.seeds import derive_seed
-from formats.wire import RecommendResponse, RoomMetaBase, RoomRead
+from formats import RecommendResponse, RoomMetaBase, RoomRead, derive_seed
 from robot_client.api import FleetClient
 from robot_client.outbox import Outbox, PendingReport
 from robot_client.retry import RetryPolicy
 from robot_client.robot import Robot
 from robot_client.sim import SimPool
-from simulator.settings import CELL_M
-from simulator.sources import folder_rooms
+from simulator import CELL_M, folder_rooms
 
 
 @dataclass(frozen=True)

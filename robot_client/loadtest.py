@@ -20,7 +20,7 @@ from typing import Any, Literal
 import httpx
 import numpy as np
 
-from formats.wire import RecommendResponse
+from formats import RecommendResponse
 from robot_client.api import ApiError, FleetClient, Observer
 from robot_client.outbox import MemoryOutbox
 from robot_client.retry import RetryPolicy

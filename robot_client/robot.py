@@ -12,7 +12,7 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from formats.wire import RecommendResponse
+from formats import RecommendResponse
 from robot_client.api import FleetClient
 from robot_client.outbox import PendingReport
 

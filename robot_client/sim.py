@@ -10,12 +10,8 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 from functools import lru_cache
 from typing import Any
 
-from formats.machine import Machine
-from simulator.machine import CompiledMachine, compile_machine
-from simulator.room import Room
-from simulator.run import simulate
-from simulator.settings import SimSettings
-from simulator.sources import load_room
+from formats import Machine
+from simulator import CompiledMachine, Room, SimSettings, compile_machine, load_room, simulate
 
 
 @lru_cache(maxsize=64)

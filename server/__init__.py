@@ -1,1 +1,37 @@
-"""fleetrec server package (see the README's architecture section)."""
+"""fleetrec server package (see the README's architecture section).
+
+Code outside ``server`` imports these names from here, never from its modules. They are
+imported on first use (PEP 562), so that importing the package costs nothing until a name is used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from server.app import create_app
+    from server.library import fleet_means, fleet_rows, load_training
+    from server.settings import Settings
+
+_WHERE = {
+    "Settings": "server.settings",
+    "create_app": "server.app",
+    "fleet_means": "server.library",
+    "fleet_rows": "server.library",
+    "load_training": "server.library",
+}
+
+__all__ = [
+    "Settings",
+    "create_app",
+    "fleet_means",
+    "fleet_rows",
+    "load_training",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module 'server' has no attribute {name!r}")
+    return getattr(importlib.import_module(_WHERE[name]), name)

@@ -15,7 +15,7 @@ from sqlalchemy.pool import NullPool
 
 from server.bodies import BodyLimitMiddleware, JSONRoute
 from server.db.engine import create_db_engine
-from server.deps import AppState, Caller, State, TokenCache
+from server.deps import AppState, Caller, StateDep, TokenCache
 from server.errors import install_error_handlers
 from server.library import LibraryCache
 from server.metrics import Metrics, install_metrics
@@ -89,7 +89,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     service = APIRouter(tags=["service"], route_class=JSONRoute)
 
     @service.get("/health", responses=SERVICE_ERRORS)
-    async def health(state: State) -> dict[str, str]:
+    async def health(state: StateDep) -> dict[str, str]:
         """Alive, and the database answers (a read: it does not wait for SQLite's write lock)."""
         await state.read(_ping, engine=state.reader)
         return {"status": "ok"}
@@ -100,7 +100,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}},
                    **SERVICE_ERRORS, **AUTH_ERRORS},
     )  # fmt: skip
-    async def get_metrics(state: State, caller: Caller) -> Response:
+    async def get_metrics(state: StateDep, caller: Caller) -> Response:
         """Prometheus text format: requests, latencies, decisions, reports."""
         caller.require_operator()
         return state.metrics.render()

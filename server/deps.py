@@ -122,7 +122,7 @@ async def get_state(request: Request) -> AppState:
     return state
 
 
-State = Annotated[AppState, Depends(get_state)]
+StateDep = Annotated[AppState, Depends(get_state)]
 
 
 BEARER = HTTPBearer(auto_error=False, description="a token of `fleetrec tokens create`")
@@ -134,7 +134,7 @@ def _authenticate(engine: Engine, authorization: str) -> Principal:
 
 
 async def get_principal(
-    state: State,
+    state: StateDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(BEARER)],
 ) -> Principal:
     """The caller, from its bearer token (401 without a valid one); known tokens are cached.

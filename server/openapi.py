@@ -16,8 +16,7 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
-from formats.machine import json_schema
-from formats.wire import ErrorBody
+from formats import ErrorBody, json_schema
 
 ERROR = {"model": ErrorBody}
 AUTH_ERRORS: dict[int | str, dict[str, Any]] = {

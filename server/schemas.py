@@ -22,7 +22,7 @@ from pydantic import (
     create_model,
 )
 
-from formats.wire import (
+from formats import (
     ID_PATTERN,
     MAX_ID,
     ErrorBody,
@@ -38,7 +38,7 @@ from formats.wire import (
     TokenRead,
     TrialRead,
 )
-from formats.wire import RequestBody as _In
+from formats import RequestBody as _In
 from server.recommend.strategies import STRATEGIES
 
 __all__ = [  # the shared bodies, for the server's modules, and the server's own

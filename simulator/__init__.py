@@ -13,37 +13,69 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from simulator.footprint import footprint_offsets
     from simulator.images import import_image
-    from simulator.machine import Machine, MachineError
-    from simulator.randmachine import random_machines
-    from simulator.room import Room, RoomError
-    from simulator.run import RunResult, simulate
-    from simulator.settings import CELL_M, SimSettings
+    from simulator.machine import (
+        CompiledMachine,
+        Machine,
+        compile_machine,
+        json_schema,
+    )
+    from simulator.randmachine import random_machine, random_machines
+    from simulator.render import render_run, run_png
+    from simulator.room import Room
+    from simulator.roomgen import generate_room
+    from simulator.run import MachineTable, prepare, simulate, simulate_batch, warm_up
+    from simulator.settings import SimSettings
+    from simulator.sources import folder_rooms, load_room
+    from simulator.units import CELL_M
 
 _WHERE = {
     "CELL_M": "simulator.units",
+    "CompiledMachine": "simulator.machine",
     "Machine": "simulator.machine",
-    "MachineError": "simulator.machine",
+    "MachineTable": "simulator.run",
     "Room": "simulator.room",
-    "RoomError": "simulator.room",
-    "RunResult": "simulator.run",
     "SimSettings": "simulator.settings",
+    "compile_machine": "simulator.machine",
+    "folder_rooms": "simulator.sources",
+    "footprint_offsets": "simulator.footprint",
+    "generate_room": "simulator.roomgen",
     "import_image": "simulator.images",
+    "json_schema": "simulator.machine",
+    "load_room": "simulator.sources",
+    "prepare": "simulator.run",
+    "random_machine": "simulator.randmachine",
     "random_machines": "simulator.randmachine",
+    "render_run": "simulator.render",
+    "run_png": "simulator.render",
     "simulate": "simulator.run",
+    "simulate_batch": "simulator.run",
+    "warm_up": "simulator.run",
 }
 
 __all__ = [
     "CELL_M",
+    "CompiledMachine",
     "Machine",
-    "MachineError",
+    "MachineTable",
     "Room",
-    "RoomError",
-    "RunResult",
     "SimSettings",
+    "compile_machine",
+    "folder_rooms",
+    "footprint_offsets",
+    "generate_room",
     "import_image",
+    "json_schema",
+    "load_room",
+    "prepare",
+    "random_machine",
     "random_machines",
+    "render_run",
+    "run_png",
     "simulate",
+    "simulate_batch",
+    "warm_up",
 ]
 
 

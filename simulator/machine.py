@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from formats.machine import (
+from formats import (
     MACHINE_FORMAT,
     MAX_STATES,
     MAX_TIMERS,

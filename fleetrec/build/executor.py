@@ -55,7 +55,7 @@ def _start_worker() -> None:
     import scipy.linalg  # noqa: F401
     from threadpoolctl import threadpool_limits
 
-    from simulator.run import warm_up
+    from simulator import warm_up
 
     threadpool_limits(limits=1)
     warm_up()

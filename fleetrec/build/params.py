@@ -8,7 +8,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from simulator.settings import SimSettings
+from simulator import SimSettings
 
 
 class BuildParams(BaseModel):

@@ -33,8 +33,8 @@ from fleetrec.build.tasks import (
     rooms_task,
     runs_task,
 )
-from server.db.models import BankRun, Machine, Rating, Room
-from simulator.sources import folder_rooms, load_room
+from server.db import BankRun, Machine, Rating, Room
+from simulator import folder_rooms, load_room
 
 ROOMS_PER_BATCH = 25
 MATRIX_ROOMS_PER_BATCH = 10

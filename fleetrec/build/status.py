@@ -10,9 +10,8 @@ import numpy as np
 from sqlalchemy import Engine, func, inspect, select
 
 from fleetrec.build import store
-from server.db.migrate import current_revision, head_revision
-from server.db.models import SPLITS, Build, BuildBatch, Room
-from server.library import load_training
+from server import load_training
+from server.db import SPLITS, Build, BuildBatch, Room, current_revision, head_revision
 
 
 def db_status(engine: Engine) -> dict[str, Any]:

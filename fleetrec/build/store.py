@@ -12,8 +12,7 @@ import numpy.typing as npt
 from sqlalchemy import Connection, Engine, Table, func, insert, select, update
 
 from fleetrec.build.params import BuildParams
-from server.db.engine import sync_sequences
-from server.db.models import (
+from server.db import (
     SPLITS,
     BankRun,
     Build,
@@ -22,6 +21,7 @@ from server.db.models import (
     Rating,
     Room,
     RunSettings,
+    sync_sequences,
 )
 
 BUILD_ID = 1

@@ -15,12 +15,17 @@ import numpy as np
 
 from fleetrec.build.params import PHASES
 from formats import derive_seed, stream
-from simulator.machine import CompiledMachine, Machine, compile_machine
-from simulator.randmachine import random_machine
-from simulator.room import Room
-from simulator.roomgen import generate_room
-from simulator.run import MachineTable, simulate_batch
-from simulator.settings import SimSettings
+from simulator import (
+    CompiledMachine,
+    Machine,
+    MachineTable,
+    Room,
+    SimSettings,
+    compile_machine,
+    generate_room,
+    random_machine,
+    simulate_batch,
+)
 
 
 def room_generator_seed(build_seed: int, split: str) -> int:

@@ -22,9 +22,9 @@ if TYPE_CHECKING:
     from sqlalchemy.engine import Engine
 
     from fleetrec.build.executor import Executor
-    from server.recommend.config import RecommenderConfig
-    from server.settings import Settings
-    from simulator.settings import SimSettings
+    from server import Settings
+    from server.recommend import RecommenderConfig
+    from simulator import SimSettings
 
 CELL_M = 0.0254
 """The grid's cell side (``simulator.units.CELL_M``), the default scale of an imported image."""
@@ -92,7 +92,7 @@ def sim_options() -> Parser:
 
 def sim_settings_from(args: argparse.Namespace, **overrides: Any) -> SimSettings:
     """The settings the options ask for (unset options keep their defaults)."""
-    from simulator.settings import SimSettings
+    from simulator import SimSettings
 
     values = {n: getattr(args, f"sim_{n}") for n, _, _ in SIM_FIELDS}
     values = {n: v for n, v in values.items() if v is not None} | overrides
@@ -126,7 +126,7 @@ def recommender_from(args: argparse.Namespace, base: RecommenderConfig) -> Recom
     """The configuration ``base`` (the environment's) with the options set on it."""
     from pydantic import ValidationError
 
-    from server.recommend.config import RecommenderConfig
+    from server.recommend import RecommenderConfig
 
     values = {n: getattr(args, f"rec_{n}") for n, _, _, _ in RECOMMENDER_FIELDS}
     values = {n: v for n, v in values.items() if v is not None}
@@ -146,7 +146,7 @@ def environment_settings() -> Settings:
     """``Settings()`` from the ``FLEETREC_*`` variables, errors naming the variable."""
     from pydantic import ValidationError
 
-    from server.settings import Settings
+    from server import Settings
 
     try:
         settings = Settings()
@@ -176,8 +176,8 @@ def database_url(args: argparse.Namespace, settings: Settings) -> str:
 @contextmanager
 def open_database(url: str, *, upgrade: bool = False) -> Iterator[Engine]:
     """An engine on ``url`` (its schema made the newest first if ``upgrade``), disposed after."""
-    from server.db.engine import create_db_engine
-    from server.db.migrate import upgrade as upgrade_schema
+    from server.db import create_db_engine
+    from server.db import upgrade as upgrade_schema
 
     engine = create_db_engine(url)
     try:
@@ -192,7 +192,7 @@ def library_size(engine: Engine) -> int:
     """How many library machines the database holds (0 if it has no schema yet)."""
     from sqlalchemy import func, inspect, select
 
-    from server.db.models import Machine
+    from server.db import Machine
 
     if not inspect(engine).has_table("machines"):
         return 0

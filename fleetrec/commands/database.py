@@ -26,7 +26,7 @@ from fleetrec.options import (
 )
 
 if TYPE_CHECKING:
-    from server.settings import Settings
+    from server import Settings
 
 BUILD_OPTIONS: tuple[tuple[str, str, int, str, Callable[[str], int]], ...] = (
     ("--train-rooms", "train_rooms", 1000, "training rooms (columns of R)", positive_int),
@@ -74,7 +74,7 @@ def _build(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _upgrade(args: argparse.Namespace, settings: Settings) -> int:
-    from server.db.migrate import upgrade
+    from server.db import upgrade
 
     with open_database(database_url(args, settings)) as engine:
         print(f"schema at revision {upgrade(engine)}")

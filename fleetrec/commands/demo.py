@@ -15,7 +15,7 @@ from fleetrec.commands.config import (
 from fleetrec.options import Commands, out_dir, port, positive_int, shared
 
 if TYPE_CHECKING:
-    from server.settings import Settings
+    from server import Settings
 
 
 def _demo(args: argparse.Namespace, settings: Settings) -> int:

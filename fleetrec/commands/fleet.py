@@ -62,8 +62,7 @@ def print_fleet_table(rows: list[dict[str, Any]], out: Any = None) -> None:
 async def _fleet(args: argparse.Namespace) -> dict[str, Any]:
     from tqdm import tqdm
 
-    from robot_client.fleet import folder_fleet_rooms, generated_rooms, run_fleet
-    from robot_client.sim import SimPool
+    from robot_client import SimPool, folder_fleet_rooms, generated_rooms, run_fleet
 
     name = args.name or f"fleet-{uuid.uuid4().hex[:6]}"
     if args.rooms:
@@ -117,7 +116,7 @@ def _run_fleet(args: argparse.Namespace) -> int:
 def _run_loadtest(args: argparse.Namespace) -> int:
     import asyncio
 
-    from robot_client.loadtest import loadtest
+    from robot_client import loadtest
 
     async def go() -> dict[str, Any]:
         shards = [_http(args.server, 50) for _ in range(-(-args.clients // 50))]

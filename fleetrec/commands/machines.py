@@ -10,11 +10,11 @@ from fleetrec.commands.config import database_url, open_database, write_series
 from fleetrec.options import Commands, command_group, shared
 
 if TYPE_CHECKING:
-    from server.settings import Settings
+    from server import Settings
 
 
 def _random(args: argparse.Namespace) -> int:
-    from simulator.randmachine import random_machines
+    from simulator import random_machines
 
     machines = random_machines(args.count, args.seed, args.start)
     files = ((f"machine-{args.seed}-{i}.json", m) for i, m in enumerate(machines, args.start))
@@ -23,7 +23,7 @@ def _random(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from simulator.machine import Machine
+    from simulator import Machine
 
     for path in args.files:
         m = Machine.load(path)
@@ -32,7 +32,7 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _schema(args: argparse.Namespace) -> int:
-    from simulator.machine import json_schema
+    from simulator import json_schema
 
     print(json.dumps(json_schema(), indent=2))
     return 0

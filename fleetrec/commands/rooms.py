@@ -10,7 +10,7 @@ from fleetrec.options import Commands, command_group, positive_float, shared
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from simulator.roomgen import generate_room
+    from simulator import generate_room
 
     rooms = (generate_room(args.seed, i) for i in range(args.start, args.start + args.count))
     write_series(args, ((f"{room.name}.room", room) for room in rooms), "rooms")
@@ -18,7 +18,7 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _import(args: argparse.Namespace) -> int:
-    from simulator.images import import_image
+    from simulator import import_image
 
     room = import_image(args.image, args.resolution)
     out = Path(args.out)

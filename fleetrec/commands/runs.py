@@ -19,7 +19,7 @@ from fleetrec.options import (
 )
 
 if TYPE_CHECKING:
-    from simulator.room import Room
+    from simulator import Room
 
 ROOM_HELP = "generated:SEED:INDEX, a .room file of ours, or a PNG/PGM occupancy image"
 
@@ -39,9 +39,7 @@ def room_record(room: Room) -> dict[str, Any]:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from simulator.machine import Machine
-    from simulator.run import simulate
-    from simulator.sources import load_room
+    from simulator import Machine, load_room, simulate
 
     settings = sim_settings_from(args)
     room = load_room(args.room, args.resolution)
@@ -79,10 +77,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from simulator.machine import Machine
-    from simulator.render import render_run
-    from simulator.run import simulate
-    from simulator.sources import load_room
+    from simulator import Machine, load_room, render_run, simulate
 
     settings = sim_settings_from(args)
     room = load_room(args.room, args.resolution)

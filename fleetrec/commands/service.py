@@ -16,7 +16,7 @@ from fleetrec.commands.config import (
 from fleetrec.options import Commands, UsageError, command_group, port, positive_int, shared
 
 if TYPE_CHECKING:
-    from server.settings import Settings
+    from server import Settings
 
 LOG_LEVELS = ("critical", "error", "warning", "info", "debug", "trace")
 """uvicorn's log levels."""
@@ -25,7 +25,7 @@ LOG_LEVELS = ("critical", "error", "warning", "info", "debug", "trace")
 def _serve(args: argparse.Namespace, settings: Settings) -> int:
     import uvicorn
 
-    from server.db.migrate import upgrade
+    from server.db import upgrade
 
     config = recommender_from(args, settings.recommender)
     url = database_url(args, settings)
@@ -49,7 +49,7 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _tokens_create(args: argparse.Namespace, settings: Settings) -> int:
-    from server.services.tokens import create_token
+    from server.services import create_token
 
     if args.role == "robot" and not args.room:
         raise UsageError("a robot token needs at least one --room")

@@ -10,8 +10,8 @@ from sqlalchemy import Engine, select
 
 from fleetrec.build import store
 from fleetrec.build.params import BuildParams
-from server.db.models import BankRun, Machine, Room
-from server.library import load_training
+from server import load_training
+from server.db import BankRun, Machine, Room
 
 
 class ExperimentDataError(ValueError):

@@ -15,7 +15,7 @@ from fleetrec.experiment.data import ExperimentData, load_experiment_data, room_
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
 from fleetrec.experiment.trials import Outcomes, StrategySpec, TrialsJob, TrialsResult, trials_task
 from fleetrec.experiment.tune import C_GRID, K_GRID, knn_curve, tune, validation_set
-from server.recommend.config import RecommenderConfig
+from server.recommend import RecommenderConfig
 
 ROOMS_PER_BATCH = 10
 

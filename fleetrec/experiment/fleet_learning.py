@@ -22,8 +22,8 @@ from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
 from fleetrec.experiment.trials import BankOutcome, run_room
 from formats import stream
-from server.library import fleet_rows
-from server.recommend.config import RecommenderConfig, build_strategy
+from server import fleet_rows
+from server.recommend import RecommenderConfig, build_strategy
 
 
 def _measured_means(

@@ -17,13 +17,8 @@ import numpy as np
 import numpy.typing as npt
 
 from formats import derive_seed, stream
-from server.recommend.base import Strategy
-from server.recommend.config import RecommenderConfig, build_strategy, decide
-from server.recommend.history import RoomHistory
-from simulator.machine import CompiledMachine, Machine, compile_machine
-from simulator.room import Room
-from simulator.run import simulate
-from simulator.settings import SimSettings
+from server.recommend import RecommenderConfig, RoomHistory, Strategy, build_strategy, decide
+from simulator import CompiledMachine, Machine, Room, SimSettings, compile_machine, simulate
 
 Outcomes = Literal["bank", "simulate"]
 

@@ -10,9 +10,8 @@ from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
 from sqlalchemy import Engine
 
-import migrations
-
-MIGRATIONS_DIR = Path(migrations.__file__).parent
+MIGRATIONS_DIR = Path(__file__).resolve().parents[1] / "migrations"
+"""The Alembic environment and versions, shipped inside the server package."""
 
 
 def alembic_config() -> Config:

@@ -19,24 +19,18 @@ if TYPE_CHECKING:
     from server.recommend._latent import LatentParams, LatentRoom
     from server.recommend._mixture import KnnGaussianMixture, MixtureParams
     from server.recommend._neo import Neo, NeoParams
-    from server.recommend._params import ExplorationParams, NoParams, Params
-    from server.recommend._random_search import RandomSearch
     from server.recommend._recommender import Recommender
-    from server.recommend._thompson import ThompsonNeo, ThompsonParams
     from server.recommend._ucb import Ucb
-    from server.recommend.base import Choice, IndexStrategy, Strategy
+    from server.recommend.base import Strategy
     from server.recommend.config import ConfigError, RecommenderConfig, build_strategy, decide
     from server.recommend.history import RoomHistory
-    from server.recommend.knn import KnnPredictor, Prediction, rating_matrix
+    from server.recommend.knn import KnnPredictor, rating_matrix
     from server.recommend.strategies import STRATEGIES, make_params, make_strategy, strategy_class
 
 _WHERE = {
-    "Choice": "server.recommend.base",
     "ConfigError": "server.recommend.config",
     "CorrelatedGaussian": "server.recommend._gaussian",
-    "ExplorationParams": "server.recommend._params",
     "GaussianParams": "server.recommend._gaussian",
-    "IndexStrategy": "server.recommend.base",
     "KnnGaussianMixture": "server.recommend._mixture",
     "KnnPredictor": "server.recommend.knn",
     "LatentParams": "server.recommend._latent",
@@ -44,34 +38,25 @@ _WHERE = {
     "MixtureParams": "server.recommend._mixture",
     "Neo": "server.recommend._neo",
     "NeoParams": "server.recommend._neo",
-    "NoParams": "server.recommend._params",
-    "Params": "server.recommend._params",
-    "Prediction": "server.recommend.knn",
-    "RandomSearch": "server.recommend._random_search",
     "Recommender": "server.recommend._recommender",
     "RecommenderConfig": "server.recommend.config",
     "RoomHistory": "server.recommend.history",
     "STRATEGIES": "server.recommend.strategies",
     "Strategy": "server.recommend.base",
-    "ThompsonNeo": "server.recommend._thompson",
-    "ThompsonParams": "server.recommend._thompson",
     "Ucb": "server.recommend._ucb",
     "build_strategy": "server.recommend.config",
     "decide": "server.recommend.config",
     "make_params": "server.recommend.strategies",
     "make_strategy": "server.recommend.strategies",
-    "rating_matrix": "server.recommend.knn",
     "strategy_class": "server.recommend.strategies",
+    "rating_matrix": "server.recommend.knn",
 }
 
 __all__ = [
     "STRATEGIES",
-    "Choice",
     "ConfigError",
     "CorrelatedGaussian",
-    "ExplorationParams",
     "GaussianParams",
-    "IndexStrategy",
     "KnnGaussianMixture",
     "KnnPredictor",
     "LatentParams",
@@ -79,16 +64,10 @@ __all__ = [
     "MixtureParams",
     "Neo",
     "NeoParams",
-    "NoParams",
-    "Params",
-    "Prediction",
-    "RandomSearch",
     "Recommender",
     "RecommenderConfig",
     "RoomHistory",
     "Strategy",
-    "ThompsonNeo",
-    "ThompsonParams",
     "Ucb",
     "build_strategy",
     "decide",

@@ -14,7 +14,7 @@ from sqlalchemy import func, select
 from server.bodies import JSONRoute
 from server.db.engine import write_transaction
 from server.db.models import Decision, Machine, Rating, Room, Trial
-from server.deps import Caller, State
+from server.deps import Caller, StateDep
 from server.errors import InvalidError, NotFoundError
 from server.schemas import (
     MAX_ID,
@@ -60,7 +60,7 @@ def room_read(summary: RoomSummary, trials: list[TrialRead] | None = None) -> Ro
     )  # fmt: skip
 
 
-def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
+def _room_read(state: StateDep, name: str, with_history: bool = True) -> RoomRead:
     library = state.library.get()
     with state.reader.connect() as conn:
         summary = room_summary(conn=conn, library=library, settings=state.settings, name=name)
@@ -75,7 +75,7 @@ def _room_read(state: State, name: str, with_history: bool = True) -> RoomRead:
 
 @router.get("/rooms", response_model=list[RoomRead], responses=ERRORS)
 def list_rooms(
-    state: State, caller: Caller, split: Split | None = None,
+    state: StateDep, caller: Caller, split: Split | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Offset = 0,
 ) -> list[RoomRead]:  # fmt: skip
@@ -89,7 +89,7 @@ def list_rooms(
 
 
 @router.post("/rooms", response_model=RoomRead, status_code=201, responses=ERRORS)
-def post_room(body: RoomCreate, state: State, caller: Caller) -> RoomRead:
+def post_room(body: RoomCreate, state: StateDep, caller: Caller) -> RoomRead:
     """Register a fleet room, optionally with its strategy and ``meta.strategy_params``."""
     caller.require_operator()
     meta: dict[str, Any] = body.meta.model_dump(exclude_none=True, include={"ref", "resolution_m"})
@@ -101,7 +101,7 @@ def post_room(body: RoomCreate, state: State, caller: Caller) -> RoomRead:
 
 
 @router.get("/rooms/{room_id}", response_model=RoomRead, responses=ERRORS)
-def get_room_read(room_id: RoomId, state: State, caller: Caller) -> RoomRead:
+def get_room_read(room_id: RoomId, state: StateDep, caller: Caller) -> RoomRead:
     """A room's history, each machine's measured mean and count, its best estimate."""
     with state.reader.connect() as conn:
         visible_room(conn=conn, name=room_id, principal=caller)
@@ -109,7 +109,9 @@ def get_room_read(room_id: RoomId, state: State, caller: Caller) -> RoomRead:
 
 
 @router.put("/rooms/{room_id}/strategy", response_model=RoomRead, responses=ERRORS)
-def put_strategy(room_id: RoomId, body: StrategyUpdate, state: State, caller: Caller) -> RoomRead:
+def put_strategy(
+    room_id: RoomId, body: StrategyUpdate, state: StateDep, caller: Caller
+) -> RoomRead:
     """Set the room's strategy (and its parameters)."""
     caller.require_operator()
     with write_transaction(state.engine) as conn:
@@ -126,7 +128,7 @@ def put_strategy(room_id: RoomId, body: StrategyUpdate, state: State, caller: Ca
 
 
 @router.get("/rooms/{room_id}/predictions", response_model=list[Prediction], responses=ERRORS)
-def get_predictions(room_id: RoomId, state: State, caller: Caller) -> list[Prediction]:
+def get_predictions(room_id: RoomId, state: StateDep, caller: Caller) -> list[Prediction]:
     """The kNN mean and deviation of every library machine, given the room's measurements."""
     library = state.library.get()
     with state.reader.connect() as conn:
@@ -141,7 +143,7 @@ def get_predictions(room_id: RoomId, state: State, caller: Caller) -> list[Predi
 
 @router.get("/machines", response_model=list[MachineRead], responses=ERRORS)
 def list_machines(
-    state: State, caller: Caller, library: bool | None = None,
+    state: StateDep, caller: Caller, library: bool | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 200,
     offset: Offset = 0,
 ) -> list[MachineRead]:  # fmt: skip
@@ -157,7 +159,7 @@ def list_machines(
 
 
 @router.post("/machines", response_model=MachineRead, status_code=201, responses=ERRORS)
-def upload_machine(body: MachineCreate, state: State, caller: Caller) -> MachineRead:
+def upload_machine(body: MachineCreate, state: StateDep, caller: Caller) -> MachineRead:
     """Store a new state machine after validating it (422 names the bad field; 409: name taken)."""
     caller.require_operator()
     with write_transaction(state.engine) as conn:
@@ -169,7 +171,7 @@ def upload_machine(body: MachineCreate, state: State, caller: Caller) -> Machine
 
 @router.get("/ratings", responses={200: {"content": {"text/csv": {}}}, **ERRORS})
 def list_ratings(
-    state: State, caller: Caller, room_id: RoomId | None = None,
+    state: StateDep, caller: Caller, room_id: RoomId | None = None,
     machine_id: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
     limit: Annotated[int, Query(ge=1, le=100_000)] = 1000,
     offset: Offset = 0,
@@ -203,7 +205,7 @@ def list_ratings(
 
 
 @router.get("/stats", responses=ERRORS)
-def get_stats(state: State, caller: Caller) -> dict[str, Any]:
+def get_stats(state: StateDep, caller: Caller) -> dict[str, Any]:
     """Fleet statistics."""
     caller.require_operator()
     library = state.library.get()
@@ -223,7 +225,7 @@ def get_stats(state: State, caller: Caller) -> dict[str, Any]:
 
 
 @router.post("/tokens", response_model=TokenRead, status_code=201, responses=ERRORS)
-def post_token(body: TokenCreate, state: State, caller: Caller) -> TokenRead:
+def post_token(body: TokenCreate, state: StateDep, caller: Caller) -> TokenRead:
     """Create a token (a robot token for unknown rooms registers them)."""
     caller.require_operator()
     if body.role == "robot" and not body.room_ids:
@@ -244,7 +246,7 @@ def _token_info(t: TokenInfo) -> TokenInfoRead:
 
 @router.get("/tokens", response_model=list[TokenInfoRead], responses=ERRORS)
 def get_tokens(
-    state: State, caller: Caller,
+    state: StateDep, caller: Caller,
     limit: Annotated[int, Query(ge=1, le=1000)] = 1000,
     offset: Offset = 0,
 ) -> list[TokenInfoRead]:  # fmt: skip
@@ -256,7 +258,7 @@ def get_tokens(
 
 @router.delete("/tokens/{token_id}", response_model=TokenInfoRead, responses=ERRORS)
 def delete_token(
-    token_id: Annotated[int, Path(ge=1, le=MAX_ID)], state: State, caller: Caller
+    token_id: Annotated[int, Path(ge=1, le=MAX_ID)], state: StateDep, caller: Caller
 ) -> TokenInfoRead:
     """Revoke a token (its console sessions end with it); revoking twice changes nothing."""
     caller.require_operator()

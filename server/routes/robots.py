@@ -18,7 +18,7 @@ from sqlalchemy import Engine, bindparam, select
 
 from server.bodies import JSONRoute
 from server.db.models import Machine
-from server.deps import Caller, State
+from server.deps import Caller, StateDep
 from server.errors import ForbiddenError, NotFoundError
 from server.schemas import (
     MAX_ID,
@@ -41,7 +41,9 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 
 
 @router.post("/recommend", response_model=RecommendResponse, responses=ERRORS)
-async def post_recommend(body: RecommendRequest, state: State, caller: Caller) -> RecommendResponse:
+async def post_recommend(
+    body: RecommendRequest, state: StateDep, caller: Caller
+) -> RecommendResponse:
     """The next machine for a room, chosen by its strategy; the decision is stored first.
 
     A robot gets the same 403 for a room that is not its own and for one that does not exist.
@@ -72,7 +74,7 @@ def _record(
     status_code=201,
     responses={200: {"model": TrialRead}, **ERRORS},
 )
-async def post_report(body: ReportCreate, state: State, caller: Caller) -> JSONResponse:
+async def post_report(body: ReportCreate, state: StateDep, caller: Caller) -> JSONResponse:
     """Store a run's coverage: 201 new, 200 the same report again, 409 a different one."""
     trial, new = await state.write(
         _record, engine=state.engine, report=body, principal=caller, names=state.names
@@ -83,7 +85,7 @@ async def post_report(body: ReportCreate, state: State, caller: Caller) -> JSONR
 
 @router.get("/machines/{machine_id}", responses={304: {"description": "not modified"}, **ERRORS})
 async def get_machine(
-    machine_id: Annotated[int, Path(ge=1, le=MAX_ID)], state: State, caller: Caller,
+    machine_id: Annotated[int, Path(ge=1, le=MAX_ID)], state: StateDep, caller: Caller,
     if_none_match: Annotated[str | None, Header()] = None,
 ) -> Response:  # fmt: skip
     """A machine's JSON document (SPEC format), with its ETag."""

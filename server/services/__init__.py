@@ -1,1 +1,27 @@
-"""The service's work, as keyword-only functions on a connection; routes only wire them."""
+"""The service's work, as keyword-only functions on a connection; routes only wire them.
+
+Code outside ``server.services`` imports these names from here, never from its modules. They are
+imported on first use (PEP 562), so that importing the package costs nothing until a name is used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from server.services.tokens import create_token
+
+_WHERE = {
+    "create_token": "server.services.tokens",
+}
+
+__all__ = [
+    "create_token",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module 'server.services' has no attribute {name!r}")
+    return getattr(importlib.import_module(_WHERE[name]), name)

@@ -17,7 +17,7 @@ from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import Engine
 from starlette.datastructures import FormData
 
-from server.deps import State
+from server.deps import StateDep
 from server.errors import DomainError, ForbiddenError, UnauthorizedError
 from server.services.audit import record
 from server.services.sessions import create_session, csrf_ok, csrf_token, end_session
@@ -51,7 +51,7 @@ def _same_origin(request: Request) -> bool:
     return parts.scheme == request.url.scheme and parts.netloc == host
 
 
-async def read_form(request: Request, state: State) -> FormData:
+async def read_form(request: Request, state: StateDep) -> FormData:
     """The POSTed form, after the size, Origin checks (403/413); CSRF is the caller's."""
     length = request.headers.get("content-length")
     if length is None or not length.isdigit() or int(length) > state.settings.ui_max_upload_bytes:
@@ -66,7 +66,7 @@ def _session_user(engine: Engine, session_id: str | None) -> Principal | None:
         return lookup(conn=conn, session_id=session_id)
 
 
-async def current_user(request: Request, state: State) -> Principal:
+async def current_user(request: Request, state: StateDep) -> Principal:
     """The operator of the request's session cookie (read on a worker), or LoginRequiredError."""
     session_id = request.cookies.get(SESSION_COOKIE)
     user = None
@@ -80,7 +80,7 @@ async def current_user(request: Request, state: State) -> Principal:
 User = Annotated[Principal, Depends(current_user)]
 
 
-async def checked_form(request: Request, state: State, user: User) -> AsyncIterator[FormData]:
+async def checked_form(request: Request, state: StateDep, user: User) -> AsyncIterator[FormData]:
     """A POSTed form from a logged-in operator: same origin, within size, its CSRF token."""
     form = await read_form(request, state)
     try:
@@ -121,7 +121,7 @@ def login_form(request: Request) -> Response:
 
 
 @router.post("/login")
-async def login(request: Request, state: State) -> Response:
+async def login(request: Request, state: StateDep) -> Response:
     """Log in with an operator token: a session cookie, then the overview."""
     form = await read_form(request, state)
     sent = form.get("csrf")
@@ -153,7 +153,7 @@ async def login(request: Request, state: State) -> Response:
 
 
 @router.post("/logout")
-def logout(request: Request, state: State, form: CheckedForm) -> Response:
+def logout(request: Request, state: StateDep, form: CheckedForm) -> Response:
     """End the session."""
     del form
     with state.engine.begin() as conn:

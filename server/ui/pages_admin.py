@@ -8,7 +8,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
 
-from server.deps import State
+from server.deps import StateDep
 from server.errors import InvalidError
 from server.schemas import ID_PATTERN, MAX_ID
 from server.services import activity
@@ -23,7 +23,7 @@ router = APIRouter(prefix="/ui", include_in_schema=False)
 @router.get("/activity")
 def activity_page(
     request: Request,
-    state: State,
+    state: StateDep,
     user: User,
     quiet_min: Annotated[float | None, Query(gt=0, le=10**6)] = None,
 ) -> Response:
@@ -43,7 +43,7 @@ def activity_page(
 
 
 def _tokens_page(
-    request: Request, state: State, user: User, extra: dict[str, Any], status: int = 200
+    request: Request, state: StateDep, user: User, extra: dict[str, Any], status: int = 200
 ) -> Response:
     with state.reader.connect() as conn:
         tokens = list_tokens(conn=conn)
@@ -53,13 +53,13 @@ def _tokens_page(
 
 
 @router.get("/tokens")
-def tokens_page(request: Request, state: State, user: User) -> Response:
+def tokens_page(request: Request, state: StateDep, user: User) -> Response:
     """Tokens: label, role, rooms, created, revoked; the create form."""
     return _tokens_page(request, state, user, {})
 
 
 @router.post("/tokens")
-def tokens_create(request: Request, state: State, user: User, form: CheckedForm) -> Response:
+def tokens_create(request: Request, state: StateDep, user: User, form: CheckedForm) -> Response:
     """Create a token: the secret is shown once, on the page this answers."""
     import re
 
@@ -99,7 +99,7 @@ def tokens_create(request: Request, state: State, user: User, form: CheckedForm)
 @router.post("/tokens/{token_id}/revoke")
 def tokens_revoke(
     token_id: Annotated[int, Path(ge=1, le=MAX_ID)],
-    state: State,
+    state: StateDep,
     user: User,
     form: CheckedForm,
 ) -> Response:
@@ -121,7 +121,7 @@ def tokens_revoke(
 @router.get("/audit")
 def audit_page(
     request: Request,
-    state: State,
+    state: StateDep,
     user: User,
     action: Annotated[str | None, Query(max_length=32)] = None,
     page_no: Annotated[int, Query(ge=1, le=10**6, alias="page")] = 1,

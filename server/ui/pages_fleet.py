@@ -13,7 +13,7 @@ from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import Connection, func, select
 
 from server.db.models import Decision, Trial
-from server.deps import AppState, State
+from server.deps import AppState, StateDep
 from server.errors import DomainError, NotFoundError
 from server.recommend.strategies import STRATEGIES
 from server.services import activity, catalogue
@@ -56,13 +56,13 @@ def _overview(state: AppState) -> dict[str, Any]:
 
 
 @router.get("/")
-def overview(request: Request, state: State, user: User) -> Response:
+def overview(request: Request, state: StateDep, user: User) -> Response:
     """Rooms by split, machines, trials, their rate, recent decisions and reports, errors."""
     return page(request, "overview.html", _overview(state), user=user, active="overview")
 
 
 @router.get("/overview/panel")
-def overview_panel(request: Request, state: State, user: User) -> Response:
+def overview_panel(request: Request, state: StateDep, user: User) -> Response:
     """The overview's figures alone (htmx refreshes them every few seconds)."""
     return page(request, "overview_panel.html", _overview(state), user=user)
 
@@ -93,7 +93,7 @@ Text = Annotated[str | None, Query(max_length=128)]
 @router.get("/rooms")
 def rooms(
     request: Request,
-    state: State,
+    state: StateDep,
     user: User,
     split: Text = None,
     strategy: Text = None,
@@ -191,7 +191,7 @@ def csv_rows(rows: list[RoomSummary]) -> str:
 
 @router.get("/rooms.csv")
 def rooms_csv(
-    state: State,
+    state: StateDep,
     user: User,
     split: Text = None,
     strategy: Text = None,
@@ -283,13 +283,13 @@ def _room_context(state: AppState, name: str) -> dict[str, Any]:
 
 
 @router.get("/rooms/{name}")
-def room_page(request: Request, name: str, state: State, user: User) -> Response:
+def room_page(request: Request, name: str, state: StateDep, user: User) -> Response:
     """A room: its coverage chart, the kNN's view of every machine, its decisions, its strategy."""
     return page(request, "room.html", _room_context(state, name), user=user, active="rooms")
 
 
 @router.get("/rooms/{name}/coverage.png")
-def room_chart(request: Request, name: str, state: State, user: User) -> Response:
+def room_chart(request: Request, name: str, state: StateDep, user: User) -> Response:
     """Coverage per trial coloured by machine, best so far (ETag: trial count and last trial)."""
     del user
     with state.reader.connect() as conn:
@@ -307,7 +307,7 @@ def room_chart(request: Request, name: str, state: State, user: User) -> Respons
 
 
 @router.get("/rooms/{name}/map.png")
-def room_map_picture(request: Request, name: str, state: State, user: User) -> Response:
+def room_map_picture(request: Request, name: str, state: StateDep, user: User) -> Response:
     """The stored run of the room's best machine on its map (404 if none was drawn)."""
     del user
     with state.reader.connect() as conn:
@@ -339,7 +339,7 @@ def _float_field(form: CheckedForm, key: str, errors: dict[str, str]) -> float |
 
 @router.post("/rooms/{name}/strategy")
 def room_strategy(
-    request: Request, name: str, state: State, user: User, form: CheckedForm
+    request: Request, name: str, state: StateDep, user: User, form: CheckedForm
 ) -> Response:
     """Change a room's strategy (after the form's confirmation); errors shown at the field."""
     errors: dict[str, str] = {}

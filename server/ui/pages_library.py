@@ -12,7 +12,7 @@ from sqlalchemy import Connection, func, select
 from starlette.datastructures import UploadFile
 
 from server.db.models import Trial
-from server.deps import AppState, State
+from server.deps import AppState, StateDep
 from server.errors import ConflictError, InvalidError, NotFoundError
 from server.schemas import ID_PATTERN, MAX_ID
 from server.services import catalogue, results
@@ -40,7 +40,7 @@ def _chosen(state: AppState, conn: Connection) -> dict[int, int]:
 
 
 def _machines_page(
-    request: Request, state: State, user: User, extra: dict[str, Any], status: int = 200
+    request: Request, state: StateDep, user: User, extra: dict[str, Any], status: int = 200
 ) -> Response:
     library = state.library.get()
     with state.reader.connect() as conn:
@@ -55,7 +55,7 @@ def _machines_page(
 
 
 @router.get("/machines")
-def machines_page(request: Request, state: State, user: User) -> Response:
+def machines_page(request: Request, state: StateDep, user: User) -> Response:
     """A card per library machine (its picture and state diagram), the uploaded ones, the form."""
     return _machines_page(request, state, user, {})
 
@@ -68,7 +68,7 @@ async def _text(value: Any) -> str:
 
 @router.post("/machines")
 async def machines_upload(
-    request: Request, state: State, user: User, form: CheckedForm
+    request: Request, state: StateDep, user: User, form: CheckedForm
 ) -> Response:
     """Upload a machine: validated, then stored; a bad field is shown at the field."""
     name = str(form.get("name") or "").strip()
@@ -114,7 +114,7 @@ async def machines_upload(
 
 
 @router.get("/machines/{machine_id}")
-def machine_page(request: Request, machine_id: MachineId, state: State, user: User) -> Response:
+def machine_page(request: Request, machine_id: MachineId, state: StateDep, user: User) -> Response:
     """One machine: its card, picture, state diagram and document."""
     with state.reader.connect() as conn:
         m = catalogue.machine_doc(
@@ -128,7 +128,9 @@ def machine_page(request: Request, machine_id: MachineId, state: State, user: Us
 
 
 @router.get("/machines/{machine_id}/picture.png")
-def machine_picture(request: Request, machine_id: MachineId, state: State, user: User) -> Response:
+def machine_picture(
+    request: Request, machine_id: MachineId, state: StateDep, user: User
+) -> Response:
     """The stored picture of a run of the machine (404 if none was drawn)."""
     del user
     with state.reader.connect() as conn:
@@ -139,7 +141,9 @@ def machine_picture(request: Request, machine_id: MachineId, state: State, user:
 
 
 @router.get("/machines/{machine_id}/diagram.png")
-def machine_diagram(request: Request, machine_id: MachineId, state: State, user: User) -> Response:
+def machine_diagram(
+    request: Request, machine_id: MachineId, state: StateDep, user: User
+) -> Response:
     """The machine's state diagram, drawn from its document (ETag: the document's hash)."""
     del user
     with state.reader.connect() as conn:
@@ -156,7 +160,7 @@ def machine_diagram(request: Request, machine_id: MachineId, state: State, user:
 
 
 @router.get("/matrix")
-def matrix_page(request: Request, state: State, user: User) -> Response:
+def matrix_page(request: Request, state: StateDep, user: User) -> Response:
     """R as a heatmap (a click on a cell opens its ratings)."""
     library = state.library.get()
     with state.reader.connect() as conn:
@@ -172,7 +176,7 @@ def _matrix(state: AppState) -> catalogue.Matrix:
 
 
 @router.get("/matrix.png")
-def matrix_chart(request: Request, state: State, user: User) -> Response:
+def matrix_chart(request: Request, state: StateDep, user: User) -> Response:
     """The heatmap (ETag: the library, the ratings' count and the last trial)."""
     del user
     with state.reader.connect() as conn:
@@ -189,7 +193,7 @@ def matrix_chart(request: Request, state: State, user: User) -> Response:
 @router.get("/matrix/cell")
 def matrix_cell(
     request: Request,
-    state: State,
+    state: StateDep,
     user: User,
     room: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
     machine: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
@@ -237,7 +241,7 @@ def _by_regret(strategies: dict[str, dict[str, Any]]) -> list[tuple[str, dict[st
 @router.get("/strategies")
 def strategies_page(
     request: Request,
-    state: State,
+    state: StateDep,
     user: User,
     result: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
     horizon: Horizon = None,
@@ -248,7 +252,7 @@ def strategies_page(
 
 def _strategies(
     request: Request,
-    state: State,
+    state: StateDep,
     user: User,
     result: int | None,
     errors: dict[str, str],
@@ -269,7 +273,7 @@ def _strategies(
 
 
 @router.get("/strategies/fleet.png")
-def fleet_chart(request: Request, state: State, user: User, horizon: Horizon = None) -> Response:
+def fleet_chart(request: Request, state: StateDep, user: User, horizon: Horizon = None) -> Response:
     """The fleet's regret curves (ETag: the bank, the rooms, the newest trial, the horizon)."""
     del user
     with state.reader.connect() as conn:
@@ -283,7 +287,7 @@ def fleet_chart(request: Request, state: State, user: User, horizon: Horizon = N
 
 @router.post("/strategies")
 async def strategies_upload(
-    request: Request, state: State, user: User, form: CheckedForm
+    request: Request, state: StateDep, user: User, form: CheckedForm
 ) -> Response:
     """Upload a result JSON of ``fleetrec evaluate`` (or ``fleetrec demo``'s demo.json)."""
     label = str(form.get("label") or "").strip()
@@ -314,7 +318,7 @@ async def strategies_upload(
 def strategies_chart(
     request: Request,
     evaluation_id: Annotated[int, Path(ge=1, le=MAX_ID)],
-    state: State,
+    state: StateDep,
     user: User,
 ) -> Response:
     """The uploaded result's regret curves (an uploaded result never changes)."""

@@ -79,4 +79,4 @@ def test_the_wheel_ships_the_templates_and_static_files(tmp_path: Path) -> None:
     assert {f"server/ui/templates/{t}" for t in templates} <= names
     assert {f"server/ui/static/{s}" for s in static} <= names
     assert "server/ui/static/htmx.min.js" in names
-    assert "migrations/versions/0003_console.py" in names
+    assert "server/migrations/versions/0003_console.py" in names

@@ -8,7 +8,6 @@ import sys
 import pytest
 
 import server.recommend
-from server.recommend.strategies import STRATEGIES
 
 
 def test_every_declared_name_resolves_and_no_other() -> None:
@@ -16,9 +15,6 @@ def test_every_declared_name_resolves_and_no_other() -> None:
     assert {"RecommenderConfig", "RoomHistory", "KnnPredictor", "Strategy", "STRATEGIES"} <= set(
         names
     )
-    for cls in STRATEGIES.values():
-        assert cls.__name__ in names
-        assert cls.params_type.__name__ in names
     for name in names:
         getattr(server.recommend, name)
     with pytest.raises(

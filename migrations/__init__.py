@@ -1,1 +1,0 @@
-"""Alembic environment and versions of the fleetrec schema (``fleetrec db upgrade``)."""

@@ -23,7 +23,7 @@ from typing import Any
 from sqlalchemy import Connection, Engine, delete, func, insert, select, update
 
 from fleetrec.build.executor import Executor, InlineExecutor
-from formats import derive_seed
+from formats import SPLITS, derive_seed
 from server.db import BankRun, Rating, Room, RoomMachineStats, RoomPicture
 from server.db import Machine as MachineRow
 from simulator import CELL_M, Machine, SimSettings, generate_room, load_room, run_png, simulate
@@ -171,7 +171,7 @@ def room_pictures(
     *,
     seed: int,
     redraw: bool = False,
-    splits: Sequence[str] = ("train", "test", "fleet"),
+    splits: Sequence[str] = SPLITS,
 ) -> list[Picture]:
     """Rooms with a map and a best machine whose picture is missing or shows another machine."""
     rows = conn.execute(

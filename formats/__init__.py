@@ -7,44 +7,93 @@ A leaf: it imports nothing of ours, and simulator, server, robot_client and flee
 - ``formats.wire``: the HTTP bodies robots and the server share (strict requests, responses
   that ignore unknown fields, the error shape ``ErrorBody``).
 - ``formats.seeds``: ``derive_seed`` and ``stream``.
+- ``formats.splits``: ``Split`` and ``SPLITS``, the splits a room belongs to.
+
+The names are imported on first use (PEP 562): the command line's parser takes ``SPLITS`` without
+loading pydantic or numpy.
 """
 
-from formats.machine import (
-    MACHINE_FORMAT,
-    MAX_STATES,
-    MAX_TIMERS,
-    MAX_TRANSITIONS,
-    Drive,
-    Machine,
-    MachineError,
-    Spiral,
-    State,
-    Timer,
-    Transition,
-    json_schema,
-    machine_problems,
-)
-from formats.seeds import (
-    derive_seed,
-    stream,
-)
-from formats.wire import (
-    ID_PATTERN,
-    MAX_ID,
-    ErrorBody,
-    MachineRead,
-    MachineStats,
-    RecommendRequest,
-    RecommendResponse,
-    ReportCreate,
-    RequestBody,
-    RoomId,
-    RoomMetaBase,
-    RoomRead,
-    TokenCreate,
-    TokenRead,
-    TrialRead,
-)
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from formats.machine import (
+        MACHINE_FORMAT,
+        MAX_STATES,
+        MAX_TIMERS,
+        MAX_TRANSITIONS,
+        Drive,
+        Machine,
+        MachineError,
+        Spiral,
+        State,
+        Timer,
+        Transition,
+        json_schema,
+        machine_problems,
+    )
+    from formats.seeds import (
+        derive_seed,
+        stream,
+    )
+    from formats.splits import (
+        SPLITS,
+        Split,
+    )
+    from formats.wire import (
+        ID_PATTERN,
+        MAX_ID,
+        ErrorBody,
+        MachineRead,
+        MachineStats,
+        RecommendRequest,
+        RecommendResponse,
+        ReportCreate,
+        RequestBody,
+        RoomId,
+        RoomMetaBase,
+        RoomRead,
+        TokenCreate,
+        TokenRead,
+        TrialRead,
+    )
+
+_WHERE = {
+    "Drive": "formats.machine",
+    "ErrorBody": "formats.wire",
+    "ID_PATTERN": "formats.wire",
+    "MACHINE_FORMAT": "formats.machine",
+    "MAX_ID": "formats.wire",
+    "MAX_STATES": "formats.machine",
+    "MAX_TIMERS": "formats.machine",
+    "MAX_TRANSITIONS": "formats.machine",
+    "Machine": "formats.machine",
+    "MachineError": "formats.machine",
+    "MachineRead": "formats.wire",
+    "MachineStats": "formats.wire",
+    "RecommendRequest": "formats.wire",
+    "RecommendResponse": "formats.wire",
+    "ReportCreate": "formats.wire",
+    "RequestBody": "formats.wire",
+    "RoomId": "formats.wire",
+    "RoomMetaBase": "formats.wire",
+    "RoomRead": "formats.wire",
+    "SPLITS": "formats.splits",
+    "Spiral": "formats.machine",
+    "Split": "formats.splits",
+    "State": "formats.machine",
+    "Timer": "formats.machine",
+    "TokenCreate": "formats.wire",
+    "TokenRead": "formats.wire",
+    "Transition": "formats.machine",
+    "TrialRead": "formats.wire",
+    "derive_seed": "formats.seeds",
+    "json_schema": "formats.machine",
+    "machine_problems": "formats.machine",
+    "stream": "formats.seeds",
+}
 
 __all__ = [
     "ID_PATTERN",
@@ -53,6 +102,7 @@ __all__ = [
     "MAX_STATES",
     "MAX_TIMERS",
     "MAX_TRANSITIONS",
+    "SPLITS",
     "Drive",
     "ErrorBody",
     "Machine",
@@ -67,6 +117,7 @@ __all__ = [
     "RoomMetaBase",
     "RoomRead",
     "Spiral",
+    "Split",
     "State",
     "Timer",
     "TokenCreate",
@@ -78,3 +129,9 @@ __all__ = [
     "machine_problems",
     "stream",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module 'formats' has no attribute {name!r}")
+    return getattr(importlib.import_module(_WHERE[name]), name)

@@ -34,6 +34,7 @@ from formats import (
     RoomId,
     RoomMetaBase,
     RoomRead,
+    Split,
     TokenCreate,
     TokenRead,
     TrialRead,
@@ -77,8 +78,6 @@ def _utc(v: Any) -> Any:
 
 UtcDatetime = Annotated[dt.datetime, AfterValidator(_utc)]
 """A time in a response, always with its offset."""
-
-Split = Literal["train", "test", "fleet"]
 
 
 class MachineCreate(_In):

@@ -10,8 +10,9 @@ import numpy as np
 from sqlalchemy import Engine, func, inspect, select
 
 from fleetrec.build import store
+from formats import SPLITS
 from server import load_training
-from server.db import SPLITS, Build, BuildBatch, Room, current_revision, head_revision
+from server.db import Build, BuildBatch, Room, current_revision, head_revision
 
 
 def db_status(engine: Engine) -> dict[str, Any]:

@@ -12,8 +12,8 @@ import numpy.typing as npt
 from sqlalchemy import Connection, Engine, Table, func, insert, select, update
 
 from fleetrec.build.params import BuildParams
+from formats import SPLITS
 from server.db import (
-    SPLITS,
     BankRun,
     Build,
     BuildBatch,

@@ -24,6 +24,7 @@ from fleetrec.options import (
     positive_int,
     shared,
 )
+from formats import SPLITS
 
 if TYPE_CHECKING:
     from server import Settings
@@ -131,5 +132,5 @@ def register(sub: Commands) -> None:
     p = ds.add_parser("export", help="write the rating matrix R as CSV", parents=shared("db"))
     p.add_argument("--matrix", required=True, metavar="FILE.csv", type=new_file,
                    help="CSV file to write")  # fmt: skip
-    p.add_argument("--split", default="train", choices=("train", "test", "fleet"), help="rooms")
+    p.add_argument("--split", default="train", choices=SPLITS, help="rooms")
     p.set_defaults(run=_export, with_settings=True)

@@ -25,6 +25,7 @@ from fleetrec.build.tasks import RunsJob, runs_task
 from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, fractional_regret
 from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
+from formats import stream
 from server.recommend import KnnPredictor, RecommenderConfig, rating_matrix
 
 K_CURVE = (1, 2, 3, 5, 8, 10, 15, 20, 30, 50, 75, 100, 150)
@@ -130,7 +131,7 @@ def choose_k(curve: LooCurve) -> int:
 
 def knn_curve(R: npt.NDArray[np.float64], seed: int, rooms: int = 300) -> dict[str, Any]:
     """Leave-one-room-out RMSE of the kNN for every k of ``K_CURVE``, and its best k."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xC0]))
+    rng = stream(seed, 0xC0)
     ks = tuple(k for k in K_CURVE if k < R.shape[0])
     subset = rng.choice(R.shape[0], size=min(rooms, R.shape[0]), replace=False)
     curve = leave_one_out_curve(R, ks, rng=rng, rooms=subset)

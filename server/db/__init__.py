@@ -13,7 +13,6 @@ if TYPE_CHECKING:
     from server.db.engine import create_db_engine, sync_sequences
     from server.db.migrate import current_revision, head_revision, upgrade
     from server.db.models import (
-        SPLITS,
         BankRun,
         Build,
         BuildBatch,
@@ -38,7 +37,6 @@ _WHERE = {
     "RoomMachineStats": "server.db.models",
     "RoomPicture": "server.db.models",
     "RunSettings": "server.db.models",
-    "SPLITS": "server.db.models",
     "Trial": "server.db.models",
     "create_db_engine": "server.db.engine",
     "current_revision": "server.db.migrate",
@@ -48,7 +46,6 @@ _WHERE = {
 }
 
 __all__ = [
-    "SPLITS",
     "BankRun",
     "Build",
     "BuildBatch",

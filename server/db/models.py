@@ -38,8 +38,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-SPLITS = ("train", "test", "fleet")
-"""The splits a room belongs to: the build's training and test rooms, and the fleet's."""
+from formats import SPLITS
 
 
 class Base(DeclarativeBase):

@@ -11,6 +11,7 @@ import numpy as np
 from fastapi import APIRouter, Header, Path, Query, Response
 from sqlalchemy import func, select
 
+from formats import SPLITS
 from server.bodies import JSONRoute
 from server.db.engine import write_transaction
 from server.db.models import Decision, Machine, Rating, Room, Trial
@@ -216,7 +217,7 @@ def get_stats(state: StateDep, caller: Caller) -> dict[str, Any]:
             return int(conn.execute(select(func.count()).select_from(table)).scalar_one())
 
         return {
-            "rooms": {s: int(splits.get(s, 0)) for s in ("train", "test", "fleet")},
+            "rooms": {s: int(splits.get(s, 0)) for s in SPLITS},
             "machines": count(Machine), "library": len(library.machine_ids),
             "ratings": count(Rating), "decisions": count(Decision), "trials": count(Trial),
             "fleet_rooms_in_R": library.fleet_rows,

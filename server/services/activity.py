@@ -12,6 +12,7 @@ from typing import Any
 
 from sqlalchemy import Connection, case, func, select
 
+from formats import SPLITS
 from server.db.models import Decision, Machine, Room, Trial
 
 WINDOW = 2000
@@ -44,7 +45,7 @@ def counts(*, conn: Connection) -> dict[str, Any]:
     lib = func.sum(case((Machine.in_library.is_(True), 1), else_=0))
     machines, library = conn.execute(select(func.count(), lib).select_from(Machine)).one()
     return {
-        "rooms": {s: int(splits.get(s, 0)) for s in ("train", "test", "fleet")},
+        "rooms": {s: int(splits.get(s, 0)) for s in SPLITS},
         "machines": int(machines),
         "library": int(library or 0),
         "trials": int(conn.execute(select(func.count()).select_from(Trial)).scalar_one()),

@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 from sqlalchemy import Connection, func, literal, select
 
+from formats import SPLITS
 from server.db.models import Room, Trial
 from server.db.models import RoomMachineStats as S
 from server.errors import InvalidError
@@ -46,7 +47,7 @@ class RoomQuery:
     def __post_init__(self) -> None:
         if self.sort not in SORTS:
             raise InvalidError(f"sort: unknown column {self.sort!r} (known: {', '.join(SORTS)})")
-        if self.split is not None and self.split not in ("train", "test", "fleet"):
+        if self.split is not None and self.split not in SPLITS:
             raise InvalidError(f"split: unknown split {self.split!r} (train, test or fleet)")
         if self.strategy is not None and self.strategy not in STRATEGIES:
             raise InvalidError(f"strategy: unknown strategy {self.strategy!r}")

@@ -103,7 +103,7 @@ class DaskExecutor:
         from distributed import Client
 
         self._own = client is None
-        self.client = client if client is not None else Client(address)  # type: ignore[no-untyped-call]
+        self.client = client if client is not None else Client(address)
         info = self.client.scheduler_info()
         self.workers = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values()) or 1
 
@@ -114,7 +114,7 @@ class DaskExecutor:
         if not jobs:
             return
         futures = self.client.map(fn, list(jobs), pure=False)
-        for future in as_completed(futures):  # type: ignore[no-untyped-call]
+        for future in as_completed(futures):
             yield future.result()
             future.release()
 

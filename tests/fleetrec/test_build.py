@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sqlalchemy import Engine, func, select
+from sqlalchemy import Engine, Table, func, select
 
 from fleetrec.build import store
 from fleetrec.build.executor import DaskExecutor, InlineExecutor, PoolExecutor
@@ -45,7 +45,7 @@ def dump(engine: Engine) -> dict[str, list[tuple[Any, ...]]]:
     out = {}
     with engine.connect() as conn:
         for model in BUILD_TABLES:
-            table = model.__table__
+            table: Table = model.__table__  # type: ignore[assignment]
             cols = [c for c in table.columns if c.name != "created_at"]
             rows = conn.execute(select(*cols).order_by(*table.primary_key.columns)).all()
             out[table.name] = [tuple(r) for r in rows]
@@ -215,7 +215,11 @@ def test_library_machine_is_the_best_of_its_candidates(tmp_path: Path) -> None:
         grids = dict(conn.execute(select(Room.id, Room.grid)).all())
     assert len(lib) == SMALL.library_rooms
     for room_id, cand, cov, doc in lib:
-        room = SimRoom.from_bytes(grids[room_id])
+        assert room_id is not None
+        assert cand is not None
+        grid = grids[room_id]
+        assert grid is not None
+        room = SimRoom.from_bytes(grid)
         covs = [
             simulate(
                 room,

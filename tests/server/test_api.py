@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
@@ -11,23 +13,27 @@ from server.recommend.config import RecommenderConfig
 from server.settings import Settings
 from tests.server.world import N_MACHINES, World
 
+JSON = dict[str, Any]
+
 
 def trials_stored(w: World) -> int:
     with w.engine.connect() as conn:
         return int(conn.execute(select(func.count()).select_from(Trial)).scalar_one())
 
 
-def recommend(w: World, room: str = "r1") -> dict:
+def recommend(w: World, room: str = "r1") -> JSON:
     r = w.client.post("/recommend", json={"room_id": room}, headers=w.bot)
     assert r.status_code == 200, r.text
-    return r.json()
+    body: JSON = r.json()
+    return body
 
 
-def report(w: World, headers: dict[str, str] | None = None, **body: object) -> dict:
+def report(w: World, headers: dict[str, str] | None = None, **body: object) -> JSON:
     """POST /report, which must store a new trial (201)."""
     r = w.client.post("/report", json=body, headers=headers or w.bot)
     assert r.status_code == 201, r.text
-    return r.json()
+    stored: JSON = r.json()
+    return stored
 
 
 def add_room(w: World, name: str) -> None:

@@ -48,7 +48,7 @@ def test_concurrent_robots_on_two_server_processes(db_url: str, tmp_path: Path) 
         acked = asyncio.run(fleet(base, token))
     assert len(acked) == sum(ROBOTS_PER_ROOM.values()) * TRIALS
     with engine.connect() as conn:
-        trials = conn.execute(select(Trial.decision_id)).scalars().all()
+        trials = [str(t) for t in conn.execute(select(Trial.decision_id)).scalars()]
         assert sorted(trials) == sorted(acked)  # none lost, none counted twice
         for room in ROOMS:
             room_id = conn.execute(select(Room.id).where(Room.name == room)).scalar_one()

@@ -43,7 +43,7 @@ def counts(w: World) -> dict[str, int]:
 
 
 def refused(w: World, method: str, path: str, status: int = 422, **kw: Any) -> httpx.Response:
-    r = w.client.request(method, path, **kw)
+    r: httpx.Response = w.client.request(method, path, **kw)
     assert r.status_code == status, (method, path, kw, r.text)
     assert set(r.json()) == {"detail", "code"}, r.text
     return r
@@ -222,8 +222,8 @@ def test_finding_7_bodies_and_documents_have_size_limits(db_url: str, seeded: To
 
 def test_finding_8_robots_learn_nothing_of_other_rooms(world: World) -> None:
     w = world
-    w.client.post("/rooms", json={"room_id": "r3"}, headers=w.op)
-    for requests in (
+    assert w.client.post("/rooms", json={"room_id": "r3"}, headers=w.op).status_code == 201
+    cases: tuple[list[tuple[str, str, dict[str, Any]]], ...] = (
         [("GET", "/rooms/r3", {}), ("GET", "/rooms/nowhere", {})],
         [("GET", "/rooms/r3/predictions", {}), ("GET", "/rooms/nowhere/predictions", {})],
         [("POST", "/recommend", {"json": {"room_id": "r3"}}),
@@ -232,7 +232,8 @@ def test_finding_8_robots_learn_nothing_of_other_rooms(world: World) -> None:
                                         "report_id": "a"}}),
          ("POST", "/report", {"json": {"room_id": "nowhere", "machine_id": 1, "coverage": 0.5,
                                         "report_id": "a"}})],
-    ):  # fmt: skip
+    )  # fmt: skip
+    for requests in cases:
         answers = [w.client.request(m, p, headers=w.bot, **kw) for m, p, kw in requests]
         assert len({(a.status_code, a.text) for a in answers}) == 1, requests
         assert answers[0].status_code == 403

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -73,7 +75,7 @@ def test_no_overlap_and_coverage_is_the_footprint_union(machines: list[Machine])
 
 
 @pytest.mark.parametrize("name", REAL_MAPS)
-def test_no_overlap_on_real_maps(name: str, floorplans_dir, machines: list[Machine]) -> None:
+def test_no_overlap_on_real_maps(name: str, floorplans_dir: Path, machines: list[Machine]) -> None:
     plan = next(p for p in read_floorplan_index(floorplans_dir) if p.name == name)
     room = import_image(plan.path, plan.resolution_m or 0.0254)
     for j, m in enumerate(machines[:6]):
@@ -129,6 +131,8 @@ def test_numba_kernel_and_python_twin_agree_on_short_runs(machines: list[Machine
             np.testing.assert_allclose(a.trajectory.x, b.trajectory.x, rtol=0, atol=1e-9)
             np.testing.assert_allclose(a.trajectory.y, b.trajectory.y, rtol=0, atol=1e-9)
             assert np.array_equal(a.trajectory.state, b.trajectory.state)
+            assert a.covered is not None
+            assert b.covered is not None
             assert np.array_equal(a.covered, b.covered)
             assert a.events == b.events
             assert a.transitions == b.transitions

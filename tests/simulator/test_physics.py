@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from simulator.footprint import disk_cells
+from simulator.machine import Machine
+from simulator.room import Room
 from simulator.run import StartPose, Trajectory, numba_kernel, prepare, simulate
 from simulator.settings import SimSettings
 from tests.factories import box_room, drive, machine, spiral
@@ -16,7 +18,7 @@ S = SimSettings()
 V_CELLS = S.max_speed_m_s / S.cell_m  # cells per second at full speed
 
 
-def run_from(room, m, pose: StartPose, settings: SimSettings = S) -> Trajectory:
+def run_from(room: Room, m: Machine, pose: StartPose, settings: SimSettings = S) -> Trajectory:
     """Run from a chosen start pose (the test sets what simulate would draw)."""
     inp = dataclasses.replace(prepare(room, m, 0, settings), start=pose)
     _, _, _, _, traj = numba_kernel(inp, True)

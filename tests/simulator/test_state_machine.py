@@ -7,6 +7,8 @@ import dataclasses
 import numpy as np
 from scipy import stats
 
+from simulator.machine import Machine
+from simulator.room import Room
 from simulator.run import StartPose, numba_kernel, prepare, simulate
 from simulator.settings import SimSettings
 from tests.factories import box_room, drive, machine
@@ -14,7 +16,7 @@ from tests.factories import box_room, drive, machine
 REST = drive(0.0, 0.0)
 
 
-def states_over_time(room, m, settings: SimSettings) -> np.ndarray:
+def states_over_time(room: Room, m: Machine, settings: SimSettings) -> np.ndarray:
     inp = dataclasses.replace(prepare(room, m, 0, settings), start=StartPose(60.5, 60.5, 0.0))
     _, _, _, _, traj = numba_kernel(inp, True)
     return traj[:, 4].astype(int)

@@ -12,6 +12,7 @@ import json
 import os
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import httpx
 import pytest
@@ -27,6 +28,9 @@ from server.services.results import store_evaluation
 from server.services.tokens import create_token
 from server.settings import Settings
 from tests.server.world import seed_database
+
+if TYPE_CHECKING:
+    from playwright.sync_api import Browser, Page
 
 CHROMIUM = Path(os.environ.get("FLEETREC_CHROMIUM", "/usr/bin/chromium"))
 REPO = Path(__file__).resolve().parents[2]
@@ -97,8 +101,12 @@ def on_test_maps(conn: Connection, rooms: list[str]) -> None:
         conn.execute(update(Room).where(Room.name == name).values(meta=meta))
 
 
+ERRORS: dict[int, list[str]] = {}
+"""The script errors each open page logged, by ``id`` of the page."""
+
+
 @pytest.fixture(scope="module")
-def browser() -> Iterator[object]:
+def browser() -> Iterator[Browser]:
     if not CHROMIUM.exists():
         pytest.fail(f"no Chromium at {CHROMIUM}: apt-get install chromium (.ci/run does)")
     from playwright.sync_api import sync_playwright
@@ -120,21 +128,22 @@ def browser() -> Iterator[object]:
 
 
 @pytest.fixture
-def page(browser: object, request: pytest.FixtureRequest) -> Iterator[object]:
+def page(browser: Browser, request: pytest.FixtureRequest) -> Iterator[Page]:
     context = browser.new_context(viewport={"width": 1360, "height": 900})
     pg = context.new_page()
     errors: list[str] = []
     pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    pg.errors = errors
+    ERRORS[id(pg)] = errors
     yield pg
     failed = getattr(request.node, "rep_call", None)
     if failed is not None and failed.failed:
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
         pg.screenshot(path=str(ARTIFACTS / f"{request.node.name}.png"), full_page=True)
+    ERRORS.pop(id(pg), None)
     context.close()
 
 
-def photograph(pg: object, name: str) -> None:
+def photograph(pg: Page, name: str) -> None:
     """Keep a picture of the page for the README when FLEETREC_SCREENSHOTS names a folder."""
     folder = os.environ.get("FLEETREC_SCREENSHOTS")
     if folder:
@@ -143,7 +152,7 @@ def photograph(pg: object, name: str) -> None:
         pg.screenshot(path=str(Path(folder) / f"console-{name}.png"))
 
 
-def log_in(pg: object, site: Site, token: str | None = None) -> None:
+def log_in(pg: Page, site: Site, token: str | None = None) -> None:
     pg.goto(site.base + "/ui/")
     pg.fill("input[name=token]", token or site.operator)
     pg.click("button[type=submit]")
@@ -152,7 +161,7 @@ def log_in(pg: object, site: Site, token: str | None = None) -> None:
 # The flows of the issue, one test each -----------------------------------------------------
 
 
-def test_log_in_and_see_the_overview(page: object, site: Site) -> None:
+def test_log_in_and_see_the_overview(page: Page, site: Site) -> None:
     pg = page
     pg.goto(site.base + "/ui/rooms")
     assert pg.url.endswith("/ui/login")
@@ -162,10 +171,10 @@ def test_log_in_and_see_the_overview(page: object, site: Site) -> None:
     assert pg.text_content("#n-trials") == "75"
     assert pg.evaluate("typeof htmx") == "object"
     photograph(pg, "overview")
-    assert pg.errors == []  # no CSP violation, no script error
+    assert ERRORS[id(pg)] == []  # no CSP violation, no script error
 
 
-def test_the_rooms_list_sorts_and_filters(page: object, site: Site) -> None:
+def test_the_rooms_list_sorts_and_filters(page: Page, site: Site) -> None:
     pg = page
     log_in(pg, site)
     pg.click("header nav >> text=Rooms")
@@ -177,10 +186,10 @@ def test_the_rooms_list_sorts_and_filters(page: object, site: Site) -> None:
     pg.select_option("select[name=split]", "fleet")
     pg.click("form.filters button")
     assert pg.locator("#rooms tbody tr").count() == 3
-    assert pg.errors == []
+    assert ERRORS[id(pg)] == []
 
 
-def test_a_rooms_chart_loads(page: object, site: Site) -> None:
+def test_a_rooms_chart_loads(page: Page, site: Site) -> None:
     pg = page
     log_in(pg, site)
     pg.goto(site.base + "/ui/rooms/kitchen")
@@ -192,10 +201,10 @@ def test_a_rooms_chart_loads(page: object, site: Site) -> None:
     pg.wait_for_function("document.querySelector('#room-map img').complete")
     assert pg.evaluate("document.querySelector('#room-map img').naturalWidth") > 300
     photograph(pg, "room")
-    assert pg.errors == []
+    assert ERRORS[id(pg)] == []
 
 
-def test_a_strategy_change_shows_through_the_json_api(page: object, site: Site) -> None:
+def test_a_strategy_change_shows_through_the_json_api(page: Page, site: Site) -> None:
     pg = page
     log_in(pg, site)
     pg.goto(site.base + "/ui/rooms/hall")
@@ -211,7 +220,7 @@ def test_a_strategy_change_shows_through_the_json_api(page: object, site: Site) 
     assert site.api.get("/rooms/hall").json()["strategy"] == "ucb"
 
 
-def test_a_bad_machine_upload_shows_its_error_at_the_field(page: object, site: Site) -> None:
+def test_a_bad_machine_upload_shows_its_error_at_the_field(page: Page, site: Site) -> None:
     pg = page
     log_in(pg, site)
     pg.goto(site.base + "/ui/machines")
@@ -226,7 +235,7 @@ def test_a_bad_machine_upload_shows_its_error_at_the_field(page: object, site: S
     assert site.api.get("/machines?library=false").json() == []
 
 
-def test_a_revoked_tokens_session_is_logged_out(page: object, site: Site) -> None:
+def test_a_revoked_tokens_session_is_logged_out(page: Page, site: Site) -> None:
     pg = page
     made = site.api.post("/tokens", json={"role": "operator", "label": "temp"}).json()
     log_in(pg, site, made["token"])
@@ -239,7 +248,7 @@ def test_a_revoked_tokens_session_is_logged_out(page: object, site: Site) -> Non
     assert pg.url.endswith("/ui/login")
 
 
-def test_a_robot_token_is_refused(page: object, site: Site) -> None:
+def test_a_robot_token_is_refused(page: Page, site: Site) -> None:
     pg = page
     log_in(pg, site, site.robot)
     error = pg.locator("#token-error")
@@ -248,7 +257,7 @@ def test_a_robot_token_is_refused(page: object, site: Site) -> None:
     assert not [c for c in pg.context.cookies() if c["name"] == "fleetrec_session"]
 
 
-def test_a_post_without_the_csrf_token_is_refused(page: object, site: Site) -> None:
+def test_a_post_without_the_csrf_token_is_refused(page: Page, site: Site) -> None:
     pg = page
     log_in(pg, site)
     pg.goto(site.base + "/ui/rooms/bedroom")
@@ -260,7 +269,7 @@ def test_a_post_without_the_csrf_token_is_refused(page: object, site: Site) -> N
     assert site.api.get("/rooms/bedroom").json()["strategy"] == "neo"
 
 
-def test_the_other_pages_render(page: object, site: Site) -> None:
+def test_the_other_pages_render(page: Page, site: Site) -> None:
     pg = page
     log_in(pg, site)
     pg.wait_for_url("**/ui/")
@@ -277,4 +286,4 @@ def test_the_other_pages_render(page: object, site: Site) -> None:
     pg.wait_for_function("document.querySelector('#matrix').complete")
     pg.click("#matrix", position={"x": 80, "y": 52})
     assert "train-0000" in (pg.text_content("h1") or "")
-    assert pg.errors == []
+    assert ERRORS[id(pg)] == []

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from robot_client.fleet import FleetResult, folder_fleet_rooms, generated_rooms, run_fleet
-    from robot_client.loadtest import closed_loop, loadtest
+    from robot_client.loadtest import closed_loop, run_load_test
     from robot_client.sim import SimPool
 
 _WHERE = {
@@ -20,7 +20,7 @@ _WHERE = {
     "closed_loop": "robot_client.loadtest",
     "folder_fleet_rooms": "robot_client.fleet",
     "generated_rooms": "robot_client.fleet",
-    "loadtest": "robot_client.loadtest",
+    "run_load_test": "robot_client.loadtest",
     "run_fleet": "robot_client.fleet",
 }
 
@@ -30,8 +30,8 @@ __all__ = [
     "closed_loop",
     "folder_fleet_rooms",
     "generated_rooms",
-    "loadtest",
     "run_fleet",
+    "run_load_test",
 ]
 
 

@@ -104,7 +104,7 @@ async def _hammer(
     return failed
 
 
-async def loadtest(
+async def run_load_test(
     http: httpx.AsyncClient, operator_token: str, clients: int, duration_s: float, *,
     seed: int = 0, name: str | None = None, retry: RetryPolicy | None = None,
     robot_http: Sequence[httpx.AsyncClient] = (), pace_s: float = 0.0,

@@ -102,6 +102,18 @@ def test_code_outside_a_package_imports_only_its_face() -> None:
     assert bad == []
 
 
+def test_no_name_of_a_face_is_also_a_submodule() -> None:
+    """A submodule ``pkg.name``, once imported, hides a lazily loaded ``pkg.name`` of the face."""
+    clashes = [
+        f"{face}.{name}"
+        for face in FACES
+        for name in _face(face)
+        if (REPO / face.replace(".", "/") / f"{name}.py").exists()
+        or (REPO / face.replace(".", "/") / name / "__init__.py").exists()
+    ]
+    assert clashes == []
+
+
 def test_every_name_of_a_face_is_used_outside_it() -> None:
     """A face declares what other packages (or the tests) import, and nothing it does not offer."""
     used: dict[str, set[str]] = {f: set() for f in FACES}

@@ -116,13 +116,13 @@ def _run_fleet(args: argparse.Namespace) -> int:
 def _run_loadtest(args: argparse.Namespace) -> int:
     import asyncio
 
-    from robot_client import loadtest
+    from robot_client import run_load_test
 
     async def go() -> dict[str, Any]:
         shards = [_http(args.server, 50) for _ in range(-(-args.clients // 50))]
         try:
             async with _http(args.server, 16) as http:
-                return await loadtest(http, args.token, args.clients, args.duration,
+                return await run_load_test(http, args.token, args.clients, args.duration,
                                       seed=args.seed, robot_http=shards,
                                       pace_s=args.pace)  # fmt: skip
         finally:

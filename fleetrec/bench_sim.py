@@ -29,15 +29,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from simulator import (
-    CompiledMachine,
-    Machine,
-    Room,
-    SimSettings,
-    compile_machine,
-    prepare,
-    simulate,
-)
+from formats import Machine
+from simulator import CompiledMachine, Room, SimSettings, compile_machine, prepare, simulate
 
 BENCH_SETTINGS = SimSettings(duration_s=600.0)
 BENCH_MACHINES = 20

@@ -37,12 +37,13 @@ from fleetrec.experiment.plot import LABELS, plot_regret
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret
 from fleetrec.live import InProcessServer
 from fleetrec.pictures import draw_pictures_at
+from formats import Machine
 from robot_client import FleetResult, SimPool, generated_rooms, run_fleet
 from server import Settings, create_app
 from server.db import create_db_engine, upgrade
 from server.recommend import RecommenderConfig
 from server.services import create_token
-from simulator import Machine, SimSettings, load_room, render_run, simulate
+from simulator import SimSettings, load_room, render_run, simulate
 
 STRATEGIES = ("neo", "recommender", "ucb", "random")
 

@@ -23,10 +23,10 @@ from typing import Any
 from sqlalchemy import Connection, Engine, delete, func, insert, select, update
 
 from fleetrec.build.executor import Executor, InlineExecutor
-from formats import SPLITS, derive_seed
+from formats import SPLITS, Machine, derive_seed
 from server.db import BankRun, Rating, Room, RoomMachineStats, RoomPicture
 from server.db import Machine as MachineRow
-from simulator import CELL_M, Machine, SimSettings, generate_room, load_room, run_png, simulate
+from simulator import CELL_M, SimSettings, generate_room, load_room, run_png, simulate
 from simulator import Room as SimRoom
 
 STANDARD_ROOM = (0, 0)

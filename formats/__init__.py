@@ -15,15 +15,13 @@ loading pydantic or numpy.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from formats.faces import lazy_attributes
 
 if TYPE_CHECKING:
     from formats.machine import (
         MACHINE_FORMAT,
-        MAX_STATES,
-        MAX_TIMERS,
-        MAX_TRANSITIONS,
         Drive,
         Machine,
         MachineError,
@@ -66,9 +64,6 @@ _WHERE = {
     "ID_PATTERN": "formats.wire",
     "MACHINE_FORMAT": "formats.machine",
     "MAX_ID": "formats.wire",
-    "MAX_STATES": "formats.machine",
-    "MAX_TIMERS": "formats.machine",
-    "MAX_TRANSITIONS": "formats.machine",
     "Machine": "formats.machine",
     "MachineError": "formats.machine",
     "MachineRead": "formats.wire",
@@ -99,9 +94,6 @@ __all__ = [
     "ID_PATTERN",
     "MACHINE_FORMAT",
     "MAX_ID",
-    "MAX_STATES",
-    "MAX_TIMERS",
-    "MAX_TRANSITIONS",
     "SPLITS",
     "Drive",
     "ErrorBody",
@@ -126,12 +118,9 @@ __all__ = [
     "TrialRead",
     "derive_seed",
     "json_schema",
+    "lazy_attributes",
     "machine_problems",
     "stream",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module 'formats' has no attribute {name!r}")
-    return getattr(importlib.import_module(_WHERE[name]), name)
+__getattr__ = lazy_attributes(__name__, _WHERE)

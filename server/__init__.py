@@ -6,8 +6,9 @@ imported on first use (PEP 562), so that importing the package costs nothing unt
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from formats import lazy_attributes
 
 if TYPE_CHECKING:
     from server.app import create_app
@@ -30,8 +31,4 @@ __all__ = [
     "load_training",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module 'server' has no attribute {name!r}")
-    return getattr(importlib.import_module(_WHERE[name]), name)
+__getattr__ = lazy_attributes(__name__, _WHERE)

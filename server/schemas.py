@@ -22,53 +22,12 @@ from pydantic import (
     create_model,
 )
 
+from formats import RequestBody as _In
 from formats import (
-    ID_PATTERN,
-    MAX_ID,
-    ErrorBody,
-    MachineRead,
-    MachineStats,
-    RecommendRequest,
-    RecommendResponse,
-    ReportCreate,
     RoomId,
     RoomMetaBase,
-    RoomRead,
-    Split,
-    TokenCreate,
-    TokenRead,
-    TrialRead,
 )
-from formats import RequestBody as _In
 from server.recommend.strategies import STRATEGIES
-
-__all__ = [  # the shared bodies, for the server's modules, and the server's own
-    "ID_PATTERN",
-    "MAX_ID",
-    "PARAMS",
-    "PARAM_FIELDS",
-    "DefaultRoomCreate",
-    "EmptyMeta",
-    "ErrorBody",
-    "MachineCreate",
-    "MachineRead",
-    "MachineStats",
-    "Prediction",
-    "RecommendRequest",
-    "RecommendResponse",
-    "ReportCreate",
-    "RoomCreate",
-    "RoomId",
-    "RoomRead",
-    "Split",
-    "StrategyUpdate",
-    "TokenCreate",
-    "TokenInfoRead",
-    "TokenRead",
-    "TrialRead",
-    "UtcDatetime",
-    "params_of",
-]
 
 
 def _utc(v: Any) -> Any:

@@ -9,18 +9,14 @@ load numba, SciPy and Pillow: the command line starts at once and pays only for 
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from formats import lazy_attributes
 
 if TYPE_CHECKING:
     from simulator.footprint import footprint_offsets
     from simulator.images import import_image
-    from simulator.machine import (
-        CompiledMachine,
-        Machine,
-        compile_machine,
-        json_schema,
-    )
+    from simulator.machine import CompiledMachine, compile_machine
     from simulator.randmachine import random_machine, random_machines
     from simulator.render import render_run, run_png
     from simulator.room import Room
@@ -33,7 +29,6 @@ if TYPE_CHECKING:
 _WHERE = {
     "CELL_M": "simulator.units",
     "CompiledMachine": "simulator.machine",
-    "Machine": "simulator.machine",
     "MachineTable": "simulator.run",
     "Room": "simulator.room",
     "SimSettings": "simulator.settings",
@@ -42,7 +37,6 @@ _WHERE = {
     "footprint_offsets": "simulator.footprint",
     "generate_room": "simulator.roomgen",
     "import_image": "simulator.images",
-    "json_schema": "simulator.machine",
     "load_room": "simulator.sources",
     "prepare": "simulator.run",
     "random_machine": "simulator.randmachine",
@@ -57,7 +51,6 @@ _WHERE = {
 __all__ = [
     "CELL_M",
     "CompiledMachine",
-    "Machine",
     "MachineTable",
     "Room",
     "SimSettings",
@@ -66,7 +59,6 @@ __all__ = [
     "footprint_offsets",
     "generate_room",
     "import_image",
-    "json_schema",
     "load_room",
     "prepare",
     "random_machine",
@@ -78,8 +70,4 @@ __all__ = [
     "warm_up",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module 'simulator' has no attribute {name!r}")
-    return getattr(importlib.import_module(_WHERE[name]), name)
+__getattr__ = lazy_attributes(__name__, _WHERE)

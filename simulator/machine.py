@@ -1,7 +1,6 @@
 """State machines as the kernel runs them: a machine document compiled to contiguous arrays.
 
-The document's model, validation and JSON Schema are ``formats.machine``'s; its names are
-re-exported here for the simulator's users.
+The document's model, validation and JSON Schema are ``formats.machine``'s.
 """
 
 from __future__ import annotations
@@ -12,38 +11,10 @@ import numpy as np
 import numpy.typing as npt
 
 from formats import (
-    MACHINE_FORMAT,
-    MAX_STATES,
-    MAX_TIMERS,
-    MAX_TRANSITIONS,
     Drive,
     Machine,
     MachineError,
-    Spiral,
-    State,
-    Timer,
-    Transition,
-    json_schema,
 )
-
-__all__ = [
-    "DRIVE",
-    "MACHINE_FORMAT",
-    "MAX_STATES",
-    "MAX_TIMERS",
-    "MAX_TRANSITIONS",
-    "SPIRAL",
-    "CompiledMachine",
-    "Drive",
-    "Machine",
-    "MachineError",
-    "Spiral",
-    "State",
-    "Timer",
-    "Transition",
-    "compile_machine",
-    "json_schema",
-]
 
 DRIVE, SPIRAL = 0, 1
 """Instruction kinds as the kernel knows them."""

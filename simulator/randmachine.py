@@ -27,8 +27,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from formats import stream
-from simulator.machine import Drive, Machine, Spiral, State, Timer, Transition
+from formats import Drive, Machine, Spiral, State, Timer, Transition, stream
 
 N_BUMPS_DEFAULT = 3
 

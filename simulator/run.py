@@ -11,10 +11,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from formats import stream
+from formats import Machine, stream
 from simulator.footprint import footprint_offsets
 from simulator.kernel import run_batch, run_kernel, splitmix64
-from simulator.machine import CompiledMachine, Machine, compile_machine
+from simulator.machine import CompiledMachine, compile_machine
 from simulator.room import Room, RoomGeometry
 from simulator.seeding import start_draws
 from simulator.settings import SimSettings

@@ -8,8 +8,7 @@ import numpy as np
 from sqlalchemy import Engine
 
 from fleetrec.build import store
-from formats import stream
-from simulator.machine import Machine
+from formats import Machine, stream
 from simulator.randmachine import random_machines
 from simulator.room import Room
 

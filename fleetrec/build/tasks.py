@@ -14,10 +14,9 @@ from functools import lru_cache
 import numpy as np
 
 from fleetrec.build.params import PHASES
-from formats import derive_seed, stream
+from formats import Machine, derive_seed, stream
 from simulator import (
     CompiledMachine,
-    Machine,
     MachineTable,
     Room,
     SimSettings,

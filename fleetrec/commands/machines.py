@@ -23,7 +23,7 @@ def _random(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from simulator import Machine
+    from formats import Machine
 
     for path in args.files:
         m = Machine.load(path)
@@ -32,7 +32,7 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _schema(args: argparse.Namespace) -> int:
-    from simulator import json_schema
+    from formats import json_schema
 
     print(json.dumps(json_schema(), indent=2))
     return 0

@@ -39,7 +39,8 @@ def room_record(room: Room) -> dict[str, Any]:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from simulator import Machine, load_room, simulate
+    from formats import Machine
+    from simulator import load_room, simulate
 
     settings = sim_settings_from(args)
     room = load_room(args.room, args.resolution)
@@ -77,7 +78,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from simulator import Machine, load_room, render_run, simulate
+    from formats import Machine
+    from simulator import load_room, render_run, simulate
 
     settings = sim_settings_from(args)
     room = load_room(args.room, args.resolution)

@@ -16,9 +16,9 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from formats import derive_seed, stream
+from formats import Machine, derive_seed, stream
 from server.recommend import RecommenderConfig, RoomHistory, Strategy, build_strategy, decide
-from simulator import CompiledMachine, Machine, Room, SimSettings, compile_machine, simulate
+from simulator import CompiledMachine, Room, SimSettings, compile_machine, simulate
 
 Outcomes = Literal["bank", "simulate"]
 

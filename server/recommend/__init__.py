@@ -11,8 +11,9 @@ not load numba and SciPy: the command line starts at once and pays only for what
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from formats import lazy_attributes
 
 if TYPE_CHECKING:
     from server.recommend._gaussian import CorrelatedGaussian, GaussianParams
@@ -77,8 +78,4 @@ __all__ = [
     "strategy_class",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module 'server.recommend' has no attribute {name!r}")
-    return getattr(importlib.import_module(_WHERE[name]), name)
+__getattr__ = lazy_attributes(__name__, _WHERE)

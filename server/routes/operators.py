@@ -11,28 +11,30 @@ import numpy as np
 from fastapi import APIRouter, Header, Path, Query, Response
 from sqlalchemy import func, select
 
-from formats import SPLITS
+from formats import (
+    MAX_ID,
+    SPLITS,
+    ErrorBody,
+    MachineRead,
+    MachineStats,
+    RoomId,
+    RoomRead,
+    Split,
+    TokenCreate,
+    TokenRead,
+    TrialRead,
+)
 from server.bodies import JSONRoute
 from server.db.engine import write_transaction
 from server.db.models import Decision, Machine, Rating, Room, Trial
 from server.deps import Caller, StateDep
 from server.errors import InvalidError, NotFoundError
 from server.schemas import (
-    MAX_ID,
-    ErrorBody,
     MachineCreate,
-    MachineRead,
-    MachineStats,
     Prediction,
     RoomCreate,
-    RoomId,
-    RoomRead,
-    Split,
     StrategyUpdate,
-    TokenCreate,
     TokenInfoRead,
-    TokenRead,
-    TrialRead,
     params_of,
 )
 from server.services.audit import record

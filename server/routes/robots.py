@@ -16,18 +16,11 @@ from fastapi import APIRouter, Header, Path, Response
 from fastapi.responses import JSONResponse
 from sqlalchemy import Engine, bindparam, select
 
+from formats import MAX_ID, ErrorBody, RecommendRequest, RecommendResponse, ReportCreate, TrialRead
 from server.bodies import JSONRoute
 from server.db.models import Machine
 from server.deps import Caller, StateDep
 from server.errors import ForbiddenError, NotFoundError
-from server.schemas import (
-    MAX_ID,
-    ErrorBody,
-    RecommendRequest,
-    RecommendResponse,
-    ReportCreate,
-    TrialRead,
-)
 from server.services.decisions import recommend
 from server.services.reports import record_report
 from server.services.rooms import RoomNames

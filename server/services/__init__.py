@@ -6,8 +6,9 @@ imported on first use (PEP 562), so that importing the package costs nothing unt
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from formats import lazy_attributes
 
 if TYPE_CHECKING:
     from server.services.tokens import create_token
@@ -20,8 +21,4 @@ __all__ = [
     "create_token",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module 'server.services' has no attribute {name!r}")
-    return getattr(importlib.import_module(_WHERE[name]), name)
+__getattr__ = lazy_attributes(__name__, _WHERE)

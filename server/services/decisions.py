@@ -17,11 +17,11 @@ import numpy as np
 from sqlalchemy import Connection, Engine, bindparam, func, insert, select
 from sqlalchemy.exc import IntegrityError
 
+from formats import RecommendResponse
 from server.db.models import Decision, Room, RoomMachineStats
 from server.errors import ConflictError, InvalidError, NotFoundError
 from server.library import Library
 from server.recommend import RoomHistory, decide
-from server.schemas import RecommendResponse
 from server.services.rooms import RoomRow, room_row
 from server.services.tokens import Principal
 from server.settings import Settings

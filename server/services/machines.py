@@ -14,10 +14,9 @@ from typing import Any
 from sqlalchemy import Connection, insert, select
 from sqlalchemy.exc import IntegrityError
 
-from formats import MACHINE_FORMAT, machine_problems
+from formats import MACHINE_FORMAT, MachineRead, machine_problems
 from server.db.models import Machine
 from server.errors import ConflictError, InvalidError
-from server.schemas import MachineRead
 
 
 def create_machine(

@@ -13,9 +13,9 @@ from typing import Any
 from sqlalchemy import Connection, Float, bindparam, insert, select
 from sqlalchemy.exc import IntegrityError
 
+from formats import ReportCreate, TrialRead
 from server.db.models import Decision, Machine, Trial
 from server.errors import ConflictError, NotFoundError
-from server.schemas import ReportCreate, TrialRead
 from server.services.rooms import RoomNames, visible_room
 from server.services.tokens import Principal
 

@@ -8,9 +8,9 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
 
+from formats import ID_PATTERN, MAX_ID
 from server.deps import StateDep
 from server.errors import InvalidError
-from server.schemas import ID_PATTERN, MAX_ID
 from server.services import activity
 from server.services.audit import ACTIONS, list_audit, record
 from server.services.tokens import create_token_row, list_tokens, revoke_token

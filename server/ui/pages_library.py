@@ -11,10 +11,10 @@ from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import Connection, func, select
 from starlette.datastructures import UploadFile
 
+from formats import ID_PATTERN, MAX_ID
 from server.db.models import Trial
 from server.deps import AppState, StateDep
 from server.errors import ConflictError, InvalidError, NotFoundError
-from server.schemas import ID_PATTERN, MAX_ID
 from server.services import catalogue, results
 from server.services.audit import record
 from server.services.machines import create_machine

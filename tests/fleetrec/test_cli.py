@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 
 from fleetrec.cli import main
-from simulator.machine import Machine
+from formats import Machine
 from simulator.room import Room
 
 

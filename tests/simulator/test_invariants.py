@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from formats import Machine
 from simulator.footprint import disk_cells
 from simulator.images import import_image, read_floorplan_index
-from simulator.machine import Machine, compile_machine
+from simulator.machine import compile_machine
 from simulator.randmachine import random_machines
 from simulator.reference import python_kernel
 from simulator.room import Room

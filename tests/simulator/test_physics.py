@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from formats import Machine
 from simulator.footprint import disk_cells
-from simulator.machine import Machine
 from simulator.room import Room
 from simulator.run import StartPose, Trajectory, numba_kernel, prepare, simulate
 from simulator.settings import SimSettings

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from simulator.machine import Drive, Spiral
+from formats import Drive, Spiral
 from simulator.randmachine import random_machines
 from simulator.roomgen import generate_room
 from simulator.run import simulate

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 from scipy import stats
 
-from simulator.machine import Machine
+from formats import Machine
 from simulator.room import Room
 from simulator.run import StartPose, numba_kernel, prepare, simulate
 from simulator.settings import SimSettings

@@ -5,10 +5,11 @@ from __future__ import annotations
 import csv
 import io
 import math
+from dataclasses import dataclass
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import Connection, func, select
 
@@ -67,27 +68,46 @@ def overview_panel(request: Request, state: StateDep, user: User) -> Response:
     return page(request, "overview_panel.html", _overview(state), user=user)
 
 
-def _room_query(
-    split: str | None,
-    strategy: str | None,
-    name: str | None,
-    sort: str,
-    desc: bool,
-    size: int,
-    page_no: int,
-) -> RoomQuery:
-    return RoomQuery(
-        split=split or None,
-        strategy=strategy or None,
-        name=name or None,
-        sort=sort,
-        descending=desc,
-        limit=size,
-        offset=(page_no - 1) * size,
-    )
-
-
 Text = Annotated[str | None, Query(max_length=128)]
+
+
+@dataclass(frozen=True)
+class RoomFilters:
+    """The rooms pages' filters, sort and page number, from the query string."""
+
+    split: str
+    strategy: str
+    name: str
+    sort: str
+    desc: bool
+    page_no: int
+
+    def query(self, size: int) -> RoomQuery:
+        """The service's query for a page of ``size`` rooms."""
+        return RoomQuery(
+            split=self.split or None,
+            strategy=self.strategy or None,
+            name=self.name or None,
+            sort=self.sort,
+            descending=self.desc,
+            limit=size,
+            offset=(self.page_no - 1) * size,
+        )
+
+
+def room_filters(
+    split: Text = None,
+    strategy: Text = None,
+    name: Text = None,
+    sort: Annotated[str, Query(max_length=16)] = "id",
+    desc: bool = False,
+    page_no: Annotated[int, Query(ge=1, le=10**6, alias="page")] = 1,
+) -> RoomFilters:
+    """The filters of a rooms page's query string (empty strings where none is given)."""
+    return RoomFilters(split or "", strategy or "", name or "", sort, desc, page_no)
+
+
+Filters = Annotated[RoomFilters, Depends(room_filters)]
 
 
 @router.get("/rooms")
@@ -95,16 +115,11 @@ def rooms(
     request: Request,
     state: StateDep,
     user: User,
-    split: Text = None,
-    strategy: Text = None,
-    name: Text = None,
-    sort: Annotated[str, Query(max_length=16)] = "id",
-    desc: bool = False,
+    filters: Filters,
     size: Annotated[int, Query(ge=1, le=200)] = 50,
-    page_no: Annotated[int, Query(ge=1, le=10**6, alias="page")] = 1,
 ) -> Response:
     """One row per room: sort, filter, page."""
-    query = _room_query(split, strategy, name, sort, desc, size, page_no)
+    query = filters.query(size)
     library = state.library.get()
     with state.reader.connect() as conn:
         total = count_rooms(conn=conn, query=query, settings=state.settings)
@@ -117,11 +132,11 @@ def rooms(
             cache=state.summaries,
         )
     params = {
-        "split": split or "",
-        "strategy": strategy or "",
-        "name": name or "",
-        "sort": sort,
-        "desc": desc,
+        "split": filters.split,
+        "strategy": filters.strategy,
+        "name": filters.name,
+        "sort": filters.sort,
+        "desc": filters.desc,
         "size": size,
     }
     return page(
@@ -130,7 +145,7 @@ def rooms(
         {
             "rows": rows,
             "total": total,
-            "page_no": page_no,
+            "page_no": filters.page_no,
             "size": size,
             "params": params,
             "pages": max(1, math.ceil(total / size)),
@@ -193,17 +208,12 @@ def csv_rows(rows: list[RoomSummary]) -> str:
 def rooms_csv(
     state: StateDep,
     user: User,
-    split: Text = None,
-    strategy: Text = None,
-    name: Text = None,
-    sort: Annotated[str, Query(max_length=16)] = "id",
-    desc: bool = False,
+    filters: Filters,
     size: Annotated[int, Query(ge=1, le=10_000)] = 50,
-    page_no: Annotated[int, Query(ge=1, le=10**6, alias="page")] = 1,
 ) -> Response:
     """The rows of a rooms page, as CSV (``size`` up to 10,000 rooms for more at once)."""
     del user
-    query = _room_query(split, strategy, name, sort, desc, size, page_no)
+    query = filters.query(size)
     with state.reader.connect() as conn:
         rows = room_summaries(
             conn=conn,

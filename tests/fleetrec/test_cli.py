@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 from pathlib import Path
 
@@ -131,11 +132,15 @@ def test_bench_sim_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert out["room"]["cols"] == 300
     assert out["machines"] == 20
     assert out["settings"]["duration_s"] == 600.0
-    assert all(
-        out[k] > 0 for k in ("ms_per_run", "ticks_per_s", "runs_per_s_all_cores", "compile_s")
+    ticks = round(out["settings"]["duration_s"] / out["settings"]["tick_s"])
+    assert out["ticks_per_s"] == pytest.approx(ticks / (out["ms_per_run"] / 1e3), rel=1e-6)
+    assert out["cores"] == os.cpu_count()
+    assert out["scaling"] == pytest.approx(
+        out["runs_per_s_all_cores"] / (out["cores"] * out["runs_per_s_one_core"]), rel=1e-6
     )
+    assert out["ms_per_run_p10"] <= out["ms_per_run"] <= out["ms_per_run_p90"]
     assert out["ms_per_run_moving"] > 0
-    assert out["scaling"] > 0
+    assert out["compile_s"] > 0
     assert {"random", "bouncer", "backoff", "spiral"} <= out["ms_per_run_by_kind"].keys()
     if out["c"] is None:
         assert out["c_unavailable"]

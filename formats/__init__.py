@@ -8,6 +8,11 @@ A leaf: it imports nothing of ours, and simulator, server, robot_client and flee
   that ignore unknown fields, the error shape ``ErrorBody``).
 - ``formats.seeds``: ``derive_seed`` and ``stream``.
 - ``formats.splits``: ``Split`` and ``SPLITS``, the splits a room belongs to.
+- ``formats.mapfeatures``: ``map_features`` of an occupancy grid (``FEATURE_NAMES``) and
+  ``NeighbourScale``, the rule for a map outside the database's range (numpy only: the build
+  computes training rooms' features with it, the server a registered map's).
+- ``formats.occupancy``: ``decode_free_mask`` (PNG/PGM bytes) and ``resample_free``, the one
+  rule for occupancy images (the simulator's rooms and the server's maps).
 
 The names are imported on first use (PEP 562): the command line's parser takes ``SPLITS`` without
 loading pydantic or numpy.
@@ -34,6 +39,13 @@ if TYPE_CHECKING:
         json_schema,
         machine_problems,
     )
+    from formats.mapfeatures import (
+        FEATURE_NAMES,
+        MapError,
+        NeighbourScale,
+        map_features,
+    )
+    from formats.occupancy import decode_free_mask, resample_free
     from formats.seeds import (
         derive_seed,
         stream,
@@ -63,6 +75,10 @@ if TYPE_CHECKING:
 _WHERE = {
     "Drive": "formats.machine",
     "ErrorBody": "formats.wire",
+    "FEATURE_NAMES": "formats.mapfeatures",
+    "MapError": "formats.mapfeatures",
+    "NeighbourScale": "formats.mapfeatures",
+    "map_features": "formats.mapfeatures",
     "ID_PATTERN": "formats.wire",
     "MACHINE_FORMAT": "formats.machine",
     "MAX_ID": "formats.wire",
@@ -89,13 +105,16 @@ _WHERE = {
     "TokenRead": "formats.wire",
     "Transition": "formats.machine",
     "TrialRead": "formats.wire",
+    "decode_free_mask": "formats.occupancy",
     "derive_seed": "formats.seeds",
     "json_schema": "formats.machine",
+    "resample_free": "formats.occupancy",
     "machine_problems": "formats.machine",
     "stream": "formats.seeds",
 }
 
 __all__ = [
+    "FEATURE_NAMES",
     "ID_PATTERN",
     "MACHINE_FORMAT",
     "MAX_ID",
@@ -109,6 +128,8 @@ __all__ = [
     "MachineError",
     "MachineRead",
     "MachineStats",
+    "MapError",
+    "NeighbourScale",
     "RecommendRequest",
     "RecommendResponse",
     "ReportCreate",
@@ -124,9 +145,12 @@ __all__ = [
     "TokenRead",
     "Transition",
     "TrialRead",
+    "decode_free_mask",
     "derive_seed",
     "json_schema",
     "machine_problems",
+    "map_features",
+    "resample_free",
     "stream",
 ]
 

@@ -12,8 +12,9 @@ cells near walls, what a robot of radius 0.178 m reaches (poses, reachable floor
 passages), rooms (blobs of clearance 0.45 m or more, which doorways separate) and free path
 lengths along rows and columns.
 
-``NeighbourScale`` is the rule for "outside the database's range": features standardised by
-the database's mean and deviation; a map lies beyond the range when its nearest database map is
+``NeighbourScale`` is the rule for "outside the database's range": features (counts, areas,
+lengths and densities through log1p, ``LOG_FEATURES``) standardised by the database's mean and
+deviation, clipped to +-``Z_CLIP``; a map lies beyond the range when its nearest database map is
 farther than the ``quantile`` of the database maps' own nearest-neighbour distances.
 """
 
@@ -31,6 +32,9 @@ FEATURE_CELL_M = 0.0508
 ROBOT_RADIUS_M = 0.178
 ROOM_CLEARANCE_M = 0.45
 MAX_CLEARANCE_M = 4.0
+Z_CLIP = 4.0
+"""Standardised features are clipped to +-4: a feature the database hardly varies in (the share
+of free floor in one piece) cannot alone put a map out of range."""
 FEATURE_NAMES = (
     "free_area_m2", "log_free_area", "bbox_area_m2", "bbox_aspect", "bbox_fill",
     "perimeter_m", "isoperimetric", "perimeter_per_m2", "corners_per_m2",
@@ -42,6 +46,12 @@ FEATURE_NAMES = (
     "rooms", "largest_room_share",
     "path_mean_m", "path_median_m", "path_p90_m", "path_anisotropy", "log_floor_area",
 )  # fmt: skip
+LOG_FEATURES = frozenset({
+    "free_area_m2", "bbox_area_m2", "perimeter_m", "perimeter_per_m2", "corners_per_m2",
+    "islands", "islands_per_m2", "free_components", "pose_components", "rooms",
+    "path_mean_m", "path_median_m", "path_p90_m",
+})  # fmt: skip
+_LOG = np.asarray([n in LOG_FEATURES for n in FEATURE_NAMES])
 
 
 class MapError(ValueError):
@@ -55,7 +65,7 @@ def coarsen(free: Mask, cell_m: float) -> tuple[Mask, float]:
     if h == 0 or w == 0:
         return np.asarray(free, dtype=bool), cell_m
     blocks = np.asarray(free[:h, :w], dtype=bool).reshape(h // k, k, w // k, k)
-    return blocks.all(axis=(1, 3)), cell_m * k
+    return np.asarray(blocks.all(axis=(1, 3)), dtype=bool), cell_m * k
 
 
 def _erode(m: Mask, eight: bool) -> Mask:
@@ -211,30 +221,39 @@ class NeighbourScale:
     @classmethod
     def fit(cls, features: Vector, quantile: float = 95.0) -> NeighbourScale:
         """Standardise ``features`` (rows are maps) and measure their own spread."""
-        x = np.asarray(features, dtype=np.float64)
+        x = _transform(features)
         if x.ndim != 2 or x.shape[0] < 2:
             raise MapError("a feature database needs at least two maps")
         mean, sd = x.mean(axis=0), x.std(axis=0)
         sd = np.where(sd > 1e-12, sd, 1.0)
-        z = (x - mean) / sd
+        z = np.clip((x - mean) / sd, -Z_CLIP, Z_CLIP)
         d = _pairwise(z, z)
         np.fill_diagonal(d, np.inf)
         return cls(mean, sd, z, float(np.percentile(d.min(axis=1), quantile)))
 
     def standardise(self, features: Vector) -> Vector:
         """Features in the database's units (rows are maps)."""
-        return (np.atleast_2d(np.asarray(features, dtype=np.float64)) - self.mean) / self.scale
+        z = (_transform(features) - self.mean) / self.scale
+        return np.asarray(np.clip(z, -Z_CLIP, Z_CLIP), dtype=np.float64)
 
     def nearest(self, features: Vector) -> Vector:
         """Each map's distance to its nearest database map."""
-        return _pairwise(self.standardise(features), self.points).min(axis=1)
+        return np.asarray(_pairwise(self.standardise(features), self.points).min(axis=1))
 
     def beyond(self, features: Vector) -> npt.NDArray[np.bool_]:
         """Which maps lie beyond the database's range."""
         return self.nearest(features) > self.radius
 
 
+def _transform(features: Vector) -> Vector:
+    """Rows of features with the heavy-tailed ones through log1p."""
+    x = np.atleast_2d(np.asarray(features, dtype=np.float64)).copy()
+    if x.shape[-1] == len(FEATURE_NAMES):
+        x[:, _LOG] = np.log1p(np.maximum(x[:, _LOG], 0.0))
+    return x
+
+
 def _pairwise(a: Vector, b: Vector) -> Vector:
     """Euclidean distances between the rows of ``a`` and of ``b``."""
     d2 = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2 * a @ b.T
-    return np.sqrt(np.maximum(d2, 0.0))
+    return np.asarray(np.sqrt(np.maximum(d2, 0.0)), dtype=np.float64)

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from simulator.footprint import footprint_offsets
+    from simulator.homegen import generate_home
     from simulator.images import import_image
     from simulator.machine import (
         CompiledMachine,
@@ -40,6 +41,7 @@ _WHERE = {
     "compile_machine": "simulator.machine",
     "folder_rooms": "simulator.sources",
     "footprint_offsets": "simulator.footprint",
+    "generate_home": "simulator.homegen",
     "generate_room": "simulator.roomgen",
     "import_image": "simulator.images",
     "json_schema": "simulator.machine",
@@ -64,6 +66,7 @@ __all__ = [
     "compile_machine",
     "folder_rooms",
     "footprint_offsets",
+    "generate_home",
     "generate_room",
     "import_image",
     "json_schema",

@@ -5,29 +5,30 @@ Home ``index`` of ``seed`` draws everything from the stream ``(seed, "home", ind
 
 - kind: office w.p. 0.2, else home.
 - area: the inner area (rooms, corridor and doorways, before the walls between them) is
-  Triangular(30, 110, 250) m^2 for a home, Triangular(60, 150, 250) m^2 for an office; the outline
+  Triangular(30, 140, 250) m^2 for a home, Triangular(60, 150, 250) m^2 for an office; the outline
   is a rectangle of aspect Uniform(1, 2.2). Outer walls 3-5 cells, inner walls 3-5 cells
   (7.6-12.7 cm).
 - corridor: always in an office, w.p. 0.5 in a home of 70 m^2 or more: a strip Uniform(1.0, 1.5) m
   wide along the middle of the long side (offset Uniform(0.3, 0.7) of it), the rooms either side.
 - rooms: each side (or the whole outline) is split in two, across its longer side at
-  Uniform(0.35, 0.65), while a part is larger than the home's room size, Uniform(12, 28) m^2
-  (offices Uniform(10, 20)), and both halves keep at least 2.2 m a side.
+  Uniform(0.35, 0.65), while a part is larger than the home's room size, Uniform(14, 40) m^2
+  (offices Uniform(12, 30)), and both halves keep at least 2.2 m a side.
 - doorways: every split joins its two halves with one door between two rooms facing each other
   across it (a door Uniform(0.75, 0.95) m wide, at least 0.15 m from the corners); w.p. 0.15 the
   door is an opening of Uniform(0.5, 1) of the shared wall instead (open plan). Every room on a
   corridor opens onto it w.p. 0.8 (offices: always), and at least one room of each side does. The
   door graph is connected by construction.
-- notch: w.p. 0.35 a corner room with a single door is left out, if the home keeps 30 m^2 and two
-  rooms: the outline becomes an L.
+- notches: w.p. 0.6 a corner room with a single door is left out, if the home keeps 30 m^2 and
+  two rooms (the outline becomes an L), and then w.p. 0.5 a second one.
 - uses: a home's largest room is a living room, a kitchen is drawn among the others, rooms under
   6 m^2 are kitchens (bathrooms: cabinets and clutter), the rest bedroom .6, office .2, living .2;
   an office's rooms are offices, w.p. 0.2 each a living room (a meeting room).
 - furniture: each room is furnished as ``simulator.roomgen`` furnishes a room (its wall pieces,
   centre pieces and clutter, the same refusals), at the home's density Uniform(0, 1) plus
   Uniform(-0.2, 0.2) per room (clipped), with a keep-out zone 0.7 m deep and 0.2 m wider than
-  each door in front of it. Corridors stay bare. A room whose floor the robot cannot reach from
-  the home's pose region loses its furniture.
+  each door in front of it. Corridors stay bare, and w.p. 0.4 the whole home does: a floor plan
+  as drawn (most real floor plans, as HouseExpo's, show no furniture). A room whose floor the
+  robot cannot reach from the home's pose region loses its furniture.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ MIN_AREA_M2, MAX_AREA_M2 = 30.0, 250.0
 MIN_SIDE_M = 2.2
 DOOR_MARGIN_M = 0.15
 KEEP_OUT_M = 0.7
+BARE = 0.4
 
 
 @dataclass
@@ -134,21 +136,21 @@ class _Plan:
             i, j, wall = pairs[int(k)]
             if self.door(i, j, wall, open_plan):
                 return
-        raise _Retry
+        raise _RetryError
 
 
-class _Retry(Exception):
+class _RetryError(Exception):
     """The draw gave a layout without a place for a needed door: draw again."""
 
 
 def _layout(rng: Rng, office: bool) -> tuple[_Plan, int, int, int]:
     """Rooms and doors of a home: the plan, the outer wall and the interior's rows and columns."""
-    area = float(rng.triangular(60, 150, 250) if office else rng.triangular(30, 110, 250))
+    area = float(rng.triangular(60, 150, 250) if office else rng.triangular(30, 140, 250))
     aspect = float(rng.uniform(1.0, 2.2))
     long_c, short_c = _c(math.sqrt(area * aspect)), _c(math.sqrt(area / aspect))
     short_c = max(short_c, _c(2 * MIN_SIDE_M) + 5)
     outer, wall = int(rng.integers(3, 6)), int(rng.integers(3, 6))
-    room_m2 = float(rng.uniform(10, 20) if office else rng.uniform(12, 28))
+    room_m2 = float(rng.uniform(12, 30) if office else rng.uniform(14, 40))
     h, w = (long_c, short_c) if rng.random() < 0.5 else (short_c, long_c)
     plan = _Plan(rng, wall, room_m2, office)
     corridor = office or (area >= 70 and rng.random() < 0.5)
@@ -184,11 +186,11 @@ def _notch(plan: _Plan, h: int, w: int) -> bool:
     for i in plan.rng.permutation(len(plan.leaves)):
         x = plan.leaves[int(i)]
         corner = (x.r0 == 0 or x.r1 == h) and (x.c0 == 0 or x.c1 == w)
-        if corner and not x.corridor and degree[int(i)] == 1 and len(plan.leaves) > 2:
-            if total - x.area_m2 >= MIN_AREA_M2:
-                plan.edges = [e for e in plan.edges if int(i) not in e[:2]]
-                plan.leaves[int(i)] = _Leaf(0, 0, 0, 0)
-                return True
+        single = not x.corridor and degree[int(i)] == 1 and len(plan.leaves) > 2
+        if corner and single and total - x.area_m2 >= MIN_AREA_M2:
+            plan.edges = [e for e in plan.edges if int(i) not in e[:2]]
+            plan.leaves[int(i)] = _Leaf(0, 0, 0, 0)
+            return True
     return False
 
 
@@ -207,8 +209,10 @@ def _uses(plan: _Plan, rng: Rng) -> list[str]:
     for i in rooms:
         if not uses[i]:
             small = plan.leaves[i].area_m2 < 6
-            uses[i] = "kitchen" if small else str(
-                rng.choice(["bedroom", "office", "living"], p=[0.6, 0.2, 0.2])
+            uses[i] = (
+                "kitchen"
+                if small
+                else str(rng.choice(["bedroom", "office", "living"], p=[0.6, 0.2, 0.2]))
             )
     return uses
 
@@ -244,16 +248,19 @@ def generate_home(seed: int, index: int) -> Room:
         try:
             plan, outer, h, w = _layout(rng, office)
             break
-        except _Retry:
+        except _RetryError:
             continue
     else:  # pragma: no cover - a layout is found within a few draws
         raise RuntimeError(f"home {seed}:{index}: no layout in 50 draws")
-    notched = bool(rng.random() < 0.35) and _notch(plan, h, w)
+    notched = bool(rng.random() < 0.6) and _notch(plan, h, w)
+    if notched and rng.random() < 0.5:
+        _notch(plan, h, w)
     for i, j, cells in plan.edges:
         plan.leaves[i].doors.append(cells)
         plan.leaves[j].doors.append(cells)
     uses = _uses(plan, rng)
     base = float(rng.uniform(0.0, 1.0))
+    bare_plan = bool(rng.random() < BARE)
     free = np.zeros((h + 2 * outer, w + 2 * outer), dtype=bool)
     for _, _, (r0, c0, r1, c1) in plan.edges:
         free[outer + r0 : outer + r1, outer + c0 : outer + c1] = True
@@ -265,7 +272,7 @@ def generate_home(seed: int, index: int) -> Room:
         window = (slice(outer + leaf.r0, outer + leaf.r1), slice(outer + leaf.c0, outer + leaf.c1))
         bare[i] = np.zeros_like(free)
         bare[i][window] = True
-        if use == "corridor" or use not in USES:
+        if use == "corridor" or use not in USES or bare_plan:
             free[window] = True
             continue
         density = min(max(base + float(rng.uniform(-0.2, 0.2)), 0.0), 1.0)
@@ -273,7 +280,7 @@ def generate_home(seed: int, index: int) -> Room:
         free[window] = room_free
         furniture += pieces
     floor = compute_geometry(free, RADIUS2).floor
-    for i, mask in bare.items():  # a room cut off by its furniture loses it
+    for mask in bare.values():  # a room cut off by its furniture loses it
         if (floor & mask).sum() < 0.5 * mask.sum():
             free |= mask
     rows, cols = np.flatnonzero(free.any(axis=1)), np.flatnonzero(free.any(axis=0))
@@ -284,7 +291,7 @@ def generate_home(seed: int, index: int) -> Room:
     meta: dict[str, Any] = {"seed": seed, "index": index, "kind": "office" if office else "home"}
     meta |= {"shape": "notched" if notched else "rect", "area_m2": round(inner, 2)}
     meta |= {"rooms": sum(u not in ("none", "corridor") for u in uses)}
-    meta |= {"corridor": "corridor" in uses, "density": round(base, 4)}
+    meta |= {"corridor": "corridor" in uses, "density": round(base, 4), "bare": bare_plan}
     meta |= {"uses": sorted(u for u in uses if u != "none")}
     meta |= {"furniture": dict(sorted(furniture.items()))}
     return Room(free=free, name=f"home-{seed}-{index}", origin="generated", meta=meta)

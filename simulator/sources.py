@@ -1,6 +1,7 @@
 """Resolve a room reference given on a command line or in a request to a ``Room``.
 
-A reference is ``generated:SEED:INDEX`` (room INDEX of the generator's SEED), a room file of
+A reference is ``generated:SEED:INDEX`` (room INDEX of the generator's SEED), ``home:SEED:INDEX``
+(home INDEX of the homes generator's SEED), a room file of
 ours (``*.room``), or an occupancy image (``*.png``, ``*.pgm``) at a resolution in m/pixel.
 """
 
@@ -16,11 +17,11 @@ from simulator.settings import CELL_M
 ROOM_SUFFIX = ".room"
 
 
-def parse_generated(ref: str) -> tuple[int, int]:
-    """(seed, index) of ``generated:SEED:INDEX``."""
+def parse_generated(ref: str, kind: str = "generated") -> tuple[int, int]:
+    """(seed, index) of ``generated:SEED:INDEX`` (or ``home:SEED:INDEX`` with kind ``home``)."""
     parts = ref.split(":")
-    if len(parts) != 3 or parts[0] != "generated":
-        raise RoomError(f"{ref!r}: expected generated:SEED:INDEX")
+    if len(parts) != 3 or parts[0] != kind:
+        raise RoomError(f"{ref!r}: expected {kind}:SEED:INDEX")
     try:
         seed, index = int(parts[1]), int(parts[2])
     except ValueError:
@@ -37,6 +38,10 @@ def load_room(ref: str | Path, resolution: float = CELL_M) -> Room:
         from simulator.roomgen import generate_room
 
         return generate_room(*parse_generated(text))
+    if text.startswith("home:"):
+        from simulator.homegen import generate_home
+
+        return generate_home(*parse_generated(text, "home"))
     path = Path(text)
     suffix = path.suffix.lower()
     if suffix == ROOM_SUFFIX:
@@ -44,7 +49,8 @@ def load_room(ref: str | Path, resolution: float = CELL_M) -> Room:
     if suffix in IMAGE_SUFFIXES:
         return import_image(path, resolution)
     raise RoomError(
-        f"{text!r}: not a room reference (generated:SEED:INDEX, a .room file, or a .png/.pgm image)"
+        f"{text!r}: not a room reference (generated:SEED:INDEX, home:SEED:INDEX, a .room file, "
+        "or a .png/.pgm image)"
     )
 
 

@@ -44,10 +44,12 @@ def test_an_empty_room_measures_its_rectangle() -> None:
     assert f["perimeter_m"] == pytest.approx(200 * CELL)
     assert f["isoperimetric"] == pytest.approx(4 * np.pi * 2400 / 200**2)
     assert f["corners_per_m2"] == pytest.approx(4 / (2400 * CELL**2))
-    assert f["islands"] == 0 and f["free_components"] == 1
+    assert f["islands"] == 0
+    assert f["free_components"] == 1
     assert f["clear_max"] == pytest.approx(19.5 * CELL)  # the centre survives 20 erosions
     assert f["path_mean_m"] == pytest.approx((40 * 60 + 60 * 40) / 100 * CELL)
-    assert f["rooms"] == 1 and f["pose_components"] == 1
+    assert f["rooms"] == 1
+    assert f["pose_components"] == 1
     assert f["floor_share"] > 0.95
 
 
@@ -61,10 +63,12 @@ def test_furniture_counts_as_islands_and_a_wall_splits_rooms() -> None:
     h = _box(40, 100)
     h[:, 50:52] = False  # a wall...
     f2 = _f(h)
-    assert f2["free_components"] == 2 and f2["rooms"] == 2
+    assert f2["free_components"] == 2
+    assert f2["rooms"] == 2
     h[15:30, 50:52] = True  # ...with a doorway of 0.76 m
     f3 = _f(h)
-    assert f3["free_components"] == 1 and f3["pose_components"] == 1
+    assert f3["free_components"] == 1
+    assert f3["pose_components"] == 1
     assert f3["rooms"] == 2  # the doorway is narrower than a room's clearance
     assert f3["largest_pose_share"] == pytest.approx(1.0)
 
@@ -72,7 +76,8 @@ def test_furniture_counts_as_islands_and_a_wall_splits_rooms() -> None:
 def test_coarsening_keeps_walls_and_features_do_not_depend_on_the_cell() -> None:
     fine = np.kron(_box(40, 60), np.ones((2, 2), dtype=bool))
     g, cm = coarsen(fine, CELL / 2)
-    assert cm == pytest.approx(CELL) and np.array_equal(g, _box(40, 60))
+    assert cm == pytest.approx(CELL)
+    assert np.array_equal(g, _box(40, 60))
     assert np.allclose(map_features(fine, CELL / 2), map_features(_box(40, 60), CELL))
     wall = np.ones((8, 8), dtype=bool)
     wall[:, 3] = False
@@ -106,7 +111,9 @@ def test_label_matches_a_flood_fill() -> None:
 
 def test_clearance_counts_erosions() -> None:
     steps = clearance_steps(_box(5, 5), 10)
-    assert steps[3, 3] == 3 and steps[1, 1] == 1 and steps[0, 0] == 0
+    assert steps[3, 3] == 3
+    assert steps[1, 1] == 1
+    assert steps[0, 0] == 0
 
 
 def test_a_map_without_free_cells_is_refused() -> None:

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from simulator.homegen import MAX_AREA_M2, MIN_AREA_M2, generate_home, generate_homes
-from simulator.room import Room
+from simulator.room import Room, RoomError
 from simulator.roomgen import RADIUS2, generate_room
 from simulator.settings import CELL_M
+from simulator.sources import load_room
 
 
 @pytest.fixture(scope="module")
@@ -38,9 +39,10 @@ def test_inner_area_lies_in_range_and_bounds_the_free_area(homes: list[Room]) ->
         area = float(h.meta["area_m2"])
         free_m2 = float(h.free.sum()) * CELL_M**2
         assert MIN_AREA_M2 * 0.9 <= area <= MAX_AREA_M2, h.name
-        assert 0.4 * area <= free_m2 <= area, h.name
+        assert 0.4 * area <= free_m2 <= area + 0.01, h.name  # area is rounded to 0.01 m^2
     areas = [float(h.meta["area_m2"]) for h in homes]
-    assert min(areas) < 80 and max(areas) > 140  # the range is used, not one size
+    assert min(areas) < 80
+    assert max(areas) > 140
 
 
 def test_the_floor_is_connected_and_reaches_every_room(homes: list[Room]) -> None:
@@ -53,13 +55,17 @@ def test_the_floor_is_connected_and_reaches_every_room(homes: list[Room]) -> Non
 
 def test_homes_are_furnished_walled_and_varied(homes: list[Room]) -> None:
     for h in homes:
-        assert not h.free[0].any() and not h.free[-1].any(), h.name
-        assert not h.free[:, 0].any() and not h.free[:, -1].any(), h.name
-    assert sum(bool(h.meta["furniture"]) for h in homes) >= 20
+        edge = np.concatenate([h.free[0], h.free[-1], h.free[:, 0], h.free[:, -1]])
+        assert not edge.any(), h.name
+    furnished = [h for h in homes if not h.meta["bare"]]
+    assert len(furnished) >= 8
+    assert all(h.meta["furniture"] for h in furnished)
+    assert any(h.meta["bare"] and not h.meta["furniture"] for h in homes)
     kinds = {h.meta["kind"] for h in homes}
     assert kinds == {"home", "office"}
     assert {h.meta["shape"] for h in homes} == {"rect", "notched"}
-    assert any(h.meta["corridor"] for h in homes) and not all(h.meta["corridor"] for h in homes)
+    assert any(h.meta["corridor"] for h in homes)
+    assert not all(h.meta["corridor"] for h in homes)
     uses = {u for h in homes for u in h.meta["uses"]}
     assert {"living", "kitchen", "bedroom", "office", "corridor"} <= uses
 
@@ -73,3 +79,9 @@ def test_rooms_are_joined_by_doorways() -> None:
     # the pose region spans (almost) the whole home, not one room of it
     assert rows[-1] - rows[0] > 0.8 * h.shape[0]
     assert cols[-1] - cols[0] > 0.8 * h.shape[1]
+
+
+def test_a_home_reference_loads_the_home() -> None:
+    assert load_room("home:4:2") == generate_home(4, 2)
+    with pytest.raises(RoomError, match=r"'home:4': expected home:SEED:INDEX"):
+        load_room("home:4")

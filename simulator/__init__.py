@@ -15,6 +15,7 @@ from formats import lazy_attributes
 
 if TYPE_CHECKING:
     from simulator.footprint import footprint_offsets
+    from simulator.homegen import generate_home
     from simulator.images import import_image
     from simulator.machine import CompiledMachine, compile_machine
     from simulator.randmachine import random_machine, random_machines
@@ -35,6 +36,7 @@ _WHERE = {
     "compile_machine": "simulator.machine",
     "folder_rooms": "simulator.sources",
     "footprint_offsets": "simulator.footprint",
+    "generate_home": "simulator.homegen",
     "generate_room": "simulator.roomgen",
     "import_image": "simulator.images",
     "load_room": "simulator.sources",
@@ -57,6 +59,7 @@ __all__ = [
     "compile_machine",
     "folder_rooms",
     "footprint_offsets",
+    "generate_home",
     "generate_room",
     "import_image",
     "load_room",

@@ -15,6 +15,7 @@ from fleetrec.options import (
     database_url,
     names_list,
     non_negative_float,
+    non_negative_int,
     positive_float,
     positive_int,
     positive_int_list,
@@ -95,15 +96,33 @@ def _load(args: argparse.Namespace) -> int:
 
 
 def _knn(args: argparse.Namespace) -> int:
-    from fleetrec.bench_knn import bench_knn
+    from fleetrec.bench_knn import bench_knn, bench_knn_scale
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
         yield f"{'rooms in R':>11}{'measured':>10}{'predict ms':>12}{'build s':>9}"
         for r in out["results"]:
             yield (f"{r['rooms']:>11}{r['observed']:>10}{r['predict_ms']:>12.3f}"
                    f"{r['build_s']:>9.3f}")  # fmt: skip
+        if sc := out.get("scale"):
+            yield (
+                f"{sc['rooms']:,} rooms, {sc['candidates']} candidates, predictor "
+                f"{sc['predictor_gb']} GB, build {sc['build_s']} s, load {sc['load_average']}"
+            )
+            for r in sc["results"]:
+                yield (
+                    f"{r['observed']:>4} measured: p50 {r['p50_ms']} ms, p99 {r['p99_ms']} ms, "
+                    f"recall {r['recall']} (exact scan p50 {r['exact_scan']['p50_ms']} ms)"
+                )
+            d = sc["during_reload"]
+            yield (
+                f"during a reload ({d['reload_s']} s): p50 {d['during']['p50_ms']} ms, "
+                f"p99 {d['during']['p99_ms']} ms (before: p99 {d['before']['p99_ms']} ms)"
+            )
 
-    _show(args, bench_knn(rooms=args.rooms, repeats=args.repeats), lines)
+    out = bench_knn(rooms=args.rooms, repeats=args.repeats)
+    if args.scale_rooms:
+        out["scale"] = bench_knn_scale(rooms=args.scale_rooms, candidates=args.candidates)
+    _show(args, out, lines)
     return 0
 
 
@@ -182,6 +201,20 @@ def register(sub: Commands) -> None:
                _repeats(20, "calls per figure"))  # fmt: skip
     p.add_argument("--rooms", type=positive_int_list, default="1000,10000,100000",
                    metavar="LIST", help="rows of R to try")  # fmt: skip
+    p.add_argument(
+        "--scale-rooms",
+        type=non_negative_int,
+        default=1_000_000,
+        metavar="N",
+        help="rows of a fleet-like R for the approximate index's run (0: none)",
+    )
+    p.add_argument(
+        "--candidates",
+        type=positive_int,
+        default=8192,
+        metavar="N",
+        help="the index's candidates in that run (knn_candidates)",
+    )
     p = target("reload", "reading R's fleet part: summed from the trials against the aggregates",
                _reload, _repeats(5, "reads of each kind"))  # fmt: skip
     p.add_argument("--fleet-rooms", type=positive_int, default=10_000, help="fleet rooms")

@@ -1,4 +1,7 @@
-"""numba kernels of the kNN predictor; ``_knn_reference.predict_reference`` is their slow twin."""
+"""numba kernels of the kNN predictor; ``_knn_reference.predict_reference`` is their slow twin.
+
+They read R as it is, NaN where unrated (``RT``: the same, transposed), and run without the GIL.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +10,9 @@ from numba import njit
 from numpy.typing import NDArray
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def knn_neighbours(
-    R0T: NDArray[np.float64],
-    WT: NDArray[np.float64],
+    RT: NDArray[np.float64],
     obs: NDArray[np.float64],
     k: int,
     min_overlap: int,
@@ -21,13 +23,13 @@ def knn_neighbours(
 ) -> int:
     """Write the k nearest valid rooms into ``nb_out`` (nearest first, ties to lower index).
 
-    R0T, WT: the ratings (0 where missing) and their 0/1 mask, transposed to (machines, rooms);
-    obs: the room's observations, NaN where unmeasured; ``exclude``: a row that is never a
-    neighbour (the room's own, or -1). A row must share min(min_overlap, measured) machines;
-    its distance is sqrt((sum of squared differences + shrink * typical_d2) / (shared + shrink)).
-    Returns the number of neighbours.
+    RT: the ratings transposed to (machines, rooms), NaN where unrated; obs: the room's
+    observations, NaN where unmeasured; ``exclude``: a row that is never a neighbour (the room's
+    own, or -1). A row must share min(min_overlap, measured) machines; its distance is
+    sqrt((sum of squared differences + shrink * typical_d2) / (shared + shrink)), the squares
+    summed machine by machine in column order. Returns the number of neighbours.
     """
-    rooms = R0T.shape[1]
+    rooms = RT.shape[1]
     d2 = np.zeros(rooms)
     n = np.zeros(rooms)
     measured = 0
@@ -36,12 +38,13 @@ def knn_neighbours(
         if np.isnan(v):
             continue
         measured += 1
-        r = R0T[m]
-        w = WT[m]
+        r = RT[m]
         for q in range(rooms):
-            diff = r[q] - v
-            d2[q] += w[q] * (diff * diff)
-            n[q] += w[q]
+            x = r[q]
+            rated = x == x
+            diff = x - v
+            d2[q] += (diff * diff) if rated else 0.0
+            n[q] += 1.0 if rated else 0.0
     cap = min(k, rooms)
     buf = np.empty(max(cap, 1), dtype=np.float64)
     lim = max(min(min_overlap, measured), 1)
@@ -67,10 +70,9 @@ def knn_neighbours(
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def knn_aggregate(
-    R0: NDArray[np.float64],
-    W: NDArray[np.bool_],
+    R: NDArray[np.float64],
     nb: NDArray[np.intp],
     col_mean: NDArray[np.float64],
     col_var: NDArray[np.float64],
@@ -78,23 +80,109 @@ def knn_aggregate(
     var_out: NDArray[np.float64],
 ) -> None:
     """Mean and sample variance of each column over the neighbour rows that rate it."""
-    machines = R0.shape[1]
+    machines = R.shape[1]
     cnt = np.zeros(machines, dtype=np.int64)
     acc = np.zeros(machines, dtype=np.float64)
     for i in range(nb.shape[0]):
-        q = nb[i]
+        row = R[nb[i]]
         for m in range(machines):
-            if W[q, m]:
-                acc[m] += R0[q, m]
+            if not np.isnan(row[m]):
+                acc[m] += row[m]
                 cnt[m] += 1
     for m in range(machines):
         mean_out[m] = acc[m] / cnt[m] if cnt[m] > 0 else col_mean[m]
         acc[m] = 0.0
     for i in range(nb.shape[0]):
-        q = nb[i]
+        row = R[nb[i]]
         for m in range(machines):
-            if W[q, m]:
-                diff = R0[q, m] - mean_out[m]
+            if not np.isnan(row[m]):
+                diff = row[m] - mean_out[m]
                 acc[m] += diff * diff
     for m in range(machines):
         var_out[m] = acc[m] / (cnt[m] - 1) if cnt[m] > 1 else col_var[m]
+
+
+@njit(cache=True, nogil=True)
+def _insert(buf: NDArray[np.float64], nb_out: NDArray[np.intp], c: int, cap: int, key: float,
+            q: int) -> int:  # fmt: skip
+    """Put (key, q) into the sorted top ``cap`` of (distance, row) pairs; the new count."""
+    if c < cap:
+        pos = c
+        c += 1
+    elif key < buf[c - 1] or (key == buf[c - 1] and q < nb_out[c - 1]):
+        pos = c - 1
+    else:
+        return c
+    while pos > 0 and (buf[pos - 1] > key or (buf[pos - 1] == key and nb_out[pos - 1] > q)):
+        buf[pos] = buf[pos - 1]
+        nb_out[pos] = nb_out[pos - 1]
+        pos -= 1
+    buf[pos] = key
+    nb_out[pos] = q
+    return c
+
+
+@njit(cache=True, nogil=True)
+def _cell(x: float, v: float) -> tuple[float, float]:
+    """A cell's squared difference from ``v`` and its count (0 and 0 when unrated)."""
+    rated = x == x
+    diff = x - v
+    return ((diff * diff) if rated else 0.0), (1.0 if rated else 0.0)
+
+
+@njit(cache=True, nogil=True)
+def score_candidates(
+    R: NDArray[np.float64], cand: NDArray[np.intp], obs: NDArray[np.float64], k: int,
+    min_overlap: int, shrink: float, typical_d2: float, exclude: int, nb_out: NDArray[np.intp],
+) -> int:  # fmt: skip
+    """The k nearest valid candidates (nearest first, ties to the lower index); their count.
+
+    The distance is the full scan's (``knn_neighbours``), summed over the machines in
+    the same order, so a candidate's distance is bit for bit the one the scan gives it. Four
+    candidates are summed side by side (independent additions, each in machine order).
+    """
+    S = np.empty(obs.shape[0], dtype=np.intp)
+    measured = 0
+    for m in range(obs.shape[0]):
+        if not np.isnan(obs[m]):
+            S[measured] = m
+            measured += 1
+    v = obs[S[:measured]]
+    total = cand.shape[0]
+    cap = min(k, total)
+    buf = np.empty(max(cap, 1), dtype=np.float64)
+    lim = max(min(min_overlap, measured), 1)
+    prior = shrink * typical_d2
+    d2 = np.zeros(4)
+    n = np.zeros(4)
+    c = 0
+    for a in range(0, total, 4):
+        r0 = R[cand[a]]
+        r1 = R[cand[min(a + 1, total - 1)]]
+        r2 = R[cand[min(a + 2, total - 1)]]
+        r3 = R[cand[min(a + 3, total - 1)]]
+        s0 = s1 = s2 = s3 = 0.0
+        n0 = n1 = n2 = n3 = 0.0
+        for j in range(measured):
+            m = S[j]
+            vj = v[j]
+            e, w = _cell(r0[m], vj)
+            s0 += e
+            n0 += w
+            e, w = _cell(r1[m], vj)
+            s1 += e
+            n1 += w
+            e, w = _cell(r2[m], vj)
+            s2 += e
+            n2 += w
+            e, w = _cell(r3[m], vj)
+            s3 += e
+            n3 += w
+        d2[0], d2[1], d2[2], d2[3] = s0, s1, s2, s3
+        n[0], n[1], n[2], n[3] = n0, n1, n2, n3
+        for t in range(min(4, total - a)):
+            q = cand[a + t]
+            if n[t] < lim or q == exclude:
+                continue
+            c = _insert(buf, nb_out, c, cap, np.sqrt((d2[t] + prior) / (n[t] + shrink)), q)
+    return c

@@ -10,6 +10,24 @@ import numpy as np
 from server.recommend.knn import UNKNOWN_MEAN, UNKNOWN_VAR, FloatArray, Prediction
 
 
+def distances_reference(
+    R: FloatArray, obs: FloatArray, min_overlap: int, prior: float, shrink: float,
+    exclude: int = -1, rows: list[int] | None = None,
+) -> list[tuple[float, int]]:  # fmt: skip
+    """(distance, row) of every valid row (of ``rows``, if given), ``prior`` = shrink * D0."""
+    seen = [m for m in range(R.shape[1]) if not np.isnan(obs[m])]
+    scored: list[tuple[float, int]] = []
+    for q in range(R.shape[0]) if rows is None else rows:
+        common = [m for m in seen if not np.isnan(R[q, m])]
+        if len(common) < max(min(min_overlap, len(seen)), 1) or q == exclude:
+            continue
+        total = 0.0
+        for m in common:
+            total += (float(R[q, m]) - float(obs[m])) ** 2
+        scored.append((float(np.sqrt((total + prior) / (len(common) + shrink))), q))
+    return scored
+
+
 def predict_reference(
     R: FloatArray,
     obs: FloatArray,
@@ -20,7 +38,6 @@ def predict_reference(
 ) -> Prediction:
     """What ``knn.predict`` gives (without room scaling), in Python loops."""
     rooms, machines = R.shape
-    seen = [m for m in range(machines) if not np.isnan(obs[m])]
 
     def col_stats(m: int) -> tuple[float, float]:
         vals = [float(R[q, m]) for q in range(rooms) if not np.isnan(R[q, m])]
@@ -32,16 +49,7 @@ def predict_reference(
     variances = [col_stats(m) for m in range(machines)]
     rated = [m for m in range(machines) if sum(not np.isnan(R[q, m]) for q in range(rooms)) >= 2]
     d0 = 2.0 * sum(variances[m][1] for m in rated) / len(rated) if rated else 0.0
-    scored: list[tuple[float, int]] = []
-    for q in range(rooms):
-        common = [m for m in seen if not np.isnan(R[q, m])]
-        if len(common) < max(min(min_overlap, len(seen)), 1) or q == exclude:
-            continue
-        total = 0.0
-        for m in common:
-            total += (float(R[q, m]) - float(obs[m])) ** 2
-        scored.append((float(np.sqrt((total + shrink * d0) / (len(common) + shrink))), q))
-    scored.sort()
+    scored = sorted(distances_reference(R, obs, min_overlap, shrink * d0, shrink, exclude))
     nb = [q for _, q in scored[:k]]
     mean = np.empty(machines)
     var = np.empty(machines)

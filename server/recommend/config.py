@@ -59,6 +59,13 @@ class RecommenderConfig(BaseModel):
         description="pseudo-machines pulling a neighbour's distance towards the typical one: "
         "neighbours that share few machines count as farther (docs/results/fleet)",
     )
+    knn_candidates: int = Field(
+        0,
+        ge=0,
+        description="0: the kNN scores every room of R (exact); N: a room that measured more than "
+        "8 machines is scored against the N rooms nearest in R's low-rank embedding only (an "
+        "approximate index for R of 100,000s of rooms: docs/results/knn)",
+    )
     scale_rooms: bool = Field(
         True, description="bring rooms outside R's coverage-level range to it before the kNN"
     )
@@ -95,8 +102,9 @@ class RecommenderConfig(BaseModel):
         from server.recommend.knn import KnnPredictor
 
         return KnnPredictor(
-            R, self.k, self.min_overlap, scale=self.scale_rooms, shrink=self.overlap_shrink
-        )
+            R, self.k, self.min_overlap, scale=self.scale_rooms, shrink=self.overlap_shrink,
+            candidates=self.knn_candidates,
+        )  # fmt: skip
 
     def params_for(self, name: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
         """The parameters strategy ``name`` takes: its fields from here, then ``overrides``."""

@@ -21,6 +21,10 @@ Definitions used here (the team's reading, with the choices the paper leaves ope
   the database-wide mean of column m too.
 - obs all NaN, or no valid neighbour: the database-wide mean and variance (ddof=1) of each column.
 - The fast path is a pair of numba kernels (``_kernels``); ``_knn_reference`` is their twin.
+- ``candidates`` > 0 (for an R of 100,000s of rooms): a room that measured more than
+  ``INDEX_MIN_MEASURED`` machines has its neighbours looked for among that many candidate rows
+  from an approximate index (``_index``), scored with the same distance; the others, and every
+  room with ``candidates`` 0, are scored against all of R (exact).
 - A column with no rating: mean 0, variance 0.25 (the largest variance of a value in [0, 1], i.e.
   "unknown"); a column with a single rating: that rating, variance 0.25.
 """
@@ -32,13 +36,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from server.recommend._kernels import knn_aggregate, knn_neighbours
+from server.recommend._index import KnnIndex
+from server.recommend._kernels import knn_aggregate, knn_neighbours, score_candidates
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 UNKNOWN_MEAN = 0.0
 UNKNOWN_VAR = 0.25
+INDEX_MIN_MEASURED = 8
+"""With the index, a room that measured at most this many machines is still scored against all
+of R (a scan of that many columns costs less than the index, which needs more to place it)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,10 +97,12 @@ class KnnPredictor:
     ratings rather than their level, as user-mean normalisation does in collaborative filtering;
     a room within the range is predicted as it is.
 
-    ``KnnPredictor(R, k, min_overlap=1)`` keeps R with NaN replaced by 0, its mask, and the
-    column means and variances; ``predict(obs)`` then runs two numba kernels (``_kernels``) in
-    O(rooms * observed + k * machines). The matrix is copied: later edits of the caller's array
-    do not reach the predictor. ``k`` may be overridden per call (leave-one-out uses that).
+    ``KnnPredictor(R, k, min_overlap=1)`` keeps R and its transpose, and the column means and
+    variances; ``predict(obs)`` then runs two numba kernels (``_kernels``) in
+    O(rooms * observed + k * machines). With ``candidates`` > 0 it also builds the approximate
+    index (``_index``), and a room that measured more than ``INDEX_MIN_MEASURED`` machines costs
+    O(leaves + candidates * observed) instead. The matrix is copied: later edits of the caller's
+    array do not reach the predictor. ``k`` may be overridden per call (leave-one-out uses that).
     """
 
     def __init__(
@@ -102,6 +112,7 @@ class KnnPredictor:
         min_overlap: int = 1,
         scale: bool = False,
         shrink: float = 0.0,
+        candidates: int = 0,
     ) -> None:
         arr = rating_matrix(R)
         self.scale = bool(scale)
@@ -114,11 +125,10 @@ class KnnPredictor:
         self.k = int(k)
         self.min_overlap = int(min_overlap)
         self.shrink = float(shrink)
-        self._W = ~np.isnan(arr)
+        if candidates < 0:
+            raise ValueError(f"candidates must be >= 0, got {candidates}")
         self._R = arr
-        self._R0 = np.where(self._W, arr, 0.0)
-        self._R0T = np.ascontiguousarray(self._R0.T)
-        self._WT = np.ascontiguousarray(self._W.T, dtype=np.float64)
+        self._RT = np.ascontiguousarray(arr.T)
         self.column_mean, self.column_var = column_stats(arr)
         self.typical_d2 = typical_d2(arr, self.column_var)
         levels = self._levels(arr)
@@ -130,16 +140,18 @@ class KnnPredictor:
             if levels.size
             else (1.0, 1.0)
         )
-        for a in (
-            self._R,
-            self._R0,
-            self._R0T,
-            self._W,
-            self._WT,
-            self.column_mean,
-            self.column_var,
-        ):
+        self.index = (
+            KnnIndex.build(arr, self.column_mean, int(candidates))
+            if 0 < candidates < arr.shape[0]
+            else None
+        )
+        for a in (self._R, self._RT, self.column_mean, self.column_var):
             a.setflags(write=False)
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the predictor's arrays (R, its transpose, the index)."""
+        return self._R.nbytes + self._RT.nbytes + (self.index.nbytes if self.index else 0)
 
     @property
     def ratings(self) -> FloatArray:
@@ -177,11 +189,22 @@ class KnnPredictor:
 
     def _neighbours(self, o: FloatArray, kk: int, exclude: int) -> IntArray:
         nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
-        c = knn_neighbours(
-            self._R0T, self._WT, o, kk, self.min_overlap, self.shrink, self.typical_d2,
-            exclude, nb,
-        )  # fmt: skip
+        args = (kk, self.min_overlap, self.shrink, self.typical_d2, exclude, nb)
+        if self.index is not None and int(np.count_nonzero(~np.isnan(o))) > INDEX_MIN_MEASURED:
+            rows = self.index.candidate_rows(o, kk, self.shrink * self.typical_d2, self.shrink)
+            c = score_candidates(self._R, rows, o, *args)
+        else:
+            c = knn_neighbours(self._RT, o, *args)
         return nb[:c]
+
+    def exact_neighbours(
+        self, obs: FloatArray, k: int | None = None, exclude: int = -1
+    ) -> IntArray:
+        """The k nearest valid rooms scored against all of R, index or not (its recall's truth)."""
+        o, kk = self._check(obs, k, exclude)
+        nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
+        args = (kk, self.min_overlap, self.shrink, self.typical_d2, exclude, nb)
+        return nb[: knn_neighbours(self._RT, o, *args)]
 
     def _levels(self, arr: FloatArray) -> FloatArray:
         """Each database room's level: its mean rating over the column means of the same cells."""
@@ -221,7 +244,7 @@ class KnnPredictor:
             return Prediction(self.column_mean.copy(), self.column_var.copy(), nb)
         mean = np.empty(self.n_machines)
         var = np.empty(self.n_machines)
-        knn_aggregate(self._R0, self._W, nb, self.column_mean, self.column_var, mean, var)
+        knn_aggregate(self._R, nb, self.column_mean, self.column_var, mean, var)
         return Prediction(mean, var, nb)
 
 

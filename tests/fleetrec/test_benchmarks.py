@@ -87,3 +87,23 @@ def test_bench_reload_figures() -> None:
     assert out["engine"] == "sqlite"
     assert out["before_s"] >= 0
     assert out["after_s"] >= 0
+
+
+def test_bench_knn_scale_figures() -> None:
+    from fleetrec.bench_knn import bench_knn_scale
+
+    out = bench_knn_scale(rooms=3000, machines=40, train=300, candidates=300,
+                          observed=(5, 40), queries=4, exact_queries=2, k=10)  # fmt: skip
+    assert (out["rooms"], out["machines"], out["candidates"], out["k"]) == (3000, 40, 300, 10)
+    assert 0.3 < out["rated_share"] < 1.0  # the fleet rows are partial
+    assert [(r["observed"], r["indexed"]) for r in out["results"]] == [(5, False), (40, True)]
+    assert out["results"][0]["recall"] == 1.0  # few measured: the exact scan
+    for r in out["results"]:
+        assert 0.0 <= r["recall_min"] <= r["recall"] <= 1.0
+        assert 0 <= r["p50_ms"] <= r["p99_ms"] <= r["max_ms"]
+    assert out["predictor_gb"] > 0
+    assert out["index_mb"] > 0
+    reload = out["during_reload"]
+    assert reload["predictions"] >= 1
+    assert reload["reload_s"] > 0
+    assert set(reload["during"]) == {"p50_ms", "p99_ms", "max_ms"}

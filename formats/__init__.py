@@ -12,7 +12,8 @@ A leaf: it imports nothing of ours, and simulator, server, robot_client and flee
   ``NeighbourScale``, the rule for a map outside the database's range (numpy only: the build
   computes training rooms' features with it, the server a registered map's).
 - ``formats.occupancy``: ``decode_free_mask`` (PNG/PGM bytes) and ``resample_free``, the one
-  rule for occupancy images (the simulator's rooms and the server's maps).
+  rule for occupancy images (the simulator's rooms and the server's maps), and
+  ``image_features`` (an image's features; ``features_json`` is how they are stored).
 
 The names are imported on first use (PEP 562): the command line's parser takes ``SPLITS`` without
 loading pydantic or numpy.
@@ -40,10 +41,13 @@ if TYPE_CHECKING:
     from formats.mapfeatures import (
         FEATURE_NAMES,
         MapError,
+        MapTooLargeError,
         NeighbourScale,
+        features_from_json,
+        features_json,
         map_features,
     )
-    from formats.occupancy import decode_free_mask, resample_free
+    from formats.occupancy import decode_free_mask, image_features, resample_free
     from formats.seeds import (
         derive_seed,
         stream,
@@ -63,6 +67,7 @@ if TYPE_CHECKING:
         ReportCreate,
         RequestBody,
         RoomId,
+        RoomMap,
         RoomMetaBase,
         RoomRead,
         TokenCreate,
@@ -75,8 +80,13 @@ _WHERE = {
     "ErrorBody": "formats.wire",
     "FEATURE_NAMES": "formats.mapfeatures",
     "MapError": "formats.mapfeatures",
+    "MapTooLargeError": "formats.mapfeatures",
     "NeighbourScale": "formats.mapfeatures",
     "map_features": "formats.mapfeatures",
+    "features_json": "formats.mapfeatures",
+    "features_from_json": "formats.mapfeatures",
+    "image_features": "formats.occupancy",
+    "RoomMap": "formats.wire",
     "ID_PATTERN": "formats.wire",
     "MACHINE_FORMAT": "formats.machine",
     "MAX_ID": "formats.wire",
@@ -121,12 +131,14 @@ __all__ = [
     "MachineRead",
     "MachineStats",
     "MapError",
+    "MapTooLargeError",
     "NeighbourScale",
     "RecommendRequest",
     "RecommendResponse",
     "ReportCreate",
     "RequestBody",
     "RoomId",
+    "RoomMap",
     "RoomMetaBase",
     "RoomRead",
     "Spiral",
@@ -139,6 +151,9 @@ __all__ = [
     "TrialRead",
     "decode_free_mask",
     "derive_seed",
+    "features_from_json",
+    "features_json",
+    "image_features",
     "json_schema",
     "lazy_attributes",
     "machine_problems",

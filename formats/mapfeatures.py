@@ -20,6 +20,8 @@ farther than the ``quantile`` of the database maps' own nearest-neighbour distan
 
 from __future__ import annotations
 
+import json
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +58,10 @@ _LOG = np.asarray([n in LOG_FEATURES for n in FEATURE_NAMES])
 
 class MapError(ValueError):
     """A map that features cannot be computed for, with the reason."""
+
+
+class MapTooLargeError(MapError):
+    """A map beyond a size limit (its pixels, or its cells once resampled)."""
 
 
 def coarsen(free: Mask, cell_m: float) -> tuple[Mask, float]:
@@ -243,6 +249,26 @@ class NeighbourScale:
     def beyond(self, features: Vector) -> npt.NDArray[np.bool_]:
         """Which maps lie beyond the database's range."""
         return self.nearest(features) > self.radius
+
+
+def features_json(features: Vector) -> str:
+    """A map's features as stored (the ``rooms.features`` column): a JSON object by name."""
+    values = np.asarray(features, dtype=np.float64)
+    if values.shape != (len(FEATURE_NAMES),) or not np.isfinite(values).all():
+        raise MapError(f"features must be {len(FEATURE_NAMES)} finite numbers")
+    return json.dumps({n: float(v) for n, v in zip(FEATURE_NAMES, values, strict=True)})
+
+
+def features_from_json(text: str | None) -> Vector | None:
+    """The stored features, or None when absent or not of today's ``FEATURE_NAMES``."""
+    if not text:
+        return None
+    try:
+        doc = json.loads(text)
+        values = [float(doc[n]) for n in FEATURE_NAMES]
+    except (ValueError, TypeError, KeyError):
+        return None
+    return np.asarray(values, dtype=np.float64) if all(map(math.isfinite, values)) else None
 
 
 def _transform(features: Vector) -> Vector:

@@ -16,21 +16,32 @@ import numpy as np
 import numpy.typing as npt
 from PIL import Image, UnidentifiedImageError
 
-from formats.mapfeatures import MapError
+from formats.mapfeatures import (
+    FEATURE_CELL_M,
+    FEATURE_NAMES,
+    ROBOT_RADIUS_M,
+    MapError,
+    MapTooLargeError,
+    Vector,
+    map_features,
+)
 
 Mask = npt.NDArray[np.bool_]
 FREE_MIN = 250
 MAX_PIXELS = 60_000_000
 
 
-def decode_free_mask(data: bytes) -> Mask:
+def decode_free_mask(data: bytes, max_pixels: int = MAX_PIXELS) -> Mask:
     """An occupancy image's bytes as a free mask (True where the pixel is white)."""
     if not data:
         raise MapError("empty map: no bytes")
     try:
         with Image.open(io.BytesIO(data)) as im:
-            if im.width * im.height > MAX_PIXELS:
-                raise MapError(f"map of {im.width}x{im.height} pixels exceeds {MAX_PIXELS:.3g}")
+            if im.width * im.height > max_pixels:
+                raise MapTooLargeError(
+                    f"map of {im.width}x{im.height} pixels is too big "
+                    f"(limit {max_pixels:.3g} pixels)"
+                )
             im.load()
             if im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info:
                 rgba = np.asarray(im.convert("RGBA"))
@@ -75,10 +86,33 @@ def resample_free(free: Mask, src_m: float, dst_m: float, max_cells: float) -> M
     ratio = dst_m / src_m
     out_cells = (free.shape[0] / ratio) * (free.shape[1] / ratio)
     if out_cells > max_cells:
-        raise MapError(
+        raise MapTooLargeError(
             f"image at {src_m} m/cell would give {out_cells:.3g} cells at {dst_m} m/cell "
             f"(limit {max_cells:.3g}): check the resolution"
         )
     obstacle = _any_obstacle_along(~free, 0, ratio)
     obstacle = _any_obstacle_along(obstacle, 1, ratio)
     return ~obstacle
+
+
+_POSE_SHARE = FEATURE_NAMES.index("pose_share")
+
+
+def image_features(data: bytes, resolution_m: float, max_pixels: int = MAX_PIXELS) -> Vector:
+    """The features of an occupancy image, refusing one with no floor a robot fits in.
+
+    The image is resampled by the rule above straight onto the features' grid
+    (``FEATURE_CELL_M``), which is what ``map_features`` does to a room's grid: a room image at
+    the rooms' 2.54 cm gets the features of the room.
+    """
+    free = decode_free_mask(data, max_pixels)
+    grid = resample_free(free, resolution_m, FEATURE_CELL_M, max_pixels)
+    if not grid.any():
+        raise MapError(
+            f"no free floor a robot fits in: at {resolution_m} m/pixel no free pixel is "
+            f"{FEATURE_CELL_M} m wide"
+        )
+    features = map_features(grid, FEATURE_CELL_M)
+    if features[_POSE_SHARE] <= 0:
+        raise MapError(f"no free floor a robot fits in (radius {ROBOT_RADIUS_M} m)")
+    return features

@@ -175,6 +175,19 @@ class RoomMetaBase(RequestBody):
     resolution_m: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] | None = None
 
 
+class RoomMap(RequestBody):
+    """A room's map as its robot made it: an occupancy image (PNG or PGM, white is free floor).
+
+    The image is standard base64 (RFC 4648) in ``image``; ``resolution_m`` is its scale in
+    metres per pixel. The server refuses (422, or 413 beyond its ``FLEETREC_MAX_MAP_BYTES``) a
+    map that is not an image, is empty, or has no free floor a robot fits in, and then
+    registers nothing.
+    """
+
+    image: str
+    resolution_m: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)]
+
+
 class RobotTokenCreate(RequestBody):
     """An operator creates a robot's token, bound to rooms (unknown rooms are registered)."""
 

@@ -37,6 +37,7 @@ from formats import (
     RecommendRequest,
     RecommendResponse,
     ReportCreate,
+    RoomMap,
     RoomRead,
     TokenRead,
     TrialRead,
@@ -191,10 +192,13 @@ class FleetClient:
     # -- operators ------------------------------------------------------------------------------
     async def create_room(
         self, room_id: str, *, strategy: str | None = None, meta: dict[str, Any] | None = None,
-        exist_ok: bool = False,
+        exist_ok: bool = False, room_map: RoomMap | None = None,
     ) -> RoomRead:  # fmt: skip
-        """Register a fleet room (``exist_ok``: a room of that name is fine too)."""
+        """Register a fleet room, with its map if given (``exist_ok``: a room of that name is
+        fine too)."""
         body = {"room_id": room_id, "strategy": strategy, "meta": meta or {}}
+        if room_map is not None:
+            body["map"] = room_map.model_dump()
         try:
             r = await self._send("POST", "/rooms", json=body)
         except ApiError as exc:

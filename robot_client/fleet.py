@@ -12,7 +12,9 @@ Run ``t`` of a room starts from the seed ``derive_seed(seed, "run", room_id, t)`
 from __future__ import annotations
 
 import asyncio
+import base64
 import hashlib
+import io
 import json
 import re
 import statistics
@@ -22,14 +24,16 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import numpy as np
+from PIL import Image
 
-from formats import RecommendResponse, RoomMetaBase, RoomRead, derive_seed
+from formats import RecommendResponse, RoomMap, RoomMetaBase, RoomRead, derive_seed
 from robot_client.api import FleetClient
 from robot_client.outbox import Outbox, PendingReport
 from robot_client.retry import RetryPolicy
 from robot_client.robot import Robot
 from robot_client.sim import SimPool
-from simulator import CELL_M, folder_rooms
+from simulator import CELL_M, folder_rooms, load_room
 
 
 @dataclass(frozen=True)
@@ -52,6 +56,15 @@ def folder_fleet_rooms(folder: str | Path, n: int, *, prefix: str = "fleet") -> 
     refs = folder_rooms(folder)[:n]
     return [FleetRoom(re.sub(r"[^A-Za-z0-9_.:\-]", "_", f"{prefix}-{r.name}")[:128], str(r.path),
                       r.resolution_m) for r in refs]  # fmt: skip
+
+
+def room_map(room: FleetRoom) -> RoomMap:
+    """The map a robot sends when it registers its room: the room's grid as the robot sees it
+    (a 1-bit PNG, white is free, at the grid's cell size)."""
+    grid = load_room(room.ref, room.resolution_m)
+    buf = io.BytesIO()
+    Image.fromarray(np.asarray(grid.free, dtype=bool)).save(buf, format="PNG", optimize=True)
+    return RoomMap(image=base64.b64encode(buf.getvalue()).decode(), resolution_m=grid.cell_m)
 
 
 @dataclass
@@ -134,9 +147,10 @@ async def run_fleet(
     sim: SimPool, state_dir: str | Path, strategy: str | None = None, concurrency: int = 64,
     bank_runs: int = 0, bank_dir: str | Path | None = None, seed: int = 0,
     retry: RetryPolicy | None = None,
-    on_trial: Callable[[str, PendingReport], None] | None = None,
+    on_trial: Callable[[str, PendingReport], None] | None = None, send_maps: bool = True,
 ) -> FleetResult:  # fmt: skip
-    """Register the rooms, run one robot per room for ``trials`` trials, and sum up.
+    """Register the rooms (each with its map, ``room_map``, unless not ``send_maps``), run one
+    robot per room for ``trials`` trials, and sum up.
 
     ``state_dir`` keeps the robots' outboxes; banks are kept in ``bank_dir`` (default: under
     ``state_dir``), one per room grid, so fleets on the same rooms share them.
@@ -149,7 +163,8 @@ async def run_fleet(
     tokens = {}
     for room in rooms:
         meta = RoomMetaBase(ref=room.ref, resolution_m=room.resolution_m).model_dump()
-        await op.create_room(room.room_id, strategy=strategy, meta=meta, exist_ok=True)
+        await op.create_room(room.room_id, strategy=strategy, meta=meta, exist_ok=True,
+                             room_map=room_map(room) if send_maps else None)  # fmt: skip
         tokens[room.room_id] = await op.create_token("robot", [room.room_id])
     gate = asyncio.Semaphore(max(1, concurrency))
 

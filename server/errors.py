@@ -69,6 +69,12 @@ class InvalidError(DomainError):
     status, code = 422, "invalid"
 
 
+class TooLargeError(DomainError):
+    """A part of a request beyond a limit of the server's (a room map's bytes or pixels)."""
+
+    status, code = 413, "too_large"
+
+
 class UnavailableError(DomainError):
     """The database cannot serve this now (busy, down or restarting): retry."""
 

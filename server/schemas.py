@@ -25,6 +25,7 @@ from pydantic import (
 from formats import RequestBody as _In
 from formats import (
     RoomId,
+    RoomMap,
     RoomMetaBase,
 )
 from server.recommend.strategies import STRATEGIES
@@ -125,6 +126,10 @@ class DefaultRoomCreate(_In):
     room_id: RoomId
     strategy: None = None
     meta: EmptyMeta = Field(default_factory=EmptyMeta)
+    map: RoomMap | None = None
+
+
+_MAP: dict[str, Any] = {"map": (RoomMap | None, Field(None, description="the room's map"))}
 
 
 def _room_tag(v: Any) -> str | None:
@@ -151,6 +156,7 @@ if TYPE_CHECKING:  # what the routes see of the unions below
         room_id: str
         strategy: str | None
         meta: _Meta
+        map: RoomMap | None
 
 else:
     StrategyUpdate = Annotated[
@@ -163,9 +169,10 @@ else:
         Union[
             (
                 Annotated[DefaultRoomCreate, Tag("default")],
-                *_variants("RoomCreate", {"room_id": (RoomId, ...)}, "meta"),
+                *_variants("RoomCreate", {"room_id": (RoomId, ...), **_MAP}, "meta"),
             )
         ],
         Discriminator(_room_tag),
     ]
-    """``POST /rooms``: a room id, and optionally a strategy with ``meta.strategy_params``."""
+    """``POST /rooms``: a room id, optionally a strategy with ``meta.strategy_params``, and
+    optionally the room's ``map`` (its features are stored)."""

@@ -46,6 +46,13 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(
         1_048_576, ge=1024, description="largest request body accepted (413 beyond it)"
     )
+    max_map_bytes: int = Field(
+        512 * 1024, ge=1024, description="largest room map (image bytes, before base64) that "
+        "POST /rooms accepts (413 beyond it; the body limit applies too)",
+    )  # fmt: skip
+    max_map_pixels: int = Field(
+        16_000_000, ge=1024, description="most pixels of a room map, and of its resampling (413)"
+    )
     lock_timeout_s: float = Field(
         5.0, gt=0, description="seconds a write waits for the database (SQLite's write lock, a "
         "pooled connection) before it is answered 503 with Retry-After",

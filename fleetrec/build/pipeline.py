@@ -53,7 +53,7 @@ def _room_row(
     return {
         "id": room_id, "name": r.name, "split": split, "origin": origin, "rows": r.rows,
         "cols": r.cols, "cell_m": cell_m, "floor_cells": r.floor_cells, "grid": r.data,
-        "meta": r.meta,
+        "meta": r.meta, "features": r.features,
     }  # fmt: skip
 
 

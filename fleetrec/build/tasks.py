@@ -14,7 +14,7 @@ from functools import lru_cache
 import numpy as np
 
 from fleetrec.build.params import PHASES
-from formats import Machine, derive_seed, stream
+from formats import Machine, derive_seed, features_json, map_features, stream
 from simulator import (
     CompiledMachine,
     MachineTable,
@@ -43,6 +43,8 @@ class GeneratedRoom:
     cols: int
     floor_cells: int
     meta: str
+    features: str | None = None
+    """The map's features (``formats.features_json``)."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,7 @@ def describe_room(index: int, name: str, room: Room, radius2: int) -> GeneratedR
         cols=room.shape[1],
         floor_cells=room.geometry(radius2).floor_cells,
         meta=json.dumps(room.meta, sort_keys=True),
+        features=features_json(map_features(room.free, room.cell_m)),
     )
 
 

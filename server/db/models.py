@@ -3,7 +3,7 @@
 - ``builds``: the one stored build of the rating database, its parameters and completion;
 - ``build_batches``: the ledger of committed work batches, which makes builds resumable;
 - ``run_settings``: the simulation settings that produced ratings, stored once each;
-- ``rooms``: every room, its grid (our lossless room bytes), origin and split;
+- ``rooms``: every room, its grid (our lossless room bytes), origin and split, its map's features;
 - ``machines``: state machines (SPEC's JSON), the library among them;
 - ``ratings``: the coverage matrix R, one cell per (room, machine);
 - ``bank_runs``: repeated runs of every library machine on every test room (cov_o, trials);
@@ -99,6 +99,9 @@ class Room(Base):
     grid: Mapped[bytes | None] = mapped_column(LargeBinary)
     meta: Mapped[str] = mapped_column(Text, nullable=False, default="{}")
     strategy: Mapped[str | None] = mapped_column(String(32))
+    features: Mapped[str | None] = mapped_column(Text)
+    """The map's features (``formats.features_json``): computed once, by the build or when the
+    room is registered with its map (migration 0005); null for a room without a map."""
     created_at: Mapped[dt.datetime] = _now()
 
 

@@ -41,7 +41,14 @@ from server.services.audit import record
 from server.services.decisions import room_history
 from server.services.fleet import RoomQuery, RoomSummary, room_summaries, room_summary
 from server.services.machines import create_machine
-from server.services.rooms import create_room, get_room, room_trials, set_strategy, visible_room
+from server.services.rooms import (
+    create_room,
+    get_room,
+    room_map_features,
+    room_trials,
+    set_strategy,
+    visible_room,
+)
 from server.services.tokens import TokenInfo, create_token_row, list_tokens, revoke_token
 
 router = APIRouter(tags=["operators"], route_class=JSONRoute)
@@ -91,15 +98,28 @@ def list_rooms(
     return [room_read(r) for r in rows]
 
 
-@router.post("/rooms", response_model=RoomRead, status_code=201, responses=ERRORS)
+@router.post(
+    "/rooms", response_model=RoomRead, status_code=201, responses={**ERRORS, 413: ERRORS[422]}
+)
 def post_room(body: RoomCreate, state: StateDep, caller: Caller) -> RoomRead:
-    """Register a fleet room, optionally with its strategy and ``meta.strategy_params``."""
+    """Register a fleet room, optionally with its strategy and ``meta.strategy_params``, and with
+    its map (an occupancy image, base64): its features are computed and stored with the room; a
+    map that is not an image, is empty, has no floor a robot fits in (422) or is too big (413)
+    registers nothing."""
     caller.require_operator()
     meta: dict[str, Any] = body.meta.model_dump(exclude_none=True, include={"ref", "resolution_m"})
     if body.strategy is not None:
         meta["strategy_params"] = params_of(body.meta.strategy_params)
+    features = None
+    if body.map is not None:
+        s = state.settings
+        features = room_map_features(
+            body.map, max_bytes=s.max_map_bytes, max_pixels=s.max_map_pixels
+        )
     with write_transaction(state.engine) as conn:
-        create_room(conn=conn, name=body.room_id, strategy=body.strategy, meta=meta)
+        create_room(
+            conn=conn, name=body.room_id, strategy=body.strategy, meta=meta, features=features
+        )
     return _room_read(state, body.room_id)
 
 

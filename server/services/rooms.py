@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import base64
+import binascii
 import json
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -9,8 +11,9 @@ from typing import TYPE_CHECKING, Any
 from sqlalchemy import Connection, bindparam, insert, select, update
 from sqlalchemy.exc import IntegrityError
 
+from formats import MapError, MapTooLargeError, RoomMap, features_json, image_features
 from server.db.models import Room, RoomMachineStats, Trial
-from server.errors import ConflictError, InvalidError, NotFoundError
+from server.errors import ConflictError, InvalidError, NotFoundError, TooLargeError
 from server.recommend import STRATEGIES, RecommenderConfig, make_params, strategy_class
 
 if TYPE_CHECKING:
@@ -91,10 +94,33 @@ def visible_room(*, conn: Connection, name: str, principal: Principal) -> RoomRo
     return room
 
 
+def room_map_features(room_map: RoomMap, *, max_bytes: int, max_pixels: int) -> str:
+    """The stored form of a registered map's features; 413 or 422 naming what is wrong with it.
+
+    Computed before anything is written, so a bad map registers nothing.
+    """
+    if len(room_map.image) > 4 * (max_bytes + 2) // 3 + 4:
+        raise TooLargeError(f"map: the image is larger than {max_bytes} bytes")
+    try:
+        data = base64.b64decode(room_map.image, validate=True)
+    except (binascii.Error, ValueError):
+        raise InvalidError("map: the image is not base64 (RFC 4648, no line breaks)") from None
+    if len(data) > max_bytes:
+        raise TooLargeError(f"map: the image is larger than {max_bytes} bytes")
+    try:
+        return features_json(image_features(data, room_map.resolution_m, max_pixels))
+    except MapTooLargeError as exc:
+        raise TooLargeError(f"map: {exc}") from None
+    except MapError as exc:
+        raise InvalidError(f"map: {exc}") from None
+
+
 def create_room(
-    *, conn: Connection, name: str, strategy: str | None = None, meta: dict[str, Any] | None = None
-) -> RoomRow:
-    """A new fleet room; 422 for a bad strategy or parameters, 409 if the name is taken."""
+    *, conn: Connection, name: str, strategy: str | None = None,
+    meta: dict[str, Any] | None = None, features: str | None = None,
+) -> RoomRow:  # fmt: skip
+    """A new fleet room (with its map's features); 422 for a bad strategy or parameters, 409 if
+    the name is taken."""
     params = (meta or {}).get("strategy_params", {})
     if strategy is not None:
         check_strategy(strategy, params)
@@ -105,7 +131,7 @@ def create_room(
             conn.execute(
                 insert(Room).values(
                     name=name, split="fleet", origin="fleet", rows=0, cols=0, cell_m=0.0254,
-                    meta=json.dumps(meta or {}), strategy=strategy,
+                    meta=json.dumps(meta or {}), strategy=strategy, features=features,
                 )
             )  # fmt: skip
     except IntegrityError:

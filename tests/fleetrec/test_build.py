@@ -23,7 +23,7 @@ from fleetrec.build.pipeline import run_build
 from fleetrec.build.status import db_status
 from fleetrec.build.tasks import candidate_machine
 from fleetrec.cli import main
-from formats import derive_seed
+from formats import derive_seed, features_from_json, map_features
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.db.models import BUILD_TABLES, BuildBatch, Machine, Rating, Room
@@ -213,7 +213,14 @@ def test_library_machine_is_the_best_of_its_candidates(tmp_path: Path) -> None:
             )
         ).all()
         grids = dict(conn.execute(select(Room.id, Room.grid)).all())
+        features = dict(conn.execute(select(Room.id, Room.features)).all())
     assert len(lib) == SMALL.library_rooms
+    for room_id, data in grids.items():  # every training and test room has its map's features
+        stored = features_from_json(features[room_id])
+        assert data is not None
+        assert stored is not None
+        expected = map_features((built := SimRoom.from_bytes(data)).free, built.cell_m)
+        np.testing.assert_array_equal(stored, expected)
     for room_id, cand, cov, doc in lib:
         assert room_id is not None
         assert cand is not None

@@ -7,8 +7,10 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from sqlalchemy import select
 
+from formats import features_from_json, map_features
 from formats.seeds import derive_seed
 from formats.wire import RecommendResponse
 from robot_client.api import FleetClient
@@ -16,7 +18,8 @@ from robot_client.fleet import FleetResult, folder_fleet_rooms, generated_rooms,
 from robot_client.outbox import Outbox, PendingReport
 from robot_client.robot import Robot
 from robot_client.sim import SimPool
-from server.db.models import Trial
+from server.db.models import Room, Trial
+from simulator import generate_room
 from simulator.settings import SimSettings
 from tests.robot_client.world import Server
 
@@ -88,7 +91,13 @@ def test_a_fleet_run_registers_rooms_runs_robots_and_sums_up(
     )
     with server.engine.connect() as conn:
         stored = sorted(str(d) for d in conn.execute(select(Trial.decision_id)).scalars())
+        features = dict(conn.execute(select(Room.name, Room.features)).all())
     assert stored == sorted(result.acked_ids)
+    for i in range(3):  # each robot sent its map: the server has the room's own features
+        room = generate_room(5, i)
+        found = features_from_json(features[f"f-{i:04d}"])
+        assert found is not None
+        np.testing.assert_allclose(found, map_features(room.free, room.cell_m), rtol=1e-12)
 
 
 def test_a_fleet_runs_in_real_maps(server: Server, tmp_path: Path, floorplans_dir: Path) -> None:

@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 from sqlalchemy import Connection, Engine, select
 
+from formats import FEATURE_NAMES, features_from_json
 from server.db.models import Machine, Rating, Room, RoomMachineStats
 from server.recommend.base import Strategy
 from server.recommend.config import RecommenderConfig, build_strategy
@@ -44,6 +45,16 @@ class Library:
     _strategies: dict[tuple[str, tuple[tuple[str, Any], ...]], Strategy[Any]] = field(
         default_factory=dict, repr=False, compare=False
     )
+    _maps: dict[int, npt.NDArray[np.float64] | None] = field(
+        default_factory=dict, repr=False, compare=False
+    )
+
+    def room_features(self, conn: Connection, room_id: int) -> npt.NDArray[np.float64] | None:
+        """A room's map features (stored once with the room, so read once per library)."""
+        if room_id not in self._maps:
+            q = select(Room.features).where(Room.id == room_id)
+            self._maps[room_id] = features_from_json(conn.execute(q).scalar_one_or_none())
+        return self._maps[room_id]
 
     @property
     def fleet_rows(self) -> int:
@@ -132,6 +143,21 @@ def fleet_means(conn: Connection, column: dict[int, int]) -> dict[int, npt.NDArr
     return out
 
 
+def rows_features(
+    conn: Connection, room_ids: list[int], rows: int
+) -> npt.NDArray[np.float64] | None:
+    """The map features of R's rooms (NaN rows: no map), or None if none has a map."""
+    row = {r: a for a, r in enumerate(room_ids)}
+    out = np.full((rows, len(FEATURE_NAMES)), np.nan)
+    found = False
+    q = select(Room.id, Room.features).where(Room.features.is_not(None))
+    for room_id, text in conn.execute(q):
+        a, values = row.get(int(room_id)), features_from_json(text)
+        if a is not None and values is not None:
+            out[a], found = values, True
+    return out if found else None
+
+
 def load_library(
     conn: Connection, settings: Settings, training: TrainingMatrix | None = None
 ) -> Library:
@@ -145,6 +171,7 @@ def load_library(
     if R.size == 0:
         R = np.full((1, max(1, len(train.machine_ids))), np.nan)
     predictor = config.predictor(R)
+    predictor.room_features = rows_features(conn, [*train.room_ids, *sorted(joined)], R.shape[0])
     return Library(train.machine_ids, train.column, R, predictor, config, own_row, time.monotonic())
 
 

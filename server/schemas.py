@@ -76,12 +76,15 @@ PARAM_FIELDS: dict[str, Any] = {
     "rating_noise_var": Field(None, ge=0.0, description="variance of one rating in R"),
     "bandwidth": Field(None, ge=0.0, description="the kernel's share of Sigma"),
     "weight": Field(None, ge=0.0, le=1.0, description="the Gaussian posterior's share"),
+    "map_weight": Field(None, ge=0.0, le=1.0, description="the map prior's share of precision"),
+    "map_gate": Field(None, gt=0.0, description="the residual level that turns the prior off"),
+    "map_k": Field(None, ge=1.0, description="rooms nearest in feature space"),
 }
 """The constraints of every strategy parameter, by name (the strategies' ``check`` methods)."""
 
 
 def _camel(name: str) -> str:
-    return "".join(p.capitalize() for p in name.split("_"))
+    return "".join(p.capitalize() for p in name.replace("-", "_").split("_"))
 
 
 def _params_model(name: str) -> type[BaseModel]:

@@ -22,6 +22,10 @@ Bandwidth = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 """bandwidth: the latent kernel's share of the covariance between machines."""
 Share = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 """weight: a share in [0, 1]."""
+GateLevel = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+"""map_gate: the mean squared standardised residual beyond which the prior is contradicted."""
+MapNeighbours = Annotated[float, Field(ge=1, allow_inf_nan=False)]
+"""map_k: neighbours in feature space (a number, rounded down)."""
 
 PARAMS_CONFIG = ConfigDict(extra="forbid", strict=True)
 """The pydantic configuration every parameter dataclass takes."""

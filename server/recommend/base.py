@@ -51,6 +51,8 @@ class Strategy(ABC, Generic[P]):
     name: ClassVar[str]
     params_type: ClassVar[type[Params]] = NoParams
     needs_predictor: ClassVar[bool] = False
+    needs_maps: ClassVar[bool] = False
+    """Whether ``choose`` reads the room's map features (``RoomHistory.features``)."""
 
     def __init__(self, params: P | None = None, predictor: KnnPredictor | None = None) -> None:
         if params is None:

@@ -31,6 +31,7 @@ class RoomHistory:
     trial is t = total + 1. Build it empty and ``update``, or ``from_trials`` from the stored
     (arm, coverage) pairs. The array properties are read-only views. ``own_row`` is the room's
     own row in R once it has joined it (-1: none): the recommender never takes it as a neighbour.
+    ``features`` are the room's map features, if known (``neo-map`` reads them).
     """
 
     def __init__(self, n_machines: int, own_row: int = -1) -> None:
@@ -39,6 +40,8 @@ class RoomHistory:
         if own_row < -1:
             raise ValueError(f"own_row must be a row of R or -1, got {own_row}")
         self.own_row = int(own_row)
+        self.features: FloatArray | None = None
+        """The room's map features (``formats.mapfeatures``), when its map is known."""
         self._counts = np.zeros(n_machines, dtype=np.int64)
         self._coverage_sum = np.zeros(n_machines)
         self._coverage_sum_sq = np.zeros(n_machines)
@@ -79,6 +82,7 @@ class RoomHistory:
     def copy(self) -> RoomHistory:
         """An independent copy."""
         h = RoomHistory(self.n_machines, self.own_row)
+        h.features = self.features
         h._counts[:] = self._counts
         h._coverage_sum[:] = self._coverage_sum
         h._coverage_sum_sq[:] = self._coverage_sum_sq

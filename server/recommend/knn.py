@@ -121,6 +121,9 @@ class KnnPredictor:
         self._WT = np.ascontiguousarray(self._W.T, dtype=np.float64)
         self.column_mean, self.column_var = column_stats(arr)
         self.typical_d2 = typical_d2(arr, self.column_var)
+        self.room_features: FloatArray | None = None
+        """The map features of R's rooms (rows of R; NaN rows have none), when their loader
+        knows them: what ``neo-map`` finds neighbours in feature space by."""
         levels = self._levels(arr)
         self.level_range = (
             (

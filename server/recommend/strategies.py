@@ -4,7 +4,8 @@ The paper's four (SPEC "The strategies", Alg. 2-4) and our own, one module each 
 ``base.Strategy``: ``random``, ``ucb``, ``recommender``, ``neo``; ``thompson`` (Thompson sampling on
 the Neo blend), ``latent`` (a posterior over which training rooms this room resembles),
 ``gaussian`` (a correlated-arms Gaussian posterior) and ``mixture`` (the Neo-Bandit on a mixture of
-the kNN and Gaussian predictions). How each fares is measured in ``docs/results``.
+the kNN and Gaussian predictions), ``neo-map`` (the Neo-Bandit with a gated prior from the room's
+map). How each fares is measured in ``docs/results``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from server.recommend._gaussian import CorrelatedGaussian
 from server.recommend._latent import LatentRoom
 from server.recommend._mixture import KnnGaussianMixture
 from server.recommend._neo import Neo
+from server.recommend._neo_map import NeoMap
 from server.recommend._params import Params, describe
 from server.recommend._random_search import RandomSearch
 from server.recommend._recommender import Recommender
@@ -37,6 +39,7 @@ STRATEGIES: dict[str, type[Strategy[Any]]] = {
         LatentRoom,
         CorrelatedGaussian,
         KnnGaussianMixture,
+        NeoMap,
     )
 }
 """Every registered strategy by name."""

@@ -115,6 +115,8 @@ def recommend(
             principal.require_room(room.id)
             name, overrides = room_strategy(room, settings)
             strategy = library.strategy(name, overrides)
+            if strategy.needs_maps:
+                h.features = library.room_features(conn, room.id)
             choice = decide(strategy, library.config, room.name, last + 1, h)
             out = RecommendResponse(
                 decision_id=str(uuid.uuid4()), room_id=room.name,

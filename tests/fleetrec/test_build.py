@@ -215,8 +215,8 @@ def test_library_machine_is_the_best_of_its_candidates(tmp_path: Path) -> None:
         grids = dict(conn.execute(select(Room.id, Room.grid)).all())
         features = dict(conn.execute(select(Room.id, Room.features)).all())
     assert len(lib) == SMALL.library_rooms
-    for room_id, data in grids.items():  # every training and test room has its map's features
-        stored = features_from_json(features[room_id])
+    for key, data in grids.items():  # every training and test room has its map's features
+        stored = features_from_json(features[key])
         assert data is not None
         assert stored is not None
         expected = map_features((built := SimRoom.from_bytes(data)).free, built.cell_m)

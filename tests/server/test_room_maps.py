@@ -12,12 +12,13 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 from PIL import Image
-from sqlalchemy import func, select
+from sqlalchemy import func, select, update
 
-from formats import FEATURE_NAMES, features_from_json, map_features, resample_free
+from formats import FEATURE_NAMES, features_from_json, features_json, map_features, resample_free
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.db.models import Room
+from server.library import load_library
 from server.settings import Settings
 from tests.server.world import Tokens, World
 
@@ -144,3 +145,32 @@ def test_the_map_needs_a_resolution_and_robots_may_not_register(small: World) ->
     assert r.status_code == 422
     assert small.client.post("/rooms", json=body("x", data), headers=small.bot).status_code == 403
     assert small.client.get("/rooms/x", headers=small.op).status_code == 404
+
+
+def test_neo_map_reads_the_maps_of_the_database_and_of_the_room(small: World) -> None:
+    rng = np.random.default_rng(0)
+    with small.engine.begin() as conn:
+        train = conn.execute(select(Room.id).where(Room.split == "train")).scalars().all()
+        for room_id in train:
+            values = features_json(rng.uniform(1.0, 2.0, len(FEATURE_NAMES)))
+            conn.execute(update(Room).where(Room.id == room_id).values(features=values))
+    _, data = room_png()
+    r = small.client.post(
+        "/rooms", json={**body("mapped", data), "strategy": "neo-map"}, headers=small.op
+    )
+    assert r.status_code == 201, r.text
+    decided = small.client.post("/recommend", json={"room_id": "mapped"}, headers=small.op)
+    assert decided.status_code == 200, decided.text
+    assert decided.json()["strategy"] == "neo-map"
+    settings = Settings(database_url="sqlite://")
+    with small.engine.connect() as conn:
+        library = load_library(conn, settings)
+        features = library.predictor.room_features
+        assert features is not None
+        assert features.shape == (len(train), len(FEATURE_NAMES))
+        assert np.isfinite(features).all()
+        room_id = conn.execute(select(Room.id).where(Room.name == "mapped")).scalar_one()
+        stored = conn.execute(select(Room.features).where(Room.id == room_id)).scalar_one()
+        np.testing.assert_array_equal(
+            library.room_features(conn, room_id), features_from_json(stored)
+        )

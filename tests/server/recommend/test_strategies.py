@@ -185,7 +185,7 @@ def test_registry_and_factory() -> None:
         assert make_strategy(name, predictor(), noise_floor=0.02).params.noise_floor == 0.02
 
 
-KNOWN = "gaussian, latent, mixture, neo, random, recommender, thompson, ucb"
+KNOWN = "gaussian, latent, mixture, neo, neo-map, random, recommender, thompson, ucb"
 
 
 @pytest.mark.parametrize(

@@ -10,6 +10,7 @@ from sqlalchemy import Engine, select
 
 from fleetrec.build import store
 from fleetrec.build.params import BuildParams
+from formats import FEATURE_NAMES, features_from_json
 from server import load_training
 from server.db import BankRun, Machine, Room
 
@@ -32,6 +33,10 @@ class ExperimentData:
     test_names: tuple[str, ...]
     bank: npt.NDArray[np.float64]
     """Test rooms x library machines x bank runs."""
+    train_features: npt.NDArray[np.float64] | None = None
+    """The training rooms' map features (rows of R, NaN: no map), None if no room has any."""
+    test_features: npt.NDArray[np.float64] | None = None
+    """The test rooms' map features (NaN rows: no map), None if no room has any."""
 
     @property
     def cov_o(self) -> npt.NDArray[np.float64]:
@@ -66,8 +71,11 @@ def load_experiment_data(engine: Engine, test_rooms: int | None = None) -> Exper
         )
         for room_id, machine_id, rep, cov in conn.execute(q2):
             bank[t_index[room_id], m_index[machine_id], rep] = cov
+        stored = dict(conn.execute(select(Room.id, Room.features)).all())
     if np.isnan(bank).any():
         raise ExperimentDataError("the test bank is incomplete: finish the build (fleetrec build)")
+    train_features = _features([int(r) for r in train], stored)
+    test_features = _features([int(r) for r, _ in tests], stored)
     return ExperimentData(
         params=params,
         machine_ids=tuple(int(m) for m, _ in lib),
@@ -77,7 +85,19 @@ def load_experiment_data(engine: Engine, test_rooms: int | None = None) -> Exper
         test_ids=tuple(int(r) for r, _ in tests),
         test_names=tuple(str(n) for _, n in tests),
         bank=bank,
+        train_features=train_features,
+        test_features=test_features,
     )
+
+
+def _features(ids: list[int], stored: dict[int, str | None]) -> npt.NDArray[np.float64] | None:
+    """The rooms' map features as rows (NaN where a room has none), None if none has any."""
+    out = np.full((len(ids), len(FEATURE_NAMES)), np.nan)
+    for a, room_id in enumerate(ids):
+        values = features_from_json(stored.get(room_id))
+        if values is not None:
+            out[a] = values
+    return out if np.isfinite(out).any() else None
 
 
 def room_grids(engine: Engine, ids: tuple[int, ...]) -> dict[int, bytes]:

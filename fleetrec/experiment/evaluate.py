@@ -85,6 +85,9 @@ def evaluate(
             R=data.R, recommender=config, strategies=specs,
             trials=opts.trials, seed=opts.seed, outcomes=opts.outcomes,
             machine_docs=data.machine_docs, settings=data.params.sim,
+            R_features=data.train_features,
+            room_features=None if data.test_features is None
+            else data.test_features[i : i + ROOMS_PER_BATCH],
         )
         for b, i in enumerate(range(0, n, ROOMS_PER_BATCH))
     ]  # fmt: skip

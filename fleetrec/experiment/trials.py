@@ -71,6 +71,10 @@ class TrialsJob:
     outcomes: Outcomes
     machine_docs: tuple[str, ...]
     settings: SimSettings
+    R_features: npt.NDArray[np.float64] | None = None
+    """The map features of R's rooms (rows of R), for ``neo-map``; None: no maps."""
+    room_features: npt.NDArray[np.float64] | None = None
+    """The job's rooms' map features (rows of ``room_ids``), None: no maps."""
 
 
 @dataclass(frozen=True)
@@ -123,9 +127,12 @@ def run_room(
     n_machines: int,
     trials: int,
     outcome: Any,
+    features: npt.NDArray[np.float64] | None = None,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
-    """Run one strategy on room ``room``; ``outcome(arm, t)`` gives each trial's coverage."""
+    """Run one strategy on room ``room`` (whose map has ``features``, if known); ``outcome(arm,
+    t)`` gives each trial's coverage."""
     history = RoomHistory(n_machines)
+    history.features = features
     cov = np.zeros(trials)
     arms = np.zeros(trials, np.int64)
     for t in range(trials):
@@ -140,6 +147,7 @@ def trials_task(job: TrialsJob) -> TrialsResult:
     """Run the job's strategies on its rooms."""
     config = job.recommender
     predictor = config.predictor(job.R)
+    predictor.room_features = job.R_features
     strategies = [build_strategy(s.name, config, predictor, s.params) for s in job.strategies]
     n_rooms, n_m = job.banks.shape[:2]
     cov = np.zeros((n_rooms, len(strategies), job.trials))
@@ -157,7 +165,8 @@ def trials_task(job: TrialsJob) -> TrialsResult:
                 outcome = BankOutcome(job.banks[a], draw)
             else:
                 outcome = SimulatedOutcome(room, library, job.seed, room_id, s, job.settings)
+            features = None if job.room_features is None else job.room_features[a]
             cov[a, s], arms[a, s] = run_room(
-                strategy, config, job.room_names[a], n_m, job.trials, outcome
+                strategy, config, job.room_names[a], n_m, job.trials, outcome, features
             )
     return TrialsResult(batch=job.batch, coverage=cov, arms=arms)

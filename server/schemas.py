@@ -25,6 +25,7 @@ from pydantic import (
 from formats import RequestBody as _In
 from formats import (
     RoomId,
+    RoomMap,
     RoomMetaBase,
 )
 from server.recommend.strategies import STRATEGIES
@@ -75,12 +76,15 @@ PARAM_FIELDS: dict[str, Any] = {
     "rating_noise_var": Field(None, ge=0.0, description="variance of one rating in R"),
     "bandwidth": Field(None, ge=0.0, description="the kernel's share of Sigma"),
     "weight": Field(None, ge=0.0, le=1.0, description="the Gaussian posterior's share"),
+    "map_weight": Field(None, ge=0.0, le=1.0, description="the map prior's share of precision"),
+    "map_gate": Field(None, gt=0.0, description="the residual level that turns the prior off"),
+    "map_k": Field(None, ge=1.0, description="rooms nearest in feature space"),
 }
 """The constraints of every strategy parameter, by name (the strategies' ``check`` methods)."""
 
 
 def _camel(name: str) -> str:
-    return "".join(p.capitalize() for p in name.split("_"))
+    return "".join(p.capitalize() for p in name.replace("-", "_").split("_"))
 
 
 def _params_model(name: str) -> type[BaseModel]:
@@ -125,6 +129,10 @@ class DefaultRoomCreate(_In):
     room_id: RoomId
     strategy: None = None
     meta: EmptyMeta = Field(default_factory=EmptyMeta)
+    map: RoomMap | None = None
+
+
+_MAP: dict[str, Any] = {"map": (RoomMap | None, Field(None, description="the room's map"))}
 
 
 def _room_tag(v: Any) -> str | None:
@@ -151,6 +159,7 @@ if TYPE_CHECKING:  # what the routes see of the unions below
         room_id: str
         strategy: str | None
         meta: _Meta
+        map: RoomMap | None
 
 else:
     StrategyUpdate = Annotated[
@@ -163,9 +172,10 @@ else:
         Union[
             (
                 Annotated[DefaultRoomCreate, Tag("default")],
-                *_variants("RoomCreate", {"room_id": (RoomId, ...)}, "meta"),
+                *_variants("RoomCreate", {"room_id": (RoomId, ...), **_MAP}, "meta"),
             )
         ],
         Discriminator(_room_tag),
     ]
-    """``POST /rooms``: a room id, and optionally a strategy with ``meta.strategy_params``."""
+    """``POST /rooms``: a room id, optionally a strategy with ``meta.strategy_params``, and
+    optionally the room's ``map`` (its features are stored)."""

@@ -38,4 +38,6 @@ __all__ = [
 def __getattr__(name: str) -> Any:
     if name not in _WHERE:
         raise AttributeError(f"module 'robot_client' has no attribute {name!r}")
-    return getattr(importlib.import_module(_WHERE[name]), name)
+    value = getattr(importlib.import_module(_WHERE[name]), name)
+    globals()[name] = value  # importing robot_client.loadtest bound this name to the module
+    return value

@@ -66,7 +66,8 @@ class RecommendRequest(RequestBody):
 
 
 class RecommendResponse(ResponseBody):
-    """The stored decision."""
+    """The stored decision; ``machine_sha256`` is the digest of the machine's document (its
+    ETag), so a robot that keeps documents by digest fetches each one once."""
 
     decision_id: str
     room_id: str
@@ -75,6 +76,7 @@ class RecommendResponse(ResponseBody):
     strategy: str
     predicted_coverage: float | None
     score: float | None
+    machine_sha256: str | None = None
 
 
 def _report_forms(schema: dict[str, Any]) -> None:
@@ -103,6 +105,9 @@ class ReportCreate(RequestBody):
     room_id: RoomId | None = None
     machine_id: DbId | None = None
     report_id: Key | None = None
+    next: bool = Field(
+        False, description="also decide the room's next trial: the answer's ``next`` field"
+    )
 
     @model_validator(mode="after")
     def _one_form(self) -> ReportCreate:
@@ -116,7 +121,7 @@ class ReportCreate(RequestBody):
 
 
 class TrialRead(ResponseBody):
-    """A stored trial."""
+    """A stored trial; with ``"next": true`` in the report, the room's next decision too."""
 
     trial_id: int
     room_id: str
@@ -124,6 +129,7 @@ class TrialRead(ResponseBody):
     coverage: float
     decision_id: str | None
     report_id: str | None
+    next: RecommendResponse | None = None
 
 
 class MachineRead(ResponseBody):

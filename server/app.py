@@ -11,17 +11,20 @@ import anyio
 from fastapi import APIRouter, FastAPI, Response
 from sqlalchemy import Engine, text
 from sqlalchemy.exc import SQLAlchemyError
+from sqlalchemy.ext.asyncio import AsyncEngine
 from sqlalchemy.pool import NullPool
 
 from server.bodies import BodyLimitMiddleware, JSONRoute
-from server.db.engine import create_db_engine
+from server.db.engine import BEGIN_MODE, create_async_db_engine, create_db_engine
 from server.deps import AppState, Caller, StateDep, TokenCache
 from server.errors import install_error_handlers
+from server.groupcommit import GroupCommit
 from server.library import LibraryCache
 from server.metrics import Metrics, install_metrics
 from server.openapi import AUTH_ERRORS, SERVICE_ERRORS, install_openapi
 from server.routes import operators, robots
 from server.services.decisions import warm_up
+from server.services.trials import Job, TrialBatch
 from server.settings import Settings
 from server.ui import html_error, install_ui
 
@@ -48,6 +51,24 @@ def _reader_for(url: str, lock_timeout_s: float, engine: Engine) -> Engine:
                             sqlite_busy_timeout_s=lock_timeout_s)  # fmt: skip
 
 
+def _async_engines(cfg: Settings) -> tuple[AsyncEngine, AsyncEngine, int]:
+    """The hot path's engines (writer, reader) and its commit lanes.
+
+    SQLite: one writer connection (its one write lock) and one lane, readers of their own.
+    PostgreSQL: one engine, a connection per lane and a few for the machine documents' reads.
+    """
+    url, wait = cfg.database_url, cfg.lock_timeout_s
+    if url.startswith("sqlite"):
+        writer = create_async_db_engine(url, pool_size=1, max_overflow=0, pool_timeout=wait,
+                                        sqlite_busy_timeout_s=wait)  # fmt: skip
+        reader = create_async_db_engine(url, pool_size=4, max_overflow=4, pool_timeout=wait,
+                                        sqlite_busy_timeout_s=wait)  # fmt: skip
+        return writer, reader, 1
+    lanes = cfg.commit_lanes
+    engine = create_async_db_engine(url, pool_size=lanes + 4, max_overflow=8, pool_timeout=wait)
+    return engine, engine, lanes
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The app; ``settings`` default to the ``FLEETREC_*`` environment (uvicorn --factory)."""
     cfg = settings or Settings()
@@ -63,12 +84,24 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         tokens = TokenCache(cfg.token_cache_s)
         library = LibraryCache(loader, cfg)
         writes = anyio.CapacityLimiter(pool["pool_size"] + pool["max_overflow"])
-        app.state.fleetrec = AppState(cfg, engine, library, metrics, tokens, reader, writes)
+        awriter, areader, lanes = _async_engines(cfg)
+        sqlite = cfg.database_url.startswith("sqlite")
+        hot: GroupCommit[Job] = GroupCommit(
+            awriter, TrialBatch(library, cfg), lanes=lanes, batch_max=cfg.commit_batch_max,
+            wait_s=cfg.lock_timeout_s, options={BEGIN_MODE: "IMMEDIATE"} if sqlite else None,
+        )  # fmt: skip
+        app.state.fleetrec = AppState(
+            cfg, engine, library, metrics, tokens, reader, writes, hot, areader
+        )
         with contextlib.suppress(SQLAlchemyError):  # a database not built yet: on first use
             warm_up(library.get(), cfg)  # R and the kNN's kernels, before the first request
+        hot.start()
         try:
             yield
         finally:
+            await hot.stop()
+            await awriter.dispose()
+            await areader.dispose()
             engine.dispose()
             reader.dispose()
             loader.dispose()

@@ -14,13 +14,16 @@ from cachetools import TLRUCache, TTLCache
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import Engine
+from sqlalchemy.ext.asyncio import AsyncEngine
 
 from server.errors import UnauthorizedError, UnavailableError
+from server.groupcommit import GroupCommit
 from server.library import LibraryCache
 from server.metrics import Metrics
 from server.services.fleet import SummaryCache, TrialCounts
 from server.services.rooms import RoomNames
 from server.services.tokens import Principal, authenticate
+from server.services.trials import Job
 from server.settings import Settings
 
 T = TypeVar("T")
@@ -60,11 +63,14 @@ def _expires(_key: str, value: tuple[float, Any], now: float) -> float:
 class AppState:
     """Everything one app instance owns, built in its lifespan.
 
-    ``engine`` writes (on SQLite one connection per process: more would only queue on its one
-    write lock); ``reader`` reads (on SQLite a pool of its own, so that reads and ``/health`` go
-    on while a write waits for the lock; on PostgreSQL the same engine). Database work runs on
-    worker threads, never on the event loop: ``write`` waits at most ``lock_timeout_s`` for a
-    turn (503 after that), ``read`` takes the thread pool's.
+    The robots' hot path (``/recommend``, ``/report``) goes through ``hot``, the group commit on
+    the asyncio engine, and reads machine documents with ``areader``: no database call of theirs
+    blocks the event loop. The operators' routes and the console use the synchronous engines on
+    worker threads: ``engine`` writes (on SQLite one connection per process: more would only
+    queue on its one write lock); ``reader`` reads (on SQLite a pool of its own, so that reads
+    and ``/health`` go on while a write waits for the lock; on PostgreSQL the same engine).
+    ``write`` waits at most ``lock_timeout_s`` for a turn (503 after that), ``read`` takes the
+    thread pool's.
     """
 
     settings: Settings
@@ -74,6 +80,8 @@ class AppState:
     tokens: TokenCache
     reader: Engine
     writes: anyio.CapacityLimiter
+    hot: GroupCommit[Job]
+    areader: AsyncEngine
     names: RoomNames = field(default_factory=RoomNames)
     charts: dict[str, bytes] = field(default_factory=dict)
     """The console's charts this process drew, by ETag."""

@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import anyio.to_thread
 import numpy as np
 import numpy.typing as npt
 from sqlalchemy import Connection, Engine, select
@@ -175,6 +176,14 @@ class LibraryCache:
             log.exception("the library's reload failed; requests go on with the one loaded before")
         finally:
             self._reloading = False
+
+    async def current(self) -> Library:
+        """``get()`` for coroutines: a load that must wait (the first one, or every one without
+        a TTL) runs on a worker thread, never on the event loop."""
+        lib = self._library
+        if lib is None or self.settings.library_ttl_s <= 0:
+            return await anyio.to_thread.run_sync(self.get)
+        return self.get()
 
     def get(self) -> Library:
         """The current library (a stale one starts a reload and is still returned)."""

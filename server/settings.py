@@ -50,3 +50,10 @@ class Settings(BaseSettings):
         5.0, gt=0, description="seconds a write waits for the database (SQLite's write lock, a "
         "pooled connection) before it is answered 503 with Retry-After",
     )  # fmt: skip
+    commit_lanes: int = Field(
+        2, ge=1, le=16, description="transactions of robots' reports and decisions a server "
+        "process runs at once on PostgreSQL (SQLite: always 1, its one writer)",
+    )  # fmt: skip
+    commit_batch_max: int = Field(
+        256, ge=1, description="most reports and decisions committed in one transaction"
+    )

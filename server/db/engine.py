@@ -1,4 +1,5 @@
-"""Engines for SQLite (default, WAL mode) and PostgreSQL (psycopg 3), configured alike.
+"""Engines for SQLite (default, WAL mode) and PostgreSQL, configured alike: synchronous ones
+(sqlite3, psycopg 3) and asyncio ones (aiosqlite, asyncpg) for the robots' hot path.
 
 SQLite transactions are real transactions: the sqlite3 driver's own ``BEGIN`` handling (which
 skips ``BEGIN`` before SELECT and SAVEPOINT, so that a released savepoint commits on its own) is
@@ -18,22 +19,26 @@ from typing import Any
 from sqlalchemy import Connection, Engine, create_engine, event, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError
+from sqlalchemy.ext.asyncio import AsyncEngine, create_async_engine
 
 
 class DatabaseURLError(ValueError):
     """A database URL that fleetrec cannot use."""
 
 
-def normalise_url(url: str) -> str:
-    """Accept ``postgresql://`` and ``postgres://`` for psycopg 3; refuse other back ends."""
+def normalise_url(url: str, *, asyncio: bool = False) -> str:
+    """Accept ``postgresql://`` and ``postgres://`` for psycopg 3 (``asyncio``: asyncpg, and
+    aiosqlite for SQLite); refuse other back ends."""
     try:
         u = make_url(url)
     except ArgumentError as exc:
         raise DatabaseURLError(f"{url!r} is not a database URL ({exc})") from None
     backend = u.get_backend_name()
     if backend in ("postgresql", "postgres"):
-        return u.set(drivername="postgresql+psycopg").render_as_string(hide_password=False)
+        driver = "postgresql+asyncpg" if asyncio else "postgresql+psycopg"
+        return u.set(drivername=driver).render_as_string(hide_password=False)
     if backend == "sqlite":
+        u = u.set(drivername="sqlite+aiosqlite") if asyncio else u
         return u.render_as_string(hide_password=False)
     raise DatabaseURLError(f"{url!r}: only sqlite:/// and postgresql:// databases are supported")
 
@@ -79,6 +84,24 @@ def create_db_engine(url: str, *, sqlite_busy_timeout_s: float = 30.0, **kwargs:
         return engine
     kwargs.setdefault("pool_pre_ping", True)
     return create_engine(norm, **kwargs)
+
+
+def create_async_db_engine(
+    url: str, *, sqlite_busy_timeout_s: float = 30.0, **kwargs: Any
+) -> AsyncEngine:
+    """An asyncio engine for ``url`` (asyncpg, aiosqlite), configured as ``create_db_engine``'s.
+
+    Its statements never block the event loop: asyncpg speaks the protocol on the loop itself,
+    aiosqlite runs sqlite3 on a thread of its own per connection.
+    """
+    norm = normalise_url(url, asyncio=True)
+    if norm.startswith("sqlite"):
+        kwargs.setdefault("connect_args", {"timeout": sqlite_busy_timeout_s})
+        engine = create_async_engine(norm, **kwargs)
+        event.listen(engine.sync_engine, "connect", _sqlite_connect(sqlite_busy_timeout_s))
+        event.listen(engine.sync_engine, "begin", _sqlite_begin)
+        return engine
+    return create_async_engine(norm, **kwargs)
 
 
 @contextmanager

@@ -1,10 +1,10 @@
 """The robots' API: ``POST /recommend``, ``POST /report``, ``GET /machines/{machine_id}``.
 
-These handlers are coroutines that hand their database work to a worker thread
-(``AppState.write``, ``AppState.read``): a statement that waits (for SQLite's write lock, for a
-slow database) then holds up that request only, never the event loop, so ``/health`` and reads
-go on answering. A write that cannot have the database within ``FLEETREC_LOCK_TIMEOUT_S`` is
-answered 503 with ``Retry-After``, which robots retry.
+These handlers never wait for the database on the event loop: ``/recommend`` and ``/report``
+hand their job to the group commit (``server.groupcommit``), which runs the jobs that arrive
+together in one transaction on the asyncio engine and answers each once it committed;
+``/machines/{id}`` reads with the asyncio reader. A job that cannot have the database within
+``FLEETREC_LOCK_TIMEOUT_S`` is answered 503 with ``Retry-After``, which robots retry.
 """
 
 from __future__ import annotations
@@ -13,13 +13,12 @@ import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Path, Response
-from fastapi.responses import JSONResponse
-from sqlalchemy import Engine, bindparam, select
+from sqlalchemy import bindparam, select
 
 from server.bodies import JSONRoute
 from server.db.models import Machine
 from server.deps import Caller, StateDep
-from server.errors import ForbiddenError, NotFoundError
+from server.errors import ForbiddenError, InvalidError, NotFoundError
 from server.schemas import (
     MAX_ID,
     ErrorBody,
@@ -28,44 +27,37 @@ from server.schemas import (
     ReportCreate,
     TrialRead,
 )
-from server.services.decisions import recommend
-from server.services.reports import record_report
-from server.services.rooms import RoomNames
-from server.services.tokens import NOT_YOURS, Principal
+from server.services.tokens import NOT_YOURS
+from server.services.trials import Job, Reported
 
 router = APIRouter(tags=["robots"], route_class=JSONRoute)
 _MACHINE_DOC = select(Machine.doc, Machine.sha256).where(Machine.id == bindparam("machine_id"))
 ERRORS: dict[int | str, dict[str, Any]] = {
     s: {"model": ErrorBody} for s in (401, 403, 404, 409, 422)
 }
+NO_LIBRARY = "the database has no library machines: build it first (fleetrec build)"
+
+
+def _json(body: str, status: int = 200) -> Response:
+    return Response(body, status_code=status, media_type="application/json")
 
 
 @router.post("/recommend", response_model=RecommendResponse, responses=ERRORS)
-async def post_recommend(
-    body: RecommendRequest, state: StateDep, caller: Caller
-) -> RecommendResponse:
+async def post_recommend(body: RecommendRequest, state: StateDep, caller: Caller) -> Response:
     """The next machine for a room, chosen by its strategy; the decision is stored first.
 
     A robot gets the same 403 for a room that is not its own and for one that does not exist.
     """
+    if not (await state.library.current()).machine_ids:
+        raise InvalidError(NO_LIBRARY)
     try:
-        out = await state.write(
-            recommend, engine=state.engine, library=state.library.get(),
-            settings=state.settings, room_name=body.room_id, principal=caller,
-        )  # fmt: skip
+        out: RecommendResponse = await state.hot.submit(Job(caller, room_name=body.room_id))
     except NotFoundError:
         if not caller.is_operator:
             raise ForbiddenError(NOT_YOURS) from None
         raise
     state.metrics.decisions.inc()
-    return out
-
-
-def _record(
-    engine: Engine, report: ReportCreate, principal: Principal, names: RoomNames
-) -> tuple[TrialRead, bool]:
-    with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
-        return record_report(conn=conn, report=report, principal=principal, names=names)
+    return _json(out.model_dump_json())
 
 
 @router.post(
@@ -74,13 +66,20 @@ def _record(
     status_code=201,
     responses={200: {"model": TrialRead}, **ERRORS},
 )
-async def post_report(body: ReportCreate, state: StateDep, caller: Caller) -> JSONResponse:
-    """Store a run's coverage: 201 new, 200 the same report again, 409 a different one."""
-    trial, new = await state.write(
-        _record, engine=state.engine, report=body, principal=caller, names=state.names
-    )
-    state.metrics.reports.labels("stored" if new else "repeat").inc()
-    return JSONResponse(trial.model_dump(), status_code=201 if new else 200)
+async def post_report(body: ReportCreate, state: StateDep, caller: Caller) -> Response:
+    """Store a run's coverage: 201 new, 200 the same report again, 409 a different one.
+
+    With ``"next": true`` the answer's ``next`` is the room's next decision (what ``POST
+    /recommend`` would answer), made in the same transaction: one round trip per trial. It is
+    null where no decision could be made (the robot then asks ``POST /recommend``).
+    """
+    if body.next and not (await state.library.current()).machine_ids:
+        body = body.model_copy(update={"next": False})  # the report is stored all the same
+    out: Reported = await state.hot.submit(Job(caller, report=body))
+    state.metrics.reports.labels("stored" if out.new else "repeat").inc()
+    if out.trial.next is not None:
+        state.metrics.decisions.inc()
+    return _json(out.trial.model_dump_json(), 201 if out.new else 200)
 
 
 @router.get("/machines/{machine_id}", responses={304: {"description": "not modified"}, **ERRORS})
@@ -89,7 +88,8 @@ async def get_machine(
     if_none_match: Annotated[str | None, Header()] = None,
 ) -> Response:  # fmt: skip
     """A machine's JSON document (SPEC format), with its ETag."""
-    row = await state.read(_machine_row, engine=state.reader, machine_id=machine_id)
+    async with state.areader.connect() as conn:
+        row = (await conn.execute(_MACHINE_DOC, {"machine_id": machine_id})).first()
     if row is None:
         raise NotFoundError(f"no machine {machine_id}")
     etag = f'"{row.sha256}"'
@@ -98,8 +98,3 @@ async def get_machine(
         return Response(status_code=304, headers=headers)
     doc = json.dumps(json.loads(row.doc), allow_nan=False)  # standard JSON, or a 500
     return Response(doc, media_type="application/json", headers=headers)
-
-
-def _machine_row(engine: Engine, machine_id: int) -> Any:
-    with engine.connect() as conn:
-        return conn.execute(_MACHINE_DOC, {"machine_id": machine_id}).first()

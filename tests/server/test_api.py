@@ -8,7 +8,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
 from server.app import create_app
-from server.db.models import Decision, Trial
+from server.db.models import Decision, Machine, Trial
 from server.recommend.config import RecommenderConfig
 from server.settings import Settings
 from tests.server.world import N_MACHINES, World
@@ -52,6 +52,7 @@ def test_recommend_stores_the_decision_before_returning_it(world: World) -> None
         "strategy",
         "predicted_coverage",
         "score",
+        "machine_sha256",
     }
     assert (d["room_id"], d["trial"], d["strategy"]) == ("r1", 1, "neo")
     assert 1 <= d["machine_id"] <= N_MACHINES
@@ -59,7 +60,11 @@ def test_recommend_stores_the_decision_before_returning_it(world: World) -> None
         row = conn.execute(
             select(Decision.machine_id, Decision.trial).where(Decision.id == d["decision_id"])
         ).one()
+        sha = conn.execute(select(Machine.sha256).where(Machine.id == d["machine_id"])).scalar()
     assert tuple(row) == (d["machine_id"], 1)
+    assert d["machine_sha256"] == sha  # the digest of the document GET /machines/{id} serves
+    etag = world.client.get(f"/machines/{d['machine_id']}", headers=world.bot).headers["ETag"]
+    assert etag == f'"{sha}"'
     assert recommend(world)["trial"] == 2
     assert recommend(world, "r2")["trial"] == 1
 

@@ -10,7 +10,9 @@ passed; any other error raises ``ApiError`` with the server's code at once. What
 request that did reach the server leaves behind:
 
 - ``POST /report``: nothing. A report carries its decision id (or its report id), so a report
-  stored twice is stored once; the repeat is answered 200 instead of 201.
+  stored twice is stored once; the repeat is answered 200 instead of 201. With ``next`` (one
+  round trip per trial: the answer carries the room's next decision) the repeat is answered the
+  same next decision as the first attempt (its id derives from the report).
 - ``POST /recommend``: an open decision. If an attempt was stored but its answer was lost (a
   timeout, a dropped connection, a 5xx after the commit), the repeat makes a second decision and
   the robot runs that one. The first is never reported: it holds its trial number, so the room's
@@ -73,6 +75,11 @@ class Reported:
     trial: TrialRead
     new: bool
 
+    @property
+    def next(self) -> RecommendResponse | None:
+        """The room's next decision, if it was asked for and the server made one."""
+        return self.trial.next
+
 
 def _retryable(error: BaseException) -> bool:
     return isinstance(error, ApiError) and error.retryable
@@ -82,17 +89,26 @@ def _retry_after(error: BaseException) -> float | None:
     return error.retry_after if isinstance(error, ApiError) else None
 
 
+Documents = dict[str, dict[str, Any]]
+"""Machine documents by the SHA-256 of their text (the server's ETag and ``machine_sha256``)."""
+
+
 class FleetClient:
-    """The server's API for one caller (its bearer token); share the httpx client between many."""
+    """The server's API for one caller (its bearer token); share the httpx client between many.
+
+    ``documents`` keeps machine documents by digest; robots that share one fetch each document
+    once between them.
+    """
 
     def __init__(
         self, http: httpx.AsyncClient, token: str, *, retry: RetryPolicy | None = None,
-        observer: Observer | None = None,
+        observer: Observer | None = None, documents: Documents | None = None,
     ) -> None:  # fmt: skip
         self.http, self.retry = http, retry or RetryPolicy()
         self._headers = {"Authorization": f"Bearer {token}"}
         self._observer = observer
         self._machines: dict[int, tuple[str, dict[str, Any]]] = {}
+        self.documents: Documents = {} if documents is None else documents
         self.retries = 0
         self.last_error: str | None = None
         """The last network error seen (for reports of what went wrong)."""
@@ -142,9 +158,12 @@ class FleetClient:
         r = await self._send("POST", "/recommend", json=body)
         return RecommendResponse.model_validate(r.json())
 
-    async def report(self, decision_id: str, coverage: float) -> Reported:
-        """Report the coverage a decision's run measured (idempotent)."""
-        return await self._report(ReportCreate(decision_id=decision_id, coverage=coverage))
+    async def report(self, decision_id: str, coverage: float, *, next: bool = False) -> Reported:
+        """Report the coverage a decision's run measured (idempotent); ``next``: the answer
+        carries the room's next decision too (``Reported.next``)."""
+        return await self._report(
+            ReportCreate(decision_id=decision_id, coverage=coverage, next=next)
+        )
 
     async def report_own(
         self, room_id: str, machine_id: int, coverage: float, report_id: str
@@ -155,11 +174,14 @@ class FleetClient:
         ))  # fmt: skip
 
     async def _report(self, report: ReportCreate) -> Reported:
-        r = await self._send("POST", "/report", json=report.model_dump(exclude_none=True))
+        r = await self._send("POST", "/report", json=report.model_dump(exclude_defaults=True))
         return Reported(TrialRead.model_validate(r.json()), new=r.status_code == 201)
 
-    async def machine(self, machine_id: int) -> dict[str, Any]:
-        """A machine's document, fetched once and then revalidated by its ETag."""
+    async def machine(self, machine_id: int, sha256: str | None = None) -> dict[str, Any]:
+        """A machine's document: with its digest (a decision's ``machine_sha256``) one kept is
+        taken without a request; else fetched once and then revalidated by its ETag."""
+        if sha256 is not None and sha256 in self.documents:
+            return self.documents[sha256]
         cached = self._machines.get(machine_id)
         headers = {"If-None-Match": cached[0]} if cached else None
         r = await self._send(
@@ -168,7 +190,10 @@ class FleetClient:
         if r.status_code == 304 and cached is not None:
             return cached[1]
         doc: dict[str, Any] = r.json()
-        self._machines[machine_id] = (r.headers.get("ETag", ""), doc)
+        etag = r.headers.get("ETag", "")
+        self._machines[machine_id] = (etag, doc)
+        if etag.startswith('"') and etag.endswith('"') and len(etag) > 2:
+            self.documents[etag[1:-1]] = doc
         return doc
 
     async def machines(self, library: bool | None = None) -> list[MachineRead]:

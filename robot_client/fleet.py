@@ -24,7 +24,7 @@ from typing import Any
 import httpx
 
 from formats import RecommendResponse, RoomMetaBase, RoomRead, derive_seed
-from robot_client.api import FleetClient
+from robot_client.api import Documents, FleetClient
 from robot_client.outbox import Outbox, PendingReport
 from robot_client.retry import RetryPolicy
 from robot_client.robot import Robot
@@ -161,8 +161,10 @@ async def run_fleet(
 
         return run
 
+    documents: Documents = {}  # machine documents by digest, fetched once for the whole fleet
     robots = [
-        Robot(FleetClient(http, tokens[r.room_id], retry=retry), r.room_id, runner(r),
+        Robot(FleetClient(http, tokens[r.room_id], retry=retry, documents=documents), r.room_id,
+              runner(r),
               Outbox(state / "outbox" / r.room_id), trials, on_trial)
         for r in rooms
     ]  # fmt: skip

@@ -1,5 +1,10 @@
 """A robot of one room: recommend, fetch the machine, run it, report; until its trials are done.
 
+A trial is one round trip: the report asks for the room's next decision (``"next": true``) and
+the robot runs that one next; it calls ``POST /recommend`` only for its first trial, and when a
+report's answer brought no decision. A decision names its machine's document by digest
+(``machine_sha256``): the robot fetches a document only for a digest it does not keep.
+
 Every run's result goes into the outbox before it is reported and leaves it only once the server
 acknowledged it, so neither a robot killed nor a server down loses a run; reports left pending
 are sent first when the robot starts again.
@@ -58,9 +63,12 @@ class Robot:
         self.fetch_machines = fetch_machines
         self.outbox, self.trials, self._on_trial = outbox, trials, on_trial
         self.log = RobotLog(room_id)
+        self.next: RecommendResponse | None = None
+        """The decision the last report's answer brought, run by the next step."""
 
-    async def _deliver(self, report: PendingReport) -> None:
-        await self.client.report(report.decision_id, report.coverage)
+    async def _deliver(self, report: PendingReport, want_next: bool = False) -> None:
+        answer = await self.client.report(report.decision_id, report.coverage, next=want_next)
+        self.next = answer.next
         self.outbox.ack(report.decision_id)
         self.log.acked.append((report.decision_id, report.machine_id, report.coverage))
         if self._on_trial is not None:
@@ -82,11 +90,22 @@ class Robot:
         return self.log
 
     async def step(self) -> PendingReport:
-        """One trial: recommend, fetch the machine (cached), run it, keep the result, report."""
-        d = await self.client.recommend(self.room_id)
-        machine = await self.client.machine(d.machine_id) if self.fetch_machines else {}
+        """One trial: the decision (the last answer's, or recommended), its machine (kept by
+        digest), the run, the result kept, then reported with a request for the next decision.
+
+        With ``trials`` set, the report of the last trial asks for no next decision (none would
+        be run); ``trials=0`` (a load test) always asks.
+        """
+        d, self.next = self.next, None
+        if d is None:
+            d = await self.client.recommend(self.room_id)
+        machine = (
+            await self.client.machine(d.machine_id, d.machine_sha256) if self.fetch_machines
+            else {}
+        )  # fmt: skip
         coverage = await self._run(d, machine)
         report = PendingReport(d.decision_id, d.machine_id, d.trial, float(coverage))
         self.outbox.put(report)
-        await self._deliver(report)
+        more = self.trials <= 0 or self.outbox.acked_count + 1 < self.trials
+        await self._deliver(report, want_next=more)
         return report

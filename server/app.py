@@ -94,7 +94,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             cfg, engine, library, metrics, tokens, reader, writes, hot, areader
         )
         with contextlib.suppress(SQLAlchemyError):  # a database not built yet: on first use
-            warm_up(library.get(), cfg)  # R and the kNN's kernels, before the first request
+            # R and the kNN's kernels, before the first request (on a thread: not on the loop)
+            await anyio.to_thread.run_sync(lambda: warm_up(library.get(), cfg))
         hot.start()
         try:
             yield

@@ -156,7 +156,9 @@ def unavailable(exc: BaseException) -> BaseException:
     if isinstance(exc, DBAPIError):
         state = str(getattr(exc.orig, "sqlstate", None) or getattr(exc.orig, "pgcode", "") or "")
         if exc.connection_invalidated or state.startswith(RETRYABLE_SQLSTATES):
-            return UnavailableError(f"the database is unavailable, retry: {type(exc.orig).__name__}")
+            return UnavailableError(
+                f"the database is unavailable, retry: {type(exc.orig).__name__}"
+            )
     return exc
 
 

@@ -55,8 +55,10 @@ _STATE = (
 
 _COLUMNS = (Decision.id, Decision.room_id, Decision.machine_id, Decision.trial,
             Decision.strategy, Decision.predicted_coverage, Decision.score)  # fmt: skip
-_STORED = select(*_COLUMNS, Room.name).join(Room, Room.id == Decision.room_id).where(
-    Decision.id.in_(bindparam("ids", expanding=True))
+_STORED = (
+    select(*_COLUMNS, Room.name)
+    .join(Room, Room.id == Decision.room_id)
+    .where(Decision.id.in_(bindparam("ids", expanding=True)))
 )
 _DIGESTS = select(Machine.id, Machine.sha256).where(
     Machine.id.in_(bindparam("ids", expanding=True))
@@ -171,11 +173,15 @@ async def stored_decisions(
     await digests.fill(conn, {int(r.machine_id) for r in rows})
     return {
         str(r.id): RecommendResponse(
-            decision_id=str(r.id), room_id=str(r.name), machine_id=int(r.machine_id),
-            trial=int(r.trial), strategy=str(r.strategy),
-            predicted_coverage=r.predicted_coverage, score=r.score,
+            decision_id=str(r.id),
+            room_id=str(r.name),
+            machine_id=int(r.machine_id),
+            trial=int(r.trial),
+            strategy=str(r.strategy),
+            predicted_coverage=r.predicted_coverage,
+            score=r.score,
             machine_sha256=digests.get(int(r.machine_id)),
-        )  # fmt: skip
+        )
         for r in rows
     }
 

@@ -33,9 +33,7 @@ _DECISIONS = (
 )
 _ROOMS = select(Room.id, Room.name).where(Room.name.in_(bindparam("names", expanding=True)))
 _MACHINES = select(Machine.id).where(Machine.id.in_(bindparam("ids", expanding=True)))
-_BY_DECISION = select(*_RETURNING).where(
-    Trial.decision_id.in_(bindparam("ids", expanding=True))
-)
+_BY_DECISION = select(*_RETURNING).where(Trial.decision_id.in_(bindparam("ids", expanding=True)))
 _BY_REPORT = select(*_RETURNING).where(
     Trial.room_id == bindparam("room_id"), Trial.report_id == bindparam("report_id")
 )
@@ -117,7 +115,8 @@ async def _rows(
                 principal.require_room(int(d.room_id))
                 room_id, machine_id, name = int(d.room_id), int(d.machine_id), str(d.name)
             else:
-                assert report.room_id is not None and report.machine_id is not None
+                assert report.room_id is not None
+                assert report.machine_id is not None
                 found = rooms.get(report.room_id)
                 if found is None:
                     principal.require_operator_or_room(None)
@@ -140,7 +139,9 @@ async def _stored(conn: AsyncConnection, repeats: Sequence[_Row]) -> list[Any]:
     ids = [r.values["decision_id"] for r in repeats if r.values["decision_id"] is not None]
     by_decision = {}
     if ids:
-        by_decision = {str(t.decision_id): t for t in await conn.execute(_BY_DECISION, {"ids": ids})}
+        by_decision = {
+            str(t.decision_id): t for t in await conn.execute(_BY_DECISION, {"ids": ids})
+        }
     out = []
     for r in repeats:
         if r.values["decision_id"] is not None:

@@ -115,12 +115,34 @@ def test_answers_with_fields_this_client_does_not_know_still_parse() -> None:
         async with httpx.AsyncClient(transport=transport, base_url="http://fleet") as http:
             bot = FleetClient(http, "token")
             d = await bot.recommend("hall")
-            assert d.model_dump() == decision
+            assert d.model_dump() == {**decision, "machine_sha256": None}  # an older server's
             stored = await bot.report(d.decision_id, 0.4)
             assert stored.new
-            assert stored.trial.model_dump() == trial
+            assert stored.trial.model_dump() == {**trial, "next": None}
             with pytest.raises(ApiError, match="409 conflict: no") as exc:
                 await bot.room("hall")
             assert (exc.value.status, exc.value.code, exc.value.detail) == (409, "conflict", "no")
+
+    asyncio.run(go())
+
+
+def test_a_report_brings_the_next_decision_and_its_repeat_the_same_one(server: Server) -> None:
+    async def go() -> None:
+        async with server.http() as http:
+            op = FleetClient(http, server.operator)
+            token = await op.create_token("robot", ["porch"])
+            bot = FleetClient(http, token)
+            d = await bot.recommend("porch")
+            first = await bot.report(d.decision_id, 0.4, next=True)
+            assert first.new
+            assert first.next is not None
+            assert (first.next.room_id, first.next.trial) == ("porch", 2)
+            assert first.next.machine_sha256 is not None
+            again = await bot.report(d.decision_id, 0.4, next=True)  # the answer was lost
+            assert not again.new
+            assert again.next == first.next  # the same decision, not a new one
+            plain = await bot.report(first.next.decision_id, 0.5)
+            assert plain.next is None
+            assert (await op.room("porch")).trials == 2
 
     asyncio.run(go())

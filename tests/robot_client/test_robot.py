@@ -7,16 +7,16 @@ import json
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 
 from formats.seeds import derive_seed
 from formats.wire import RecommendResponse
 from robot_client.api import FleetClient
 from robot_client.fleet import FleetResult, folder_fleet_rooms, generated_rooms, run_fleet, run_seed
-from robot_client.outbox import Outbox, PendingReport
+from robot_client.outbox import MemoryOutbox, Outbox, PendingReport
 from robot_client.robot import Robot
 from robot_client.sim import SimPool
-from server.db.models import Trial
+from server.db.models import Decision, Trial
 from simulator.settings import SimSettings
 from tests.robot_client.world import Server
 
@@ -109,3 +109,34 @@ def test_a_fleet_runs_in_real_maps(server: Server, tmp_path: Path, floorplans_di
 def test_a_run_is_seeded_by_the_one_rule_for_seeds() -> None:
     assert run_seed(7, "kitchen", 3) == derive_seed(7, "run", "kitchen", 3)
     assert len({run_seed(0, room, t) for room in ("a", "b") for t in range(50)}) == 100
+
+
+def test_a_trial_is_one_round_trip_and_documents_are_fetched_by_digest(server: Server) -> None:
+    seen: list[str] = []
+    decisions: list[RecommendResponse] = []
+
+    async def go() -> None:
+        async with server.http() as http:
+            op = FleetClient(http, server.operator)
+            await op.create_room("hall")
+            token = await op.create_token("robot", ["hall"])
+            bot = FleetClient(http, token, observer=lambda route, _, __: seen.append(route))
+
+            async def run(d: RecommendResponse, machine: dict[str, Any]) -> float:
+                assert machine["format"] == "fleetrec.machine/1"
+                decisions.append(d)
+                return 0.25 + 0.05 * (d.machine_id % 3)
+
+            log = await Robot(bot, "hall", run, MemoryOutbox(), 8).run()
+            assert log.trials == 8
+
+    asyncio.run(go())
+    assert seen.count("/recommend") == 1  # the first trial; the others came with a report
+    assert seen.count("/report") == 8
+    digests = {d.machine_sha256 for d in decisions}
+    assert None not in digests
+    assert seen.count("/machines/{id}") == len(digests)  # each document fetched once
+    assert [d.trial for d in decisions] == list(range(1, 9))
+    with server.engine.connect() as conn:  # the last report asked for no next decision
+        assert conn.execute(select(func.count()).select_from(Decision)).scalar_one() == 8
+        assert conn.execute(select(func.count()).select_from(Trial)).scalar_one() == 8

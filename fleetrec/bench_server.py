@@ -25,6 +25,7 @@ from typing import Any, Literal, TypeVar
 
 from sqlalchemy import Connection, Engine
 
+from fleetrec import bench_profile
 from fleetrec.bench_knn import synthetic_ratings
 from fleetrec.build import store
 from fleetrec.live import free_port, running, serve_command
@@ -68,13 +69,15 @@ WRK_SCRIPT = Path(__file__).with_name("lua") / "trial.lua"
 
 
 def _wrk(
-    base: str, mode: str, clients: int, seconds: float, token: str, rooms: int
-) -> dict[str, Any]:
+    base: str, mode: str, clients: int, seconds: float, token: str, rooms: int,
+    round_trips: int = 1,
+) -> dict[str, Any]:  # fmt: skip
     env = {
         **os.environ,
         "FLEETREC_TOKEN": token,
         "FLEETREC_ROOMS": str(rooms),
         "FLEETREC_MODE": mode,
+        "FLEETREC_NEXT": "1" if round_trips == 1 else "0",
     }
     threads = min(clients, 2)
     out = subprocess.run(
@@ -89,12 +92,19 @@ def _wrk(
 
 
 def _load(
-    base: str, mode: Literal["trial", "echo"], clients: int, seconds: float, tokens: list[str]
-) -> dict[str, Any]:
+    base: str, mode: Literal["trial", "echo"], clients: int, seconds: float, tokens: list[str],
+    round_trips: int = 1,
+) -> dict[str, Any]:  # fmt: skip
     from robot_client import closed_loop
 
     robots = [(f"bench-{i % len(tokens)}", tokens[i % len(tokens)]) for i in range(clients)]
-    return asyncio.run(closed_loop(base, mode, robots, seconds))
+    return asyncio.run(closed_loop(base, mode, robots, seconds, ask_next=round_trips == 1))
+
+
+def _spies(port: int, seconds: float, tmp: Path) -> list[tuple[int, Any, Path]]:
+    """py-spy on each worker of the server on ``port``, for most of a load of ``seconds``."""
+    return [(pid, bench_profile.record(pid, max(1.0, seconds - 1), tmp / f"spy-{pid}.txt"),
+             tmp / f"spy-{pid}.txt") for pid in bench_profile.workers_of(port)]  # fmt: skip
 
 
 @contextmanager
@@ -119,9 +129,15 @@ def bench_server(
     clients: tuple[int, ...] = (1, 16, 64),
     engines: tuple[str, ...] = ("sqlite", "postgresql"),
     pg_admin: str = "postgresql://postgres@127.0.0.1:5432/postgres", generator: str = "auto",
-    loop: str = "asyncio",
+    loop: str = "asyncio", round_trips: int = 1, profile: bool = False,
 ) -> dict[str, Any]:  # fmt: skip
-    """Every (engine, workers, clients) for the trial and the echo; a JSON-ready dict."""
+    """Every (engine, workers, clients) for the trial and the echo; a JSON-ready dict.
+
+    ``round_trips``: 1, a trial is a report that brings the next decision (``"next": true``);
+    2, ``POST /recommend`` then ``POST /report`` (a client of before ``next``). ``profile``:
+    py-spy samples every server worker during the trial load of the most clients
+    (``fleetrec.bench_profile``), and each result says where their time went.
+    """
     results = []
     n_tokens = max(clients)
     use_wrk = generator == "wrk" or (generator == "auto" and shutil.which("wrk") is not None)
@@ -139,24 +155,30 @@ def bench_server(
                     with running(api, api_port, tmp / "api.log") as api_base, \
                             running(echo, echo_port, tmp / "echo.log") as echo_base:  # fmt: skip
                         for c in clients:
+                            spies = _spies(api_port, seconds, tmp) if profile and c == max(
+                                clients) else []  # fmt: skip
                             if use_wrk:
-                                trial = _wrk(api_base, "trial", c, seconds, fleet_token, c)
+                                trial = _wrk(api_base, "trial", c, seconds, fleet_token, c,
+                                             round_trips)  # fmt: skip
                                 bare = _wrk(echo_base, "echo", c, seconds, fleet_token, c)
                             else:
-                                trial = _load(api_base, "trial", c, seconds, tokens)
+                                trial = _load(api_base, "trial", c, seconds, tokens, round_trips)
                                 bare = _load(echo_base, "echo", c, seconds, tokens)
                             results.append({
                                 "engine": engine_name, "workers": w, "clients": c,
                                 "trial": trial, "echo": bare,
                                 "trial_rate_over_echo_rps": trial["trials_per_s"] / bare["rps"]
                                 if bare["rps"] else None,
+                                "load_average": os.getloadavg()[0],
                             })  # fmt: skip
+                            if spies:
+                                results[-1]["profile"] = bench_profile.collect(spies)
     return {
         "results": results,
         "settings": {"seconds": seconds, "library_machines": 200, "training_rooms": 1000,
                      "load_generator": "wrk (fleetrec/lua/trial.lua)" if use_wrk
                      else "robot_client.loadtest (httpx, one process)",
-                     "cores": os.cpu_count(), "loop": loop},
+                     "cores": os.cpu_count(), "loop": loop, "round_trips": round_trips},
     }  # fmt: skip
 
 
@@ -183,5 +205,6 @@ def bench_load(
             raise RuntimeError(f"loadtest failed: {out.stderr[-2000:]}")
         result: dict[str, Any] = json.loads(out.stdout)
     result.update(engine=engine_name, workers=workers, library_machines=200,
-                  training_rooms=1000, cores=os.cpu_count())  # fmt: skip
+                  training_rooms=1000, cores=os.cpu_count(),
+                  load_average=os.getloadavg()[0])  # fmt: skip
     return result

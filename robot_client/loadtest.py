@@ -164,12 +164,14 @@ async def _echo(http: httpx.AsyncClient, room_id: str, observe: Observer) -> Non
 
 
 async def closed_loop(
-    base: str, mode: Literal["trial", "echo"], robots: Sequence[tuple[str, str]], seconds: float
-) -> dict[str, Any]:
+    base: str, mode: Literal["trial", "echo"], robots: Sequence[tuple[str, str]], seconds: float,
+    *, ask_next: bool = True,
+) -> dict[str, Any]:  # fmt: skip
     """One client per (room, robot token), in a loop for ``seconds`` after a warm-up.
 
-    ``trial``: each is a robot of its room (recommend, then report); ``echo``: each posts to the
-    bare echo app at ``base``. The figures of ``Timings``, with the trials reported and their rate.
+    ``trial``: each is a robot of its room (a report that brings the next decision; with
+    ``ask_next=False`` recommend, then report); ``echo``: each posts to the bare echo app at
+    ``base``. The figures of ``Timings``, with the trials reported and their rate.
     """
     timings = Timings()
     rng = random.Random(0)
@@ -178,7 +180,7 @@ async def closed_loop(
     async with httpx.AsyncClient(base_url=base, timeout=30, limits=limits) as http:
         steps: list[Step] = [
             Robot(FleetClient(http, token, observer=timings), room, _beta_runs(rng),
-                  MemoryOutbox(), trials=0, fetch_machines=False).step
+                  MemoryOutbox(), trials=0, fetch_machines=False, ask_next=ask_next).step
             if mode == "trial" else partial(_echo, http, room, timings)
             for room, token in robots
         ]  # fmt: skip

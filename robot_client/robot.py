@@ -52,15 +52,17 @@ class Robot:
     """One room's robot; ``run()`` goes on until ``trials`` of its reports were acknowledged.
 
     ``fetch_machines=False`` skips fetching the machine's document (a load test's robot, which
-    does not simulate).
+    does not simulate); ``ask_next=False`` makes it a robot of before ``next`` (``POST
+    /recommend`` then ``POST /report``, two round trips per trial).
     """
 
     def __init__(
         self, client: FleetClient, room_id: str, run: RunFn, outbox: OutboxLike, trials: int,
         on_trial: Callable[[str, PendingReport], None] | None = None, fetch_machines: bool = True,
+        ask_next: bool = True,
     ) -> None:  # fmt: skip
         self.client, self.room_id, self._run = client, room_id, run
-        self.fetch_machines = fetch_machines
+        self.fetch_machines, self.ask_next = fetch_machines, ask_next
         self.outbox, self.trials, self._on_trial = outbox, trials, on_trial
         self.log = RobotLog(room_id)
         self.next: RecommendResponse | None = None
@@ -107,5 +109,5 @@ class Robot:
         report = PendingReport(d.decision_id, d.machine_id, d.trial, float(coverage))
         self.outbox.put(report)
         more = self.trials <= 0 or self.outbox.acked_count + 1 < self.trials
-        await self._deliver(report, want_next=more)
+        await self._deliver(report, want_next=self.ask_next and more)
         return report

@@ -70,6 +70,7 @@ def _server(args: argparse.Namespace) -> int:
     out = bench_server(
         seconds=args.seconds, workers=args.workers, clients=args.clients, engines=args.engines,
         pg_admin=args.pg, generator=args.generator, loop=args.loop,
+        round_trips=args.round_trips, profile=args.profile,
     )  # fmt: skip
     _show(args, out, lines)
     return 0
@@ -178,6 +179,14 @@ def register(sub: Commands) -> None:
     )  # fmt: skip
     p.add_argument("--loop", choices=("asyncio", "uvloop"), default="asyncio",
                    help="uvicorn event loop of both servers (asyncio: as serve)")  # fmt: skip
+    p.add_argument("--round-trips", type=int, choices=(1, 2), default=1,
+                   help="requests per trial: 1, a report asks for the next decision; 2, "
+                   "recommend then report (a client that ignores next)")  # fmt: skip
+    p.add_argument(
+        "--profile",
+        action="store_true",
+        help="py-spy the server's workers under the most clients (needs ptrace)",
+    )
     p = target("knn", "the kNN's prediction time as R grows", _knn,
                _repeats(20, "calls per figure"))  # fmt: skip
     p.add_argument("--rooms", type=positive_int_list, default="1000,10000,100000",

@@ -1,10 +1,14 @@
 -- wrk script: robots doing trials. Each thread rotates /recommend over the rooms bench-0 ..
 -- bench-(N-1) and reports every decision it gets back; done() prints one JSON line.
 -- Environment: FLEETREC_TOKEN (a robot token of those rooms), FLEETREC_ROOMS (N),
--- FLEETREC_MODE ("trial" or "echo").
+-- FLEETREC_MODE ("trial" or "echo"), FLEETREC_NEXT ("1": each report asks for the room's next
+-- decision and the thread reports that one next, one request per trial; "0": /recommend then
+-- /report, two requests per trial, as a client that ignores "next").
 local token = os.getenv("FLEETREC_TOKEN") or ""
 local rooms = tonumber(os.getenv("FLEETREC_ROOMS") or "1")
 local mode = os.getenv("FLEETREC_MODE") or "trial"
+local use_next = (os.getenv("FLEETREC_NEXT") or "1") == "1"
+local ask = use_next and ', "next": true}' or '}'
 local headers = {["Content-Type"] = "application/json", ["Authorization"] = "Bearer " .. token}
 local queue = {}
 local n = 0
@@ -26,7 +30,7 @@ request = function()
   if #queue > 0 then
     local d = table.remove(queue, 1)
     return wrk.format("POST", "/report", headers,
-      '{"decision_id": "' .. d .. '", "coverage": ' .. string.format("%.4f", math.random()) .. '}')
+      '{"decision_id": "' .. d .. '", "coverage": ' .. string.format("%.4f", math.random()) .. ask)
   end
   n = n + 1
   return wrk.format("POST", "/recommend", headers, '{"room_id": "bench-' .. (n % rooms) .. '"}')
@@ -38,11 +42,13 @@ response = function(status, hdrs, body)
     return
   end
   if mode == "trial" then
-    if body:find('"strategy"', 1, true) then
+    if body:find('"trial_id"', 1, true) then
+      if status == 201 then trials = trials + 1 end
+      local d = body:match('"next":{"decision_id":"([^"]+)"')
+      if d then table.insert(queue, d) end
+    elseif body:find('"strategy"', 1, true) then
       local d = body:match('"decision_id":"([^"]+)"')
       if d then table.insert(queue, d) end
-    elseif status == 201 then
-      trials = trials + 1
     end
   end
 end

@@ -14,11 +14,13 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Path, Response
 from sqlalchemy import bindparam, select
+from sqlalchemy.exc import DBAPIError
 
 from server.bodies import JSONRoute
 from server.db.models import Machine
 from server.deps import Caller, StateDep
 from server.errors import ForbiddenError, InvalidError, NotFoundError
+from server.groupcommit import unavailable
 from server.schemas import (
     MAX_ID,
     ErrorBody,
@@ -88,8 +90,11 @@ async def get_machine(
     if_none_match: Annotated[str | None, Header()] = None,
 ) -> Response:  # fmt: skip
     """A machine's JSON document (SPEC format), with its ETag."""
-    async with state.areader.connect() as conn:
-        row = (await conn.execute(_MACHINE_DOC, {"machine_id": machine_id})).first()
+    try:
+        async with state.areader.connect() as conn:
+            row = (await conn.execute(_MACHINE_DOC, {"machine_id": machine_id})).first()
+    except (OSError, DBAPIError) as exc:  # a database down or restarting: 503, robots retry
+        raise unavailable(exc) from exc
     if row is None:
         raise NotFoundError(f"no machine {machine_id}")
     etag = f'"{row.sha256}"'

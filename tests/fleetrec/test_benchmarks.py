@@ -34,7 +34,11 @@ def test_bench_server_json(capsys: pytest.CaptureFixture[str]) -> None:
         assert trial["clients"] == echo["clients"] == r["clients"]
         assert trial["errors"] == echo["errors"] == 0
         assert trial["trials"] > 0
-        assert trial["requests"] == 2 * trial["trials"]  # a trial: POST /recommend, POST /report
+        # a trial: one POST /report that brings the next decision; a client's first, /recommend
+        assert trial["routes"]["/report"]["requests"] == trial["trials"]
+        assert trial["routes"].get("/recommend", {"requests": 0})["requests"] <= r["clients"]
+        assert trial["requests"] == trial["trials"] + trial["routes"].get(
+            "/recommend", {"requests": 0})["requests"]  # fmt: skip
         assert echo["trials"] == 0
         for side in (trial, echo):
             assert side["rps"] == pytest.approx(side["requests"] / side["seconds"], rel=1e-2)
@@ -45,6 +49,7 @@ def test_bench_server_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert (settings["library_machines"], settings["training_rooms"]) == (200, 1000)
     assert settings["load_generator"].startswith("robot_client.loadtest")
     assert (settings["seconds"], settings["cores"]) == (0.5, os.cpu_count())
+    assert settings["round_trips"] == 1
 
 
 def test_bench_load_json(capsys: pytest.CaptureFixture[str]) -> None:
@@ -60,6 +65,7 @@ def test_bench_load_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert r["lost"] == r["stored_twice"] == 0
     assert r["requests"] == sum(route["requests"] for route in r["routes"].values())
     assert {"/recommend", "/report"} <= set(r["routes"])
+    assert r["routes"]["/recommend"]["requests"] <= 8  # a robot's first trial: then next
     assert _ordered(0, r["p50_ms"], r["p90_ms"], r["p99_ms"], r["max_ms"])
 
 

@@ -1,0 +1,72 @@
+"""The group commit: jobs that arrive together share a transaction, each answered on its own."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Sequence
+from pathlib import Path
+
+import pytest
+from sqlalchemy import text
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.ext.asyncio import AsyncConnection
+
+from server.db.engine import create_async_db_engine
+from server.errors import NotFoundError, UnavailableError
+from server.groupcommit import GroupCommit, Outcome
+
+
+def test_jobs_that_arrive_together_commit_together_and_fail_alone(tmp_path: Path) -> None:
+    batches: list[list[int]] = []
+
+    async def run(conn: AsyncConnection, jobs: Sequence[int]) -> list[Outcome]:
+        batches.append(list(jobs))
+        await conn.execute(text("CREATE TABLE IF NOT EXISTS t (x INTEGER UNIQUE)"))
+        for x in jobs:
+            await conn.execute(text("INSERT INTO t VALUES (:x)"), {"x": x})
+        return [NotFoundError(f"no {x}") if x == 3 else x * 10 for x in jobs]
+
+    async def go() -> None:
+        engine = create_async_db_engine(f"sqlite:///{tmp_path / 'g.db'}")
+        commit: GroupCommit[int] = GroupCommit(engine, run, batch_max=4)
+        commit.start()
+        try:
+            results = await asyncio.gather(
+                *(commit.submit(x) for x in range(6)), return_exceptions=True
+            )
+            assert results[:3] == [0, 10, 20]
+            assert isinstance(results[3], NotFoundError)
+            assert results[4:] == [40, 50]
+            # a batch the database refuses (x = 1 again) is run again job by job
+            again = await asyncio.gather(commit.submit(1), commit.submit(7), return_exceptions=True)
+            assert isinstance(again[0], IntegrityError)
+            assert again[1] == 70
+            async with engine.connect() as conn:
+                stored = (await conn.execute(text("SELECT x FROM t ORDER BY x"))).scalars().all()
+            assert stored == [0, 1, 2, 3, 4, 5, 7]
+        finally:
+            await commit.stop()
+            await engine.dispose()
+
+    asyncio.run(go())
+    assert batches[:2] == [[0, 1, 2, 3], [4, 5]]  # queued together: batches of at most 4
+    assert batches[2:] == [[1, 7], [1], [7]]  # the refused batch again, one job at a time
+
+
+def test_a_database_that_is_down_is_a_503() -> None:
+    async def run(conn: AsyncConnection, jobs: Sequence[int]) -> list[Outcome]:
+        await conn.execute(text("SELECT 1"))
+        return list(jobs)
+
+    async def go() -> None:
+        dead = create_async_db_engine("postgresql://postgres@127.0.0.1:9/nowhere")
+        commit: GroupCommit[int] = GroupCommit(dead, run)
+        commit.start()
+        try:
+            with pytest.raises(UnavailableError, match="the database is unavailable, retry"):
+                await commit.submit(1)
+        finally:
+            await commit.stop()
+            await dead.dispose()
+
+    asyncio.run(go())

@@ -18,7 +18,9 @@ threads (a thread pool running the synchronous services) are split into ``ours``
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
+import sys
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -77,8 +79,10 @@ def split(lines: Iterable[str]) -> dict[str, Any]:
 
 def record(pid: int, seconds: float, out: Path, rate: int = 200) -> subprocess.Popen[bytes]:
     """Start py-spy on ``pid`` for ``seconds`` (raw stacks into ``out``); needs ptrace."""
+    beside = Path(sys.executable).with_name("py-spy")  # installed with the dev extra
+    exe = str(beside) if beside.exists() else shutil.which("py-spy") or "py-spy"
     return subprocess.Popen(
-        ["py-spy", "record", "--pid", str(pid), "--duration", str(max(1, round(seconds))),
+        [exe, "record", "--pid", str(pid), "--duration", str(max(1, round(seconds))),
          "--rate", str(rate), "--idle", "--threads", "--nonblocking", "--format", "raw",
          "--output", str(out)],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,

@@ -51,7 +51,7 @@ class Settings(BaseSettings):
         "pooled connection) before it is answered 503 with Retry-After",
     )  # fmt: skip
     commit_lanes: int = Field(
-        2, ge=1, le=16, description="transactions of robots' reports and decisions a server "
+        1, ge=1, le=16, description="transactions of robots' reports and decisions a server "
         "process runs at once on PostgreSQL (SQLite: always 1, its one writer)",
     )  # fmt: skip
     commit_batch_max: int = Field(

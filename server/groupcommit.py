@@ -153,12 +153,11 @@ def unavailable(exc: BaseException) -> BaseException:
     if isinstance(exc, OSError | OperationalError | InterfaceError):
         name = type(getattr(exc, "orig", None) or exc).__name__
         return UnavailableError(f"the database is unavailable, retry: {name}")
-    if isinstance(exc, DBAPIError):
-        state = str(getattr(exc.orig, "sqlstate", None) or getattr(exc.orig, "pgcode", "") or "")
-        if exc.connection_invalidated or state.startswith(RETRYABLE_SQLSTATES):
-            return UnavailableError(
-                f"the database is unavailable, retry: {type(exc.orig).__name__}"
-            )
+    orig = exc.orig if isinstance(exc, DBAPIError) else exc  # asyncpg's own, raised at connect
+    state = str(getattr(orig, "sqlstate", None) or getattr(orig, "pgcode", None) or "")
+    invalidated = isinstance(exc, DBAPIError) and exc.connection_invalidated
+    if invalidated or (state and state.startswith(RETRYABLE_SQLSTATES)):
+        return UnavailableError(f"the database is unavailable, retry: {type(orig).__name__}")
     return exc
 
 

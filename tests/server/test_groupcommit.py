@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 from sqlalchemy import text
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import IntegrityError, OperationalError
 from sqlalchemy.ext.asyncio import AsyncConnection
 
 from server.db.engine import create_async_db_engine
 from server.errors import NotFoundError, UnavailableError
-from server.groupcommit import GroupCommit, Outcome
+from server.groupcommit import GroupCommit, Outcome, unavailable
 
 
 def test_jobs_that_arrive_together_commit_together_and_fail_alone(tmp_path: Path) -> None:
@@ -70,3 +70,16 @@ def test_a_database_that_is_down_is_a_503() -> None:
             await dead.dispose()
 
     asyncio.run(go())
+
+
+def test_what_counts_as_a_database_that_is_unavailable() -> None:
+    class StartingUpError(Exception):  # as asyncpg's CannotConnectNowError, raised at connect
+        sqlstate = "57P03"
+
+    class UniqueError(Exception):
+        sqlstate = "23505"
+
+    for exc in (StartingUpError(), ConnectionRefusedError(), OperationalError("x", {}, StartingUpError())):
+        assert isinstance(unavailable(exc), UnavailableError), exc
+    bug = UniqueError()
+    assert unavailable(bug) is bug  # a constraint is no reason to retry: the error stays

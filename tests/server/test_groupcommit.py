@@ -79,7 +79,11 @@ def test_what_counts_as_a_database_that_is_unavailable() -> None:
     class UniqueError(Exception):
         sqlstate = "23505"
 
-    for exc in (StartingUpError(), ConnectionRefusedError(), OperationalError("x", {}, StartingUpError())):
+    for exc in (
+        StartingUpError(),
+        ConnectionRefusedError(),
+        OperationalError("x", {}, StartingUpError()),
+    ):
         assert isinstance(unavailable(exc), UnavailableError), exc
     bug = UniqueError()
     assert unavailable(bug) is bug  # a constraint is no reason to retry: the error stays

@@ -21,7 +21,6 @@ from server.groupcommit import GroupCommit
 from server.library import LibraryCache
 from server.metrics import Metrics
 from server.services.fleet import SummaryCache, TrialCounts
-from server.services.rooms import RoomNames
 from server.services.tokens import Principal, authenticate
 from server.services.trials import Job
 from server.settings import Settings
@@ -82,7 +81,6 @@ class AppState:
     writes: anyio.CapacityLimiter
     hot: GroupCommit[Job]
     areader: AsyncEngine
-    names: RoomNames = field(default_factory=RoomNames)
     charts: dict[str, bytes] = field(default_factory=dict)
     """The console's charts this process drew, by ETag."""
     memo: TLRUCache[str, tuple[float, Any]] = field(

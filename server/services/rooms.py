@@ -159,24 +159,3 @@ def measured(*, conn: Connection, room_id: int) -> list[tuple[int, int, float]]:
     s = RoomMachineStats
     q = select(s.machine_id, s.n, s.total).where(s.room_id == room_id).order_by(s.machine_id)
     return [(int(m), int(n), float(total) / int(n)) for m, n, total in conn.execute(q)]
-
-
-class RoomNames:
-    """Room names by id, remembered (a room keeps its name for ever)."""
-
-    def __init__(self, size: int = 100_000) -> None:
-        self.size = size
-        self._names: dict[int, str] = {}
-
-    def get(self, conn: Connection, room_id: int) -> str:
-        """The name of room ``room_id`` (one query the first time)."""
-        name = self._names.get(room_id)
-        if name is None:
-            name = str(conn.execute(_NAME, {"room_id": room_id}).scalar_one())
-            if len(self._names) >= self.size:
-                self._names.clear()
-            self._names[room_id] = name
-        return name
-
-
-_NAME = select(Room.name).where(Room.id == bindparam("room_id"))

@@ -28,7 +28,7 @@ import numpy as np
 from PIL import Image
 
 from formats import RecommendResponse, RoomMap, RoomMetaBase, RoomRead, derive_seed
-from robot_client.api import FleetClient
+from robot_client.api import Documents, FleetClient
 from robot_client.outbox import Outbox, PendingReport
 from robot_client.retry import RetryPolicy
 from robot_client.robot import Robot
@@ -176,8 +176,10 @@ async def run_fleet(
 
         return run
 
+    documents: Documents = {}  # machine documents by digest, fetched once for the whole fleet
     robots = [
-        Robot(FleetClient(http, tokens[r.room_id], retry=retry), r.room_id, runner(r),
+        Robot(FleetClient(http, tokens[r.room_id], retry=retry, documents=documents), r.room_id,
+              runner(r),
               Outbox(state / "outbox" / r.room_id), trials, on_trial)
         for r in rooms
     ]  # fmt: skip

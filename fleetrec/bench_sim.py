@@ -4,11 +4,14 @@ Three groups of figures, each measured side by side in one run:
 
 - ``ms_per_run``: the median over 20 fixed random machines (a third of which barely move), as
   before; ``ms_per_run_moving``: the median over machines that keep moving (a wall bouncer, a
-  drive-ahead / back-off-and-turn machine, an outward spiral that turns away at walls);
-  ``ms_per_run_by_kind`` has both, machine by machine;
-- ``c``: the same runs of the moving machines on a small C kernel (``fleetrec/csrc/bounce.c``,
-  the same model and work per tick), compiled with the system's gcc when the benchmark runs and
-  timed interleaved with the numba runs; ``null`` with a reason when there is no gcc;
+  drive-ahead / back-off-and-turn machine, an outward spiral that turns away at walls), each the
+  whole ``simulate`` call; ``ms_per_run_by_kind`` has both, machine by machine, and
+  ``numba_kernel_ms_per_run_by_kind`` the kernel's call alone on prepared inputs;
+- ``c``: the same runs of the moving machines on two small C kernels (``fleetrec/csrc/bounce.c``),
+  compiled with the system's gcc when the benchmark runs and timed interleaved with the numba
+  runs: ``fleetrec_c_run``, the yardstick that does the whole work on every tick, and (under
+  ``same_algorithm``) ``fleetrec_c_run_same``, the numba kernel's algorithm in C; ``null`` with a
+  reason when there is no gcc;
 - ``scaling``: runs per second of the build's own batches (``runs_task`` jobs through the build's
   process pool) over ``cores`` times the rate of the same jobs run inline on one core.
 """
@@ -35,6 +38,7 @@ from simulator import (
     Room,
     SimSettings,
     compile_machine,
+    numba_kernel,
     prepare,
     simulate,
 )
@@ -144,8 +148,9 @@ _C_ARGS: list[Any] = [
 ]  # fmt: skip
 
 
-def build_c_kernel(workdir: str) -> tuple[Any, str]:
-    """Compile ``bounce.c`` with the system's gcc: (the function or None, compiler or reason)."""
+def build_c_kernel(workdir: str) -> tuple[tuple[Any, Any] | None, str]:
+    """Compile ``bounce.c`` with the system's gcc: ((yardstick, same algorithm) or None, compiler
+    or the reason)."""
     gcc = shutil.which("gcc")
     if gcc is None:
         return None, "no gcc on PATH"
@@ -155,33 +160,39 @@ def build_c_kernel(workdir: str) -> tuple[Any, str]:
     )
     if proc.returncode != 0:
         return None, f"gcc failed: {proc.stderr.strip()[:300]}"
-    fn = ctypes.CDLL(lib).fleetrec_c_run
-    fn.argtypes = _C_ARGS
-    fn.restype = ctypes.c_int64
+    dll = ctypes.CDLL(lib)
+    fns = (dll.fleetrec_c_run, dll.fleetrec_c_run_same)
+    for fn in fns:
+        fn.argtypes = _C_ARGS
+        fn.restype = ctypes.c_int64
     version = subprocess.run([gcc, "-dumpfullversion"], capture_output=True, text=True)
-    return fn, f"gcc {version.stdout.strip()} {' '.join(C_FLAGS[:2])}"
+    return fns, f"gcc {version.stdout.strip()} {' '.join(C_FLAGS[:2])}"
 
 
 class CRun:
-    """One run's inputs laid out for the C kernel, so that the timed call is the kernel alone."""
+    """One run's inputs laid out for the C kernels, so that the timed call is the kernel alone:
+    the yardstick reads the pose region, the same-algorithm kernel the numba kernel's grid."""
 
     def __init__(self, room: Room, machine: CompiledMachine, seed: int, s: SimSettings) -> None:
-        from simulator import footprint_offsets
+        from simulator import footprint_offsets, kernel_grid
 
         inp = prepare(room, machine, seed, s)
+        self.inputs = inp
         g, m = inp.geometry, inp.machine
         disk, edge_ptr, edge = footprint_offsets(g.radius2, inp.width)
         angles = inp.probe_angles
         self._keep: list[npt.NDArray[Any]] = [
             g.fits_flat, disk, edge_ptr, edge, m.kinds, m.v_or_v0, m.drive_w, m.timer_ticks,
             m.trans_ptr, m.trans_to, np.cos(angles), np.sin(angles),
+            kernel_grid(g, inp.probe_dist),
         ]  # fmt: skip
         self.covered = np.zeros(g.fits_flat.size, np.uint8)
         self.events = np.zeros(m.n_events, np.int64)
         self.n_trans = np.zeros(1, np.int64)
         k = [a.ctypes for a in self._keep]
+        self.grids = (k[0].data_as(_U8P), k[12].data_as(_U8P))
         self.args = (
-            k[0].data_as(_U8P), inp.width, k[1].data_as(_I64P), disk.size, k[2].data_as(_I64P),
+            inp.width, k[1].data_as(_I64P), disk.size, k[2].data_as(_I64P),
             k[3].data_as(_I64P), inp.start.x, inp.start.y, inp.start.heading,
             m.kinds.size, k[4].data_as(_I64P), k[5].data_as(_F64P), k[6].data_as(_F64P),
             m.timer_ticks.size, k[7].data_as(_I64P), k[8].data_as(_I64P), k[9].data_as(_I64P),
@@ -191,10 +202,10 @@ class CRun:
             self.events.ctypes.data_as(_I64P), self.n_trans.ctypes.data_as(_I64P),
         )  # fmt: skip
 
-    def __call__(self, fn: Any) -> tuple[int, list[int], int]:
+    def __call__(self, fn: Any, same: bool = False) -> tuple[int, list[int], int]:
         """Run it: (covered cells, event counts, transitions)."""
         self.events[:] = 0
-        n_cov = int(fn(*self.args))
+        n_cov = int(fn(self.grids[same], *self.args))
         return n_cov, [int(e) for e in self.events], int(self.n_trans[0])
 
 
@@ -267,40 +278,48 @@ def bench_sim(
             coverages.append(r.coverage)
     med = statistics.median(times)
     with tempfile.TemporaryDirectory() as tmp:
-        c_fn, c_info = build_c_kernel(tmp)
-        by_kind: dict[str, list[float]] = {k: [] for k in moving}
-        c_kind: dict[str, list[float]] = {k: [] for k in moving}
+        c_fns, c_info = build_c_kernel(tmp)
+        clocks = ("numba", "kernel", "c", "c_same")
+        by: dict[str, dict[str, list[float]]] = {c: {k: [] for k in moving} for c in clocks}
         agree = True
-        n_moving = max(repeats * 4, 10)
-        for rep in range(n_moving):
+        for rep in range(max(repeats * 4, 10)):
             for kind, m in moving.items():
                 seed = 7000 + rep
-                c_run = CRun(room, m, seed, s) if c_fn is not None else None
+                c_run = CRun(room, m, seed, s)
                 t0 = time.perf_counter()
                 r = simulate(room, m, seed, s)
-                by_kind[kind].append(time.perf_counter() - t0)
-                if c_run is not None:
+                by["numba"][kind].append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                numba_kernel(c_run.inputs, False)
+                by["kernel"][kind].append(time.perf_counter() - t0)
+                want = (r.covered_cells, list(r.events.values()), r.transitions)
+                for clock, fn in zip(("c", "c_same"), c_fns or (), strict=True):
                     t0 = time.perf_counter()
-                    n_cov, events, n_trans = c_run(c_fn)
-                    c_kind[kind].append(time.perf_counter() - t0)
-                    agree &= (n_cov, events, n_trans) == (
-                        r.covered_cells, list(r.events.values()), r.transitions
-                    )  # fmt: skip
-    moving_times = [t for ts in by_kind.values() for t in ts]
-    ms_moving = statistics.median(moving_times) * 1e3
+                    got = c_run(fn, same=clock == "c_same")
+                    by[clock][kind].append(time.perf_counter() - t0)
+                    agree &= got == want
+    ms = {c: {k: statistics.median(v) * 1e3 for k, v in d.items() if v} for c, d in by.items()}
+    pooled = {c: statistics.median(t for ts in d.values() for t in ts) * 1e3
+              for c, d in by.items() if d["bouncer"]}  # fmt: skip
+    ms_moving = pooled["numba"]
     c_out: dict[str, Any] | None = None
-    if c_fn is not None:
-        c_all = [t for ts in c_kind.values() for t in ts]
-        c_bouncer = statistics.median(c_kind["bouncer"]) * 1e3
+    if c_fns is not None:
         c_out = {
             "compiler": c_info,
             "source": "fleetrec/csrc/bounce.c",
-            "ms_per_run_bouncer": c_bouncer,
-            "ms_per_run_moving": statistics.median(c_all) * 1e3,
-            "ms_per_run_by_kind": {k: statistics.median(v) * 1e3 for k, v in c_kind.items()},
+            "ms_per_run_bouncer": ms["c"]["bouncer"],
+            "ms_per_run_moving": pooled["c"],
+            "ms_per_run_by_kind": ms["c"],
             "same_results_as_numba": agree,
-            "moving_over_c_bouncer": ms_moving / c_bouncer,
-            "moving_over_c_moving": ms_moving / (statistics.median(c_all) * 1e3),
+            "moving_over_c_bouncer": ms_moving / ms["c"]["bouncer"],
+            "moving_over_c_moving": ms_moving / pooled["c"],
+            "same_algorithm": {
+                "function": "fleetrec_c_run_same",
+                "ms_per_run_moving": pooled["c_same"],
+                "ms_per_run_by_kind": ms["c_same"],
+                "numba_kernel_over_c_moving": pooled["kernel"] / pooled["c_same"],
+                "numba_simulate_over_c_moving": ms_moving / pooled["c_same"],
+            },
         }
     n_cores = cores or os.cpu_count() or 1
     sc = scaling(room, n_cores, parallel_runs)
@@ -309,13 +328,12 @@ def bench_sim(
         "ms_per_run_p10": statistics.quantiles(times, n=10)[0] * 1e3,
         "ms_per_run_p90": statistics.quantiles(times, n=10)[-1] * 1e3,
         "ms_per_run_moving": ms_moving,
-        "ms_per_run_by_kind": {
-            "random": med * 1e3,
-            **{k: statistics.median(v) * 1e3 for k, v in by_kind.items()},
-        },
-        "moving_runs": len(moving_times),
+        "ms_per_run_by_kind": {"random": med * 1e3, **ms["numba"]},
+        "numba_kernel_ms_per_run_moving": pooled["kernel"],
+        "numba_kernel_ms_per_run_by_kind": ms["kernel"],
+        "moving_runs": sum(len(v) for v in by["numba"].values()),
         "c": c_out,
-        "c_unavailable": None if c_fn is not None else c_info,
+        "c_unavailable": None if c_fns is not None else c_info,
         "ticks_per_s": s.n_ticks / med,
         "runs_per_s_all_cores": sc["runs_per_s_all_cores"],
         "runs_per_s_one_core": sc["runs_per_s_one_core"],

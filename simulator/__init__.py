@@ -13,7 +13,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from simulator.footprint import footprint_offsets
+    from simulator.footprint import footprint_offsets, kernel_grid
     from simulator.images import import_image
     from simulator.machine import (
         CompiledMachine,
@@ -25,7 +25,14 @@ if TYPE_CHECKING:
     from simulator.render import render_run, run_png
     from simulator.room import Room
     from simulator.roomgen import generate_room
-    from simulator.run import MachineTable, prepare, simulate, simulate_batch, warm_up
+    from simulator.run import (
+        MachineTable,
+        numba_kernel,
+        prepare,
+        simulate,
+        simulate_batch,
+        warm_up,
+    )
     from simulator.settings import SimSettings
     from simulator.sources import folder_rooms, load_room
     from simulator.units import CELL_M
@@ -43,7 +50,9 @@ _WHERE = {
     "generate_room": "simulator.roomgen",
     "import_image": "simulator.images",
     "json_schema": "simulator.machine",
+    "kernel_grid": "simulator.footprint",
     "load_room": "simulator.sources",
+    "numba_kernel": "simulator.run",
     "prepare": "simulator.run",
     "random_machine": "simulator.randmachine",
     "random_machines": "simulator.randmachine",
@@ -67,7 +76,9 @@ __all__ = [
     "generate_room",
     "import_image",
     "json_schema",
+    "kernel_grid",
     "load_room",
+    "numba_kernel",
     "prepare",
     "random_machine",
     "random_machines",

@@ -59,7 +59,7 @@ def _next_uniform(state: npt.NDArray[np.uint64]) -> float:
 
 @njit(cache=True)
 def run_kernel(
-    fits: npt.NDArray[np.uint8],
+    grid: npt.NDArray[np.uint8],
     width: int,
     disk: npt.NDArray[np.int64],
     edge_ptr: npt.NDArray[np.int64],
@@ -90,31 +90,42 @@ def run_kernel(
 ) -> tuple[int, int]:
     """Run ``n_ticks`` ticks; stamp ``covered``, count events; return (covered cells, transitions).
 
-    ``edge[edge_ptr[k]:edge_ptr[k+1]]`` are the flat offsets (from the new centre) that the disk
-    gains on the unit move k = (dy + 1) * 3 + (dx + 1). ``traj`` has n_ticks + 1 rows of
-    (t, x, y, heading, state) when recording, or 0 rows.
+    ``grid`` is the room for the kernel (``footprint.kernel_grid``): bit 0 set where the centre
+    may be (the pose region), bit 1 where no bump probe of a centre in that cell can leave it.
+    ``covered`` must be all zero. ``edge[edge_ptr[k]:edge_ptr[k+1]]`` are the flat offsets (from
+    the new centre) that the disk gains on the unit move k = (dy + 1) * 3 + (dx + 1). ``traj``
+    has n_ticks + 1 rows of (t, x, y, heading, state) when recording, or 0 rows.
     """
     n_states = kinds.shape[0]
     n_bumps = probe_cos.shape[0]
     n_timers = timer_ticks.shape[0]
+    timer0 = 1 + n_bumps
     record = traj.shape[0] > 0
     mark = np.zeros(n_states, np.int64)
     cand = np.zeros(n_states, np.int64)
+    # wake[s]: the fewest ticks in s after which a timer with a transition out of s fires (a
+    # timer without one only counts, and is counted in bulk when the state is left)
+    wake = np.full(n_states, n_ticks + 1, np.int64)
+    for q in range(n_states):
+        for j in range(n_timers):
+            e = q * n_events + timer0 + j
+            if trans_ptr[e + 1] > trans_ptr[e] and timer_ticks[j] < wake[q]:
+                wake[q] = timer_ticks[j]
     stamp = 1
     x, y, th = x0, y0, th0
     cx, cy = int(x), int(y)
     cell = cy * width + cx
-    n_cov = 0
     for k in range(disk.shape[0]):
-        c = cell + disk[k]
-        if covered[c] == 0:
-            covered[c] = 1
-            n_cov += 1
+        covered[np.uint64(cell + disk[k])] = 1
     s = initial
     in_state = 0
     n_trans = 0
     two_pi = 2.0 * math.pi
     ch, sh = math.cos(th), math.sin(th)
+    spiral = kinds[s] != 0
+    v = spiral_speed * v_max if spiral else v_or_v0[s] * v_max
+    w = 0.0 if spiral else drive_w[s] * w_max
+    wake_s = wake[s]
     for tick in range(n_ticks):
         if record:
             traj[tick, 0] = tick * dt
@@ -122,12 +133,7 @@ def run_kernel(
             traj[tick, 2] = y
             traj[tick, 3] = th
             traj[tick, 4] = s
-        # instruction -> (v, w) in cells/s and rad/s
-        if kinds[s] == 0:
-            v = v_or_v0[s] * v_max
-            w = drive_w[s] * w_max
-        else:
-            v = spiral_speed * v_max
+        if spiral:  # a spiral's turn rate falls with the time in the state
             w = v_or_v0[s] / math.sqrt(in_state * dt + 1.0)
             if w > w_max:
                 w = w_max
@@ -164,27 +170,24 @@ def run_kernel(
         collided = False
         if ncell == cell:
             x, y = nx, ny
-        elif fits[np.uint64(ncell)] != 0:
+        elif grid[np.uint64(ncell)] & 1:
             dx, dy = ncx - cx, ncy - cy
             x, y = nx, ny
             cx, cy, cell = ncx, ncy, ncell
+            # stamping is a store per cell, no test (a test per cell mispredicts): the covered
+            # cells are counted once, at the end
             if -1 <= dx <= 1 and -1 <= dy <= 1:
                 m = (dy + 1) * 3 + (dx + 1)
                 for k in range(edge_ptr[m], edge_ptr[m + 1]):
-                    c = np.uint64(cell + edge[k])
-                    if covered[c] == 0:
-                        covered[c] = 1
-                        n_cov += 1
+                    covered[np.uint64(cell + edge[k])] = 1
             else:
                 for k in range(disk.shape[0]):
-                    c = np.uint64(cell + disk[k])
-                    if covered[c] == 0:
-                        covered[c] = 1
-                        n_cov += 1
+                    covered[np.uint64(cell + disk[k])] = 1
         else:
             collided = True
         in_state += 1
-        # events -> candidate set (a union: each state counted once)
+        # events -> candidate set (a union: each state counted once), in the order collision,
+        # bumps, timers
         stamp += 1
         n_cand = 0
         base = s * n_events
@@ -196,49 +199,64 @@ def run_kernel(
                     mark[t] = stamp
                     cand[n_cand] = t
                     n_cand += 1
-        for b in range(n_bumps):
-            dcos = ch * probe_cos[b] - sh * probe_sin[b]
-            dsin = sh * probe_cos[b] + ch * probe_sin[b]
-            px = int(x + probe_dist * dcos)
-            py = int(y + probe_dist * dsin)
-            if fits[np.uint64(py * width + px)] == 0:
-                event_counts[1 + b] += 1
-                e = base + 1 + b
-                for k in range(trans_ptr[e], trans_ptr[e + 1]):
-                    t = trans_to[k]
-                    if mark[t] != stamp:
-                        mark[t] = stamp
-                        cand[n_cand] = t
-                        n_cand += 1
-        for j in range(n_timers):
-            if in_state >= timer_ticks[j]:
-                event_counts[1 + n_bumps + j] += 1
-                e = base + 1 + n_bumps + j
-                for k in range(trans_ptr[e], trans_ptr[e + 1]):
-                    t = trans_to[k]
-                    if mark[t] != stamp:
-                        mark[t] = stamp
-                        cand[n_cand] = t
-                        n_cand += 1
+        if (grid[np.uint64(cell)] & 2) == 0:  # else no probe can leave the region
+            for b in range(n_bumps):
+                dcos = ch * probe_cos[b] - sh * probe_sin[b]
+                dsin = sh * probe_cos[b] + ch * probe_sin[b]
+                px = int(x + probe_dist * dcos)
+                py = int(y + probe_dist * dsin)
+                if (grid[np.uint64(py * width + px)] & 1) == 0:
+                    event_counts[1 + b] += 1
+                    e = base + 1 + b
+                    for k in range(trans_ptr[e], trans_ptr[e + 1]):
+                        t = trans_to[k]
+                        if mark[t] != stamp:
+                            mark[t] = stamp
+                            cand[n_cand] = t
+                            n_cand += 1
+        if n_cand > 0 or in_state >= wake_s:  # the fired timers' targets join the candidates
+            for j in range(n_timers):
+                if in_state >= timer_ticks[j]:
+                    e = base + timer0 + j
+                    for k in range(trans_ptr[e], trans_ptr[e + 1]):
+                        t = trans_to[k]
+                        if mark[t] != stamp:
+                            mark[t] = stamp
+                            cand[n_cand] = t
+                            n_cand += 1
         if n_cand > 0:
+            # timer j fired on every tick of the stay from its timer_ticks[j]-th to this one
+            for j in range(n_timers):
+                if in_state >= timer_ticks[j]:
+                    event_counts[timer0 + j] += in_state - timer_ticks[j] + 1
             pick = int(_next_uniform(rng) * n_cand)
             if pick >= n_cand:
                 pick = n_cand - 1
             s = cand[pick]
             in_state = 0
             n_trans += 1
+            spiral = kinds[s] != 0
+            v = spiral_speed * v_max if spiral else v_or_v0[s] * v_max
+            w = 0.0 if spiral else drive_w[s] * w_max
+            wake_s = wake[s]
+    for j in range(n_timers):  # the last stay's timers
+        if in_state >= timer_ticks[j]:
+            event_counts[timer0 + j] += in_state - timer_ticks[j] + 1
     if record:
         traj[n_ticks, 0] = n_ticks * dt
         traj[n_ticks, 1] = x
         traj[n_ticks, 2] = y
         traj[n_ticks, 3] = th
         traj[n_ticks, 4] = s
+    n_cov = 0
+    for k in range(covered.shape[0]):
+        n_cov += covered[k]
     return n_cov, n_trans
 
 
 @njit(cache=True)
 def run_batch(
-    fits: npt.NDArray[np.uint8],
+    grid: npt.NDArray[np.uint8],
     width: int,
     disk: npt.NDArray[np.int64],
     edge_ptr: npt.NDArray[np.int64],
@@ -289,7 +307,7 @@ def run_batch(
         events[:] = 0
         rng[0] = rng_seeds[i]
         n_cov, _ = run_kernel(
-            fits, width, disk, edge_ptr, edge, starts[i, 0], starts[i, 1], starts[i, 2],
+            grid, width, disk, edge_ptr, edge, starts[i, 0], starts[i, 1], starts[i, 2],
             kinds[state_ptr[j] : state_ptr[j + 1]], v_or_v0[state_ptr[j] : state_ptr[j + 1]],
             drive_w[state_ptr[j] : state_ptr[j + 1]], timer_ticks[timer_ptr[j] : timer_ptr[j + 1]],
             trans_ptr[ptr_ptr[j] : ptr_ptr[j + 1]], trans_to[to_ptr[j] : to_ptr[j + 1]],

@@ -1,7 +1,9 @@
 """The slow, plain Python twin of the kernel: the same model, written to be obviously right.
 
-It indexes the grid in two dimensions, stamps the whole disk on every tick, and builds the
-candidate set as an ordered set. Tests run it beside the numba kernel on short runs.
+It indexes the grid in two dimensions, stamps the whole disk on every tick, probes and counts
+every timer on every tick, and builds the candidate set as an ordered set; ``start_pose`` draws
+a run's start with numpy's own generator. Tests run them beside the numba kernel and
+``seeding.start_draws``.
 """
 
 from __future__ import annotations
@@ -11,9 +13,23 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from formats import stream
 from simulator.footprint import disk_cells
 from simulator.kernel import MASK64
-from simulator.run import KernelInputs
+from simulator.room import RoomGeometry
+from simulator.run import KernelInputs, StartPose
+
+
+def start_pose(geometry: RoomGeometry, width: int, seed: int) -> StartPose:
+    """The start pose as SPEC defines it: the stream ``(seed, 0x5EED)``'s ``integers(n)`` for the
+    region cell, ``random(2)`` for the point in it, ``uniform(-pi, pi)`` for the heading."""
+    rng = stream(seed, 0x5EED)
+    cell = int(geometry.start_cells[rng.integers(geometry.start_cells.size)])
+    row, col = divmod(cell, width)
+    fx, fy = rng.random(2)
+    return StartPose(
+        x=col + float(fx), y=row + float(fy), heading=float(rng.uniform(-math.pi, math.pi))
+    )
 
 
 class XorShift64Star:

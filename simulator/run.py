@@ -11,8 +11,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from formats import stream
-from simulator.footprint import footprint_offsets
+from simulator.footprint import footprint_offsets, kernel_grid
 from simulator.kernel import run_batch, run_kernel, splitmix64
 from simulator.machine import CompiledMachine, Machine, compile_machine
 from simulator.room import Room, RoomGeometry
@@ -98,9 +97,9 @@ def start_poses(
     """(x, y, heading) of each seed's start: a uniformly random pose in the pose region.
 
     The draws are those of the stream ``(seed, 0x5EED)`` (``formats.seeds``): ``integers(n)``
-    picks the region cell, ``random(2)`` the point in it, ``uniform(-pi, pi)`` the heading
-    (computed bit for bit by ``seeding.start_draws``, for a whole batch at once): the same poses
-    as ``start_pose``.
+    picks the region cell, ``random(2)`` the point in it, ``uniform(-pi, pi)`` the heading,
+    computed bit for bit by ``seeding.start_draws`` (numpy's own draws, ``reference.start_pose``,
+    cost about 40 us a run; a test holds the two equal).
     """
     if any(seed < 0 for seed in seeds):
         raise ValueError("seeds must be non-negative")
@@ -114,18 +113,14 @@ def start_poses(
 
 
 def start_pose(geometry: RoomGeometry, width: int, seed: int) -> StartPose:
-    """Uniformly random pose in the pose region (a region cell, a point in it, a heading).
-
-    One run's draws in numpy; ``start_poses`` makes the same draws for a batch in numba (loading
-    a second compiled function from numba's cache would cost a single run more than it saves).
-    """
-    rng = stream(seed, 0x5EED)
-    cell = int(geometry.start_cells[rng.integers(geometry.start_cells.size)])
-    row, col = divmod(cell, width)
-    fx, fy = rng.random(2)
-    return StartPose(
-        x=col + float(fx), y=row + float(fy), heading=float(rng.uniform(-math.pi, math.pi))
-    )
+    """Uniformly random pose in the pose region (a region cell, a point in it, a heading):
+    ``start_poses`` of one seed, the same arithmetic on Python floats."""
+    if seed < 0:
+        raise ValueError("seeds must be non-negative")
+    cells, draws = start_draws(np.array([seed], np.uint64), geometry.start_cells.size)
+    row, col = divmod(int(geometry.start_cells[cells[0]]), width)
+    fx, fy, fh = (float(d) for d in draws[0])
+    return StartPose(x=col + fx, y=row + fy, heading=-math.pi + (math.pi - -math.pi) * fh)
 
 
 @dataclass(frozen=True)
@@ -208,7 +203,7 @@ def numba_kernel(
     traj = np.zeros((s.n_ticks + 1 if record else 0, 5), np.float64)
     probe_cos, probe_sin = _probe_cos_sin(s.bump_angles_deg)
     n_cov, n_trans = run_kernel(
-        g.fits_flat, inp.width, disk, edge_ptr, edge,
+        kernel_grid(g, inp.probe_dist), inp.width, disk, edge_ptr, edge,
         inp.start.x, inp.start.y, inp.start.heading,
         m.kinds, m.v_or_v0, m.drive_w, m.timer_ticks, m.trans_ptr, m.trans_to, m.n_events,
         m.initial,
@@ -286,9 +281,9 @@ def simulate_batch(
     disk, edge_ptr, edge = footprint_offsets(g.radius2, width)
     probe_cos, probe_sin = _probe_cos_sin(s.bump_angles_deg)
     n_cov = np.zeros(n, np.int64)
-    t = table
+    t, grid = table, kernel_grid(g, _probe_dist(s))
     run_batch(
-        g.fits_flat, width, disk, edge_ptr, edge, starts, rng_seeds, task_machine,
+        grid, width, disk, edge_ptr, edge, starts, rng_seeds, task_machine,
         t.state_ptr, t.kinds, t.v_or_v0, t.drive_w, t.timer_ptr, t.timer_ticks, t.ptr_ptr,
         t.trans_ptr, t.to_ptr, t.trans_to, t.n_events, t.initial, probe_cos, probe_sin,
         _probe_dist(s), _v_max_cells(s), s.max_turn_rad_s, s.spiral_speed, s.tick_s, s.n_ticks,

@@ -150,7 +150,9 @@ def test_batch_entry_point_gives_each_run_exactly(machines: list[Machine]) -> No
 def test_start_poses_are_numpys_draws_bit_for_bit() -> None:
     import random
 
-    from simulator.run import start_pose, start_poses
+    from simulator.reference import start_pose
+    from simulator.run import start_pose as run_start_pose
+    from simulator.run import start_poses
 
     pick = random.Random(3)
     seeds = [0, 1, 2**32 - 1, 2**32, 2**63 - 1] + [pick.getrandbits(63) for _ in range(400)]
@@ -162,3 +164,4 @@ def test_start_poses_are_numpys_draws_bit_for_bit() -> None:
         for seed, (x, y, heading) in zip(seeds, batch, strict=True):
             p = start_pose(g, width, seed)
             assert (p.x, p.y, p.heading) == (x, y, heading)
+            assert run_start_pose(g, width, seed) == p

@@ -223,42 +223,74 @@ def _pid_after(delay_s: float) -> int:
     return os.getpid()
 
 
+def _cpu_s(pids: set[int]) -> float | None:
+    """User + system CPU seconds of these processes so far (Linux's /proc), or None."""
+    total = 0.0
+    try:
+        for pid in pids:
+            with open(f"/proc/{pid}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+    return total
+
+
 def scaling(room: Room, cores: int, parallel_runs: int) -> dict[str, Any]:
-    """The build's ``runs_task`` batches: inline on one core, then on the build's pool."""
+    """The build's ``runs_task`` batches: inline on one core, then on the build's pool.
+
+    Beside the wall-clock rates, the CPU seconds each side got: on a machine that others load,
+    ``cpu_share_*`` (CPU seconds per wall second and core) bound ``scaling`` whatever the pool
+    does, and ``cpu_efficiency`` (runs per CPU second, pool over inline) is what the pool costs.
+    """
     from fleetrec.build.executor import InlineExecutor, PoolExecutor
     from fleetrec.build.tasks import runs_task
 
-    runs = max(1, parallel_runs // (BENCH_MACHINES * cores * 4))
-    jobs = _scaling_jobs(room, cores * 4, runs)
+    n_jobs = cores * 4
+    runs = max(1, parallel_runs // (BENCH_MACHINES * n_jobs))
+    jobs = _scaling_jobs(room, n_jobs, runs)
     per_job = BENCH_MACHINES * runs
     inline = InlineExecutor()
     list(inline.imap_unordered(runs_task, jobs[:1]))  # warm
-    t0 = time.perf_counter()
-    list(inline.imap_unordered(runs_task, jobs[: max(2, len(jobs) // cores)]))
-    one = per_job * max(2, len(jobs) // cores) / (time.perf_counter() - t0)
+    n_inline = max(2, n_jobs // cores)
+    c0, t0 = time.process_time(), time.perf_counter()
+    list(inline.imap_unordered(runs_task, jobs[:n_inline]))
+    wall1, cpu1 = time.perf_counter() - t0, time.process_time() - c0
+    one = per_job * n_inline / wall1
     pool = PoolExecutor(cores)
     try:
         # every worker started (numba loaded by the pool's initializer) before the clock starts
+        pids: set[int] = set()
         for _ in range(20):
-            if len(set(pool.imap_unordered(_pid_after, [0.2] * cores))) == cores:
+            pids = set(pool.imap_unordered(_pid_after, [0.2] * cores))
+            if len(pids) == cores:
                 break
         list(pool.imap_unordered(runs_task, jobs[:cores]))
-        t0 = time.perf_counter()
+        cpu_before, t0 = _cpu_s(pids), time.perf_counter()
         done = sum(r.coverage.size for r in pool.imap_unordered(runs_task, jobs))
         wall = time.perf_counter() - t0
+        cpu_after = _cpu_s(pids)
     finally:
         pool.close()
-    return {
+    out: dict[str, Any] = {
         "runs_per_s_one_core": one,
         "runs_per_s_all_cores": done / wall,
         "scaling": done / wall / (cores * one),
         "jobs": len(jobs),
         "runs_per_job": per_job,
+        "cpu_share_inline": cpu1 / wall1,
+        "cpu_share_pool": None,
+        "cpu_efficiency": None,
     }
+    if cpu_before is not None and cpu_after is not None and cpu_after > cpu_before:
+        cpu = cpu_after - cpu_before
+        out["cpu_share_pool"] = cpu / wall / cores
+        out["cpu_efficiency"] = (done / cpu) / (per_job * n_inline / cpu1)
+    return out
 
 
 def bench_sim(
-    repeats: int = 5, parallel_runs: int = 400, cores: int | None = None
+    repeats: int = 5, parallel_runs: int = 4000, cores: int | None = None
 ) -> dict[str, Any]:
     """Figures of the benchmark as a JSON-ready dict (medians; compile time apart)."""
     room = standard_room()
@@ -339,6 +371,7 @@ def bench_sim(
         "runs_per_s_one_core": sc["runs_per_s_one_core"],
         "scaling": sc["scaling"],
         "scaling_jobs": {"jobs": sc["jobs"], "runs_per_job": sc["runs_per_job"]},
+        "scaling_cpu": {k: sc[k] for k in ("cpu_share_inline", "cpu_share_pool", "cpu_efficiency")},
         "cores": n_cores,
         "load_average_1min": os.getloadavg()[0],
         "compile_s": compile_seconds(),

@@ -161,7 +161,7 @@ def register(sub: Commands) -> None:
 
     p = target("sim", "simulator speed: a standard 300x180 room, 20 machines, 10 min", _sim,
                _repeats(5, "runs per machine"))  # fmt: skip
-    p.add_argument("--parallel-runs", type=positive_int, default=400,
+    p.add_argument("--parallel-runs", type=positive_int, default=4000,
                    help="runs for the all-cores rate")  # fmt: skip
     target("cli", "start-up: --help of every command, one simulate run", _cli,
            _repeats(5, "fresh processes per figure"))  # fmt: skip

@@ -139,9 +139,14 @@ def test_bench_sim_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert {"random", "bouncer", "backoff", "spiral"} <= out["ms_per_run_by_kind"].keys()
     if out["c"] is None:
         assert out["c_unavailable"]
-    else:  # the C kernel did the same work: the same covered cells, events and transitions
+    else:  # the C kernels did the same work: the same covered cells, events and transitions
         assert out["c"]["same_results_as_numba"] is True
         assert out["c"]["ms_per_run_bouncer"] > 0
+        assert out["c"]["same_algorithm"]["ms_per_run_by_kind"].keys() == {
+            "bouncer", "backoff", "spiral"
+        }  # fmt: skip
+    assert out["numba_kernel_ms_per_run_moving"] > 0
+    assert out["scaling_cpu"]["cpu_share_inline"] > 0
 
 
 @pytest.mark.parametrize(

@@ -6,7 +6,8 @@ Three groups of figures, each measured side by side in one run:
   before; ``ms_per_run_moving``: the median over machines that keep moving (a wall bouncer, a
   drive-ahead / back-off-and-turn machine, an outward spiral that turns away at walls), each the
   whole ``simulate`` call; ``ms_per_run_by_kind`` has both, machine by machine, and
-  ``numba_kernel_ms_per_run_by_kind`` the kernel's call alone on prepared inputs;
+  ``numba_kernel_ms_per_run_by_kind`` the kernel's call alone on prepared inputs. Every run is
+  timed ``BEST_OF`` times (the clocks interleaved) and counts with its fastest time;
 - ``c``: the same runs of the moving machines on two small C kernels (``fleetrec/csrc/bounce.c``),
   compiled with the system's gcc when the benchmark runs and timed interleaved with the numba
   runs: ``fleetrec_c_run``, the yardstick that does the whole work on every tick, and (under
@@ -18,36 +19,31 @@ Three groups of figures, each measured side by side in one run:
 
 from __future__ import annotations
 
-import ctypes
+import math
 import os
-import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
+from collections.abc import Callable
+from functools import partial
 from typing import Any
 
-import numpy as np
-import numpy.typing as npt
-
+from fleetrec.bench_sim_c import CRun, build_c_kernel
 from simulator import (
-    CompiledMachine,
     Machine,
     Room,
     SimSettings,
     compile_machine,
     numba_kernel,
-    prepare,
     simulate,
 )
 
 BENCH_SETTINGS = SimSettings(duration_s=600.0)
 BENCH_MACHINES = 20
 BENCH_MACHINE_SEED = 0
-C_SOURCE = Path(__file__).with_name("csrc") / "bounce.c"
-C_FLAGS = ("-O3", "-march=native", "-shared", "-fPIC")
+BEST_OF = 3
 
 _COMPILE_PROBE = """
 import time
@@ -135,80 +131,6 @@ def compile_seconds() -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-# -- the C yardstick ----------------------------------------------------------------------------
-_I64P = ctypes.POINTER(ctypes.c_int64)
-_F64P = ctypes.POINTER(ctypes.c_double)
-_U8P = ctypes.POINTER(ctypes.c_uint8)
-_I64, _F64 = ctypes.c_int64, ctypes.c_double
-_C_ARGS: list[Any] = [
-    _U8P, _I64, _I64P, _I64, _I64P, _I64P, _F64, _F64, _F64,
-    _I64, _I64P, _F64P, _F64P, _I64, _I64P, _I64P, _I64P, _I64, _I64, _I64,
-    _F64P, _F64P, _F64, _F64, _F64, _F64, _F64, _I64, ctypes.c_uint64,
-    _U8P, _I64, _I64P, _I64P,
-]  # fmt: skip
-
-
-def build_c_kernel(workdir: str) -> tuple[tuple[Any, Any] | None, str]:
-    """Compile ``bounce.c`` with the system's gcc: ((yardstick, same algorithm) or None, compiler
-    or the reason)."""
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        return None, "no gcc on PATH"
-    lib = os.path.join(workdir, "bounce.so")
-    proc = subprocess.run(
-        [gcc, *C_FLAGS, "-o", lib, str(C_SOURCE), "-lm"], capture_output=True, text=True
-    )
-    if proc.returncode != 0:
-        return None, f"gcc failed: {proc.stderr.strip()[:300]}"
-    dll = ctypes.CDLL(lib)
-    fns = (dll.fleetrec_c_run, dll.fleetrec_c_run_same)
-    for fn in fns:
-        fn.argtypes = _C_ARGS
-        fn.restype = ctypes.c_int64
-    version = subprocess.run([gcc, "-dumpfullversion"], capture_output=True, text=True)
-    return fns, f"gcc {version.stdout.strip()} {' '.join(C_FLAGS[:2])}"
-
-
-class CRun:
-    """One run's inputs laid out for the C kernels, so that the timed call is the kernel alone:
-    the yardstick reads the pose region, the same-algorithm kernel the numba kernel's grid."""
-
-    def __init__(self, room: Room, machine: CompiledMachine, seed: int, s: SimSettings) -> None:
-        from simulator import footprint_offsets, kernel_grid
-
-        inp = prepare(room, machine, seed, s)
-        self.inputs = inp
-        g, m = inp.geometry, inp.machine
-        disk, edge_ptr, edge = footprint_offsets(g.radius2, inp.width)
-        angles = inp.probe_angles
-        self._keep: list[npt.NDArray[Any]] = [
-            g.fits_flat, disk, edge_ptr, edge, m.kinds, m.v_or_v0, m.drive_w, m.timer_ticks,
-            m.trans_ptr, m.trans_to, np.cos(angles), np.sin(angles),
-            kernel_grid(g, inp.probe_dist),
-        ]  # fmt: skip
-        self.covered = np.zeros(g.fits_flat.size, np.uint8)
-        self.events = np.zeros(m.n_events, np.int64)
-        self.n_trans = np.zeros(1, np.int64)
-        k = [a.ctypes for a in self._keep]
-        self.grids = (k[0].data_as(_U8P), k[12].data_as(_U8P))
-        self.args = (
-            inp.width, k[1].data_as(_I64P), disk.size, k[2].data_as(_I64P),
-            k[3].data_as(_I64P), inp.start.x, inp.start.y, inp.start.heading,
-            m.kinds.size, k[4].data_as(_I64P), k[5].data_as(_F64P), k[6].data_as(_F64P),
-            m.timer_ticks.size, k[7].data_as(_I64P), k[8].data_as(_I64P), k[9].data_as(_I64P),
-            m.n_events, m.initial, s.n_bumps, k[10].data_as(_F64P), k[11].data_as(_F64P),
-            inp.probe_dist, inp.v_max_cells, s.max_turn_rad_s, s.spiral_speed, s.tick_s,
-            s.n_ticks, inp.rng_seed, self.covered.ctypes.data_as(_U8P), self.covered.size,
-            self.events.ctypes.data_as(_I64P), self.n_trans.ctypes.data_as(_I64P),
-        )  # fmt: skip
-
-    def __call__(self, fn: Any, same: bool = False) -> tuple[int, list[int], int]:
-        """Run it: (covered cells, event counts, transitions)."""
-        self.events[:] = 0
-        n_cov = int(fn(self.grids[same], *self.args))
-        return n_cov, [int(e) for e in self.events], int(self.n_trans[0])
-
-
 # -- scaling on the build's batches -------------------------------------------------------------
 def _scaling_jobs(room: Room, n_jobs: int, runs: int) -> list[Any]:
     from fleetrec.build.tasks import RunsJob
@@ -289,6 +211,22 @@ def scaling(room: Room, cores: int, parallel_runs: int) -> dict[str, Any]:
     return out
 
 
+def _fastest(calls: dict[str, Callable[[], Any]]) -> tuple[dict[str, float], dict[str, Any]]:
+    """Each call timed ``BEST_OF`` times, the calls interleaved: its fastest time, its result.
+
+    The same run repeated does the same work; on a machine that others load, its fastest time
+    is its cost without the time slices of other processes that fell inside it.
+    """
+    best = dict.fromkeys(calls, math.inf)
+    out: dict[str, Any] = {}
+    for _ in range(BEST_OF):
+        for name, call in calls.items():
+            t0 = time.perf_counter()
+            out[name] = call()
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return best, out
+
+
 def bench_sim(
     repeats: int = 5, parallel_runs: int = 4000, cores: int | None = None
 ) -> dict[str, Any]:
@@ -304,10 +242,9 @@ def bench_sim(
     times, coverages = [], []
     for rep in range(repeats):
         for j, m in enumerate(machines):
-            t0 = time.perf_counter()
-            r = simulate(room, m, rep * 1000 + j, s)
-            times.append(time.perf_counter() - t0)
-            coverages.append(r.coverage)
+            best, got = _fastest({"numba": partial(simulate, room, m, rep * 1000 + j, s)})
+            times.append(best["numba"])
+            coverages.append(got["numba"].coverage)
     med = statistics.median(times)
     with tempfile.TemporaryDirectory() as tmp:
         c_fns, c_info = build_c_kernel(tmp)
@@ -318,18 +255,18 @@ def bench_sim(
             for kind, m in moving.items():
                 seed = 7000 + rep
                 c_run = CRun(room, m, seed, s)
-                t0 = time.perf_counter()
-                r = simulate(room, m, seed, s)
-                by["numba"][kind].append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                numba_kernel(c_run.inputs, False)
-                by["kernel"][kind].append(time.perf_counter() - t0)
-                want = (r.covered_cells, list(r.events.values()), r.transitions)
+                calls: dict[str, Callable[[], Any]] = {
+                    "numba": partial(simulate, room, m, seed, s),
+                    "kernel": partial(numba_kernel, c_run.inputs, False),
+                }
                 for clock, fn in zip(("c", "c_same"), c_fns or (), strict=True):
-                    t0 = time.perf_counter()
-                    got = c_run(fn, same=clock == "c_same")
-                    by[clock][kind].append(time.perf_counter() - t0)
-                    agree &= got == want
+                    calls[clock] = partial(c_run, fn, same=clock == "c_same")
+                best, got = _fastest(calls)
+                for clock, t in best.items():
+                    by[clock][kind].append(t)
+                r = got["numba"]
+                want = (r.covered_cells, list(r.events.values()), r.transitions)
+                agree &= all(got[c] == want for c in ("c", "c_same") if c in got)
     ms = {c: {k: statistics.median(v) * 1e3 for k, v in d.items() if v} for c, d in by.items()}
     pooled = {c: statistics.median(t for ts in d.values() for t in ts) * 1e3
               for c, d in by.items() if d["bouncer"]}  # fmt: skip

@@ -4,39 +4,46 @@ Three groups of figures, each measured side by side in one run:
 
 - ``ms_per_run``: the median over 20 fixed random machines (a third of which barely move), as
   before; ``ms_per_run_moving``: the median over machines that keep moving (a wall bouncer, a
-  drive-ahead / back-off-and-turn machine, an outward spiral that turns away at walls);
-  ``ms_per_run_by_kind`` has both, machine by machine;
-- ``c``: the same runs of the moving machines on a small C kernel (``fleetrec/csrc/bounce.c``,
-  the same model and work per tick), compiled with the system's gcc when the benchmark runs and
-  timed interleaved with the numba runs; ``null`` with a reason when there is no gcc;
+  drive-ahead / back-off-and-turn machine, an outward spiral that turns away at walls), each the
+  whole ``simulate`` call; ``ms_per_run_by_kind`` has both, machine by machine, and
+  ``numba_kernel_ms_per_run_by_kind`` the kernel's call alone on prepared inputs. Every run is
+  timed ``BEST_OF`` times (the clocks interleaved) and counts with its fastest time;
+- ``c``: the same runs of the moving machines on two small C kernels (``fleetrec/csrc/bounce.c``),
+  compiled with the system's gcc when the benchmark runs and timed interleaved with the numba
+  runs: ``fleetrec_c_run``, the yardstick that does the whole work on every tick, and (under
+  ``same_algorithm``) ``fleetrec_c_run_same``, the numba kernel's algorithm in C; ``null`` with a
+  reason when there is no gcc;
 - ``scaling``: runs per second of the build's own batches (``runs_task`` jobs through the build's
   process pool) over ``cores`` times the rate of the same jobs run inline on one core.
 """
 
 from __future__ import annotations
 
-import ctypes
+import math
 import os
-import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
+from collections.abc import Callable
+from functools import partial
 from typing import Any
 
-import numpy as np
-import numpy.typing as npt
-
+from fleetrec.bench_sim_c import CRun, build_c_kernel
 from formats import Machine
-from simulator import CompiledMachine, Room, SimSettings, compile_machine, prepare, simulate
+from simulator import (
+    Room,
+    SimSettings,
+    compile_machine,
+    numba_kernel,
+    simulate,
+)
 
 BENCH_SETTINGS = SimSettings(duration_s=600.0)
 BENCH_MACHINES = 20
 BENCH_MACHINE_SEED = 0
-C_SOURCE = Path(__file__).with_name("csrc") / "bounce.c"
-C_FLAGS = ("-O3", "-march=native", "-shared", "-fPIC")
+BEST_OF = 3
 
 _COMPILE_PROBE = """
 import time
@@ -124,73 +131,6 @@ def compile_seconds() -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-# -- the C yardstick ----------------------------------------------------------------------------
-_I64P = ctypes.POINTER(ctypes.c_int64)
-_F64P = ctypes.POINTER(ctypes.c_double)
-_U8P = ctypes.POINTER(ctypes.c_uint8)
-_I64, _F64 = ctypes.c_int64, ctypes.c_double
-_C_ARGS: list[Any] = [
-    _U8P, _I64, _I64P, _I64, _I64P, _I64P, _F64, _F64, _F64,
-    _I64, _I64P, _F64P, _F64P, _I64, _I64P, _I64P, _I64P, _I64, _I64, _I64,
-    _F64P, _F64P, _F64, _F64, _F64, _F64, _F64, _I64, ctypes.c_uint64,
-    _U8P, _I64, _I64P, _I64P,
-]  # fmt: skip
-
-
-def build_c_kernel(workdir: str) -> tuple[Any, str]:
-    """Compile ``bounce.c`` with the system's gcc: (the function or None, compiler or reason)."""
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        return None, "no gcc on PATH"
-    lib = os.path.join(workdir, "bounce.so")
-    proc = subprocess.run(
-        [gcc, *C_FLAGS, "-o", lib, str(C_SOURCE), "-lm"], capture_output=True, text=True
-    )
-    if proc.returncode != 0:
-        return None, f"gcc failed: {proc.stderr.strip()[:300]}"
-    fn = ctypes.CDLL(lib).fleetrec_c_run
-    fn.argtypes = _C_ARGS
-    fn.restype = ctypes.c_int64
-    version = subprocess.run([gcc, "-dumpfullversion"], capture_output=True, text=True)
-    return fn, f"gcc {version.stdout.strip()} {' '.join(C_FLAGS[:2])}"
-
-
-class CRun:
-    """One run's inputs laid out for the C kernel, so that the timed call is the kernel alone."""
-
-    def __init__(self, room: Room, machine: CompiledMachine, seed: int, s: SimSettings) -> None:
-        from simulator import footprint_offsets
-
-        inp = prepare(room, machine, seed, s)
-        g, m = inp.geometry, inp.machine
-        disk, edge_ptr, edge = footprint_offsets(g.radius2, inp.width)
-        angles = inp.probe_angles
-        self._keep: list[npt.NDArray[Any]] = [
-            g.fits_flat, disk, edge_ptr, edge, m.kinds, m.v_or_v0, m.drive_w, m.timer_ticks,
-            m.trans_ptr, m.trans_to, np.cos(angles), np.sin(angles),
-        ]  # fmt: skip
-        self.covered = np.zeros(g.fits_flat.size, np.uint8)
-        self.events = np.zeros(m.n_events, np.int64)
-        self.n_trans = np.zeros(1, np.int64)
-        k = [a.ctypes for a in self._keep]
-        self.args = (
-            k[0].data_as(_U8P), inp.width, k[1].data_as(_I64P), disk.size, k[2].data_as(_I64P),
-            k[3].data_as(_I64P), inp.start.x, inp.start.y, inp.start.heading,
-            m.kinds.size, k[4].data_as(_I64P), k[5].data_as(_F64P), k[6].data_as(_F64P),
-            m.timer_ticks.size, k[7].data_as(_I64P), k[8].data_as(_I64P), k[9].data_as(_I64P),
-            m.n_events, m.initial, s.n_bumps, k[10].data_as(_F64P), k[11].data_as(_F64P),
-            inp.probe_dist, inp.v_max_cells, s.max_turn_rad_s, s.spiral_speed, s.tick_s,
-            s.n_ticks, inp.rng_seed, self.covered.ctypes.data_as(_U8P), self.covered.size,
-            self.events.ctypes.data_as(_I64P), self.n_trans.ctypes.data_as(_I64P),
-        )  # fmt: skip
-
-    def __call__(self, fn: Any) -> tuple[int, list[int], int]:
-        """Run it: (covered cells, event counts, transitions)."""
-        self.events[:] = 0
-        n_cov = int(fn(*self.args))
-        return n_cov, [int(e) for e in self.events], int(self.n_trans[0])
-
-
 # -- scaling on the build's batches -------------------------------------------------------------
 def _scaling_jobs(room: Room, n_jobs: int, runs: int) -> list[Any]:
     from fleetrec.build.tasks import RunsJob
@@ -205,42 +145,90 @@ def _pid_after(delay_s: float) -> int:
     return os.getpid()
 
 
+def _cpu_s(pids: set[int]) -> float | None:
+    """User + system CPU seconds of these processes so far (Linux's /proc), or None."""
+    total = 0.0
+    try:
+        for pid in pids:
+            with open(f"/proc/{pid}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+    return total
+
+
 def scaling(room: Room, cores: int, parallel_runs: int) -> dict[str, Any]:
-    """The build's ``runs_task`` batches: inline on one core, then on the build's pool."""
+    """The build's ``runs_task`` batches: inline on one core, then on the build's pool.
+
+    Beside the wall-clock rates, the CPU seconds each side got: on a machine that others load,
+    ``cpu_share_*`` (CPU seconds per wall second and core) bound ``scaling`` whatever the pool
+    does, and ``cpu_efficiency`` (runs per CPU second, pool over inline) is what the pool costs.
+    """
     from fleetrec.build.executor import InlineExecutor, PoolExecutor
     from fleetrec.build.tasks import runs_task
 
-    runs = max(1, parallel_runs // (BENCH_MACHINES * cores * 4))
-    jobs = _scaling_jobs(room, cores * 4, runs)
+    n_jobs = cores * 4
+    runs = max(1, parallel_runs // (BENCH_MACHINES * n_jobs))
+    jobs = _scaling_jobs(room, n_jobs, runs)
     per_job = BENCH_MACHINES * runs
     inline = InlineExecutor()
     list(inline.imap_unordered(runs_task, jobs[:1]))  # warm
-    t0 = time.perf_counter()
-    list(inline.imap_unordered(runs_task, jobs[: max(2, len(jobs) // cores)]))
-    one = per_job * max(2, len(jobs) // cores) / (time.perf_counter() - t0)
+    n_inline = max(2, n_jobs // cores)
+    c0, t0 = time.process_time(), time.perf_counter()
+    list(inline.imap_unordered(runs_task, jobs[:n_inline]))
+    wall1, cpu1 = time.perf_counter() - t0, time.process_time() - c0
+    one = per_job * n_inline / wall1
     pool = PoolExecutor(cores)
     try:
         # every worker started (numba loaded by the pool's initializer) before the clock starts
+        pids: set[int] = set()
         for _ in range(20):
-            if len(set(pool.imap_unordered(_pid_after, [0.2] * cores))) == cores:
+            pids = set(pool.imap_unordered(_pid_after, [0.2] * cores))
+            if len(pids) == cores:
                 break
         list(pool.imap_unordered(runs_task, jobs[:cores]))
-        t0 = time.perf_counter()
+        cpu_before, t0 = _cpu_s(pids), time.perf_counter()
         done = sum(r.coverage.size for r in pool.imap_unordered(runs_task, jobs))
         wall = time.perf_counter() - t0
+        cpu_after = _cpu_s(pids)
     finally:
         pool.close()
-    return {
+    out: dict[str, Any] = {
         "runs_per_s_one_core": one,
         "runs_per_s_all_cores": done / wall,
         "scaling": done / wall / (cores * one),
         "jobs": len(jobs),
         "runs_per_job": per_job,
+        "cpu_share_inline": cpu1 / wall1,
+        "cpu_share_pool": None,
+        "cpu_efficiency": None,
     }
+    if cpu_before is not None and cpu_after is not None and cpu_after > cpu_before:
+        cpu = cpu_after - cpu_before
+        out["cpu_share_pool"] = cpu / wall / cores
+        out["cpu_efficiency"] = (done / cpu) / (per_job * n_inline / cpu1)
+    return out
+
+
+def _fastest(calls: dict[str, Callable[[], Any]]) -> tuple[dict[str, float], dict[str, Any]]:
+    """Each call timed ``BEST_OF`` times, the calls interleaved: its fastest time, its result.
+
+    The same run repeated does the same work; on a machine that others load, its fastest time
+    is its cost without the time slices of other processes that fell inside it.
+    """
+    best = dict.fromkeys(calls, math.inf)
+    out: dict[str, Any] = {}
+    for _ in range(BEST_OF):
+        for name, call in calls.items():
+            t0 = time.perf_counter()
+            out[name] = call()
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return best, out
 
 
 def bench_sim(
-    repeats: int = 5, parallel_runs: int = 400, cores: int | None = None
+    repeats: int = 5, parallel_runs: int = 4000, cores: int | None = None
 ) -> dict[str, Any]:
     """Figures of the benchmark as a JSON-ready dict (medians; compile time apart)."""
     room = standard_room()
@@ -254,46 +242,53 @@ def bench_sim(
     times, coverages = [], []
     for rep in range(repeats):
         for j, m in enumerate(machines):
-            t0 = time.perf_counter()
-            r = simulate(room, m, rep * 1000 + j, s)
-            times.append(time.perf_counter() - t0)
-            coverages.append(r.coverage)
+            best, got = _fastest({"numba": partial(simulate, room, m, rep * 1000 + j, s)})
+            times.append(best["numba"])
+            coverages.append(got["numba"].coverage)
     med = statistics.median(times)
     with tempfile.TemporaryDirectory() as tmp:
-        c_fn, c_info = build_c_kernel(tmp)
-        by_kind: dict[str, list[float]] = {k: [] for k in moving}
-        c_kind: dict[str, list[float]] = {k: [] for k in moving}
+        c_fns, c_info = build_c_kernel(tmp)
+        clocks = ("numba", "kernel", "c", "c_same")
+        by: dict[str, dict[str, list[float]]] = {c: {k: [] for k in moving} for c in clocks}
         agree = True
-        n_moving = max(repeats * 4, 10)
-        for rep in range(n_moving):
+        for rep in range(max(repeats * 4, 10)):
             for kind, m in moving.items():
                 seed = 7000 + rep
-                c_run = CRun(room, m, seed, s) if c_fn is not None else None
-                t0 = time.perf_counter()
-                r = simulate(room, m, seed, s)
-                by_kind[kind].append(time.perf_counter() - t0)
-                if c_run is not None:
-                    t0 = time.perf_counter()
-                    n_cov, events, n_trans = c_run(c_fn)
-                    c_kind[kind].append(time.perf_counter() - t0)
-                    agree &= (n_cov, events, n_trans) == (
-                        r.covered_cells, list(r.events.values()), r.transitions
-                    )  # fmt: skip
-    moving_times = [t for ts in by_kind.values() for t in ts]
-    ms_moving = statistics.median(moving_times) * 1e3
+                c_run = CRun(room, m, seed, s)
+                calls: dict[str, Callable[[], Any]] = {
+                    "numba": partial(simulate, room, m, seed, s),
+                    "kernel": partial(numba_kernel, c_run.inputs, False),
+                }
+                for clock, fn in zip(("c", "c_same"), c_fns or (), strict=True):
+                    calls[clock] = partial(c_run, fn, same=clock == "c_same")
+                best, got = _fastest(calls)
+                for clock, t in best.items():
+                    by[clock][kind].append(t)
+                r = got["numba"]
+                want = (r.covered_cells, list(r.events.values()), r.transitions)
+                agree &= all(got[c] == want for c in ("c", "c_same") if c in got)
+    ms = {c: {k: statistics.median(v) * 1e3 for k, v in d.items() if v} for c, d in by.items()}
+    pooled = {c: statistics.median(t for ts in d.values() for t in ts) * 1e3
+              for c, d in by.items() if d["bouncer"]}  # fmt: skip
+    ms_moving = pooled["numba"]
     c_out: dict[str, Any] | None = None
-    if c_fn is not None:
-        c_all = [t for ts in c_kind.values() for t in ts]
-        c_bouncer = statistics.median(c_kind["bouncer"]) * 1e3
+    if c_fns is not None:
         c_out = {
             "compiler": c_info,
             "source": "fleetrec/csrc/bounce.c",
-            "ms_per_run_bouncer": c_bouncer,
-            "ms_per_run_moving": statistics.median(c_all) * 1e3,
-            "ms_per_run_by_kind": {k: statistics.median(v) * 1e3 for k, v in c_kind.items()},
+            "ms_per_run_bouncer": ms["c"]["bouncer"],
+            "ms_per_run_moving": pooled["c"],
+            "ms_per_run_by_kind": ms["c"],
             "same_results_as_numba": agree,
-            "moving_over_c_bouncer": ms_moving / c_bouncer,
-            "moving_over_c_moving": ms_moving / (statistics.median(c_all) * 1e3),
+            "moving_over_c_bouncer": ms_moving / ms["c"]["bouncer"],
+            "moving_over_c_moving": ms_moving / pooled["c"],
+            "same_algorithm": {
+                "function": "fleetrec_c_run_same",
+                "ms_per_run_moving": pooled["c_same"],
+                "ms_per_run_by_kind": ms["c_same"],
+                "numba_kernel_over_c_moving": pooled["kernel"] / pooled["c_same"],
+                "numba_simulate_over_c_moving": ms_moving / pooled["c_same"],
+            },
         }
     n_cores = cores or os.cpu_count() or 1
     sc = scaling(room, n_cores, parallel_runs)
@@ -302,18 +297,18 @@ def bench_sim(
         "ms_per_run_p10": statistics.quantiles(times, n=10)[0] * 1e3,
         "ms_per_run_p90": statistics.quantiles(times, n=10)[-1] * 1e3,
         "ms_per_run_moving": ms_moving,
-        "ms_per_run_by_kind": {
-            "random": med * 1e3,
-            **{k: statistics.median(v) * 1e3 for k, v in by_kind.items()},
-        },
-        "moving_runs": len(moving_times),
+        "ms_per_run_by_kind": {"random": med * 1e3, **ms["numba"]},
+        "numba_kernel_ms_per_run_moving": pooled["kernel"],
+        "numba_kernel_ms_per_run_by_kind": ms["kernel"],
+        "moving_runs": sum(len(v) for v in by["numba"].values()),
         "c": c_out,
-        "c_unavailable": None if c_fn is not None else c_info,
+        "c_unavailable": None if c_fns is not None else c_info,
         "ticks_per_s": s.n_ticks / med,
         "runs_per_s_all_cores": sc["runs_per_s_all_cores"],
         "runs_per_s_one_core": sc["runs_per_s_one_core"],
         "scaling": sc["scaling"],
         "scaling_jobs": {"jobs": sc["jobs"], "runs_per_job": sc["runs_per_job"]},
+        "scaling_cpu": {k: sc[k] for k in ("cpu_share_inline", "cpu_share_pool", "cpu_efficiency")},
         "cores": n_cores,
         "load_average_1min": os.getloadavg()[0],
         "compile_s": compile_seconds(),

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 from formats import lazy_attributes
 
 if TYPE_CHECKING:
-    from simulator.footprint import footprint_offsets
+    from simulator.footprint import footprint_offsets, kernel_grid
     from simulator.homegen import generate_home
     from simulator.images import import_image
     from simulator.machine import CompiledMachine, compile_machine
@@ -22,7 +22,14 @@ if TYPE_CHECKING:
     from simulator.render import render_run, run_png
     from simulator.room import Room
     from simulator.roomgen import generate_room
-    from simulator.run import MachineTable, prepare, simulate, simulate_batch, warm_up
+    from simulator.run import (
+        MachineTable,
+        numba_kernel,
+        prepare,
+        simulate,
+        simulate_batch,
+        warm_up,
+    )
     from simulator.settings import SimSettings
     from simulator.sources import folder_rooms, load_room
     from simulator.units import CELL_M
@@ -39,7 +46,9 @@ _WHERE = {
     "generate_home": "simulator.homegen",
     "generate_room": "simulator.roomgen",
     "import_image": "simulator.images",
+    "kernel_grid": "simulator.footprint",
     "load_room": "simulator.sources",
+    "numba_kernel": "simulator.run",
     "prepare": "simulator.run",
     "random_machine": "simulator.randmachine",
     "random_machines": "simulator.randmachine",
@@ -62,7 +71,9 @@ __all__ = [
     "generate_home",
     "generate_room",
     "import_image",
+    "kernel_grid",
     "load_room",
+    "numba_kernel",
     "prepare",
     "random_machine",
     "random_machines",

@@ -146,7 +146,7 @@ def test_the_room_pictures_migration_goes_down_and_up(built_engine: Engine) -> N
     from alembic import command
     from sqlalchemy import inspect
 
-    from server.db.migrate import alembic_config, current_revision
+    from server.db.migrate import alembic_config, current_revision, head_revision
 
     def indexes() -> set[str]:
         return {str(i["name"]) for i in inspect(built_engine).get_indexes("decisions")}
@@ -158,7 +158,7 @@ def test_the_room_pictures_migration_goes_down_and_up(built_engine: Engine) -> N
     assert current_revision(built_engine) == "0003"
     assert "room_pictures" not in inspect(built_engine).get_table_names()
     assert "ix_decisions_machine" not in indexes()
-    assert upgrade(built_engine) == "0004"
+    assert upgrade(built_engine) == head_revision()
     assert "room_pictures" in inspect(built_engine).get_table_names()
     assert "ix_decisions_machine" in indexes()
 

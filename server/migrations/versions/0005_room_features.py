@@ -20,11 +20,10 @@ depends_on: str | Sequence[str] | None = None
 
 def upgrade() -> None:
     """Apply this revision."""
-    with op.batch_alter_table("rooms", schema=None) as batch_op:
-        batch_op.add_column(sa.Column("features", sa.Text(), nullable=True))
+    op.add_column("rooms", sa.Column("features", sa.Text(), nullable=True))
 
 
 def downgrade() -> None:
-    """Revert this revision."""
-    with op.batch_alter_table("rooms", schema=None) as batch_op:
-        batch_op.drop_column("features")
+    """Revert this revision (in place: SQLite >= 3.35 drops a plain column without copying
+    ``rooms``, which a batch copy could not do while other tables' foreign keys point at it)."""
+    op.drop_column("rooms", "features")

@@ -15,21 +15,10 @@ from sqlalchemy import func, select, update
 from formats.machine import MAX_TRANSITIONS, json_schema, machine_problems
 from server.app import create_app
 from server.db.engine import create_db_engine
-from server.db.models import Machine, Room, Token, TokenRoom, Trial
+from server.db.models import Machine, Room
 from server.settings import Settings
 from simulator.randmachine import random_machines
-from tests.server.world import Tokens, World
-
-TABLES = (Room, Machine, Token, TokenRoom, Trial)
-
-
-def counts(w: World) -> dict[str, int]:
-    """Rows of every table a request could write."""
-    with w.engine.connect() as conn:
-        return {
-            t.__tablename__: int(conn.execute(select(func.count()).select_from(t)).scalar_one())
-            for t in TABLES
-        }
+from tests.server.world import Tokens, World, counts
 
 
 def refused(w: World, method: str, path: str, status: int = 422, **kw: Any) -> httpx.Response:

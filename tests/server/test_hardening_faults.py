@@ -21,22 +21,11 @@ from fleetrec.live import InProcessServer, live_server
 from server.app import create_app
 from server.db.engine import create_db_engine, write_transaction
 from server.db.migrate import upgrade
-from server.db.models import Machine, Room, Token, TokenRoom, Trial
+from server.db.models import Room
 from server.services.rooms import create_room
 from server.settings import Settings
 from simulator.randmachine import random_machines
-from tests.server.world import World, seed
-
-TABLES = (Room, Machine, Token, TokenRoom, Trial)
-
-
-def counts(w: World) -> dict[str, int]:
-    """Rows of every table a request could write."""
-    with w.engine.connect() as conn:
-        return {
-            t.__tablename__: int(conn.execute(select(func.count()).select_from(t)).scalar_one())
-            for t in TABLES
-        }
+from tests.server.world import World, counts, seed
 
 
 def test_finding_9_a_500_keeps_the_connection_and_is_logged(

@@ -6,10 +6,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from fastapi.testclient import TestClient
-from sqlalchemy import Engine
+from sqlalchemy import Engine, func, select
 
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
+from server.db.models import Machine, Room, Token, TokenRoom, Trial
 from server.services.tokens import create_token
 from tests.factories import synthetic_library
 
@@ -69,3 +70,16 @@ class World:
     def bot(self) -> dict[str, str]:
         """Headers of the robot of rooms r1 and r2."""
         return self.auth(self.robot)
+
+
+TABLES = (Room, Machine, Token, TokenRoom, Trial)
+"""The tables a request could write."""
+
+
+def counts(w: World) -> dict[str, int]:
+    """Rows of every table a request could write (to check that a refusal wrote nothing)."""
+    with w.engine.connect() as conn:
+        return {
+            t.__tablename__: int(conn.execute(select(func.count()).select_from(t)).scalar_one())
+            for t in TABLES
+        }

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
@@ -11,21 +9,12 @@ from server.app import create_app
 from server.db.models import Decision, Machine, Trial
 from server.recommend.config import RecommenderConfig
 from server.settings import Settings
-from tests.server.world import N_MACHINES, World
-
-JSON = dict[str, Any]
+from tests.server.world import JSON, N_MACHINES, World, recommend
 
 
 def trials_stored(w: World) -> int:
     with w.engine.connect() as conn:
         return int(conn.execute(select(func.count()).select_from(Trial)).scalar_one())
-
-
-def recommend(w: World, room: str = "r1") -> JSON:
-    r = w.client.post("/recommend", json={"room_id": room}, headers=w.bot)
-    assert r.status_code == 200, r.text
-    body: JSON = r.json()
-    return body
 
 
 def report(w: World, headers: dict[str, str] | None = None, **body: object) -> JSON:

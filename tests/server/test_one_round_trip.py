@@ -13,11 +13,7 @@ from fleetrec.experiment.trials import run_room
 from server.db.models import Decision, Trial
 from server.recommend.config import RecommenderConfig, build_strategy
 from server.recommend.strategies import STRATEGIES
-from tests.server.test_api import recommend
-from tests.server.test_served_is_evaluated import TRIALS, coverage_of, served
-from tests.server.world import World
-
-__all__ = ["served"]  # the fixture, imported
+from tests.server.world import TRIALS, World, coverage_of, recommend
 
 
 @pytest.mark.parametrize("name", sorted(STRATEGIES))

@@ -4,8 +4,6 @@ and a fleet room that has joined R is never its own neighbour."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
@@ -18,30 +16,7 @@ from server.recommend.config import RecommenderConfig, build_strategy
 from server.recommend.knn import KnnPredictor
 from server.recommend.strategies import STRATEGIES
 from server.settings import Settings
-from tests.server.world import Tokens
-
-TRIALS = 12
-
-
-def coverage_of(arm: int, t: int) -> float:
-    """A deterministic outcome: each machine its own level, varying with the trial."""
-    return round(0.2 + 0.05 * (arm % 7) + 0.01 * ((arm * 3 + t) % 5), 6)
-
-
-@pytest.fixture
-def served(
-    db_url: str, seeded: Tokens
-) -> Iterator[tuple[TestClient, dict[str, str], np.ndarray, tuple[int, ...]]]:
-    """The app on a seeded database (no fleet room joins R), an operator, R and the library."""
-    operator = seeded.operator
-    engine = create_db_engine(db_url)
-    with engine.connect() as conn:
-        training = load_training(conn)
-    engine.dispose()
-    config = RecommenderConfig(fleet_join_min=10_000, seed=7)
-    settings = Settings(database_url=db_url, library_ttl_s=0.0, recommender=config)
-    with TestClient(create_app(settings)) as client:
-        yield client, {"Authorization": f"Bearer {operator}"}, training.R, training.machine_ids
+from tests.server.world import TRIALS, Tokens, coverage_of
 
 
 @pytest.mark.parametrize("name", sorted(STRATEGIES))

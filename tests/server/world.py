@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from fastapi.testclient import TestClient
 from sqlalchemy import Engine, func, select
@@ -15,6 +16,13 @@ from server.services.tokens import create_token
 from tests.factories import synthetic_library
 
 N_TRAIN, N_MACHINES = 40, 10
+TRIALS = 12
+"""Trials of each sequence the served-is-evaluated tests compare."""
+
+
+def coverage_of(arm: int, t: int) -> float:
+    """A deterministic outcome: each machine its own level, varying with the trial."""
+    return round(0.2 + 0.05 * (arm % 7) + 0.01 * ((arm * 3 + t) % 5), 6)
 
 
 def seed_database(engine: Engine, seed: int = 0) -> None:
@@ -83,3 +91,14 @@ def counts(w: World) -> dict[str, int]:
             t.__tablename__: int(conn.execute(select(func.count()).select_from(t)).scalar_one())
             for t in TABLES
         }
+
+
+JSON = dict[str, Any]
+
+
+def recommend(w: World, room: str = "r1") -> JSON:
+    """POST /recommend as the robot of r1 and r2, which must answer a decision (200)."""
+    r = w.client.post("/recommend", json={"room_id": room}, headers=w.bot)
+    assert r.status_code == 200, r.text
+    body: JSON = r.json()
+    return body

@@ -19,7 +19,8 @@ from typing import Any
 import anyio.to_thread
 import numpy as np
 import numpy.typing as npt
-from sqlalchemy import Connection, Engine, select
+from sqlalchemy import Connection, Engine, bindparam, select
+from sqlalchemy.ext.asyncio import AsyncConnection
 
 from formats import FEATURE_NAMES, features_from_json
 from server.db.models import Machine, Rating, Room, RoomMachineStats
@@ -29,6 +30,8 @@ from server.recommend.knn import KnnPredictor
 from server.settings import Settings
 
 log = logging.getLogger("fleetrec.server")
+
+_FEATURES = select(Room.features).where(Room.id == bindparam("room_id"))
 
 
 @dataclass(frozen=True)
@@ -53,8 +56,17 @@ class Library:
     def room_features(self, conn: Connection, room_id: int) -> npt.NDArray[np.float64] | None:
         """A room's map features (stored once with the room, so read once per library)."""
         if room_id not in self._maps:
-            q = select(Room.features).where(Room.id == room_id)
-            self._maps[room_id] = features_from_json(conn.execute(q).scalar_one_or_none())
+            text = conn.execute(_FEATURES, {"room_id": room_id}).scalar_one_or_none()
+            self._maps[room_id] = features_from_json(text)
+        return self._maps[room_id]
+
+    async def room_features_async(
+        self, conn: AsyncConnection, room_id: int
+    ) -> npt.NDArray[np.float64] | None:
+        """``room_features`` on the hot path's asyncio connection (the same cache)."""
+        if room_id not in self._maps:
+            text = (await conn.execute(_FEATURES, {"room_id": room_id})).scalar_one_or_none()
+            self._maps[room_id] = features_from_json(text)
         return self._maps[room_id]
 
     @property

@@ -21,7 +21,7 @@ import numpy as np
 from sqlalchemy import Connection, bindparam, func, select
 from sqlalchemy.ext.asyncio import AsyncConnection
 
-from formats import RecommendResponse, features_from_json
+from formats import RecommendResponse
 from server.db.models import Decision, Machine, Room, RoomMachineStats
 from server.db.upsert import insert_ignoring_conflicts
 from server.errors import ConflictError, DomainError, NotFoundError
@@ -45,7 +45,7 @@ _LAST_TRIAL = (
     .scalar_subquery()
 )
 _STATE = (
-    select(Room.id, Room.name, Room.split, Room.origin, Room.strategy, Room.meta, Room.features,
+    select(Room.id, Room.name, Room.split, Room.origin, Room.strategy, Room.meta,
            _LAST_TRIAL.label("last_trial"), _STATS.machine_id, _STATS.n,
            _STATS.total.label("s"), _STATS.total_sq.label("ss"))
     .outerjoin(_STATS, _STATS.room_id == Room.id)
@@ -159,10 +159,18 @@ async def room_states(
     for name, rs in rows.items():
         room = room_row(rs[0])
         measured = [(r.machine_id, r.n, r.s, r.ss) for r in rs if r.machine_id is not None]
-        history = _history(library, room.id, measured)
-        history.features = features_from_json(rs[0].features)  # what neo-map's prior reads
-        out[name] = (room, int(rs[0].last_trial), history)
+        out[name] = (room, int(rs[0].last_trial), _history(library, room.id, measured))
     return out
+
+
+async def read_maps(
+    conn: AsyncConnection, states: dict[str, tuple[RoomRow, int, RoomHistory]],
+    library: Library, settings: Settings,
+) -> None:  # fmt: skip
+    """Give the histories of rooms whose strategy reads maps (neo-map) their room's features."""
+    for room, _, h in states.values():
+        if library.strategy(*room_strategy(room, settings)).needs_maps:
+            h.features = await library.room_features_async(conn, room.id)
 
 
 async def stored_decisions(
@@ -218,6 +226,7 @@ async def decide_many(
     """
     out: list[RecommendResponse | DomainError] = []
     states = await room_states(conn, [w.room_name for w in wants], library)
+    await read_maps(conn, states, library, settings)
     last = {name: s[1] for name, s in states.items()}
     for w in wants:
         state = states.get(w.room_name)
@@ -267,6 +276,7 @@ async def _again(
         if want.decision_id in found:
             return found[want.decision_id]
         states = await room_states(conn, [want.room_name], library)
+        await read_maps(conn, states, library, settings)
         state = states[want.room_name]
         chosen = _choose(want, state, state[1] + 1, library, settings)
         if not isinstance(chosen, RecommendResponse) or await _insert(conn, [chosen], states):

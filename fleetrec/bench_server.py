@@ -80,6 +80,7 @@ def _wrk(
         "FLEETREC_NEXT": "1" if round_trips == 1 else "0",
     }
     threads = min(clients, 2)
+    env["FLEETREC_THREADS"] = str(threads)
     out = subprocess.run(
         ["wrk", "-t", str(threads), "-c", str(clients), "-d", f"{max(1, round(seconds))}s",
          "--timeout", "10s", "-s", str(WRK_SCRIPT), base],

@@ -6,7 +6,7 @@ A leaf: it imports nothing of ours, and simulator, server, robot_client and flee
   validation (``machine_problems``, ``MachineError``) and its JSON Schema (``json_schema``).
 - ``formats.wire``: the HTTP bodies robots and the server share (strict requests, responses
   that ignore unknown fields, the error shape ``ErrorBody``).
-- ``formats.seeds``: ``derive_seed`` and ``stream``.
+- ``formats.seeds``: ``derive_seed``, ``stream`` and ``lazy_stream``.
 - ``formats.splits``: ``Split`` and ``SPLITS``, the splits a room belongs to.
 - ``formats.mapfeatures``: ``map_features`` of an occupancy grid (``FEATURE_NAMES``) and
   ``NeighbourScale``, the rule for a map outside the database's range (numpy only: the build
@@ -50,6 +50,7 @@ if TYPE_CHECKING:
     from formats.occupancy import decode_free_mask, image_features, resample_free
     from formats.seeds import (
         derive_seed,
+        lazy_stream,
         stream,
     )
     from formats.splits import (
@@ -116,6 +117,7 @@ _WHERE = {
     "resample_free": "formats.occupancy",
     "machine_problems": "formats.machine",
     "stream": "formats.seeds",
+    "lazy_stream": "formats.seeds",
 }
 
 __all__ = [
@@ -156,6 +158,7 @@ __all__ = [
     "image_features",
     "json_schema",
     "lazy_attributes",
+    "lazy_stream",
     "machine_problems",
     "map_features",
     "resample_free",

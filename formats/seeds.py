@@ -15,13 +15,15 @@ Two forms, one naming:
   machines (``seed, index``; a library room's candidates with the seed above), a run's start pose
   (``seed, 0x5EED``), the server's decisions (``seed, trial, room``) and the experiment's draws
   from a test room's bank (``seed, room, strategy, 1``; ``seed, room, 1`` in the fleet-learning
-  arms) draw from it.
+  arms) draw from it. ``lazy_stream`` is the same generator, made only when first drawn from
+  (the server's decisions and the experiment's).
 """
 
 from __future__ import annotations
 
 import hashlib
 import zlib
+from typing import cast
 
 import numpy as np
 
@@ -54,3 +56,32 @@ def stream(*keys: Key) -> np.random.Generator:
     if not keys:
         raise ValueError("stream needs at least one key")
     return np.random.default_rng(np.random.SeedSequence(entropy(*keys)))
+
+
+class LazyStream:
+    """``stream(*keys)``, made on its first use: the same draws, and nothing to pay for a
+    generator that is never drawn from (a decision draws only to break a tie, which is rare,
+    and seeding a generator costs more than the rest of a decision's arithmetic)."""
+
+    __slots__ = ("_keys", "_rng")
+
+    def __init__(self, *keys: Key) -> None:
+        if not keys:
+            raise ValueError("stream needs at least one key")
+        self._keys = keys
+        self._rng: np.random.Generator | None = None
+
+    @property
+    def made(self) -> bool:
+        """Whether the generator was made (something drew from it)."""
+        return self._rng is not None
+
+    def __getattr__(self, name: str) -> object:
+        if self._rng is None:
+            self._rng = stream(*self._keys)
+        return getattr(self._rng, name)
+
+
+def lazy_stream(*keys: Key) -> np.random.Generator:
+    """``stream(*keys)`` as a ``LazyStream``: the generator is made when first drawn from."""
+    return cast(np.random.Generator, LazyStream(*keys))

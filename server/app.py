@@ -51,6 +51,13 @@ def _reader_for(url: str, lock_timeout_s: float, engine: Engine) -> Engine:
                             sqlite_busy_timeout_s=lock_timeout_s)  # fmt: skip
 
 
+HOT_PATH_SETTINGS = {"random_page_cost": "1.1"}
+"""PostgreSQL settings of the hot path's connections. Every statement there looks rows up by a
+key; with the default cost of a random page (4, for spinning disks) the planner scans a table
+whose statistics are stale (a young database, before autovacuum has analysed the decisions it
+grows by) rather than use its index: 3 ms instead of 0.2 for 32 decisions of 6,400."""
+
+
 def _async_engines(cfg: Settings) -> tuple[AsyncEngine, AsyncEngine, int]:
     """The hot path's engines (writer, reader) and its commit lanes.
 
@@ -65,7 +72,10 @@ def _async_engines(cfg: Settings) -> tuple[AsyncEngine, AsyncEngine, int]:
                                         sqlite_busy_timeout_s=wait)  # fmt: skip
         return writer, reader, 1
     lanes = cfg.commit_lanes
-    engine = create_async_db_engine(url, pool_size=lanes + 4, max_overflow=8, pool_timeout=wait)
+    engine = create_async_db_engine(
+        url, pool_size=lanes + 4, max_overflow=8, pool_timeout=wait,
+        connect_args={"server_settings": HOT_PATH_SETTINGS},
+    )  # fmt: skip
     return engine, engine, lanes
 
 
@@ -89,6 +99,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         hot: GroupCommit[Job] = GroupCommit(
             awriter, TrialBatch(library, cfg), lanes=lanes, batch_max=cfg.commit_batch_max,
             wait_s=cfg.lock_timeout_s, options={BEGIN_MODE: "IMMEDIATE"} if sqlite else None,
+            linger_s=cfg.commit_linger_s,
         )  # fmt: skip
         app.state.fleetrec = AppState(
             cfg, engine, library, metrics, tokens, reader, writes, hot, areader

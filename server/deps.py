@@ -139,23 +139,41 @@ def _authenticate(engine: Engine, authorization: str) -> Principal:
         return authenticate(conn=conn, authorization=authorization)
 
 
+async def principal_of(state: AppState, authorization: str | None) -> Principal:
+    """The caller of an ``Authorization`` header (401 without a valid bearer token); known tokens
+    are cached: a hit costs a dict look-up on the event loop, a miss one indexed query, on a
+    worker thread."""
+    scheme, _, token = (authorization or "").partition(" ")
+    if scheme.lower() != "bearer" or not token.strip():
+        raise UnauthorizedError("a bearer token is required")
+    key = f"Bearer {token.strip()}"
+    hit = state.tokens.get(key)
+    if hit is not None:
+        return hit
+    principal = await state.read(_authenticate, engine=state.reader, authorization=key)
+    state.tokens.put(key, principal)
+    return principal
+
+
 async def get_principal(
     state: StateDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(BEARER)],
 ) -> Principal:
-    """The caller, from its bearer token (401 without a valid one); known tokens are cached.
-
-    A hit costs a dict look-up on the event loop; a miss one indexed query, on a worker thread.
-    """
+    """The caller, from its bearer token (``principal_of``)."""
     if credentials is None:
         raise UnauthorizedError("a bearer token is required")
-    authorization = f"Bearer {credentials.credentials}"
-    hit = state.tokens.get(authorization)
-    if hit is not None:
-        return hit
-    principal = await state.read(_authenticate, engine=state.reader, authorization=authorization)
-    state.tokens.put(authorization, principal)
-    return principal
+    return await principal_of(state, f"Bearer {credentials.credentials}")
 
 
 Caller = Annotated[Principal, Depends(get_principal)]
+
+BEARER_SECURITY: dict[str, Any] = {"security": [{BEARER.scheme_name: []}]}
+"""What ``Caller`` adds to an operation's OpenAPI, for routes that call ``robot_call``."""
+
+
+async def robot_call(request: Request) -> tuple[AppState, Principal]:
+    """The app's state and the caller, as ``StateDep`` and ``Caller`` give them, without
+    FastAPI's dependency solving (about half of a robot request's time in the app): for the
+    robots' hot routes, which declare ``openapi_extra=BEARER_SECURITY``."""
+    state: AppState = request.app.state.fleetrec
+    return state, await principal_of(state, request.headers.get("authorization"))

@@ -7,7 +7,12 @@ job's outcome is set only once that commit returned, so a request is answered af
 are durable, and a job that fails (a 404, a 409) is answered its error while the others commit.
 
 Under light load a lane takes a job as soon as it arrives (no added latency); under load the
-jobs that arrive while a lane is busy form its next batch. A job queued longer than
+jobs that arrive while a lane is busy form its next batch. Robots in a closed loop would then
+split into two alternating groups: the lane, done with a large batch, takes the few jobs that
+queued meanwhile at once, and the large group, answered a moment later, waits a whole batch for
+them. So after a batch of at least ``linger_min`` jobs, a lane that finds fewer than half of
+that many queued waits up to ``linger_s`` for them to arrive (the answers of the batch are on
+their way back to their robots), and then takes them all in one batch. A job queued longer than
 ``wait_s`` is answered 503 (the database is busy): robots retry. A batch the database refuses
 as a whole (a deadlock between two processes, a constraint the batch did not foresee) is run
 again one job per transaction, so a job fails only for its own sake; a lost connection fails
@@ -50,15 +55,20 @@ class GroupCommit(Generic[J]):
 
     def __init__(
         self, engine: AsyncEngine, run: BatchFn[J], *, lanes: int = 1, batch_max: int = 256,
-        wait_s: float = 5.0, options: dict[str, Any] | None = None,
+        wait_s: float = 5.0, options: dict[str, Any] | None = None, linger_s: float = 0.002,
+        linger_min: int = 8,
     ) -> None:  # fmt: skip
         self.engine, self.run = engine, run
         self.lanes, self.batch_max, self.wait_s = lanes, batch_max, wait_s
+        self.linger_s, self.linger_min = linger_s, linger_min
         self.options = options or {}
         self._queue: asyncio.Queue[_Queued[J]] = asyncio.Queue()
+        self._want = 0  # queued jobs a lingering lane waits for (0: none waits)
+        self._enough = asyncio.Event()
         self._tasks: list[asyncio.Task[None]] = []
         self.batches = 0
         self.jobs = 0
+        self.lingered = 0
 
     def start(self) -> None:
         """Start the lanes (in the app's lifespan, on its loop)."""
@@ -79,14 +89,36 @@ class GroupCommit(Generic[J]):
         """Queue ``job``; its outcome once its batch committed (a domain error is raised)."""
         future: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
         self._queue.put_nowait(_Queued(job, future))
+        if self._want and self._queue.qsize() >= self._want:
+            self._enough.set()
         return await future
 
+    async def _linger(self, last: int) -> None:
+        """After a batch of ``last`` jobs: wait up to ``linger_s`` for half as many to queue."""
+        want = last // 2
+        if self.linger_s <= 0 or last < self.linger_min or self._queue.qsize() + 1 >= want:
+            return
+        if self._want:  # another lane lingers already: this one goes on
+            return
+        self._want = want - 1  # besides the job this lane holds
+        self._enough.clear()
+        try:
+            await asyncio.wait_for(self._enough.wait(), self.linger_s)
+        except TimeoutError:
+            pass
+        finally:
+            self._want = 0
+        self.lingered += 1
+
     async def _lane(self) -> None:
+        last = 0
         while True:
             first = await self._queue.get()
+            await self._linger(last)
             batch = [first]
             while len(batch) < self.batch_max and not self._queue.empty():
                 batch.append(self._queue.get_nowait())
+            last = len(batch)
             try:
                 await self._batch(batch)
             except Exception:  # pragma: no cover - _batch answers every job; a lane goes on

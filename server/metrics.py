@@ -35,6 +35,20 @@ class Metrics:
         self.reports = Counter(
             "fleetrec_reports", "reports received", ["result"], registry=self.registry
         )
+        self._counted: dict[tuple[str, str, str], Any] = {}
+        self._timed: dict[str, Any] = {}
+
+    def observe(self, method: str, route: str, status: int, seconds: float) -> None:
+        """Count and time one request (each label set's child looked up once, not per call)."""
+        key = (method, route, str(status))
+        counted = self._counted.get(key)
+        if counted is None:
+            counted = self._counted[key] = self.requests.labels(*key)
+        timed = self._timed.get(route)
+        if timed is None:
+            timed = self._timed[route] = self.latency.labels(route)
+        counted.inc()
+        timed.observe(seconds)
 
     def status_counts(self) -> dict[str, int]:
         """Requests answered so far by this process, by status code."""
@@ -85,8 +99,7 @@ class MetricsMiddleware:
         finally:
             route: Any = scope.get("route")
             path = getattr(route, "path", "unmatched")
-            self.metrics.requests.labels(scope["method"], path, str(status[0])).inc()
-            self.metrics.latency.labels(path).observe(time.perf_counter() - t0)
+            self.metrics.observe(scope["method"], path, status[0], time.perf_counter() - t0)
 
 
 def install_metrics(app: FastAPI, metrics: Metrics) -> None:

@@ -64,3 +64,7 @@ class Settings(BaseSettings):
     commit_batch_max: int = Field(
         256, ge=1, description="most reports and decisions committed in one transaction"
     )
+    commit_linger_s: float = Field(
+        0.002, ge=0, le=1.0, description="seconds a commit lane, after a batch of 8 or more, "
+        "waits for half as many robots to be back before it commits the few queued (0: never)",
+    )  # fmt: skip

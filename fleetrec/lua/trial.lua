@@ -1,11 +1,16 @@
--- wrk script: robots doing trials. Each thread rotates /recommend over the rooms bench-0 ..
--- bench-(N-1) and reports every decision it gets back; done() prints one JSON line.
+-- wrk script: robots doing trials. Thread t of T asks /recommend for the rooms of its own share
+-- of bench-0 .. bench-(N-1) in turn and reports every decision it gets back, so that with one
+-- connection per room each room has one robot (one decision at a time), as in a fleet; done()
+-- prints one JSON line.
 -- Environment: FLEETREC_TOKEN (a robot token of those rooms), FLEETREC_ROOMS (N),
+-- FLEETREC_THREADS (T, wrk's -t),
 -- FLEETREC_MODE ("trial" or "echo"), FLEETREC_NEXT ("1": each report asks for the room's next
 -- decision and the thread reports that one next, one request per trial; "0": /recommend then
 -- /report, two requests per trial, as a client that ignores "next").
 local token = os.getenv("FLEETREC_TOKEN") or ""
 local rooms = tonumber(os.getenv("FLEETREC_ROOMS") or "1")
+local nthreads = tonumber(os.getenv("FLEETREC_THREADS") or "1")
+local share = math.max(1, math.ceil(rooms / nthreads))
 local mode = os.getenv("FLEETREC_MODE") or "trial"
 local use_next = (os.getenv("FLEETREC_NEXT") or "1") == "1"
 local ask = use_next and ', "next": true}' or '}'
@@ -16,6 +21,7 @@ local threads = {}
 
 function setup(thread)
   table.insert(threads, thread)
+  thread:set("tid", #threads - 1)
 end
 
 function init(args)
@@ -32,8 +38,9 @@ request = function()
     return wrk.format("POST", "/report", headers,
       '{"decision_id": "' .. d .. '", "coverage": ' .. string.format("%.4f", math.random()) .. ask)
   end
+  local room = ((tid or 0) * share + n % share) % rooms
   n = n + 1
-  return wrk.format("POST", "/recommend", headers, '{"room_id": "bench-' .. (n % rooms) .. '"}')
+  return wrk.format("POST", "/recommend", headers, '{"room_id": "bench-' .. room .. '"}')
 end
 
 response = function(status, hdrs, body)

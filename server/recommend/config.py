@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from formats import stream
+from formats import lazy_stream
 from server.recommend._params import (
     Bandwidth,
     ExplorationScale,
@@ -143,8 +143,9 @@ class RecommenderConfig(BaseModel):
             )
 
     def decision_rng(self, room: str, trial: int) -> np.random.Generator:
-        """The random stream of trial ``trial`` of room ``room``: the same served or evaluated."""
-        return stream(self.seed, trial, room)
+        """The random stream of trial ``trial`` of room ``room``: the same served or evaluated
+        (made on its first draw: most decisions draw nothing)."""
+        return lazy_stream(self.seed, trial, room)
 
     def check_strategies(self) -> None:
         """Build every registered strategy's parameters (ValueError naming the bad one)."""

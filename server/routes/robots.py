@@ -12,14 +12,14 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Header, Path, Response
+from fastapi import APIRouter, Header, Path, Request, Response
 from sqlalchemy import bindparam, select
 from sqlalchemy.exc import DBAPIError
 
 from formats import MAX_ID, ErrorBody, RecommendRequest, RecommendResponse, ReportCreate, TrialRead
 from server.bodies import JSONRoute
 from server.db.models import Machine
-from server.deps import Caller, StateDep
+from server.deps import BEARER_SECURITY, Caller, StateDep, robot_call
 from server.errors import ForbiddenError, InvalidError, NotFoundError
 from server.groupcommit import unavailable
 from server.services.tokens import NOT_YOURS
@@ -37,12 +37,16 @@ def _json(body: str, status: int = 200) -> Response:
     return Response(body, status_code=status, media_type="application/json")
 
 
-@router.post("/recommend", response_model=RecommendResponse, responses=ERRORS)
-async def post_recommend(body: RecommendRequest, state: StateDep, caller: Caller) -> Response:
+@router.post(
+    "/recommend", response_model=RecommendResponse, responses=ERRORS,
+    openapi_extra=BEARER_SECURITY,
+)  # fmt: skip
+async def post_recommend(body: RecommendRequest, request: Request) -> Response:
     """The next machine for a room, chosen by its strategy; the decision is stored first.
 
     A robot gets the same 403 for a room that is not its own and for one that does not exist.
     """
+    state, caller = await robot_call(request)
     if not (await state.library.current()).machine_ids:
         raise InvalidError(NO_LIBRARY)
     try:
@@ -60,14 +64,16 @@ async def post_recommend(body: RecommendRequest, state: StateDep, caller: Caller
     response_model=TrialRead,
     status_code=201,
     responses={200: {"model": TrialRead}, **ERRORS},
+    openapi_extra=BEARER_SECURITY,
 )
-async def post_report(body: ReportCreate, state: StateDep, caller: Caller) -> Response:
+async def post_report(body: ReportCreate, request: Request) -> Response:
     """Store a run's coverage: 201 new, 200 the same report again, 409 a different one.
 
     With ``"next": true`` the answer's ``next`` is the room's next decision (what ``POST
     /recommend`` would answer), made in the same transaction: one round trip per trial. It is
     null where no decision could be made (the robot then asks ``POST /recommend``).
     """
+    state, caller = await robot_call(request)
     if body.next and not (await state.library.current()).machine_ids:
         body = body.model_copy(update={"next": False})  # the report is stored all the same
     out: Reported = await state.hot.submit(Job(caller, report=body))

@@ -44,14 +44,19 @@ _LAST_TRIAL = (
     .where(Decision.room_id == Room.id)
     .scalar_subquery()
 )
-_STATE = (
+_NAMED = (
     select(Room.id, Room.name, Room.split, Room.origin, Room.strategy, Room.meta,
-           _LAST_TRIAL.label("last_trial"), _STATS.machine_id, _STATS.n,
-           _STATS.total.label("s"), _STATS.total_sq.label("ss"))
-    .outerjoin(_STATS, _STATS.room_id == Room.id)
+           _LAST_TRIAL.label("last_trial"))
     .where(Room.name.in_(bindparam("names", expanding=True)))
+    .cte("named")
+    .prefix_with("MATERIALIZED")
 )  # fmt: skip
-"""Rooms, each with its last trial number and its history per machine, in one statement."""
+_STATE = select(
+    *_NAMED.c, _STATS.machine_id, _STATS.n, _STATS.total.label("s"), _STATS.total_sq.label("ss")
+).outerjoin(_STATS, _STATS.room_id == _NAMED.c.id)
+"""Rooms, each with its last trial number and its history per machine, in one statement. The
+rooms and their last trial numbers are a materialized CTE, so that the last trial is looked up
+once per room, not once per machine of its history (as a join of the two would)."""
 
 _COLUMNS = (Decision.id, Decision.room_id, Decision.machine_id, Decision.trial,
             Decision.strategy, Decision.predicted_coverage, Decision.score)  # fmt: skip

@@ -87,3 +87,47 @@ def test_what_counts_as_a_database_that_is_unavailable() -> None:
         assert isinstance(unavailable(exc), UnavailableError), exc
     bug = UniqueError()
     assert unavailable(bug) is bug  # a constraint is no reason to retry: the error stays
+
+
+@pytest.mark.parametrize("linger_s", [0.0, 0.5])
+def test_after_a_large_batch_a_lane_waits_for_the_robots_it_just_answered(
+    tmp_path: Path, linger_s: float
+) -> None:
+    """Ten jobs commit; one job queued meanwhile. Six more arrive 20 ms after the ten were
+    answered: a lane that lingers takes the seven together (as soon as they are there), one that
+    does not commits the one alone first."""
+    batches: list[list[int]] = []
+    ten_done = asyncio.Event()
+
+    async def run(conn: AsyncConnection, jobs: Sequence[int]) -> list[Outcome]:
+        batches.append(list(jobs))
+        await asyncio.sleep(0.05 if len(batches) == 1 else 0.0)
+        return list(jobs)
+
+    async def go() -> float:
+        engine = create_async_db_engine(f"sqlite:///{tmp_path / 'l.db'}")
+        commit: GroupCommit[int] = GroupCommit(engine, run, linger_s=linger_s)
+        commit.start()
+        try:
+            ten = [asyncio.ensure_future(commit.submit(x)) for x in range(10)]
+            await asyncio.sleep(0.01)  # the ten are in their transaction
+            one = asyncio.ensure_future(commit.submit(10))
+            await asyncio.gather(*ten)
+            ten_done.set()
+            t0 = asyncio.get_running_loop().time()
+            await asyncio.sleep(0.02)
+            six = await asyncio.gather(*(commit.submit(x) for x in range(11, 17)))
+            assert await one == 10
+            assert six == list(range(11, 17))
+            return asyncio.get_running_loop().time() - t0
+        finally:
+            await commit.stop()
+            await engine.dispose()
+
+    took = asyncio.run(go())
+    assert batches[0] == list(range(10))
+    if linger_s:
+        assert batches[1:] == [list(range(10, 17))]
+        assert took < 0.3  # the lane went on once they were there, not after all of linger_s
+    else:
+        assert batches[1:] == [[10], list(range(11, 17))]

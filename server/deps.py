@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import functools
 import threading
 from collections.abc import Callable
@@ -36,6 +37,8 @@ class TokenCache:
         self._seen: TTLCache[str, Principal] | None = (
             TTLCache(maxsize=size, ttl=ttl_s) if ttl_s > 0 else None
         )
+        self.pending: dict[str, asyncio.Future[Principal]] = {}
+        """Look-ups under way, by header."""
 
     def get(self, authorization: str | None) -> Principal | None:
         """The cached principal of a header, if fresh."""
@@ -47,6 +50,12 @@ class TokenCache:
         """Remember a header's principal."""
         if authorization is not None and self._seen is not None:
             self._seen[authorization] = principal
+
+    def settle(self, authorization: str, lookup: asyncio.Future[Principal]) -> None:
+        """A look-up ended: remember its principal (if it found one); it is no longer pending."""
+        self.pending.pop(authorization, None)
+        if not lookup.cancelled() and lookup.exception() is None:
+            self.put(authorization, lookup.result())
 
     def clear(self) -> None:
         """Forget every cached principal (after a revocation, in this process at once)."""
@@ -150,9 +159,14 @@ async def principal_of(state: AppState, authorization: str | None) -> Principal:
     hit = state.tokens.get(key)
     if hit is not None:
         return hit
-    principal = await state.read(_authenticate, engine=state.reader, authorization=key)
-    state.tokens.put(key, principal)
-    return principal
+    lookup = state.tokens.pending.get(key)
+    if lookup is None:  # one look-up per token at a time: robots that start at once share it
+        lookup = asyncio.ensure_future(
+            state.read(_authenticate, engine=state.reader, authorization=key)
+        )
+        state.tokens.pending[key] = lookup
+        lookup.add_done_callback(lambda done: state.tokens.settle(key, done))
+    return await asyncio.shield(lookup)  # a caller that goes away leaves it to the others
 
 
 async def get_principal(

@@ -16,6 +16,7 @@ from sqlalchemy.pool import NullPool
 
 from server.bodies import BodyLimitMiddleware, JSONRoute
 from server.db.engine import BEGIN_MODE, create_async_db_engine, create_db_engine
+from server.db.writerlock import sqlite_writer_lock
 from server.deps import AppState, Caller, StateDep, TokenCache
 from server.errors import install_error_handlers
 from server.groupcommit import GroupCommit
@@ -96,10 +97,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         writes = anyio.CapacityLimiter(pool["pool_size"] + pool["max_overflow"])
         awriter, areader, lanes = _async_engines(cfg)
         sqlite = cfg.database_url.startswith("sqlite")
+        writer_lock = sqlite_writer_lock(cfg.database_url)  # the processes' turns at SQLite
         hot: GroupCommit[Job] = GroupCommit(
             awriter, TrialBatch(library, cfg), lanes=lanes, batch_max=cfg.commit_batch_max,
             wait_s=cfg.lock_timeout_s, options={BEGIN_MODE: "IMMEDIATE"} if sqlite else None,
-            linger_s=cfg.commit_linger_s,
+            linger_s=cfg.commit_linger_s, lock=writer_lock,
         )  # fmt: skip
         app.state.fleetrec = AppState(
             cfg, engine, library, metrics, tokens, reader, writes, hot, areader
@@ -112,6 +114,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             await hot.stop()
+            if writer_lock is not None:
+                writer_lock.close()
             await awriter.dispose()
             await areader.dispose()
             engine.dispose()

@@ -17,6 +17,7 @@ their way back to their robots), and then takes them all in one batch. A job que
 as a whole (a deadlock between two processes, a constraint the batch did not foresee) is run
 again one job per transaction, so a job fails only for its own sake; a lost connection fails
 every job of the batch with 503 (the robots retry, and a retried report is stored once).
+With a ``lock`` (SQLite's ``WriterLock``), a batch's transaction begins once the lock is had.
 """
 
 from __future__ import annotations
@@ -25,12 +26,14 @@ import asyncio
 import logging
 import time
 from collections.abc import Awaitable, Callable, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
 
 from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
 from sqlalchemy.ext.asyncio import AsyncConnection, AsyncEngine
 
+from server.db.writerlock import WriterLock
 from server.errors import DomainError, UnavailableError
 
 log = logging.getLogger("fleetrec.server")
@@ -56,12 +59,13 @@ class GroupCommit(Generic[J]):
     def __init__(
         self, engine: AsyncEngine, run: BatchFn[J], *, lanes: int = 1, batch_max: int = 256,
         wait_s: float = 5.0, options: dict[str, Any] | None = None, linger_s: float = 0.002,
-        linger_min: int = 8,
+        linger_min: int = 8, lock: WriterLock | None = None,
     ) -> None:  # fmt: skip
         self.engine, self.run = engine, run
         self.lanes, self.batch_max, self.wait_s = lanes, batch_max, wait_s
         self.linger_s, self.linger_min = linger_s, linger_min
         self.options = options or {}
+        self.lock = lock
         self._queue: asyncio.Queue[_Queued[J]] = asyncio.Queue()
         self._want = 0  # queued jobs a lingering lane waits for (0: none waits)
         self._enough = asyncio.Event()
@@ -155,7 +159,8 @@ class GroupCommit(Generic[J]):
         _answer(live, outcomes)
 
     async def _transaction(self, jobs: list[J]) -> list[Outcome]:
-        async with self.engine.connect() as conn:
+        held = self.lock.held(self.wait_s) if self.lock is not None else nullcontext()
+        async with held, self.engine.connect() as conn:
             if self.options:
                 conn = await conn.execution_options(**self.options)
             async with conn.begin():

@@ -70,7 +70,7 @@ WRK_SCRIPT = Path(__file__).with_name("lua") / "trial.lua"
 
 def _wrk(
     base: str, mode: str, clients: int, seconds: float, token: str, rooms: int,
-    round_trips: int = 1,
+    round_trips: int = 1, timeout_s: float = 10.0,
 ) -> dict[str, Any]:  # fmt: skip
     env = {
         **os.environ,
@@ -83,7 +83,7 @@ def _wrk(
     env["FLEETREC_THREADS"] = str(threads)
     out = subprocess.run(
         ["wrk", "-t", str(threads), "-c", str(clients), "-d", f"{max(1, round(seconds))}s",
-         "--timeout", "10s", "-s", str(WRK_SCRIPT), base],
+         "--timeout", f"{max(1, round(timeout_s))}s", "-s", str(WRK_SCRIPT), base],
         capture_output=True, text=True, check=True, env=env,
     )  # fmt: skip
     line = next(ln for ln in out.stdout.splitlines() if ln.startswith("{"))
@@ -186,10 +186,18 @@ def bench_server(
 def bench_load(
     *, engine_name: str = "postgresql", clients: int = 1000, seconds: float = 60.0,
     workers: int = 2, pg_admin: str = "postgresql://postgres@127.0.0.1:5432/postgres",
-    pace_s: float = 0.0,
+    pace_s: float = 0.0, generator: str = "python",
 ) -> dict[str, Any]:  # fmt: skip
-    """``fleetrec loadtest`` (its own process) against ``fleetrec serve`` on a fresh database
-    with the paper-sized synthetic library; the load test's figures and the setting."""
+    """``clients`` robots against ``fleetrec serve`` on a fresh database with the paper-sized
+    synthetic library; the load's figures and the setting.
+
+    ``generator``: ``python``, ``fleetrec loadtest`` in its own process (robots with retries and
+    outboxes, each with a token of its own; it counts what is lost); ``wrk``, wrk with one
+    connection per robot and room (``fleetrec/lua/trial.lua``, unpaced), far lighter than the
+    Python robots, whose reports acknowledged (201) are then counted against the trials stored.
+    """
+    if generator == "wrk":
+        return _load_wrk(engine_name, clients, seconds, workers, pg_admin)
     with tempfile.TemporaryDirectory() as d, _database(engine_name, pg_admin, Path(d)) as url:
         operator = _seeded(
             url, lambda conn: create_token(conn=conn, role="operator", label="bench")
@@ -205,7 +213,45 @@ def bench_load(
         if not out.stdout.strip():
             raise RuntimeError(f"loadtest failed: {out.stderr[-2000:]}")
         result: dict[str, Any] = json.loads(out.stdout)
+    return _with_setting(result, engine_name, workers, "python")
+
+
+def _load_wrk(
+    engine_name: str, clients: int, seconds: float, workers: int, pg_admin: str
+) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory() as d, _database(engine_name, pg_admin, Path(d)) as url:
+        _, fleet_token = _seeded(url, lambda conn: _robot_tokens(conn, clients))
+        port = free_port()
+        with running(serve_command(url, port, workers), port, Path(d) / "api.log") as base:
+            out = _wrk(base, "trial", clients, seconds, fleet_token, clients, timeout_s=30.0)
+        stored = _trials_stored(url)
+    result = {
+        "requests": out["requests"], "rps": out["rps"], "trials_per_s": out["trials_per_s"],
+        "p50_ms": out["p50_ms"], "p99_ms": out["p99_ms"], "errors": out["errors"],
+        "socket_errors": out["socket_errors"], "clients": clients, "seconds": out["seconds"],
+        "reports_acked": out["trials"], "reports_stored": stored,
+        "lost": max(0, out["trials"] - stored), "pace_s": 0.0,
+    }  # fmt: skip
+    return _with_setting(result, engine_name, workers, "wrk")
+
+
+def _trials_stored(url: str) -> int:
+    from sqlalchemy import func, select
+
+    from server.db import Trial
+
+    engine = create_db_engine(url)
+    try:
+        with engine.connect() as conn:
+            return int(conn.execute(select(func.count()).select_from(Trial)).scalar_one())
+    finally:
+        engine.dispose()
+
+
+def _with_setting(
+    result: dict[str, Any], engine_name: str, workers: int, generator: str
+) -> dict[str, Any]:
     result.update(engine=engine_name, workers=workers, library_machines=200,
-                  training_rooms=1000, cores=os.cpu_count(),
+                  training_rooms=1000, cores=os.cpu_count(), generator=generator,
                   load_average=os.getloadavg()[0])  # fmt: skip
     return result

@@ -11,6 +11,7 @@ from fleetrec.options import (
     Commands,
     Parser,
     Unset,
+    UsageError,
     command_group,
     database_url,
     names_list,
@@ -87,9 +88,12 @@ def _load(args: argparse.Namespace) -> int:
                    f"errors {r['errors']}, acked {r['reports_acked']}, stored "
                    f"{r['reports_stored']}, lost {r['lost']}")  # fmt: skip
 
+    if args.generator == "wrk" and args.pace:
+        raise UsageError("--pace needs --generator python (wrk's robots are unpaced)")
     results = [
         bench_load(engine_name=e, clients=args.clients, seconds=args.seconds,
-                   workers=args.workers, pg_admin=args.pg, pace_s=args.pace)
+                   workers=args.workers, pg_admin=args.pg, pace_s=args.pace,
+                   generator=args.generator)
         for e in args.engines
     ]  # fmt: skip
     _show(args, {"results": results}, lines)
@@ -235,6 +239,11 @@ def register(sub: Commands) -> None:
     p.add_argument("--workers", type=positive_int, default=2, help="server processes")
     p.add_argument("--pace", type=non_negative_float, default=0.0, metavar="S",
                    help="mean seconds between a robot's trials (0: as fast as served)")  # fmt: skip
+    p.add_argument(
+        "--generator", choices=("python", "wrk"), default="python",
+        help="python: fleetrec loadtest's robots (a token each, retries, outboxes); wrk: one "
+        "connection per robot, unpaced, far lighter (Debian package wrk)",
+    )  # fmt: skip
     p = target("ui", "the console's pages on a paper-sized database (1,000+526+1,000 rooms)",
                _ui, _repeats(15, "requests per page"))  # fmt: skip
     p.add_argument("--trials", type=positive_int, default=300_000, help="fleet trials")

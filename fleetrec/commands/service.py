@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from fleetrec.commands.config import (
     database_url,
@@ -40,11 +40,21 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
             os.environ.pop(var, None)
         else:
             os.environ[var] = str(value)
-    uvicorn.run(
-        "server.app:create_app", factory=True, host=args.host, port=args.port,
-        workers=args.workers, log_level=args.log_level, access_log=False, loop=args.loop,
-        timeout_keep_alive=args.keep_alive_s, timeout_worker_healthcheck=args.worker_start_s,
-    )  # fmt: skip
+    options: dict[str, Any] = {
+        "factory": True, "host": args.host, "port": args.port, "workers": args.workers,
+        "log_level": args.log_level, "access_log": False, "loop": args.loop,
+        "timeout_keep_alive": args.keep_alive_s,
+        "timeout_worker_healthcheck": args.worker_start_s,
+    }  # fmt: skip
+    if args.workers == 1:
+        uvicorn.run("server.app:create_app", **options)
+        return 0
+    from fleetrec.supervisor import serve_workers  # a socket of its own for each worker
+
+    try:
+        serve_workers(uvicorn.Config("server.app:create_app", **options))
+    except OSError as exc:
+        raise UsageError(f"cannot listen on {args.host}:{args.port}: {exc.strerror}") from None
     return 0
 
 

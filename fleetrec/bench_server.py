@@ -58,6 +58,18 @@ def _seeded(url: str, make: Callable[[Connection], T]) -> T:
         engine.dispose()
 
 
+def echo_command(port: int, workers: int, loop: str = "asyncio") -> list[str]:
+    """The bare echo served as ``fleetrec serve`` serves (``fleetrec.supervisor`` with more than
+    one worker: a listening socket each), so that the two sides of a ratio differ in the app
+    only."""
+    if workers == 1:
+        return [sys.executable, "-m", "uvicorn", "server.echo:create_echo_app", "--factory",
+                "--port", str(port), "--loop", loop, "--log-level", "warning",
+                "--no-access-log"]  # fmt: skip
+    return [sys.executable, "-m", "fleetrec.supervisor", "server.echo:create_echo_app", "--port",
+            str(port), "--workers", str(workers), "--loop", loop]  # fmt: skip
+
+
 def _robot_tokens(conn: Connection, n: int) -> tuple[list[str], str]:
     """A robot token for each of the rooms bench-0 .. bench-(n-1), and one for all of them."""
     rooms = [f"bench-{i}" for i in range(n)]
@@ -150,9 +162,7 @@ def bench_server(
                 for w in workers:
                     api_port, echo_port = free_port(), free_port()
                     api = serve_command(url, api_port, w, loop)
-                    echo = [sys.executable, "-m", "uvicorn", "server.echo:create_echo_app",
-                            "--factory", "--port", str(echo_port), "--workers", str(w), "--loop",
-                            loop, "--log-level", "warning", "--no-access-log"]  # fmt: skip
+                    echo = echo_command(echo_port, w, loop)
                     with running(api, api_port, tmp / "api.log") as api_base, \
                             running(echo, echo_port, tmp / "echo.log") as echo_base:  # fmt: skip
                         for c in clients:

@@ -111,3 +111,24 @@ def serve_workers(config: Config) -> None:
         supervisor.run()
     finally:
         supervisor.close()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m fleetrec.supervisor APP --port P --workers N [--loop L]``: any ASGI app factory
+    (``module:function``) on loopback the way ``fleetrec serve`` runs its workers (the benchmarks'
+    bare echo, so that both sides of a ratio are served alike)."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m fleetrec.supervisor")
+    p.add_argument("app", help="module:factory of an ASGI app")
+    p.add_argument("--port", type=int, required=True)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--loop", default="asyncio")
+    args = p.parse_args(argv)
+    serve_workers(Config(args.app, factory=True, host="127.0.0.1", port=args.port,
+                         workers=args.workers, loop=args.loop, log_level="warning",
+                         access_log=False))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import shutil
 
 import pytest
 
@@ -67,6 +68,49 @@ def test_bench_load_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert {"/recommend", "/report"} <= set(r["routes"])
     assert r["routes"]["/recommend"]["requests"] <= 8  # a robot's first trial: then next
     assert _ordered(0, r["p50_ms"], r["p90_ms"], r["p99_ms"], r["max_ms"])
+
+
+def _need_wrk() -> None:
+    if shutil.which("wrk") is None:
+        pytest.fail("no wrk: apt-get install wrk (.ci/run does)")
+
+
+def test_bench_server_with_wrk_on_two_workers(capsys: pytest.CaptureFixture[str]) -> None:
+    """wrk's trials (one robot per room) against two workers, the echo served alike."""
+    _need_wrk()
+    argv = ["bench", "server", "--seconds", "1", "--workers", "2", "--clients", "4",
+            "--engines", "sqlite", "--generator", "wrk", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    (r,) = out["results"]
+    assert (r["engine"], r["workers"], r["clients"]) == ("sqlite", 2, 4)
+    trial, echo = r["trial"], r["echo"]
+    assert trial["errors"] == trial["socket_errors"] == echo["errors"] == 0
+    assert trial["trials"] > 0
+    assert echo["requests"] > 0
+    assert trial["requests"] >= trial["trials"]
+    assert out["settings"]["load_generator"].startswith("wrk")
+
+
+def test_bench_load_with_wrk(capsys: pytest.CaptureFixture[str]) -> None:
+    """Every report wrk saw acknowledged is stored; the ones in flight at the end may be too."""
+    _need_wrk()
+    argv = ["bench", "load", "--clients", "8", "--seconds", "2", "--workers", "2",
+            "--engines", "sqlite", "--generator", "wrk", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    (r,) = json.loads(capsys.readouterr().out)["results"]
+    assert (r["engine"], r["clients"], r["workers"], r["generator"]) == ("sqlite", 8, 2, "wrk")
+    assert r["errors"] == r["socket_errors"] == 0
+    assert r["reports_acked"] > 0
+    assert r["reports_acked"] <= r["reports_stored"] <= r["reports_acked"] + 8
+    assert r["lost"] == 0
+    assert _ordered(0, r["p50_ms"], r["p99_ms"])
+
+
+def test_bench_load_refuses_a_pace_for_wrk(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["bench", "load", "--generator", "wrk", "--pace", "1"]
+    assert main(argv) == 2
+    assert "--pace needs --generator python" in capsys.readouterr().err
 
 
 def test_bench_knn_figures() -> None:

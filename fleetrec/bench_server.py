@@ -26,6 +26,7 @@ from typing import Any, Literal, TypeVar
 from sqlalchemy import Connection, Engine
 
 from fleetrec import bench_profile
+from fleetrec.bench_cpu import cpu_meter
 from fleetrec.bench_knn import synthetic_ratings
 from fleetrec.build import store
 from fleetrec.live import free_port, running, serve_command
@@ -149,7 +150,10 @@ def bench_server(
     ``round_trips``: 1, a trial is a report that brings the next decision (``"next": true``);
     2, ``POST /recommend`` then ``POST /report`` (a client of before ``next``). ``profile``:
     py-spy samples every server worker during the trial load of the most clients
-    (``fleetrec.bench_profile``), and each result says where their time went.
+    (``fleetrec.bench_profile``), and each result says where their time went. With wrk, each
+    side also gives the CPU one trial (one echo request) cost the server's processes,
+    PostgreSQL's and wrk (``fleetrec.bench_cpu``): their sum bounds the rate at
+    ``cores / total``.
     """
     results = []
     n_tokens = max(clients)
@@ -169,9 +173,13 @@ def bench_server(
                             spies = _spies(api_port, seconds, tmp) if profile and c == max(
                                 clients) else []  # fmt: skip
                             if use_wrk:
-                                trial = _wrk(api_base, "trial", c, seconds, fleet_token, c,
-                                             round_trips)  # fmt: skip
-                                bare = _wrk(echo_base, "echo", c, seconds, fleet_token, c)
+                                with cpu_meter(api_port) as trial_cpu:
+                                    trial = _wrk(api_base, "trial", c, seconds, fleet_token, c,
+                                                 round_trips)  # fmt: skip
+                                with cpu_meter(echo_port) as echo_cpu:
+                                    bare = _wrk(echo_base, "echo", c, seconds, fleet_token, c)
+                                trial["cpu_ms_per_trial"] = trial_cpu.per(trial["trials"])
+                                bare["cpu_ms_per_request"] = echo_cpu.per(bare["requests"])
                             else:
                                 trial = _load(api_base, "trial", c, seconds, tokens, round_trips)
                                 bare = _load(echo_base, "echo", c, seconds, tokens)

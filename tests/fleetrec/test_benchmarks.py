@@ -90,6 +90,13 @@ def test_bench_server_with_wrk_on_two_workers(capsys: pytest.CaptureFixture[str]
     assert echo["requests"] > 0
     assert trial["requests"] >= trial["trials"]
     assert out["settings"]["load_generator"].startswith("wrk")
+    # the CPU a trial cost the server's processes, PostgreSQL's and wrk, and their sum
+    for cpu in (trial["cpu_ms_per_trial"], echo["cpu_ms_per_request"]):
+        assert set(cpu) == {"server", "postgres", "generator", "total"}
+        assert cpu["server"] > 0
+        assert cpu["generator"] > 0
+        assert cpu["total"] == pytest.approx(cpu["server"] + cpu["postgres"] + cpu["generator"],
+                                             abs=2e-3)  # fmt: skip
 
 
 def test_bench_load_with_wrk(capsys: pytest.CaptureFixture[str]) -> None:

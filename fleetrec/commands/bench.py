@@ -131,6 +131,17 @@ def _knn(args: argparse.Namespace) -> int:
     return 0
 
 
+def _app(args: argparse.Namespace) -> int:
+    from fleetrec.bench_app import bench_app
+
+    def lines(out: dict[str, Any]) -> Iterator[str]:
+        yield (f"POST /report (next): {out['report_us']} us, echo {out['echo_us']} us "
+               f"({out['report_over_echo']}x), median of {out['requests']}")  # fmt: skip
+
+    _show(args, bench_app(requests=args.requests), lines)
+    return 0
+
+
 def _ui(args: argparse.Namespace) -> int:
     from fleetrec.bench_ui import bench_ui
 
@@ -244,6 +255,9 @@ def register(sub: Commands) -> None:
         help="python: fleetrec loadtest's robots (a token each, retries, outboxes); wrk: one "
         "connection per robot, unpaced, far lighter (Debian package wrk)",
     )  # fmt: skip
+    p = target("app", "the app's own time for a robot's report, in-process, against the echo's",
+               _app)  # fmt: skip
+    p.add_argument("--requests", type=positive_int, default=3000, help="calls of each")
     p = target("ui", "the console's pages on a paper-sized database (1,000+526+1,000 rooms)",
                _ui, _repeats(15, "requests per page"))  # fmt: skip
     p.add_argument("--trials", type=positive_int, default=300_000, help="fleet trials")

@@ -70,6 +70,15 @@ def test_bench_load_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert _ordered(0, r["p50_ms"], r["p90_ms"], r["p99_ms"], r["max_ms"])
 
 
+def test_bench_app_json(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "app", "--requests", "50", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["requests"] == 50
+    assert out["report_us"] > 0
+    assert out["echo_us"] > 0
+    assert out["report_over_echo"] == pytest.approx(out["report_us"] / out["echo_us"], rel=0.01)
+
+
 def _need_wrk() -> None:
     if shutil.which("wrk") is None:
         pytest.fail("no wrk: apt-get install wrk (.ci/run does)")

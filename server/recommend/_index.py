@@ -3,14 +3,21 @@
 Every room of R (and the current room) is embedded by a ridge fit of its measured ratings,
 centred on the column means, on the top ``dims`` principal directions of R (taken from a
 sample of rows, the missing cells at the column mean): z = argmin sum over rated m of
-(R[q, m] - mean_m - z . P_m)^2 + ridge |z|^2. The embedded rows are split into leaves of about
-``leaf`` rows by a k-d tree (median splits on the widest coordinate). A query visits the leaves
-in the order of the distance from its own embedding to each leaf's bounding box and takes their
-rows until it has ``candidates`` of them; those, and only those, are scored with the exact
-distance of ``knn`` (the same arithmetic, machine by machine, as the full scan of ``_kernels``),
-and the k nearest valid ones, ties to the lower index, are the neighbours. The neighbours are
-therefore the exact ones whenever the exact k are among the candidates: the recall of the exact
-k is measured by ``fleetrec bench knn`` (docs/results/knn).
+(R[q, m] - mean_m - z . P_m)^2 + ridge |z|^2. The rows are cut into bands by the share of the
+machines they rated, and each band into leaves of at most ``leaf`` rows by a k-d tree (median
+splits on the widest coordinate). A query:
+
+1. takes the leaves of the smallest guessed distance from its embedding to their boxes until
+   it has ``candidates`` rows (the pool);
+2. screens the pool by a guess of each row's distance: the distance of ``knn`` itself, in
+   float32, over the row's ratings stored as bytes (the index keeps R's rows in leaf order, one
+   byte a cell, so a leaf's rows are read one after another);
+3. scores the ``max(EXACT_PER_K k, candidates / EXACT_SHARE)`` rows of the best guesses with the
+   exact float64 distance of ``knn`` (the same arithmetic, machine by machine, as the full scan
+   of ``_kernels``); the k nearest valid ones, ties to the lower index, are the neighbours.
+
+The neighbours are therefore the exact ones whenever the exact k are among the rows scored: the
+recall of the exact k is measured by ``fleetrec bench knn`` (docs/results/knn).
 
 Every kernel runs without the GIL (``nogil``): a reload building an index on a thread of its own
 leaves the request threads running.
@@ -31,22 +38,20 @@ IntArray = NDArray[np.intp]
 SAMPLE_ROWS = 20_000
 """Rows of R (evenly spaced) whose principal directions span the embedding."""
 BANDS = (0.5, 0.95)
-POOL = 4
-"""Rows gathered from the leaves per candidate kept: the best guesses of them are scored."""
 """Shares of the machines rated that cut R's rows into bands before the leaves."""
+EXACT_PER_K, EXACT_SHARE = 10, 64
+"""Rows scored exactly: the best guesses, max(EXACT_PER_K k, candidates / EXACT_SHARE)."""
+DENSE = 8
+"""The screen sums over every machine when the room measured at least 1 / DENSE of them (one
+vectorised pass over a row's bytes), over the measured ones alone otherwise."""
 
 
 @njit(cache=True, nogil=True)
 def _fit(
-    x: NDArray[np.float64],
-    seen: NDArray[np.bool_],
-    mu: NDArray[np.float64],
-    P: NDArray[np.float64],
-    ridge: float,
-    G: NDArray[np.float64],
-    b: NDArray[np.float64],
+    x: NDArray[np.float64], seen: NDArray[np.bool_], mu: NDArray[np.float64],
+    P: NDArray[np.float64], ridge: float, G: NDArray[np.float64], b: NDArray[np.float64],
     z_out: NDArray[np.float64],
-) -> float:
+) -> float:  # fmt: skip
     """Ridge fit of one row's measured cells on the directions P (dims, machines), by Cholesky.
 
     Returns the mean squared residual of the fit over those cells (0 if none).
@@ -166,28 +171,21 @@ def kd_leaves(
 
 
 @njit(cache=True, nogil=True)
-def _estimate(n: float, d2z: float, spread: float, resid: float, prior: float, machines: int,
-              shrink: float) -> float:  # fmt: skip
-    """A row's squared distance guessed from the embedding (see ``gather_candidates``)."""
-    n = max(n, 1.0)
-    return (n * (d2z / machines + spread + resid) + prior) / (n + shrink)
-
-
-@njit(cache=True, nogil=True)
-def gather_candidates(
+def pick_leaves(
     z: NDArray[np.float64], spread: float, share: float, prior: float, shrink: float,
     box_lo: NDArray[np.float64], box_hi: NDArray[np.float64], leaf_n: NDArray[np.intp],
     leaf_resid: NDArray[np.float64], starts: NDArray[np.intp], machines: int, pool: int,
     out: NDArray[np.intp],
 ) -> int:  # fmt: skip
-    """The positions (in leaf order) of the rows of the most promising leaves, about ``pool``
-    of them; returns their count.
+    """The positions (in leaf order, ascending) of the rows of the most promising leaves, at
+    least ``pool`` of them (or all); returns their count.
 
-    A row's distance is guessed from the embedding: with n = ``share`` of its rated cells in
-    common, the squared difference per machine is the embeddings' squared distance per machine
-    plus the two fits' residuals (``spread``: the room's), so
-    (n (|z - z_q|^2 / machines + spread + residual) + prior) / (n + shrink); a leaf's guess is
-    the same with its box's distance, its most rated row and its smallest residual.
+    A leaf's distance is guessed from the embedding: with n = ``share`` of the most rated cells
+    of its rows in common, the squared difference per machine is the squared distance from the
+    room's embedding to the leaf's box per machine plus the two fits' residuals (``spread``:
+    the room's; the leaf's smallest), so (n (gap^2 / machines + spread + residual) + prior) /
+    (n + shrink). The leaves of the smallest guesses are taken (a selection, not a sort: their
+    rows are then read in memory order).
     """
     leaves, p = box_lo.shape
     d = np.empty(leaves)
@@ -196,37 +194,94 @@ def gather_candidates(
         for j in range(p):
             gap = max(box_lo[g, j] - z[j], 0.0, z[j] - box_hi[g, j])
             s += gap * gap
-        d[g] = _estimate(leaf_n[g] * share, s, spread, leaf_resid[g], prior, machines, shrink)
+        n = max(leaf_n[g] * share, 1.0)
+        d[g] = (n * (s / machines + spread + leaf_resid[g]) + prior) / (n + shrink)
+    rows = starts[leaves]
+    want = min(leaves, pool * leaves // max(rows, 1) + 1)
+    sel = np.sort(np.argpartition(d, want - 1)[:want])
     c = 0
-    for g in np.argsort(d, kind="mergesort"):
+    for g in sel:
+        c += starts[g + 1] - starts[g]
+    if c < pool and want < leaves:  # smaller leaves than the average: take them in order
+        sel = np.argsort(d, kind="mergesort")
+        c = 0
+        for t in range(leaves):
+            c += starts[sel[t] + 1] - starts[sel[t]]
+            if c >= pool:
+                sel = np.sort(sel[: t + 1])
+                break
+    c = 0
+    for g in sel:
         for i in range(starts[g], starts[g + 1]):
             out[c] = i
             c += 1
-        if c >= pool:
-            break
     return c
 
 
 @njit(cache=True, nogil=True)
-def guess_rows(
-    pos: NDArray[np.intp], z: NDArray[np.float64], spread: float, share: float, prior: float,
-    shrink: float, Zs: NDArray[np.float64], resid_s: NDArray[np.float64],
-    count_s: NDArray[np.intp], machines: int, guess: NDArray[np.float64],
+def quantize_rows(
+    R: NDArray[np.float64], order: NDArray[np.intp], lo: float, step: float,
+    codes: NDArray[np.uint8],
 ) -> None:  # fmt: skip
-    """Each gathered row's guessed distance (``gather_candidates``' formula)."""
-    p = z.shape[0]
+    """R's rows in ``order``, each cell as a byte: 0 unrated, else 1 + round((x - lo) / step)."""
+    for i in range(order.shape[0]):
+        row = R[order[i]]
+        for m in range(row.shape[0]):
+            x = row[m]
+            codes[i, m] = 0 if np.isnan(x) else np.uint8(1.0 + np.rint((x - lo) / step))
+
+
+UNFIT = np.float32(3e38)
+"""The guess of a row that shares too few machines with the room."""
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def screen_dense(
+    codes: NDArray[np.uint8], pos: NDArray[np.intp], o: NDArray[np.float32],
+    w: NDArray[np.float32], lo: float, step: float, prior: float, shrink: float, lim: float,
+    key: NDArray[np.float32],
+) -> None:  # fmt: skip
+    """Each row's guess of the squared distance, from its bytes, over every machine (``w``: 1
+    where the room measured, ``o`` its values there, 0 elsewhere), in float32. Fast math (the
+    sums reordered, so that the loop vectorises): every input is finite."""
+    a, b = np.float32(lo - step), np.float32(step)
     for t in range(pos.shape[0]):
-        i = pos[t]
-        s = 0.0
-        for j in range(p):
-            diff = Zs[i, j] - z[j]
-            s += diff * diff
-        guess[t] = _estimate(count_s[i] * share, s, spread, resid_s[i], prior, machines, shrink)
+        r = codes[pos[t]]
+        s = np.float32(0.0)
+        n = np.float32(0.0)
+        for m in range(r.shape[0]):
+            c = np.float32(r[m])
+            wr = w[m] * min(c, np.float32(1.0))  # 0 where unrated
+            d = o[m] - (c * b + a)
+            s += wr * d * d
+            n += wr
+        key[t] = (s + prior) / (n + shrink) if n >= lim else UNFIT
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def screen_sparse(
+    codes: NDArray[np.uint8], pos: NDArray[np.intp], cols: NDArray[np.intp],
+    v: NDArray[np.float32], lo: float, step: float, prior: float, shrink: float, lim: float,
+    key: NDArray[np.float32],
+) -> None:  # fmt: skip
+    """``screen_dense``'s guess over the measured machines ``cols`` (values ``v``) only."""
+    a, b = np.float32(lo - step), np.float32(step)
+    for t in range(pos.shape[0]):
+        r = codes[pos[t]]
+        s = np.float32(0.0)
+        n = np.float32(0.0)
+        for j in range(cols.shape[0]):
+            c = r[cols[j]]
+            if c > 0:
+                d = v[j] - (np.float32(c) * b + a)
+                s += d * d
+                n += np.float32(1.0)
+        key[t] = (s + prior) / (n + shrink) if n >= lim else UNFIT
 
 
 @dataclass(frozen=True, slots=True)
 class KnnIndex:
-    """The embedding's directions and the leaves of the embedded rows (see the module doc)."""
+    """The embedding's directions, the leaves and R's rows as bytes (see the module doc)."""
 
     candidates: int
     leaf: int
@@ -234,6 +289,7 @@ class KnnIndex:
     directions: FloatArray
     ridge: float
     order: IntArray
+    """R's rows in leaf order."""
     starts: IntArray
     box_lo: FloatArray
     box_hi: FloatArray
@@ -241,10 +297,10 @@ class KnnIndex:
     """Each leaf's most rated cells of a row."""
     leaf_resid: FloatArray
     """Each leaf's smallest fit residual (mean square per cell) of a row."""
-    Zs: FloatArray
-    """The rows' embeddings, residuals and rated cells, in leaf order."""
-    resid_s: FloatArray
-    count_s: IntArray
+    codes: NDArray[np.uint8]
+    """R's rows in leaf order, a cell x as 1 + round((x - code_lo) / code_step), 0 unrated."""
+    code_lo: float
+    code_step: float
 
     @classmethod
     def build(
@@ -280,41 +336,64 @@ class KnnIndex:
                 n += got
         starts[n] = rooms
         first = starts[:n]
+        rated = count > 0
+        c_lo = float(np.nanmin(R[rated])) if rated.any() else 0.0
+        c_step = max(float(np.nanmax(R[rated])) - c_lo, 1e-12) / 254 if rated.any() else 1.0
+        codes = np.empty((rooms, machines), dtype=np.uint8)
+        quantize_rows(R, order, c_lo, c_step, codes)
         return cls(
             candidates, leaf, column_mean, P, ridge, order, starts[: n + 1].copy(),
             lo[:n].copy(), hi[:n].copy(), np.maximum.reduceat(count[order], first),
-            np.minimum.reduceat(resid[order], first), Z[order], resid[order], count[order],
+            np.minimum.reduceat(resid[order], first), codes, c_lo, c_step,
         )  # fmt: skip
 
     @property
     def nbytes(self) -> int:
         """Memory held by the index's arrays."""
-        return sum(
-            a.nbytes
-            for a in (self.order, self.starts, self.box_lo, self.box_hi, self.leaf_n,
-                      self.leaf_resid, self.Zs, self.resid_s, self.count_s)
-        )  # fmt: skip
+        return sum(a.nbytes for a in (self.order, self.starts, self.box_lo, self.box_hi,
+                                      self.leaf_n, self.leaf_resid, self.codes))  # fmt: skip
 
-    def candidate_rows(self, obs: FloatArray, k: int, prior: float, shrink: float) -> IntArray:
-        """The rows to score for ``obs`` (at least ``candidates`` and 4 k, unless R is smaller),
-        in memory order; ``prior`` and ``shrink`` are the distance's (``knn``)."""
+    def scored(self, k: int) -> int:
+        """How many rows of the pool are scored exactly for ``k`` neighbours."""
+        return max(EXACT_PER_K * k, self.candidates // EXACT_SHARE)
+
+    def candidate_rows(
+        self, obs: FloatArray, k: int, min_overlap: int, prior: float, shrink: float
+    ) -> IntArray:
+        """The rows to score exactly for ``obs`` (``scored(k)`` of them, unless the pool is
+        smaller), in memory order; ``min_overlap``, ``prior`` and ``shrink`` are the distance's
+        (``knn``)."""
         p, machines = self.directions.shape
         z = np.empty(p)
         seen = ~np.isnan(obs)
         spread = _fit(obs, seen, self.mean, self.directions, self.ridge,
                       np.empty((p, p)), np.empty(p), z)  # fmt: skip
-        want = max(self.candidates, 4 * k)
-        pool = POOL * want
-        out = np.empty(min(self.order.shape[0], pool + self.leaf), dtype=np.intp)
-        share = float(seen.sum()) / machines
-        c = gather_candidates(
-            z, spread, share, prior, shrink, self.box_lo, self.box_hi, self.leaf_n,
-            self.leaf_resid, self.starts, machines, pool, out,
-        )  # fmt: skip
-        pos = out[:c]
+        rooms, leaves = self.order.shape[0], self.box_lo.shape[0]
+        pool = max(self.candidates, 4 * k)  # pick_leaves takes fewer than this bound of rows:
+        out = np.empty(min(rooms, (pool * leaves // rooms + 1) * self.leaf + pool), dtype=np.intp)
+        c = pick_leaves(z, spread, float(seen.sum()) / machines, prior, shrink, self.box_lo,
+                        self.box_hi, self.leaf_n, self.leaf_resid, self.starts, machines, pool,
+                        out)  # fmt: skip
+        pos, want = out[:c], self.scored(k)
         if c > want:
-            guess = np.empty(c)
-            guess_rows(pos, z, spread, share, prior, shrink, self.Zs, self.resid_s,
-                       self.count_s, machines, guess)  # fmt: skip
-            pos = pos[np.argpartition(guess, want - 1)[:want]]
+            key = self.screen(obs, pos, min_overlap, prior, shrink)
+            pos = pos[np.argpartition(key, want - 1)[:want]]
         return np.sort(self.order[pos])
+
+    def screen(
+        self, obs: FloatArray, pos: IntArray, min_overlap: int, prior: float, shrink: float
+    ) -> NDArray[np.float32]:
+        """The guessed squared distance (float32, from the bytes) of the rows at leaf positions
+        ``pos``; a row sharing fewer than min(min_overlap, measured) machines gets ``UNFIT``."""
+        seen = ~np.isnan(obs)
+        measured = int(seen.sum())
+        lim = float(max(min(min_overlap, measured), 1))
+        key = np.empty(pos.shape[0], dtype=np.float32)
+        args = (self.code_lo, self.code_step, prior, shrink, lim, key)
+        if measured * DENSE >= obs.shape[0]:
+            w = seen.astype(np.float32)
+            screen_dense(self.codes, pos, np.where(seen, obs, 0.0).astype(np.float32), w, *args)
+        else:
+            cols = np.flatnonzero(seen).astype(np.intp)
+            screen_sparse(self.codes, pos, cols, obs[cols].astype(np.float32), *args)
+        return key

@@ -194,7 +194,9 @@ class KnnPredictor:
         nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
         args = (kk, self.min_overlap, self.shrink, self.typical_d2, exclude, nb)
         if self.index is not None and int(np.count_nonzero(~np.isnan(o))) > INDEX_MIN_MEASURED:
-            rows = self.index.candidate_rows(o, kk, self.shrink * self.typical_d2, self.shrink)
+            rows = self.index.candidate_rows(
+                o, kk, self.min_overlap, self.shrink * self.typical_d2, self.shrink
+            )
             c = score_candidates(self._R, rows, o, *args)
         else:
             c = knn_neighbours(self._RT, o, *args)

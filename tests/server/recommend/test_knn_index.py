@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from server.recommend import KnnPredictor
-from server.recommend._index import KnnIndex, _fit, kd_leaves
+from server.recommend._index import KnnIndex, _fit, kd_leaves, pick_leaves
 from server.recommend._knn_reference import distances_reference, predict_reference
 from server.recommend.knn import INDEX_MIN_MEASURED
 
@@ -75,8 +75,8 @@ def test_the_neighbours_are_the_exact_nearest_of_the_candidates(seed: int) -> No
         obs[rng.random(30) < 0.3] = NAN
         obs[: INDEX_MIN_MEASURED + 1] = 0.3  # enough measured for the index to be used
         exclude = int(rng.integers(-1, 400))
-        cand = p.index.candidate_rows(obs, k, shrink * p.typical_d2, shrink)
-        assert 60 <= cand.size < 400
+        cand = p.index.candidate_rows(obs, k, p_min, shrink * p.typical_d2, shrink)
+        assert cand.size == min(p.index.scored(k), 400)
         assert np.unique(cand).size == cand.size
         scored = distances_reference(
             R, obs, p_min, shrink * p.typical_d2, shrink, exclude, cand.tolist()
@@ -131,5 +131,72 @@ def test_index_built_for_a_matrix_has_its_arrays() -> None:
     assert sorted(index.order.tolist()) == list(range(2000))
     kept = [getattr(index, f) for f in index.__slots__ if f not in ("mean", "directions")]
     assert index.nbytes == sum(a.nbytes for a in kept if isinstance(a, np.ndarray))
-    assert index.Zs.shape == (2000, 4)
+    assert index.codes.shape == (2000, 16)
     assert index.leaf_n.max() == 16
+
+
+def decoded(index: KnnIndex) -> np.ndarray:
+    """The index's bytes back as ratings (NaN where 0), rows in leaf order."""
+    c = index.codes.astype(np.float64)
+    return np.where(c > 0, index.code_lo + (c - 1) * index.code_step, NAN)
+
+
+def test_the_bytes_hold_r_in_leaf_order_within_half_a_step() -> None:
+    R = low_rank(np.random.default_rng(9), 3000, 24, missing=0.4)
+    R[5, 3] = 2.0  # the range is R's own, not [0, 1]
+    index = KnnIndex.build(R, np.nanmean(R, axis=0), candidates=300, leaf=64)
+    got, want = decoded(index), R[index.order]
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+    assert index.code_lo == np.nanmin(R)
+    assert index.codes.max() == 255
+    assert np.nanmax(np.abs(got - want)) <= index.code_step / 2 + 1e-12
+
+
+@pytest.mark.parametrize("measured", [5, 24])  # the sparse screen, then the dense one
+def test_the_screen_is_the_distance_over_the_decoded_bytes(measured: int) -> None:
+    rng = np.random.default_rng(10 + measured)
+    R = low_rank(rng, 2000, 24, missing=0.3)
+    index = KnnIndex.build(R, np.nanmean(R, axis=0), candidates=300, leaf=64)
+    obs = np.full(24, NAN)
+    obs[rng.choice(24, measured, replace=False)] = rng.random(measured) * 0.4
+    pos = rng.choice(2000, 500, replace=False).astype(np.intp)
+    prior, shrink, p_min = 0.3, 5.0, 4
+    key = index.screen(obs, pos, p_min, prior, shrink)
+    assert key.dtype == np.float32
+    ref = distances_reference(decoded(index), obs, p_min, prior, shrink, rows=pos.tolist())
+    scored = {q: d * d for d, q in ref}
+    for t, i in enumerate(pos.tolist()):
+        if i in scored:
+            assert key[t] == pytest.approx(scored[i], rel=1e-5)
+        else:  # shares fewer than min(p_min, measured) machines
+            assert key[t] == np.float32(3e38)
+    assert 50 < len(scored) < 500 or measured == 24  # both kinds of rows were seen
+
+
+@pytest.mark.parametrize("sizes", ["even", "uneven"])
+def test_the_leaves_taken_are_those_of_the_smallest_guesses(sizes: str) -> None:
+    rng = np.random.default_rng(11)
+    leaves, p = 200, 3
+    lo = rng.normal(size=(leaves, p))
+    hi = lo + rng.random((leaves, p))
+    n = rng.integers(1, 20, leaves).astype(np.intp)
+    resid = rng.random(leaves) * 0.01
+    if sizes == "even":
+        size = np.full(leaves, 10)
+    else:  # the best leaves small, the others large: the first guess of how many is short
+        size = np.where(np.argsort(np.argsort(-lo[:, 0])) < 50, 2, 40)
+    starts = np.concatenate([[0], np.cumsum(size)]).astype(np.intp)
+    z = np.array([3.0, 0.0, 0.0])
+    out = np.empty(starts[-1], dtype=np.intp)
+    pool = 150
+    c = pick_leaves(z, 0.01, 0.5, 0.2, 5.0, lo, hi, n, resid, starts, 20, pool, out)
+    gap = np.maximum(np.maximum(lo - z, 0), z - hi)
+    m = np.maximum(n * 0.5, 1.0)
+    d = (m * ((gap**2).sum(axis=1) / 20 + 0.01 + resid) + 0.2) / (m + 5.0)
+    taken = np.searchsorted(starts, out[:c], side="right") - 1
+    chosen = np.unique(taken)
+    assert c >= pool
+    assert np.all(np.diff(out[:c]) > 0)  # ascending: memory order
+    assert sorted(out[:c].tolist()) == [i for g in chosen for i in range(starts[g], starts[g + 1])]
+    assert d[chosen].max() <= np.delete(d, chosen).min()  # the best leaves, no others
+    assert c - size[chosen[np.argmax(d[chosen])]] < pool or sizes == "even"

@@ -6,12 +6,13 @@ R is dense and low-rank like the build's (rooms x 200 machines); a room has meas
 ``bench_knn_scale``: R of a million rooms like a fleet's (a full training part and fleet rooms
 that measured 30 to 200 machines, mostly their better ones, all noisy), the prediction with the
 approximate index (``knn_candidates``) against the exact scan, its recall of the exact
-neighbours, the memory, and a prediction's latency while another thread builds a predictor over
-the same R (a reload).
+neighbours, its phases timed alone, the memory, and a prediction's latency while another thread
+builds a predictor over the same R (a reload).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import resource
 import threading
@@ -108,11 +109,13 @@ def _rss_gb() -> float:
 
 
 def bench_knn_scale(
-    rooms: int = 1_000_000, machines: int = 200, train: int = 10_000, candidates: int = 8192,
+    rooms: int = 1_000_000, machines: int = 200, train: int = 10_000, candidates: int = 24576,
     observed: tuple[int, ...] = (5, 20, 50, 200), queries: int = 200, exact_queries: int = 20,
     k: int = 50, min_overlap: int = 10, shrink: float = 5.0, seed: int = 0,
+    sweep: tuple[int, ...] = (16384, 32768),
 ) -> dict[str, Any]:  # fmt: skip
-    """p50/p99 of a prediction with the index, its recall, the exact scan, memory, a reload."""
+    """p50/p99 of a prediction with the index, its recall, the exact scan, memory, a reload;
+    with all machines measured, the same for each of ``sweep``'s candidates too."""
     rng = stream(seed, "knn-scale")
     t0 = time.perf_counter()
     R, V = fleet_ratings(rng, rooms, machines, train)
@@ -121,7 +124,8 @@ def bench_knn_scale(
     t0 = time.perf_counter()
     predictor = KnnPredictor(R, k, min_overlap, shrink=shrink, candidates=candidates)
     build_s = time.perf_counter() - t0
-    assert predictor.index is not None
+    index = predictor.index
+    assert index is not None
     rss1 = _rss_gb()
 
     def room(m: int) -> npt.NDArray[np.float64]:
@@ -129,42 +133,76 @@ def bench_knn_scale(
         obs[rng.choice(machines, machines - m, replace=False)] = np.nan
         return obs
 
-    results = []
-    for m in observed:
-        rooms_m = [room(m) for _ in range(queries)]
+    def run(m: int, rooms_m: list[npt.NDArray[np.float64]], truth: list[set[int]]) -> Any:
         predictor.predict(rooms_m[0])  # warm-up
         times = []
         for obs in rooms_m:
             t = time.perf_counter()
             predictor.predict(obs)
             times.append(time.perf_counter() - t)
-        recall, exact = [], []
+        recall = [len(want & set(predictor.neighbours(obs).tolist())) / max(1, len(want))
+                  for obs, want in zip(rooms_m, truth, strict=False)]  # fmt: skip
+        return {
+            "observed": m, "indexed": bool(m > 8), **_percentiles(times),
+            "candidates": predictor.index.candidates if predictor.index and m > 8 else 0,
+            "recall": round(float(np.mean(recall)), 4),
+            "recall_min": round(float(np.min(recall)), 4), "recall_rooms": len(recall),
+            **({"phases_ms": _phases(predictor, rooms_m)} if m > 8 else {}),
+        }  # fmt: skip
+
+    results, swept = [], []
+    for m in observed:
+        rooms_m = [room(m) for _ in range(queries)]
+        exact, truth = [], []
         for obs in rooms_m[:exact_queries]:
             t = time.perf_counter()
-            truth = set(predictor.exact_neighbours(obs).tolist())
+            truth.append(set(predictor.exact_neighbours(obs).tolist()))
             exact.append(time.perf_counter() - t)
-            got = set(predictor.neighbours(obs).tolist())
-            recall.append(len(truth & got) / max(1, len(truth)))
-        results.append({
-            "observed": m, "indexed": bool(m > 8), **_percentiles(times),
-            "exact_scan": _percentiles(exact), "recall": round(float(np.mean(recall)), 4),
-            "recall_min": round(float(np.min(recall)), 4),
-        })  # fmt: skip
+        results.append(run(m, rooms_m, truth) | {"exact_scan": _percentiles(exact)})
+        if m == machines:
+            for c in sweep:
+                predictor.index = dataclasses.replace(index, candidates=c)
+                swept.append(run(m, rooms_m, truth))
+            predictor.index = index
     reload = _during_reload(predictor, R, [room(machines) for _ in range(queries)])
     return {
         "rooms": rooms, "machines": machines, "train_rows": train, "k": k,
         "min_overlap": min_overlap, "shrink": shrink, "candidates": candidates,
+        "scored_exactly": index.scored(k), "dims": int(index.directions.shape[0]),
         "rated_share": round(float(np.isfinite(R).mean()), 4), "make_s": round(made_s, 1),
-        "build_s": round(build_s, 2), "leaves": int(predictor.index.box_lo.shape[0]),
+        "build_s": round(build_s, 2), "leaves": int(index.box_lo.shape[0]),
         "predictor_gb": round(predictor.nbytes / 2**30, 3),
-        "index_mb": round(predictor.index.nbytes / 2**20, 1),
+        "index_mb": round(index.nbytes / 2**20, 1),
         "rss_gb": {"with_R": rss0, "with_R_and_predictor": rss1},
-        "results": results, "during_reload": reload,
+        "results": results, "sweep": swept, "during_reload": reload,
         "threads": {v: os.environ.get(v) for v in
                     ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")},
         "load_average": [round(x, 2) for x in os.getloadavg()],
         "max_rss_gb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20, 2),
     }  # fmt: skip
+
+
+def _phases(predictor: KnnPredictor, rooms: list[npt.NDArray[np.float64]]) -> dict[str, float]:
+    """Medians of an indexed prediction's phases, each timed alone: the embedding and the leaves
+    (the pool), the screen of the pool, then the rest (the selection, exact scoring, means)."""
+    index = predictor.index
+    assert index is not None
+    k, p_min, shrink = predictor.k, predictor.min_overlap, predictor.shrink
+    prior = shrink * predictor.typical_d2
+    times: dict[str, list[float]] = {"pool": [], "screen": [], "predict": []}
+    for obs in rooms:
+        t0 = time.perf_counter()
+        pos = index.pool(obs, k, prior, shrink)
+        t1 = time.perf_counter()
+        index.screen(obs, pos, p_min, prior, shrink)
+        t2 = time.perf_counter()
+        predictor.predict(obs)
+        times["pool"].append(t1 - t0)
+        times["screen"].append(t2 - t1)
+        times["predict"].append(time.perf_counter() - t2)
+    med = {key: float(np.median(v)) * 1000 for key, v in times.items()}
+    med["rest"] = med["predict"] - med["pool"] - med["screen"]
+    return {key: round(v, 3) for key, v in med.items()} | {"pool_rows": float(pos.shape[0])}
 
 
 def _during_reload(

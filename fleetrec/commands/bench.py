@@ -114,6 +114,16 @@ def _knn(args: argparse.Namespace) -> int:
                     f"{r['observed']:>4} measured: p50 {r['p50_ms']} ms, p99 {r['p99_ms']} ms, "
                     f"recall {r['recall']} (exact scan p50 {r['exact_scan']['p50_ms']} ms)"
                 )
+                if ph := r.get("phases_ms"):
+                    yield (
+                        f"      phases: pool {ph['pool']} ms, screen {ph['screen']} ms, "
+                        f"rest {ph['rest']} ms ({ph['pool_rows']:.0f} rows screened)"
+                    )
+            for r in sc.get("sweep", []):
+                yield (
+                    f"{r['observed']:>4} measured, {r['candidates']} candidates: p50 "
+                    f"{r['p50_ms']} ms, p99 {r['p99_ms']} ms, recall {r['recall']}"
+                )
             d = sc["during_reload"]
             yield (
                 f"during a reload ({d['reload_s']} s): p50 {d['during']['p50_ms']} ms, "
@@ -220,7 +230,7 @@ def register(sub: Commands) -> None:
     p.add_argument(
         "--candidates",
         type=positive_int,
-        default=8192,
+        default=32768,
         metavar="N",
         help="the index's candidates in that run (knn_candidates)",
     )

@@ -2,7 +2,8 @@
 
 Every room of R (and the current room) is embedded by a ridge fit of its measured ratings,
 centred on the column means, on the top ``dims`` principal directions of R (taken from a
-sample of rows, the missing cells at the column mean): z = argmin sum over rated m of
+sample of rows, the missing cells at the column mean; by default those whose singular value is
+more than ``SIGNAL`` times the median one, 2 to ``MAX_DIMS``): z = argmin sum over rated m of
 (R[q, m] - mean_m - z . P_m)^2 + ridge |z|^2. The rows are cut into bands by the share of the
 machines they rated, and each band into leaves of at most ``leaf`` rows by a k-d tree (median
 splits on the widest coordinate). A query:
@@ -16,11 +17,9 @@ splits on the widest coordinate). A query:
    exact float64 distance of ``knn`` (the same arithmetic, machine by machine, as the full scan
    of ``_kernels``); the k nearest valid ones, ties to the lower index, are the neighbours.
 
-The neighbours are therefore the exact ones whenever the exact k are among the rows scored: the
-recall of the exact k is measured by ``fleetrec bench knn`` (docs/results/knn).
-
-Every kernel runs without the GIL (``nogil``): a reload building an index on a thread of its own
-leaves the request threads running.
+The neighbours are the exact ones whenever the exact k are among the rows scored: the recall
+of the exact k is measured by ``fleetrec bench knn`` (docs/results/knn). Every kernel runs
+without the GIL (``nogil``): a reload building an index on a thread leaves requests running.
 """
 
 from __future__ import annotations
@@ -39,11 +38,12 @@ SAMPLE_ROWS = 20_000
 """Rows of R (evenly spaced) whose principal directions span the embedding."""
 BANDS = (0.5, 0.95)
 """Shares of the machines rated that cut R's rows into bands before the leaves."""
+SIGNAL, MAX_DIMS = 2.0, 8
+"""The default directions (module doc): more, mostly noise, blur the leaves (docs/results/knn)."""
 EXACT_PER_K, EXACT_SHARE = 10, 64
 """Rows scored exactly: the best guesses, max(EXACT_PER_K k, candidates / EXACT_SHARE)."""
 DENSE = 8
-"""The screen sums over every machine when the room measured at least 1 / DENSE of them (one
-vectorised pass over a row's bytes), over the measured ones alone otherwise."""
+"""The screen runs over all machines (vectorised) if the room measured 1 / DENSE of them."""
 
 
 @njit(cache=True, nogil=True)
@@ -105,8 +105,7 @@ def embed_rows(
 ) -> None:  # fmt: skip
     """Each row's embedding (rooms, dims), fit residual and rated cells (NaN: unrated)."""
     p = P.shape[0]
-    G = np.empty((p, p))
-    b = np.empty(p)
+    G, b = np.empty((p, p)), np.empty(p)
     seen = np.empty(R.shape[1], dtype=np.bool_)
     for q in range(R.shape[0]):
         row = R[q]
@@ -133,8 +132,7 @@ def kd_leaves(
     stack[0, 0], stack[0, 1] = 0, n
     top = 1
     leaves = 0
-    lo = np.empty(p)
-    hi = np.empty(p)
+    lo, hi = np.empty(p), np.empty(p)
     while top > 0:
         top -= 1
         a, e = stack[top, 0], stack[top, 1]
@@ -231,8 +229,7 @@ def quantize_rows(
             codes[i, m] = 0 if np.isnan(x) else np.uint8(1.0 + np.rint((x - lo) / step))
 
 
-UNFIT = np.float32(3e38)
-"""The guess of a row that shares too few machines with the room."""
+UNFIT = np.float32(3e38)  # the guess of a row that shares too few machines with the room
 
 
 @njit(cache=True, nogil=True, fastmath=True)
@@ -247,8 +244,7 @@ def screen_dense(
     a, b = np.float32(lo - step), np.float32(step)
     for t in range(pos.shape[0]):
         r = codes[pos[t]]
-        s = np.float32(0.0)
-        n = np.float32(0.0)
+        s, n = np.float32(0.0), np.float32(0.0)
         for m in range(r.shape[0]):
             c = np.float32(r[m])
             wr = w[m] * min(c, np.float32(1.0))  # 0 where unrated
@@ -268,8 +264,7 @@ def screen_sparse(
     a, b = np.float32(lo - step), np.float32(step)
     for t in range(pos.shape[0]):
         r = codes[pos[t]]
-        s = np.float32(0.0)
-        n = np.float32(0.0)
+        s, n = np.float32(0.0), np.float32(0.0)
         for j in range(cols.shape[0]):
             c = r[cols[j]]
             if c > 0:
@@ -304,7 +299,7 @@ class KnnIndex:
 
     @classmethod
     def build(
-        cls, R: FloatArray, column_mean: FloatArray, candidates: int, dims: int = 6,
+        cls, R: FloatArray, column_mean: FloatArray, candidates: int, dims: int | None = None,
         leaf: int = 128, ridge: float = 1e-2,
     ) -> KnnIndex:  # fmt: skip
         """The index over R (rooms, machines; NaN where unrated) with the given column means.
@@ -316,7 +311,9 @@ class KnnIndex:
         step = max(1, rooms // SAMPLE_ROWS)
         sample = R[::step]
         X = np.where(np.isnan(sample), 0.0, sample - column_mean)
-        _, _, vt = np.linalg.svd(X, full_matrices=False)
+        _, sv, vt = np.linalg.svd(X, full_matrices=False)
+        if dims is None:  # the directions standing out of the noise's
+            dims = int(np.clip((sv > SIGNAL * np.median(sv)).sum(), 2, MAX_DIMS))
         P = np.ascontiguousarray(vt[: min(dims, machines, sample.shape[0])])
         Z = np.empty((rooms, P.shape[0]))
         resid = np.empty(rooms)
@@ -336,9 +333,8 @@ class KnnIndex:
                 n += got
         starts[n] = rooms
         first = starts[:n]
-        rated = count > 0
-        c_lo = float(np.nanmin(R[rated])) if rated.any() else 0.0
-        c_step = max(float(np.nanmax(R[rated])) - c_lo, 1e-12) / 254 if rated.any() else 1.0
+        lo_r, hi_r = float(np.fmin.reduce(R, axis=None)), float(np.fmax.reduce(R, axis=None))
+        c_lo, c_step = (0.0, 1.0) if np.isnan(lo_r) else (lo_r, max(hi_r - lo_r, 1e-12) / 254)
         codes = np.empty((rooms, machines), dtype=np.uint8)
         quantize_rows(R, order, c_lo, c_step, codes)
         return cls(
@@ -360,9 +356,16 @@ class KnnIndex:
     def candidate_rows(
         self, obs: FloatArray, k: int, min_overlap: int, prior: float, shrink: float
     ) -> IntArray:
-        """The rows to score exactly for ``obs`` (``scored(k)`` of them, unless the pool is
-        smaller), in memory order; ``min_overlap``, ``prior`` and ``shrink`` are the distance's
-        (``knn``)."""
+        """The rows to score exactly for ``obs`` (``scored(k)`` of the pool, or all of a
+        smaller one), in memory order; ``min_overlap``, ``prior``, ``shrink``: ``knn``'s."""
+        pos, want = self.pool(obs, k, prior, shrink), self.scored(k)
+        if pos.shape[0] > want:
+            key = self.screen(obs, pos, min_overlap, prior, shrink)
+            pos = pos[np.argpartition(key, want - 1)[:want]]
+        return np.sort(self.order[pos])
+
+    def pool(self, obs: FloatArray, k: int, prior: float, shrink: float) -> IntArray:
+        """The leaf positions of the rows of the leaves ``pick_leaves`` takes for ``obs``."""
         p, machines = self.directions.shape
         z = np.empty(p)
         seen = ~np.isnan(obs)
@@ -374,11 +377,7 @@ class KnnIndex:
         c = pick_leaves(z, spread, float(seen.sum()) / machines, prior, shrink, self.box_lo,
                         self.box_hi, self.leaf_n, self.leaf_resid, self.starts, machines, pool,
                         out)  # fmt: skip
-        pos, want = out[:c], self.scored(k)
-        if c > want:
-            key = self.screen(obs, pos, min_overlap, prior, shrink)
-            pos = pos[np.argpartition(key, want - 1)[:want]]
-        return np.sort(self.order[pos])
+        return out[:c]
 
     def screen(
         self, obs: FloatArray, pos: IntArray, min_overlap: int, prior: float, shrink: float

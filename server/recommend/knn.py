@@ -23,7 +23,8 @@ Definitions used here (the team's reading, with the choices the paper leaves ope
 - The fast path is a pair of numba kernels (``_kernels``); ``_knn_reference`` is their twin.
 - ``candidates`` > 0 (for an R of 100,000s of rooms): a room that measured more than
   ``INDEX_MIN_MEASURED`` machines has its neighbours looked for among that many candidate rows
-  from an approximate index (``_index``), scored with the same distance; the others, and every
+  from an approximate index (``_index``): screened by a float32 guess of the same distance over
+  R stored as bytes, the best of them scored with the exact distance; the others, and every
   room with ``candidates`` 0, are scored against all of R (exact).
 - A column with no rating: mean 0, variance 0.25 (the largest variance of a value in [0, 1], i.e.
   "unknown"); a column with a single rating: that rating, variance 0.25.
@@ -100,9 +101,10 @@ class KnnPredictor:
     ``KnnPredictor(R, k, min_overlap=1)`` keeps R and its transpose, and the column means and
     variances; ``predict(obs)`` then runs two numba kernels (``_kernels``) in
     O(rooms * observed + k * machines). With ``candidates`` > 0 it also builds the approximate
-    index (``_index``), and a room that measured more than ``INDEX_MIN_MEASURED`` machines costs
-    O(leaves + candidates * observed) instead. The matrix is copied: later edits of the caller's
-    array do not reach the predictor. ``k`` may be overridden per call (leave-one-out uses that).
+    index (``_index``, one more byte a cell of R), and a room that measured more than
+    ``INDEX_MIN_MEASURED`` machines costs O(leaves + candidates * machines) instead. The matrix
+    is copied: later edits of the caller's array do not reach the predictor. ``k`` may be
+    overridden per call (leave-one-out uses that).
     """
 
     def __init__(

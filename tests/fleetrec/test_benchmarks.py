@@ -99,8 +99,15 @@ def test_bench_knn_scale_figures() -> None:
     from fleetrec.bench_knn import bench_knn_scale
 
     out = bench_knn_scale(rooms=3000, machines=40, train=300, candidates=300,
-                          observed=(5, 40), queries=4, exact_queries=2, k=10)  # fmt: skip
+                          observed=(5, 40), queries=4, exact_queries=2, k=10,
+                          sweep=(200, 600))  # fmt: skip
     assert (out["rooms"], out["machines"], out["candidates"], out["k"]) == (3000, 40, 300, 10)
+    assert out["scored_exactly"] == 100  # 10 k
+    assert [(r["observed"], r["candidates"]) for r in out["sweep"]] == [(40, 200), (40, 600)]
+    phases = out["results"][1]["phases_ms"]
+    assert set(phases) == {"pool", "screen", "predict", "rest", "pool_rows"}
+    assert 300 <= phases["pool_rows"] < 3000
+    assert "phases_ms" not in out["results"][0]  # the exact scan has none
     assert 0.3 < out["rated_share"] < 1.0  # the fleet rows are partial
     assert [(r["observed"], r["indexed"]) for r in out["results"]] == [(5, False), (40, True)]
     assert out["results"][0]["recall"] == 1.0  # few measured: the exact scan

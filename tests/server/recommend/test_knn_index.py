@@ -200,3 +200,12 @@ def test_the_leaves_taken_are_those_of_the_smallest_guesses(sizes: str) -> None:
     assert sorted(out[:c].tolist()) == [i for g in chosen for i in range(starts[g], starts[g + 1])]
     assert d[chosen].max() <= np.delete(d, chosen).min()  # the best leaves, no others
     assert c - size[chosen[np.argmax(d[chosen])]] < pool or sizes == "even"
+
+
+def test_the_default_embedding_keeps_the_directions_out_of_the_noise() -> None:
+    rng = np.random.default_rng(12)
+    R = low_rank(rng, 3000, 30, missing=0.0)  # rank 3 plus noise
+    assert KnnIndex.build(R, np.nanmean(R, axis=0), candidates=300).directions.shape == (3, 30)
+    assert KnnIndex.build(R, np.nanmean(R, axis=0), 300, dims=5).directions.shape == (5, 30)
+    flat = 0.3 + rng.normal(0, 0.02, (3000, 30))  # noise alone: the fewest, 2
+    assert KnnIndex.build(flat, flat.mean(axis=0), candidates=300).directions.shape == (2, 30)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from server.recommend import KnnPredictor
-from server.recommend._index import KnnIndex, _fit, kd_leaves, pick_leaves
+from server.recommend._index import DENSE, KnnIndex, _fit, kd_leaves, pick_leaves
 from server.recommend._knn_reference import distances_reference, predict_reference
 from server.recommend.knn import INDEX_MIN_MEASURED
 
@@ -152,13 +152,14 @@ def test_the_bytes_hold_r_in_leaf_order_within_half_a_step() -> None:
     assert np.nanmax(np.abs(got - want)) <= index.code_step / 2 + 1e-12
 
 
-@pytest.mark.parametrize("measured", [5, 24])  # the sparse screen, then the dense one
+@pytest.mark.parametrize("measured", [5, 80])  # the sparse screen, then the dense one
 def test_the_screen_is_the_distance_over_the_decoded_bytes(measured: int) -> None:
     rng = np.random.default_rng(10 + measured)
-    R = low_rank(rng, 2000, 24, missing=0.3)
+    R = low_rank(rng, 2000, 80, missing=0.3)
     index = KnnIndex.build(R, np.nanmean(R, axis=0), candidates=300, leaf=64)
-    obs = np.full(24, NAN)
-    obs[rng.choice(24, measured, replace=False)] = rng.random(measured) * 0.4
+    obs = np.full(80, NAN)
+    obs[rng.choice(80, measured, replace=False)] = rng.random(measured) * 0.4
+    assert (measured * DENSE >= 80) == (measured == 80)
     pos = rng.choice(2000, 500, replace=False).astype(np.intp)
     prior, shrink, p_min = 0.3, 5.0, 4
     key = index.screen(obs, pos, p_min, prior, shrink)
@@ -170,7 +171,7 @@ def test_the_screen_is_the_distance_over_the_decoded_bytes(measured: int) -> Non
             assert key[t] == pytest.approx(scored[i], rel=1e-5)
         else:  # shares fewer than min(p_min, measured) machines
             assert key[t] == np.float32(3e38)
-    assert 50 < len(scored) < 500 or measured == 24  # both kinds of rows were seen
+    assert 50 < len(scored) < 500 or measured == 80  # both kinds of rows were seen
 
 
 @pytest.mark.parametrize("sizes", ["even", "uneven"])

@@ -109,10 +109,10 @@ def _rss_gb() -> float:
 
 
 def bench_knn_scale(
-    rooms: int = 1_000_000, machines: int = 200, train: int = 10_000, candidates: int = 24576,
+    rooms: int = 1_000_000, machines: int = 200, train: int = 10_000, candidates: int = 32768,
     observed: tuple[int, ...] = (5, 20, 50, 200), queries: int = 200, exact_queries: int = 20,
     k: int = 50, min_overlap: int = 10, shrink: float = 5.0, seed: int = 0,
-    sweep: tuple[int, ...] = (16384, 32768),
+    sweep: tuple[int, ...] = (16384, 24576),
 ) -> dict[str, Any]:  # fmt: skip
     """p50/p99 of a prediction with the index, its recall, the exact scan, memory, a reload;
     with all machines measured, the same for each of ``sweep``'s candidates too."""

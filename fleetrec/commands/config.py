@@ -51,9 +51,10 @@ RECOMMENDER_FIELDS: tuple[tuple[str, type, Any, str], ...] = (
      "measured if fewer (docs/results/fleet)"),
     ("overlap_shrink", float, 5.0, "pseudo-machines pulling a neighbour's distance towards the "
      "typical one: neighbours that share few machines count as farther (docs/results/fleet)"),
-    ("knn_candidates", int, 0, "0: the kNN scores every room of R (exact); N: a room that "
-     "measured more than 8 machines is scored against the N rooms nearest in R's low-rank "
-     "embedding only (an approximate index for R of 100,000s of rooms: docs/results/knn)"),
+    ("knn_candidates", int, 0, "0: the kNN scores every room of R (exact); N: for a room that "
+     "measured more than 8 machines, an approximate index takes the N rooms nearest in R's "
+     "low-rank embedding, screens them on a one-byte copy of R and scores the best with the "
+     "exact distance (for R of 100,000s of rooms: docs/results/knn)"),
     ("scale_rooms", bool, True,
      "bring rooms outside R's coverage-level range to it before the kNN"),
     ("c", float, 0.0, "exploration scale of the bandits (tuned: docs/results/paper)"),

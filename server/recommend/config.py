@@ -64,9 +64,10 @@ class RecommenderConfig(BaseModel):
     knn_candidates: int = Field(
         0,
         ge=0,
-        description="0: the kNN scores every room of R (exact); N: a room that measured more than "
-        "8 machines is scored against the N rooms nearest in R's low-rank embedding only (an "
-        "approximate index for R of 100,000s of rooms: docs/results/knn)",
+        description="0: the kNN scores every room of R (exact); N: for a room that measured more "
+        "than 8 machines, an approximate index takes the N rooms nearest in R's low-rank "
+        "embedding, screens them on a one-byte copy of R and scores the best with the exact "
+        "distance (for R of 100,000s of rooms: docs/results/knn)",
     )
     scale_rooms: bool = Field(
         True, description="bring rooms outside R's coverage-level range to it before the kNN"

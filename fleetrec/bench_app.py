@@ -57,10 +57,8 @@ async def _time(app: Any, path: str, payload: dict[str, Any], token: str, n: int
 
 
 async def _bench(url: str, token: str, requests: int) -> dict[str, float]:
-    from server.app import create_app
-    from server.echo import create_echo_app
-    from server.services.trials import Reported
-    from server.settings import Settings
+    from server import Settings, create_app, create_echo_app
+    from server.services import Reported
 
     app = create_app(Settings(database_url=url))
     decision = RecommendResponse(

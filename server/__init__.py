@@ -12,12 +12,14 @@ from formats import lazy_attributes
 
 if TYPE_CHECKING:
     from server.app import create_app
+    from server.echo import create_echo_app
     from server.library import fleet_means, fleet_rows, load_training
     from server.settings import Settings
 
 _WHERE = {
     "Settings": "server.settings",
     "create_app": "server.app",
+    "create_echo_app": "server.echo",
     "fleet_means": "server.library",
     "fleet_rows": "server.library",
     "load_training": "server.library",
@@ -26,6 +28,7 @@ _WHERE = {
 __all__ = [
     "Settings",
     "create_app",
+    "create_echo_app",
     "fleet_means",
     "fleet_rows",
     "load_training",

@@ -12,12 +12,15 @@ from formats import lazy_attributes
 
 if TYPE_CHECKING:
     from server.services.tokens import create_token
+    from server.services.trials import Reported
 
 _WHERE = {
+    "Reported": "server.services.trials",
     "create_token": "server.services.tokens",
 }
 
 __all__ = [
+    "Reported",
     "create_token",
 ]
 

@@ -53,20 +53,8 @@ def knn_neighbours(
     for q in range(rooms):
         if n[q] < lim or q == exclude:
             continue
-        key = np.sqrt((d2[q] + prior) / (n[q] + shrink))
-        if c < cap:
-            pos = c
-            c += 1
-        elif key < buf[c - 1]:
-            pos = c - 1
-        else:
-            continue
-        while pos > 0 and buf[pos - 1] > key:
-            buf[pos] = buf[pos - 1]
-            nb_out[pos] = nb_out[pos - 1]
-            pos -= 1
-        buf[pos] = key
-        nb_out[pos] = q
+        # rows come in increasing order, so a tie never displaces a kept row: lower index wins
+        c = _insert(buf, nb_out, c, cap, np.sqrt((d2[q] + prior) / (n[q] + shrink)), q)
     return c
 
 

@@ -31,10 +31,22 @@ def _processes() -> Iterator[tuple[int, int, str, float]]:
         yield int(entry.name), int(stat[1]), cmd, (int(stat[11]) + int(stat[12])) / _TICKS
 
 
+def is_server(port: int, cmd: str) -> bool:
+    """Whether a command line is the server (or supervisor) started on ``port``."""
+    return f"--port {port} " in cmd + " "
+
+
+def server_workers(port: int) -> list[int]:
+    """The worker processes of the server on ``port``: its supervisor's spawned children."""
+    procs = list(_processes())
+    parents = {pid for pid, _, cmd, _ in procs if is_server(port, cmd)}
+    return sorted(pid for pid, ppid, cmd, _ in procs if ppid in parents and "spawn_main" in cmd)
+
+
 def cpu_by_group(port: int) -> dict[str, float]:
     """CPU seconds so far of the server on ``port`` (with its workers) and of PostgreSQL."""
     procs = list(_processes())
-    parents = {pid for pid, _, cmd, _ in procs if f"--port {port} " in cmd + " "}
+    parents = {pid for pid, _, cmd, _ in procs if is_server(port, cmd)}
     out = {"server": 0.0, "postgres": 0.0}
     for pid, ppid, cmd, cpu in procs:
         if pid in parents or ppid in parents:

@@ -89,17 +89,6 @@ def record(pid: int, seconds: float, out: Path, rate: int = 200) -> subprocess.P
     )  # fmt: skip
 
 
-def workers_of(port: int) -> list[int]:
-    """The worker processes of the uvicorn serving ``port`` (children of its supervisor)."""
-    ps = subprocess.run(
-        ["ps", "-ww", "-eo", "pid=,ppid=,args="], capture_output=True, text=True
-    ).stdout
-    rows = [line.split(None, 2) for line in ps.splitlines() if line.strip()]
-    parents = [int(r[0]) for r in rows if len(r) == 3 and f"--port {port} " in r[2] + " "]
-    return sorted(int(r[0]) for r in rows
-                  if len(r) == 3 and int(r[1]) in parents and "spawn_main" in r[2])  # fmt: skip
-
-
 def collect(spies: list[tuple[int, subprocess.Popen[bytes], Path]]) -> dict[str, Any]:
     """Wait for the py-spy processes; each worker's split (or why there is none)."""
     out: dict[str, Any] = {}

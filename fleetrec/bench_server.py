@@ -26,7 +26,7 @@ from typing import Any, Literal, TypeVar
 from sqlalchemy import Connection, Engine
 
 from fleetrec import bench_profile
-from fleetrec.bench_cpu import cpu_meter
+from fleetrec.bench_cpu import cpu_meter, server_workers
 from fleetrec.bench_knn import synthetic_ratings
 from fleetrec.build import store
 from fleetrec.live import free_port, running, serve_command
@@ -118,7 +118,7 @@ def _load(
 def _spies(port: int, seconds: float, tmp: Path) -> list[tuple[int, Any, Path]]:
     """py-spy on each worker of the server on ``port``, for most of a load of ``seconds``."""
     return [(pid, bench_profile.record(pid, max(1.0, seconds - 1), tmp / f"spy-{pid}.txt"),
-             tmp / f"spy-{pid}.txt") for pid in bench_profile.workers_of(port)]  # fmt: skip
+             tmp / f"spy-{pid}.txt") for pid in server_workers(port)]  # fmt: skip
 
 
 @contextmanager

@@ -13,7 +13,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from fleetrec.bench_profile import workers_of
+from fleetrec.bench_cpu import server_workers
 from fleetrec.live import live_server
 from fleetrec.supervisor import reuse_port_socket
 from tests.server.world import seed
@@ -47,7 +47,7 @@ def test_each_worker_listens_on_its_own_socket_and_gets_connections(
     with live_server(db_url, tmp_path / "server.log", workers=2) as base:
         port = int(base.rsplit(":", 1)[1])
         _wait_for(lambda: _listening(port) == 2)  # the second worker may still be starting
-        pids = workers_of(port)
+        pids = server_workers(port)
         assert len(pids) == 2
         conns = [socket.create_connection(("127.0.0.1", port)) for _ in range(40)]
         try:
@@ -64,7 +64,7 @@ def test_each_worker_listens_on_its_own_socket_and_gets_connections(
             for c in conns:
                 c.close()
         os.kill(pids[0], signal.SIGKILL)  # a worker dies: a new one takes its socket
-        _wait_for(lambda: len(workers_of(port)) == 2 and pids[0] not in workers_of(port))
+        _wait_for(lambda: len(server_workers(port)) == 2 and pids[0] not in server_workers(port))
         _wait_for(lambda: _listening(port) == 2)
         for _ in range(10):
             assert httpx.get(f"{base}/health", timeout=30).status_code == 200

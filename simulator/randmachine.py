@@ -18,16 +18,23 @@ not depend on how many machines are drawn. The distributions (``MachineDistribut
 About a third of random machines barely move (spinning, or pinned to a wall with no way out); the
 library, the best of many, is unaffected. Parameters are rounded to 4 decimals so that the JSON
 documents round-trip exactly.
+
+Speed: a build draws 140,000 candidates, so a machine is drawn as its document and validated in
+one call (pydantic's core checks the nested models faster than a model made per state, timer and
+transition; ``model_construct``, without checks, was slower still), and ``distinct`` takes the
+targets of a transition with numpy's own draws for ``Generator.choice(n, k, replace=False)`` at
+a fraction of its cost: the same machines, bit for bit (tests).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from formats import Drive, Machine, Spiral, State, Timer, Transition, stream
+from formats import Machine, stream
 
 N_BUMPS_DEFAULT = 3
 
@@ -67,47 +74,67 @@ def _r4(x: float) -> float:
     return round(float(x), 4)
 
 
-def _instruction(rng: np.random.Generator, d: MachineDistribution) -> Drive | Spiral:
-    """One random instruction."""
+def distinct(rng: np.random.Generator, n: int, k: int) -> list[int]:
+    """``list(rng.choice(n, size=k, replace=False))`` for k <= 2, with the same draws.
+
+    numpy draws a small sample by Floyd's algorithm (for j = n-k .. n-1, a uniform value in
+    0..j, or j itself if that value was taken), each value by Lemire's rejection on 32-bit
+    draws as ``integers`` does, then shuffles it (for i = k-1 .. 1, swap i with a uniform
+    value in 0..i). A test holds the two equal, and the draws after them.
+    """
+    if k == 1:
+        return [int(rng.integers(0, n))]
+    if k != 2:
+        raise ValueError(f"distinct draws one or two values, not {k}")
+    first = int(rng.integers(0, n - 1))
+    second = int(rng.integers(0, n))
+    out = [first, n - 1 if second == first else second]
+    if int(rng.integers(0, 2)) == 0:  # the shuffle: swap 1 with a value in 0..1
+        out.reverse()
+    return out
+
+
+def _instruction(rng: np.random.Generator, d: MachineDistribution) -> dict[str, Any]:
+    """One random instruction, as its document."""
     if rng.random() < d.p_spiral:
-        return Spiral(kind="spiral", v0=_r4(_sign(rng) * rng.uniform(d.min_v0, d.max_v0)))
+        return {"kind": "spiral", "v0": _r4(_sign(rng) * rng.uniform(d.min_v0, d.max_v0))}
     v = rng.uniform(d.min_speed, 1.0) * _sign(rng, d.p_forward)
     w = (
         0.0
         if rng.random() < d.p_straight
         else _sign(rng) * 10.0 ** rng.uniform(d.log10_min_turn, 0)
     )
-    return Drive(kind="drive", v=_r4(v), w=_r4(w))
+    return {"kind": "drive", "v": _r4(v), "w": _r4(w)}
 
 
 def random_machine(
     rng: np.random.Generator, dist: MachineDistribution = DEFAULT_DISTRIBUTION
 ) -> Machine:
-    """Draw one machine from ``dist`` with ``rng``."""
+    """Draw one machine from ``dist`` with ``rng`` (drawn as a document, validated once)."""
     d = dist
     n_states = int(rng.integers(d.min_states, max(d.min_states, d.max_states) + 1))
     names = [f"s{i}" for i in range(n_states)]
-    states = [State(name=n, instruction=_instruction(rng, d)) for n in names]
+    states = [{"name": n, "instruction": _instruction(rng, d)} for n in names]
     n_timers = int(rng.integers(0, d.max_timers + 1))
     lo, hi = math.log(d.min_timer_s), math.log(max(d.min_timer_s, d.max_timer_s))
     timers = [
-        Timer(name=f"t{i}", seconds=max(_r4(math.exp(rng.uniform(lo, hi))), 0.0001))
+        {"name": f"t{i}", "seconds": max(_r4(math.exp(rng.uniform(lo, hi))), 0.0001)}
         for i in range(n_timers)
     ]
     events = [("collision", d.p_collision)]
     events += [(f"bump{i}", d.p_bump) for i in range(d.n_bumps)]
-    events += [(t.name, d.p_timer) for t in timers]
+    events += [(f"t{i}", d.p_timer) for i in range(n_timers)]
     transitions = []
     for src in names:
         for ev, p in events:
             if rng.random() >= p:
                 continue
             k = 2 if (n_states > 1 and rng.random() < d.p_two_targets) else 1
-            picks = rng.choice(n_states, size=k, replace=False)
-            transitions.append(
-                Transition.model_validate({"from": src, "on": ev, "to": [names[i] for i in picks]})
-            )
-    return Machine(states=states, initial=names[0], timers=timers, transitions=transitions)
+            to = [names[i] for i in distinct(rng, n_states, k)]
+            transitions.append({"from": src, "on": ev, "to": to})
+    return Machine.model_validate(
+        {"states": states, "initial": names[0], "timers": timers, "transitions": transitions}
+    )
 
 
 def random_machines(

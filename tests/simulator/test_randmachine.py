@@ -50,3 +50,29 @@ def test_behaviours_span_dead_to_good() -> None:
     assert (cov < 0.05).mean() > 0.1  # machines that barely move exist
     assert cov.max() > 0.3  # and some that clean well
     assert np.std(cov) > 0.08
+
+
+def test_distinct_draws_what_numpy_choice_draws_and_leaves_the_same_state() -> None:
+    from simulator.randmachine import distinct
+
+    for seed in range(400):
+        a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+        for _ in range(10):
+            n = int(a.integers(1, 7))
+            b.integers(1, 7)
+            u = a.random()
+            b.random()
+            k = 2 if n > 1 and u < 0.5 else 1
+            assert distinct(b, n, k) == [int(v) for v in a.choice(n, size=k, replace=False)]
+        assert a.random() == b.random()
+
+
+def test_machines_are_those_of_the_generator_before_its_speed_up() -> None:
+    """The SHA-256 of machines 0..499 of seed 7 (JSON, indent 2) as drawn with numpy's choice
+    and a pydantic model per state, timer and transition (the tree before 2026-12-16)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for m in random_machines(500, 7):
+        h.update(m.to_json().encode())
+    assert h.hexdigest() == "61e9a32b9efa73a9e41905b808246bfe5f44225b042027482ac1f9c20c9ca7d0"

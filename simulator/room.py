@@ -21,8 +21,8 @@ from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy import ndimage
 
+from simulator.morphology import label8, squared_distance
 from simulator.settings import CELL_M
 
 ROOM_FORMAT = "fleetrec.room/1"
@@ -63,25 +63,21 @@ class RoomGeometry:
 
 def _squared_distance_to(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int32]:
     """Squared distance from every cell centre to the nearest True cell (outside counts as True)."""
-    padded = np.pad(~mask, 1, constant_values=False)
-    d: npt.NDArray[np.float64] = ndimage.distance_transform_edt(padded)[1:-1, 1:-1]
-    return np.rint(np.square(d)).astype(np.int32)
+    d = squared_distance(np.pad(mask, 1, constant_values=True))[1:-1, 1:-1]
+    return d.astype(np.int32)
 
 
 def compute_geometry(free: npt.NDArray[np.bool_], radius2: int) -> RoomGeometry:
     """Derive the distance field, pose region and floor of a free mask for a disk of radius2."""
     dist2 = _squared_distance_to(~free)
     fits = dist2 > radius2
-    labels, n = ndimage.label(fits, structure=np.ones((3, 3), dtype=bool))
+    labels, n = label8(fits)
     if n == 0:
         raise RoomError("room has no place where the robot fits: no pose region, no floor")
     sizes = np.bincount(labels.ravel())
     sizes[0] = 0
     region = labels == int(np.argmax(sizes))
-    # Distance to the region has no "outside" cells of its own: pad with non-region.
-    padded = np.pad(~region, 1, constant_values=True)
-    to_region = ndimage.distance_transform_edt(padded)[1:-1, 1:-1]
-    floor = np.rint(np.square(to_region)) <= radius2
+    floor = squared_distance(region) <= radius2
     return RoomGeometry(radius2=radius2, dist2=dist2, region=region, floor=floor)
 
 

@@ -39,9 +39,9 @@ from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy import ndimage
 
 from formats import stream
+from simulator.morphology import label8, squared_distance
 from simulator.room import Room, compute_geometry
 from simulator.settings import CELL_M
 
@@ -55,7 +55,6 @@ REACH = 7
 MIN_FLOOR = 0.7
 MAX_LOSS = 0.03
 MIN_SIDE_CELLS = 40
-EIGHT = np.ones((3, 3), dtype=bool)
 
 
 def _c(m: float) -> int:
@@ -195,8 +194,8 @@ class _Canvas:
     pieces: list[tuple[int, int, Mask, str]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        d = ndimage.distance_transform_edt(np.pad(self.inside, 1))[1:-1, 1:-1]
-        self.fits: Mask = np.rint(np.square(d)) > RADIUS2
+        d = squared_distance(np.pad(~self.inside, 1, constant_values=True))[1:-1, 1:-1]
+        self.fits: Mask = d > RADIUS2
         self.region, self.region_size = self.fits.copy(), int(self.fits.sum())
         self.max_loss = int(MAX_LOSS * self.region_size)
         self.occ, self.taken = np.zeros_like(self.inside), np.zeros_like(self.inside)
@@ -210,10 +209,10 @@ class _Canvas:
         r1, c1 = min(r + h + REACH, H), min(c + w + REACH, W)
         local = np.zeros((r1 - r0, c1 - c0), dtype=bool)
         local[r - r0 : r - r0 + h, c - c0 : c - c0 + w] = m
-        blocked = np.rint(np.square(ndimage.distance_transform_edt(~local))) <= RADIUS2
+        blocked = squared_distance(local) <= RADIUS2
         fits = self.fits.copy()
         fits[r0:r1, c0:c1] &= ~blocked
-        labels, n = ndimage.label(fits, structure=EIGHT)
+        labels, n = label8(fits)
         sizes = np.bincount(labels.ravel())
         sizes[0] = 0
         best = int(np.argmax(sizes))

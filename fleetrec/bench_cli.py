@@ -2,7 +2,10 @@
 
 Each figure is the median wall time of fresh processes (``sys.executable -m fleetrec.cli``);
 ``simulate`` runs once first so that numba's cache is warm, as on any machine after the first
-run. ``load_average_1min`` says how busy the machine was.
+run. ``numba_floor_s`` is the floor of any command that runs a compiled kernel, timed the same
+way in the same run: a script that imports NumPy and numba and calls one trivial function from
+numba's warm cache (numba's first call loads its CPU target's registries, which import
+``scipy.linalg`` to look for BLAS). ``load_average_1min`` says how busy the machine was.
 """
 
 from __future__ import annotations
@@ -23,13 +26,26 @@ COMMANDS = (
 HEAVY = ("matplotlib", "numba", "sqlalchemy", "dask", "scipy", "pydantic", "numpy", "fastapi")
 
 
-def _wall(argv: list[str], repeats: int) -> float:
+NUMBA_FLOOR = """import numpy as np
+from numba import njit
+
+@njit(cache=True)
+def total(a):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i]
+    return s
+
+total(np.zeros(3))
+"""
+
+
+def _wall(argv: list[str], repeats: int, cli: bool = True) -> float:
     times = []
+    prefix = [sys.executable, "-m", "fleetrec.cli"] if cli else [sys.executable]
     for _ in range(repeats):
         t0 = time.perf_counter()
-        subprocess.run(
-            [sys.executable, "-m", "fleetrec.cli", *argv], check=True, capture_output=True
-        )
+        subprocess.run([*prefix, *argv], check=True, capture_output=True)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
 
@@ -59,6 +75,10 @@ def bench_cli(repeats: int = 5) -> dict[str, Any]:
         argv = ["simulate", "--room", "generated:0:0", "--machine", machine]
         _wall(argv, 1)  # numba's cache warm
         out["simulate_one_run_s"] = _wall(argv, repeats)
+        floor = Path(tmp) / "numba_floor.py"
+        floor.write_text(NUMBA_FLOOR)
+        _wall([str(floor)], 1, cli=False)  # its cache warm
+        out["numba_floor_s"] = _wall([str(floor)], repeats, cli=False)
     out["command_help_max_s"] = max(out["command_help_s"].values())
     out["load_average_1min"] = os.getloadavg()[0]
     return out

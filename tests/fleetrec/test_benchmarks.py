@@ -180,3 +180,16 @@ def test_bench_knn_scale_figures() -> None:
     assert reload["predictions"] >= 1
     assert reload["reload_s"] > 0
     assert set(reload["during"]) == {"p50_ms", "p99_ms", "max_ms"}
+
+
+def test_bench_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
+    from fleetrec.bench_cli import COMMANDS
+
+    assert main(["bench", "cli", "--repeats", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["command_help_s"]) == set(COMMANDS)
+    assert out["command_help_max_s"] == max(out["command_help_s"].values())
+    assert out["heavy_modules_after_import_cli"] == []
+    # numba's floor imports numba and calls a cached kernel: more than a bare interpreter
+    assert out["numba_floor_s"] > out["python_startup_s"] > 0
+    assert out["simulate_one_run_s"] > 0

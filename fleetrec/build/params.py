@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -24,6 +25,10 @@ class BuildParams(BaseModel):
     rating_runs: int = Field(1, ge=1, description="runs averaged into one rating")
     seed: int = Field(0, ge=0, description="seed of the whole build")
     rooms_dir: str | None = Field(None, description="folder whose maps are the test rooms")
+    homes_share: float = Field(
+        0.0, ge=0, le=1, allow_inf_nan=False,
+        description="share of the generated training and test rooms that are whole homes",
+    )  # fmt: skip
     sim: SimSettings = Field(default_factory=SimSettings)
 
     @model_validator(mode="after")
@@ -47,6 +52,12 @@ class BuildParams(BaseModel):
         """Fields that differ from ``other``: name -> (ours, theirs)."""
         a, b = self.model_dump(mode="json"), other.model_dump(mode="json")
         return {k: (a[k], b[k]) for k in a if a[k] != b[k]}
+
+
+def is_home(index: int, share: float) -> bool:
+    """Whether generated room ``index`` of a split is a home: spread evenly, ``share`` of each
+    run of rooms (room i is a home when floor((i + 1) share) passes floor(i share))."""
+    return math.floor((index + 1) * share + 1e-9) > math.floor(index * share + 1e-9)
 
 
 PHASES = {"room": 1, "candidate": 2, "library": 3, "matrix": 4, "bank": 5, "noise": 6}

@@ -111,7 +111,10 @@ def _generated_rooms_phase(b: _Build, split: str, count: int) -> PhaseReport:
     chunks = _chunks(count, ROOMS_PER_BATCH)
     ph = _Phase(b, f"rooms-{split}", [len(c) for c in chunks], "room")
     radius2 = params.sim.radius2_cells
-    jobs = [RoomsJob(i, split, params.seed, tuple(chunks[i]), radius2) for i in ph.todo()]
+    jobs = [
+        RoomsJob(i, split, params.seed, tuple(chunks[i]), radius2, params.homes_share)
+        for i in ph.todo()
+    ]
     for batch, made in b.executor.imap_unordered(rooms_task, jobs):
         rows = [
             _room_row(split, room_id(params, split, r.index), "generated", r, params.sim.cell_m)

@@ -13,7 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from fleetrec.build.params import PHASES
+from fleetrec.build.params import PHASES, is_home
 from formats import Machine, derive_seed, features_json, map_features, stream
 from simulator import (
     CompiledMachine,
@@ -21,6 +21,7 @@ from simulator import (
     Room,
     SimSettings,
     compile_machine,
+    generate_home,
     generate_room,
     random_machine,
     simulate_batch,
@@ -28,7 +29,8 @@ from simulator import (
 
 
 def room_generator_seed(build_seed: int, split: str) -> int:
-    """Train room i is ``generated:2S:i`` and test room j ``generated:2S+1:j`` for build seed S."""
+    """Train room i is ``generated:2S:i`` and test room j ``generated:2S+1:j`` for build seed S
+    (``home:2S:i`` and ``home:2S+1:j`` where the build mixes in homes)."""
     return 2 * build_seed + (0 if split == "train" else 1)
 
 
@@ -56,6 +58,8 @@ class RoomsJob:
     build_seed: int
     indices: tuple[int, ...]
     radius2: int
+    homes_share: float = 0.0
+    """The share of the split's rooms that are whole homes (``params.is_home``)."""
 
 
 def describe_room(index: int, name: str, room: Room, radius2: int) -> GeneratedRoom:
@@ -77,7 +81,8 @@ def rooms_task(job: RoomsJob) -> tuple[int, list[GeneratedRoom]]:
     gen_seed = room_generator_seed(job.build_seed, job.split)
     out = []
     for i in job.indices:
-        room = generate_room(gen_seed, i)
+        home = is_home(i, job.homes_share)
+        room = generate_home(gen_seed, i) if home else generate_room(gen_seed, i)
         out.append(describe_room(i, f"{job.split}-{i:04d}", room, job.radius2))
     return job.batch, out
 

@@ -21,6 +21,7 @@ from fleetrec.options import (
     existing_dir,
     new_file,
     non_negative_int,
+    number,
     positive_int,
     shared,
 )
@@ -43,12 +44,25 @@ BUILD_OPTIONS: tuple[tuple[str, str, int, str, Callable[[str], int]], ...] = (
 """(flag, ``BuildParams`` field, its default, its description, its type: the field's lower bound):
 written out so that ``--help`` imports no pydantic; a test holds them equal to the model's."""
 
+HOMES_SHARE = ("--homes-share", "homes_share", 0.0,
+               "share of the generated training and test rooms that are whole homes")  # fmt: skip
+"""The mix option, a share in [0, 1] (``BuildParams.homes_share``; a test holds it equal)."""
+
+
+def share(text: str) -> float:
+    """A number from 0 to 1."""
+    value = number(text)
+    if not 0 <= value <= 1:
+        raise argparse.ArgumentTypeError(f"must be a share from 0 to 1, not {value:g}")
+    return value
+
 
 def _build(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.build.params import BuildParams
     from fleetrec.build.pipeline import run_build
 
     values = {dest: getattr(args, dest) for _, dest, _, _, _ in BUILD_OPTIONS}
+    values[HOMES_SHARE[1]] = getattr(args, HOMES_SHARE[1])
     params = BuildParams(
         seed=args.seed, rooms_dir=args.rooms, sim=sim_settings_from(args), **values
     )
@@ -58,7 +72,7 @@ def _build(args: argparse.Namespace, settings: Settings) -> int:
     ):
         t0 = time.perf_counter()
         report = run_build(engine, params, executor, progress=not args.quiet)
-    out = report.record() | {"wall_seconds": round(time.perf_counter() - t0, 3),
+    out = report.record() | {"params": params.model_dump(mode="json"), "wall_seconds": round(time.perf_counter() - t0, 3),
                              "executor": executor.name, "workers": executor.workers}  # fmt: skip
     if args.json:
         print(json.dumps(out))
@@ -69,7 +83,7 @@ def _build(args: argparse.Namespace, settings: Settings) -> int:
                 f"{ph['phase']:<12} {ph['runs']:>9} {unit}s {ph['seconds']:>8.1f} s "
                 f"{ph['runs_per_s']:>8.0f} {unit}s/s"
             )
-        how = f"{executor.name}, {executor.workers} workers"
+        how = f"{executor.name}, {executor.workers} workers, homes share {params.homes_share:g}"
         print(f"build done in {out['wall_seconds']:.1f} s ({how})")
     return 0
 
@@ -118,6 +132,9 @@ def register(sub: Commands) -> None:
     )  # fmt: skip
     for flag, dest, default, description, kind in BUILD_OPTIONS:
         p.add_argument(flag, dest=dest, type=kind, default=default, help=description)
+    flag, dest, default, description = HOMES_SHARE
+    p.add_argument(flag, dest=dest, type=share, default=default, metavar="SHARE",
+                   help=f"{description} (0 to 1)")  # fmt: skip
     p.add_argument("--rooms", metavar="DIR", type=existing_dir, default=None,
                    help="take the test rooms from the maps of DIR")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the phase report as one JSON object")

@@ -18,7 +18,7 @@ from sqlalchemy import Engine, Table, func, select
 
 from fleetrec.build import store
 from fleetrec.build.executor import DaskExecutor, InlineExecutor, PoolExecutor
-from fleetrec.build.params import PHASES, BuildParams
+from fleetrec.build.params import PHASES, BuildParams, is_home
 from fleetrec.build.pipeline import run_build
 from fleetrec.build.status import db_status
 from fleetrec.build.tasks import candidate_machine
@@ -251,6 +251,8 @@ def test_status_and_export(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert empty["ratings"] == 0
     assert main(["build", "--db", url, *SMALL_ARGS, "--workers", "1", "--quiet", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
+    assert report["params"]["homes_share"] == 0.0  # the mix option's default, recorded
+    assert report["params"]["train_rooms"] == 14
     assert [p["phase"] for p in report["phases"]] == [
         "rooms-train",
         "rooms-test",
@@ -314,3 +316,48 @@ def test_store_refuses_a_different_build_without_writing(tmp_path: Path) -> None
     with pytest.raises(store.BuildMismatchError, match="seed: stored 3, asked 4"):
         store.ensure_build(engine, SMALL.model_copy(update={"seed": 4}))
     engine.dispose()
+
+
+@pytest.mark.parametrize("share", [0.0, 0.25, 1 / 3, 0.5, 0.7, 1.0])
+def test_homes_are_spread_evenly_at_their_share(share: float) -> None:
+    homes = [i for i in range(300) if is_home(i, share)]
+    assert len(homes) == round(300 * share)
+    for n in (10, 37, 100):  # every run of rooms from the first holds its share
+        assert abs(sum(is_home(i, share) for i in range(n)) - n * share) < 1
+
+
+def test_a_build_mixes_homes_with_rooms(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    url = f"sqlite:///{tmp_path / 'mix.db'}"
+    args = ["--train-rooms", "4", "--library-rooms", "2", "--candidates", "3", "--test-rooms",
+            "2", "--bank-runs", "1", "--seed", "3", "--duration", "10", "--homes-share", "0.5"]  # fmt: skip
+    capsys.readouterr()
+    assert main(["build", "--db", url, *args, "--workers", "1", "--quiet", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["params"]["homes_share"] == 0.5
+    engine = create_db_engine(url)
+    with engine.connect() as conn:
+        rows = conn.execute(select(Room.split, Room.name, Room.meta).order_by(Room.id)).all()
+    engine.dispose()
+    kinds = [(split, json.loads(meta).get("kind", "room")) for split, _, meta in rows]
+    assert kinds == [("train", "room"), ("train", "home"), ("train", "room"), ("train", "home"),
+                     ("test", "room"), ("test", "home")]  # fmt: skip
+    home = json.loads(rows[1][2])
+    assert (home["seed"], home["index"]) == (6, 1)  # home:2S:i, as room i is generated:2S:i
+    assert stored_params_of(url).homes_share == 0.5
+
+
+def stored_params_of(url: str) -> BuildParams:
+    engine = create_db_engine(url)
+    with engine.connect() as conn:
+        params = store.stored_params(conn)
+    engine.dispose()
+    assert params is not None
+    return params
+
+
+@pytest.mark.parametrize("bad", ["1.5", "-0.1", "nan", "half"])
+def test_the_mix_option_refuses_a_share_outside_0_to_1(
+    bad: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["build", "--db", f"sqlite:///{tmp_path / 'x.db'}", "--homes-share", bad]) == 2
+    assert "--homes-share" in capsys.readouterr().err
+    assert not (tmp_path / "x.db").exists()

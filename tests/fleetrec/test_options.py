@@ -271,7 +271,7 @@ def _kind(annotation: object) -> object:
 def test_the_option_tables_are_the_models_fields() -> None:
     from fleetrec.build.params import BuildParams
     from fleetrec.commands.config import CELL_M, RECOMMENDER_FIELDS, SIM_FIELDS
-    from fleetrec.commands.database import BUILD_OPTIONS
+    from fleetrec.commands.database import BUILD_OPTIONS, HOMES_SHARE
     from fleetrec.options import DATABASE_DEFAULT, non_negative_int, positive_int
     from server.recommend.config import RecommenderConfig
     from server.settings import DEFAULT_DATABASE_URL
@@ -291,5 +291,8 @@ def test_the_option_tables_are_the_models_fields() -> None:
         (f.default, f.description, [getattr(m, "ge", None) for m in f.metadata])
         for f in fields.values()
     ] == [(default, text, [lower[kind]]) for _, _, default, text, kind in BUILD_OPTIONS]
+    flag, dest, default, text = HOMES_SHARE
+    field = BuildParams.model_fields[dest]
+    assert (flag, field.default, field.description) == ("--homes-share", default, text)
     assert CELL_M == SIM_CELL_M
     assert str(DATABASE_DEFAULT).endswith(f"else {DEFAULT_DATABASE_URL}")

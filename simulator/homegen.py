@@ -3,32 +3,43 @@
 Home ``index`` of ``seed`` draws everything from the stream ``(seed, "home", index)``
 (``formats.seeds``), so it never shares draws with room ``index`` of ``seed``. Distributions:
 
-- kind: office w.p. 0.2, else home.
+- kind: office w.p. 0.25 (``OFFICE``), else home; an office is a large floor w.p. 0.5
+  (``FLOOR_SHARE``: office buildings, as the IPA maps of the real set, median 843 m^2).
 - area: the inner area (rooms, corridor and doorways, before the walls between them) is
-  Triangular(30, 140, 250) m^2 for a home, Triangular(60, 150, 250) m^2 for an office; the outline
-  is a rectangle of aspect Uniform(1, 2.2). Outer walls 3-5 cells, inner walls 3-5 cells
-  (7.6-12.7 cm).
+  Triangular(30, 140, 250) m^2 for a home, Triangular(60, 150, 250) m^2 for an office and
+  Triangular(250, 700, 1600) m^2 for a floor (``FLOOR_M2``); the outline is a rectangle of aspect
+  Triangular(1, 1, 2.4) (median 1.35, as the real maps' bounding boxes). Outer walls 3-5 cells,
+  inner walls 3-5 cells (7.6-12.7 cm).
 - corridor: always in an office, w.p. 0.5 in a home of 70 m^2 or more: a strip Uniform(1.0, 1.5) m
   wide along the middle of the long side (offset Uniform(0.3, 0.7) of it), the rooms either side.
 - rooms: each side (or the whole outline) is split in two, across its longer side at
-  Uniform(0.35, 0.65), while a part is larger than the home's room size, Uniform(14, 40) m^2
-  (offices Uniform(12, 30)), and both halves keep at least 2.2 m a side.
+  Uniform(0.35, 0.65), while a part is larger than the home's room size, Uniform(20, 60) m^2
+  (``HOME_ROOM_M2``: fewer, larger rooms, as real homes' open-plan living areas; offices and
+  floors Uniform(15, 45)), and both halves keep at least 2.2 m a side.
 - doorways: every split joins its two halves with one door between two rooms facing each other
-  across it (a door Uniform(0.75, 0.95) m wide, at least 0.15 m from the corners); w.p. 0.15 the
-  door is an opening of Uniform(0.5, 1) of the shared wall instead (open plan). Every room on a
-  corridor opens onto it w.p. 0.8 (offices: always), and at least one room of each side does. The
-  door graph is connected by construction.
-- notches: w.p. 0.6 a corner room with a single door is left out, if the home keeps 30 m^2 and
-  two rooms (the outline becomes an L), and then w.p. 0.5 a second one.
+  across it (a door Uniform(0.75, 0.95) m wide, at least 0.15 m from the corners); w.p. 0.45
+  (``OPEN_PLAN``) the door is an opening of Uniform(0.5, 1) of the shared wall instead (open
+  plan). Every room on a corridor opens onto it w.p. 0.8 (offices: always), and at least one
+  room of each side does. The door graph is connected by construction.
+- notches (``NOTCHES``): w.p. 0.85 a corner room with a single door is left out, if the home keeps
+  30 m^2 and two rooms (an L outline), then w.p. 0.6 a room with a single door on the outline's
+  edge (a U or a T), then w.p. 0.4 another. A floor then loses Uniform(0.05, 0.25) of its rooms
+  with a single door anywhere (``FLOOR_CUT``): wings, courtyards, and inner blocks left solid
+  (a building's core: a large obstacle island).
+- closed rooms: w.p. 0.5 (``CLOSED``) up to three single-door rooms smaller than 15 m^2 and 6% of
+  the home have their door shut: closets and shafts, pockets of free floor the robot never
+  reaches (real maps have them: 10% have three or more free components).
 - uses: a home's largest room is a living room, a kitchen is drawn among the others, rooms under
   6 m^2 are kitchens (bathrooms: cabinets and clutter), the rest bedroom .6, office .2, living .2;
   an office's rooms are offices, w.p. 0.2 each a living room (a meeting room).
 - furniture: each room is furnished as ``simulator.roomgen`` furnishes a room (its wall pieces,
   centre pieces and clutter, the same refusals), at the home's density Uniform(0, 1) plus
   Uniform(-0.2, 0.2) per room (clipped), with a keep-out zone 0.7 m deep and 0.2 m wider than
-  each door in front of it. Corridors stay bare, and w.p. 0.4 the whole home does: a floor plan
-  as drawn (most real floor plans, as HouseExpo's, show no furniture). A room whose floor the
-  robot cannot reach from the home's pose region loses its furniture.
+  each door in front of it. Corridors stay bare, and w.p. 0.7 (``BARE``) the whole home does: a
+  floor plan as drawn (126 of the 168 real maps show no furniture; HouseExpo's none). A room whose
+  floor the robot cannot reach from the home's pose region loses its furniture.
+
+The coverage check of ``docs/results/maps`` measured each of these choices (that page).
 """
 
 from __future__ import annotations
@@ -45,11 +56,22 @@ from simulator.room import Room, compute_geometry
 from simulator.roomgen import RADIUS2, USES, Mask, Rng, _c, _Canvas, _finish, _furnish
 from simulator.settings import CELL_M
 
-MIN_AREA_M2, MAX_AREA_M2 = 30.0, 250.0
+MIN_AREA_M2, MAX_AREA_M2 = 30.0, 1600.0
 MIN_SIDE_M = 2.2
 DOOR_MARGIN_M = 0.15
 KEEP_OUT_M = 0.7
-BARE = 0.4
+BARE = 0.7
+OFFICE = 0.25
+FLOOR_SHARE = 0.5
+FLOOR_M2 = (250.0, 700.0, 1600.0)
+HOME_ROOM_M2 = (20.0, 60.0)
+OFFICE_ROOM_M2 = (15.0, 45.0)
+OPEN_PLAN = 0.45
+NOTCHES = ((0.85, "corner"), (0.6, "edge"), (0.4, "edge"))
+FLOOR_CUT = (0.05, 0.25)
+CLOSED = 0.5
+CLOSET_M2 = 15.0
+CLOSET_SHARE = 0.06
 
 
 @dataclass
@@ -95,7 +117,7 @@ class _Plan:
             a, b = self.split(r0, c0, r0 + at, c1), self.split(r0 + at + self.wall, c0, r1, c1)
         else:
             a, b = self.split(r0, c0, r1, c0 + at), self.split(r0, c0 + at + self.wall, r1, c1)
-        self.join(a, b, open_plan=float(self.rng.random()) < 0.15)
+        self.join(a, b, open_plan=float(self.rng.random()) < OPEN_PLAN)
         return a + b
 
     def facing(self, i: int, j: int) -> tuple[int, int, int, int] | None:
@@ -145,12 +167,17 @@ class _RetryError(Exception):
 
 def _layout(rng: Rng, office: bool) -> tuple[_Plan, int, int, int]:
     """Rooms and doors of a home: the plan, the outer wall and the interior's rows and columns."""
-    area = float(rng.triangular(60, 150, 250) if office else rng.triangular(30, 140, 250))
-    aspect = float(rng.uniform(1.0, 2.2))
+    floor = office and rng.random() < FLOOR_SHARE
+    area = float(
+        rng.triangular(*FLOOR_M2) if floor
+        else rng.triangular(60, 150, 250) if office
+        else rng.triangular(30, 140, 250)
+    )  # fmt: skip
+    aspect = float(rng.triangular(1.0, 1.0, 2.4))
     long_c, short_c = _c(math.sqrt(area * aspect)), _c(math.sqrt(area / aspect))
     short_c = max(short_c, _c(2 * MIN_SIDE_M) + 5)
     outer, wall = int(rng.integers(3, 6)), int(rng.integers(3, 6))
-    room_m2 = float(rng.uniform(12, 30) if office else rng.uniform(14, 40))
+    room_m2 = float(rng.uniform(*OFFICE_ROOM_M2) if office else rng.uniform(*HOME_ROOM_M2))
     h, w = (long_c, short_c) if rng.random() < 0.5 else (short_c, long_c)
     plan = _Plan(rng, wall, room_m2, office)
     corridor = office or (area >= 70 and rng.random() < 0.5)
@@ -179,19 +206,44 @@ def _layout(rng: Rng, office: bool) -> tuple[_Plan, int, int, int]:
     return plan, outer, h, w
 
 
-def _notch(plan: _Plan, h: int, w: int) -> bool:
-    """Leave out a corner room with a single door, if the home keeps 30 m^2 and two rooms."""
+def _notch(plan: _Plan, h: int, w: int, where: str = "corner") -> bool:
+    """Leave out a room with a single door, if the home keeps 30 m^2 and two rooms: at a corner
+    of the outline (``corner``), on its edge (``edge``) or anywhere (``any``: an inner one is
+    left as a solid block, a building's core)."""
     degree = Counter(i for e in plan.edges for i in e[:2])
     total = sum(x.area_m2 for x in plan.leaves)
+    kept = sum(x.area_m2 > 0 for x in plan.leaves)
     for i in plan.rng.permutation(len(plan.leaves)):
         x = plan.leaves[int(i)]
-        corner = (x.r0 == 0 or x.r1 == h) and (x.c0 == 0 or x.c1 == w)
-        single = not x.corridor and degree[int(i)] == 1 and len(plan.leaves) > 2
+        rows, cols = (x.r0 == 0 or x.r1 == h), (x.c0 == 0 or x.c1 == w)
+        corner = (rows and cols) if where == "corner" else (rows or cols) or where == "any"
+        single = not x.corridor and degree[int(i)] == 1 and kept > 2
         if corner and single and total - x.area_m2 >= MIN_AREA_M2:
             plan.edges = [e for e in plan.edges if int(i) not in e[:2]]
             plan.leaves[int(i)] = _Leaf(0, 0, 0, 0)
             return True
     return False
+
+
+def area_m2(plan: _Plan) -> float:
+    """The rooms' interior area of a plan."""
+    return sum(x.area_m2 for x in plan.leaves)
+
+
+def _close(plan: _Plan) -> None:
+    """Shut the door of up to three small single-door rooms: closets, shafts, pockets of floor
+    the robot never reaches (as real maps have)."""
+    most = min(CLOSET_M2, CLOSET_SHARE * area_m2(plan))
+    for _ in range(3):
+        degree = Counter(i for e in plan.edges for i in e[:2])
+        small = [
+            i for i, x in enumerate(plan.leaves)
+            if 0 < x.area_m2 < most and not x.corridor and degree[i] == 1
+        ]  # fmt: skip
+        if not small:
+            return
+        i = small[int(plan.rng.integers(len(small)))]
+        plan.edges = [e for e in plan.edges if i not in e[:2]]
 
 
 def _uses(plan: _Plan, rng: Rng) -> list[str]:
@@ -243,7 +295,7 @@ def _furnish_room(leaf: _Leaf, use: str, density: float, rng: Rng) -> tuple[Mask
 def generate_home(seed: int, index: int) -> Room:
     """Home ``index`` of ``seed``, always the same grid."""
     rng = stream(seed, "home", index)
-    office = bool(rng.random() < 0.2)
+    office = bool(rng.random() < OFFICE)
     for _ in range(50):
         try:
             plan, outer, h, w = _layout(rng, office)
@@ -252,9 +304,17 @@ def generate_home(seed: int, index: int) -> Room:
             continue
     else:  # pragma: no cover - a layout is found within a few draws
         raise RuntimeError(f"home {seed}:{index}: no layout in 50 draws")
-    notched = bool(rng.random() < 0.6) and _notch(plan, h, w)
-    if notched and rng.random() < 0.5:
-        _notch(plan, h, w)
+    notched = False
+    for p, where in NOTCHES:  # each further notch only after the one before it
+        if not (rng.random() < p and _notch(plan, h, w, where)):
+            break
+        notched = True
+    if area_m2(plan) >= FLOOR_M2[0]:  # a large floor: wings and cores left out
+        rooms = sum(not x.corridor and x.area_m2 > 0 for x in plan.leaves)
+        for _ in range(round(rooms * float(rng.uniform(*FLOOR_CUT)))):
+            notched = _notch(plan, h, w, "any") or notched
+    if rng.random() < CLOSED:
+        _close(plan)
     for i, j, cells in plan.edges:
         plan.leaves[i].doors.append(cells)
         plan.leaves[j].doors.append(cells)

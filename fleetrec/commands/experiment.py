@@ -77,7 +77,7 @@ def _evaluate(args: argparse.Namespace, settings: Settings) -> int:
         strategies=checked_strategies(args.strategies, config), recommender=config,
         trials=args.trials,
         test_rooms=args.test_rooms, outcomes=args.outcomes, seed=args.seed, tune=args.tune,
-        tune_rooms=args.tune_rooms, tune_runs=args.tune_runs,
+        tune_rooms=args.tune_rooms, tune_runs=args.tune_runs, tune_map=args.tune_map,
     )  # fmt: skip
     with open_database(database_url(args, settings)) as engine, executor_of(args) as executor:
         result = evaluate(engine, opts, executor, progress=not args.quiet)
@@ -149,10 +149,15 @@ def register(sub: Commands) -> None:
         help="choose k, c and the noise floor on held-out training rooms instead of taking the "
         "configuration's (how its defaults were chosen)",
     )  # fmt: skip
+    p.add_argument(
+        "--tune-map", action="store_true",
+        help="choose neo-map's map_weight, map_gate and map_k on the held-out training rooms "
+        "(how their defaults were chosen)",
+    )  # fmt: skip
     p.add_argument("--tune-rooms", type=positive_int, default=60,
-                   help="with --tune: training rooms held out")  # fmt: skip
+                   help="with --tune or --tune-map: training rooms held out")  # fmt: skip
     p.add_argument("--tune-runs", type=positive_int, default=10,
-                   help="with --tune: runs per machine")  # fmt: skip
+                   help="with --tune or --tune-map: runs per machine")  # fmt: skip
     p.add_argument("--plot", metavar="OUT.png", type=new_picture, default=None,
                    help="write the regret plot")  # fmt: skip
     p.add_argument(

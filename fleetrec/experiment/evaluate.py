@@ -15,9 +15,12 @@ from fleetrec.experiment.data import ExperimentData, load_experiment_data, room_
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
 from fleetrec.experiment.trials import Outcomes, StrategySpec, TrialsJob, TrialsResult, trials_task
 from fleetrec.experiment.tune import C_GRID, K_GRID, knn_curve, tune, validation_set
+from fleetrec.experiment.tune_map import tune_map
 from server.recommend import RecommenderConfig
 
 ROOMS_PER_BATCH = 10
+EARLY = 10
+"""The early trial whose regret is also tested in pairs (the issue's trial-10 goal)."""
 
 
 @dataclass(frozen=True)
@@ -34,26 +37,35 @@ class EvaluateOptions:
     tune: bool = False
     tune_rooms: int = 60
     tune_runs: int = 10
+    tune_map: bool = False
+    """neo-map's map_weight, map_gate and map_k chosen on the held-out training rooms too."""
 
 
 def _tuned(
     data: ExperimentData, opts: EvaluateOptions, executor: Executor, engine: Engine,
     progress: bool = False,
 ) -> tuple[RecommenderConfig, dict[str, Any]]:  # fmt: skip
-    """The configuration with the noise floor, k and c chosen on training rooms."""
-    out: dict[str, Any] = {"knn_loo": knn_curve(data.R, opts.seed)}
+    """The configuration with the noise floor, k and c (``tune``) and neo-map's parameters
+    (``tune_map``) chosen on training rooms."""
+    out: dict[str, Any] = {"knn_loo": knn_curve(data.R, opts.seed)} if opts.tune else {}
     val = validation_set(
         engine, data, executor, opts.seed, opts.tune_rooms, opts.tune_runs, progress
     )
     out["noise"] = noise = val.noise()
-    floor = noise["variance"]
-    config = RecommenderConfig(**{**opts.recommender.model_dump(), "noise_floor": floor})
-    out["tuning"] = tuning = tune(
-        executor, data, val, opts.trials, opts.seed, config, ks=K_GRID, cs=C_GRID,
-        progress=progress,
-    )  # fmt: skip
-    k, c = tuning["chosen_k"], tuning["chosen_c"]
-    return RecommenderConfig(**{**config.model_dump(), "k": k, "c": c}), out
+    config = opts.recommender
+    if opts.tune:
+        floor = noise["variance"]
+        config = RecommenderConfig(**{**config.model_dump(), "noise_floor": floor})
+        out["tuning"] = tuning = tune(
+            executor, data, val, opts.trials, opts.seed, config, ks=K_GRID, cs=C_GRID,
+            progress=progress,
+        )  # fmt: skip
+        k, c = tuning["chosen_k"], tuning["chosen_c"]
+        config = RecommenderConfig(**{**config.model_dump(), "k": k, "c": c})
+    if opts.tune_map:
+        out["map_tuning"] = mt = tune_map(executor, data, val, opts.trials, opts.seed, config)
+        config = RecommenderConfig(**{**config.model_dump(), **mt["chosen"]})
+    return config, out
 
 
 def _specs(opts: EvaluateOptions) -> tuple[StrategySpec, ...]:
@@ -69,7 +81,9 @@ def evaluate(
     data = load_experiment_data(engine, opts.test_rooms)
     opts.recommender.check_library(len(data.machine_ids))
     config, tuning = (
-        _tuned(data, opts, executor, engine, progress) if opts.tune else (opts.recommender, {})
+        _tuned(data, opts, executor, engine, progress)
+        if opts.tune or opts.tune_map
+        else (opts.recommender, {})
     )
     specs = _specs(opts)
     for spec in specs:
@@ -116,10 +130,12 @@ def _result(
     curves = accumulated(fractional_regret(cov_o[:, None, None], coverage))
     strategies: dict[str, Any] = {}
     finals: dict[str, np.ndarray] = {}
+    early: dict[str, np.ndarray] = {}
     best = data.bank.mean(axis=2).argmax(axis=1)
     for s, spec in enumerate(specs):
         summary = curve_summary(curves[:, s, :])
         finals[spec.label] = curves[:, s, -1]
+        early[spec.label] = curves[:, s, min(EARLY, opts.trials) - 1]
         summary["params"] = config.params_for(spec.name, spec.params)
         summary["found_best_rooms"] = int((arms[:, s, -1] == best).sum())
         strategies[spec.label] = summary
@@ -128,6 +144,7 @@ def _result(
         "rooms": len(data.test_ids),
         "strategies": strategies,
         "paired_tests": paired_tests(finals),
+        "paired_tests_early": {"trial": min(EARLY, opts.trials), "tests": paired_tests(early)},
         "table": [
             {"strategy": name, "final_regret": s["final_regret"], "stderr": s["stderr"]}
             for name, s in strategies.items()

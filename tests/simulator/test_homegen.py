@@ -58,7 +58,7 @@ def test_homes_are_furnished_walled_and_varied(homes: list[Room]) -> None:
         edge = np.concatenate([h.free[0], h.free[-1], h.free[:, 0], h.free[:, -1]])
         assert not edge.any(), h.name
     furnished = [h for h in homes if not h.meta["bare"]]
-    assert len(furnished) >= 8
+    assert len(furnished) >= 3  # 30% of homes are furnished
     assert all(h.meta["furniture"] for h in furnished)
     assert any(h.meta["bare"] and not h.meta["furniture"] for h in homes)
     kinds = {h.meta["kind"] for h in homes}

@@ -1,0 +1,107 @@
+"""neo-map's parameters chosen on held-out training rooms only: its weight, its gate, its k.
+
+The validation rooms are ``tune.validation_set``'s (the last training rooms, never library rooms,
+with a bank of fresh runs of every library machine); they leave R and its map features, and
+``neo-map`` runs on them for every point of the grid, beside the plain Neo-Bandit, through the
+very code the evaluation runs (``trials_task``). The score of a point is the mean over the
+checkpoints (trial 10 and the last trial) of its regret's ratio to the Neo-Bandit's there: the
+issue's goals are such ratios, early and late. Test rooms never enter here.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from fleetrec.build.executor import Executor
+from fleetrec.experiment.data import ExperimentData
+from fleetrec.experiment.stats import accumulated, fractional_regret
+from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
+from fleetrec.experiment.tune import ROOMS_PER_JOB, Validation, jsonable
+from server.recommend import RecommenderConfig
+
+WEIGHTS = (0.25, 0.5, 1.0)
+GATES = (1.0, 4.0, 16.0)
+MAP_KS = (10, 20, 40)
+CHECKPOINTS = (10,)
+"""Trials where the ratio counts, besides the last."""
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def map_grid(
+    weights: tuple[float, ...] = WEIGHTS,
+    gates: tuple[float, ...] = GATES,
+    ks: tuple[int, ...] = MAP_KS,
+) -> tuple[StrategySpec, ...]:
+    """``neo`` and ``neo-map`` at every (map_weight, map_gate, map_k) of the grid."""
+    if not weights or not gates or not ks:
+        raise ValueError("the neo-map grid needs at least one weight, one gate and one k")
+    points = [
+        StrategySpec(f"w={w},g={g},k={k}", "neo-map", {"map_weight": w, "map_gate": g, "map_k": k})
+        for w, g, k in itertools.product(weights, gates, ks)
+    ]
+    return (StrategySpec("neo", "neo"), *points)
+
+
+def ratio_score(curves: FloatArray, trials: int) -> FloatArray:
+    """Per strategy (column 0 the plain Neo): the mean over the checkpoints of its mean regret's
+    ratio to Neo's. ``curves``: accumulated regret, (rooms, strategies, trials)."""
+    at = [t for t in CHECKPOINTS if t < trials] + [trials]
+    mean = curves[:, :, [t - 1 for t in at]].mean(axis=0)  # (strategies, checkpoints)
+    base = np.where(mean[0] > 0, mean[0], np.nan)
+    return np.asarray(np.nanmean(mean / base, axis=1), dtype=np.float64)
+
+
+def tune_map(
+    executor: Executor,
+    data: ExperimentData,
+    val: Validation,
+    trials: int,
+    seed: int,
+    config: RecommenderConfig,
+    specs: tuple[StrategySpec, ...] | None = None,
+) -> dict[str, Any]:
+    """Every grid point of ``neo-map`` on the validation rooms; the best by ``ratio_score``."""
+    if data.train_features is None:
+        raise ValueError("neo-map's tuning needs the training rooms' map features (rebuild)")
+    specs = specs or map_grid()
+    R_rest = np.delete(data.R, val.rows, axis=0)
+    f_rest = np.delete(data.train_features, val.rows, axis=0)
+    f_val = data.train_features[val.rows]
+    jobs = [
+        TrialsJob(
+            batch=b, room_ids=val.room_ids[i : i + ROOMS_PER_JOB],
+            banks=val.bank[i : i + ROOMS_PER_JOB], grids=(),
+            room_names=tuple(f"validation-{r}" for r in val.room_ids[i : i + ROOMS_PER_JOB]),
+            R=R_rest, recommender=config, strategies=specs, trials=trials, seed=seed + 2,
+            outcomes="bank", machine_docs=(), settings=data.params.sim,
+            R_features=f_rest, room_features=f_val[i : i + ROOMS_PER_JOB],
+        )
+        for b, i in enumerate(range(0, len(val.room_ids), ROOMS_PER_JOB))
+    ]  # fmt: skip
+    cov_o = val.bank.mean(axis=2).max(axis=1)
+    curves = np.zeros((len(val.room_ids), len(specs), trials))
+    for res in executor.imap_unordered(trials_task, jobs):
+        i = res.batch * ROOMS_PER_JOB
+        n = res.coverage.shape[0]
+        curves[i : i + n] = accumulated(fractional_regret(cov_o[i : i + n, None, None], res.coverage))
+    score = ratio_score(curves, trials)
+    best = 1 + int(np.argmin(score[1:]))
+    at = [t for t in CHECKPOINTS if t < trials] + [trials]
+    return {
+        "strategy": "neo-map",
+        "chosen": {k: specs[best].params[k] for k in ("map_weight", "map_gate", "map_k")},
+        "score": "mean over trials " + ", ".join(map(str, at)) + " of regret / neo's regret",
+        "points": [
+            {"label": s.label, "params": s.params, "score": float(score[j]),
+             "regret": {str(t): float(curves[:, j, t - 1].mean()) for t in at}}
+            for j, s in enumerate(specs)
+        ],  # fmt: skip
+        "rooms": len(val.room_ids),
+        "trials": trials,
+        "config": jsonable(config.model_dump(mode="json")),
+    }

@@ -45,7 +45,7 @@ from server.recommend import RecommenderConfig
 from server.services import create_token
 from simulator import SimSettings, load_room, render_run, simulate
 
-STRATEGIES = ("neo", "recommender", "ucb", "random")
+STRATEGIES = ("neo", "neo-map", "recommender", "ucb", "random")
 
 
 def demo_build_params(sim: SimSettings, seed: int, robots: int, bank_runs: int) -> BuildParams:

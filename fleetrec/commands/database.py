@@ -72,7 +72,8 @@ def _build(args: argparse.Namespace, settings: Settings) -> int:
     ):
         t0 = time.perf_counter()
         report = run_build(engine, params, executor, progress=not args.quiet)
-    out = report.record() | {"params": params.model_dump(mode="json"), "wall_seconds": round(time.perf_counter() - t0, 3),
+    out = report.record() | {"params": params.model_dump(mode="json"),
+                             "wall_seconds": round(time.perf_counter() - t0, 3),
                              "executor": executor.name, "workers": executor.workers}  # fmt: skip
     if args.json:
         print(json.dumps(out))

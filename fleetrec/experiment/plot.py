@@ -16,6 +16,7 @@ LABELS = {
     "ucb": "UCB bandit",
     "recommender": "Recommender bandit",
     "neo": "Neo-Bandit",
+    "neo-map": "neo-map (with the map)",
 }
 
 

@@ -88,19 +88,21 @@ def tune_map(
     for res in executor.imap_unordered(trials_task, jobs):
         i = res.batch * ROOMS_PER_JOB
         n = res.coverage.shape[0]
-        curves[i : i + n] = accumulated(fractional_regret(cov_o[i : i + n, None, None], res.coverage))
+        regret = fractional_regret(cov_o[i : i + n, None, None], res.coverage)
+        curves[i : i + n] = accumulated(regret)
     score = ratio_score(curves, trials)
     best = 1 + int(np.argmin(score[1:]))
     at = [t for t in CHECKPOINTS if t < trials] + [trials]
+    points = [
+        {"label": s.label, "params": s.params, "score": float(score[j]),
+         "regret": {str(t): float(curves[:, j, t - 1].mean()) for t in at}}
+        for j, s in enumerate(specs)
+    ]  # fmt: skip
     return {
         "strategy": "neo-map",
         "chosen": {k: specs[best].params[k] for k in ("map_weight", "map_gate", "map_k")},
         "score": "mean over trials " + ", ".join(map(str, at)) + " of regret / neo's regret",
-        "points": [
-            {"label": s.label, "params": s.params, "score": float(score[j]),
-             "regret": {str(t): float(curves[:, j, t - 1].mean()) for t in at}}
-            for j, s in enumerate(specs)
-        ],  # fmt: skip
+        "points": points,
         "rooms": len(val.room_ids),
         "trials": trials,
         "config": jsonable(config.model_dump(mode="json")),

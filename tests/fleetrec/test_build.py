@@ -329,7 +329,8 @@ def test_homes_are_spread_evenly_at_their_share(share: float) -> None:
 def test_a_build_mixes_homes_with_rooms(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     url = f"sqlite:///{tmp_path / 'mix.db'}"
     args = ["--train-rooms", "4", "--library-rooms", "2", "--candidates", "3", "--test-rooms",
-            "2", "--bank-runs", "1", "--seed", "3", "--duration", "10", "--homes-share", "0.5"]  # fmt: skip
+            "2", "--bank-runs", "1", "--seed", "3", "--duration", "10",
+            "--homes-share", "0.5"]  # fmt: skip
     capsys.readouterr()
     assert main(["build", "--db", url, *args, "--workers", "1", "--quiet", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["params"]["homes_share"] == 0.5

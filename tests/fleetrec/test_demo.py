@@ -77,3 +77,4 @@ def test_the_demo_runs_end_to_end(tmp_path: Path, capsys: object) -> None:
     printed = capsys.readouterr().out  # type: ignore[attr-defined]
     assert "Neo-Bandit" in printed
     assert "Random search" in printed
+    assert "neo-map (with the map)" in printed  # the map-aware strategy has its row

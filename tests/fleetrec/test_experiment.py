@@ -223,3 +223,36 @@ def test_fleet_learning_runs_both_arms_on_the_same_rooms(built: str) -> None:
     assert always["ratio"] == pytest.approx(second["learning"] / second["fixed"])
     assert 0 <= always["p"] <= 1
     assert always["settings"]["recommender"]["fleet_join_min"] == 1
+
+
+def test_evaluate_tunes_neo_map_on_training_rooms_only(built: str) -> None:
+    res = run(built, tune_map=True, trials=12, strategies=("neo", "neo-map"), test_rooms=2)
+    mt = res["tuning"]["map_tuning"]
+    chosen = res["settings"]["recommender"]
+    assert {k: chosen[k] for k in ("map_weight", "map_gate", "map_k")} == mt["chosen"]
+    assert (chosen["k"], chosen["c"]) == (CONFIG.k, CONFIG.c)  # --tune-map alone: k, c kept
+    assert mt["rooms"] == 6  # the held-out training rooms, not the test rooms
+    points = mt["points"]
+    assert points[0]["label"] == "neo"
+    assert points[0]["score"] == pytest.approx(1.0)
+    best = min(p["score"] for p in points[1:])
+    assert next(p["params"] for p in points if p["score"] == best) == {
+        k: mt["chosen"][k] for k in ("map_weight", "map_gate", "map_k")
+    }
+    assert res["strategies"]["neo-map"]["params"]["map_k"] == mt["chosen"]["map_k"]
+    early = res["paired_tests_early"]
+    assert early["trial"] == 10
+    assert [(t["a"], t["b"]) for t in early["tests"]] == [("neo", "neo-map")]
+
+
+def test_ratio_score_and_grid() -> None:
+    from fleetrec.experiment.tune_map import map_grid, ratio_score
+
+    specs = map_grid((0.5,), (4.0,), (10, 20))
+    assert [s.label for s in specs] == ["neo", "w=0.5,g=4.0,k=10", "w=0.5,g=4.0,k=20"]
+    curves = np.ones((2, 3, 20))
+    curves[:, 1, 9] = 0.5  # half Neo's regret at trial 10, equal at the last
+    curves[:, 2, :] = 2.0
+    np.testing.assert_allclose(ratio_score(curves, 20), [1.0, 0.75, 2.0])
+    with pytest.raises(ValueError, match="at least one"):
+        map_grid((), (4.0,), (10,))

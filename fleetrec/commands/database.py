@@ -133,9 +133,8 @@ def register(sub: Commands) -> None:
     )  # fmt: skip
     for flag, dest, default, description, kind in BUILD_OPTIONS:
         p.add_argument(flag, dest=dest, type=kind, default=default, help=description)
-    flag, dest, default, description = HOMES_SHARE
-    p.add_argument(flag, dest=dest, type=share, default=default, metavar="SHARE",
-                   help=f"{description} (0 to 1)")  # fmt: skip
+    p.add_argument(HOMES_SHARE[0], dest=HOMES_SHARE[1], type=share, default=HOMES_SHARE[2],
+                   metavar="SHARE", help=f"{HOMES_SHARE[3]} (0 to 1)")  # fmt: skip
     p.add_argument("--rooms", metavar="DIR", type=existing_dir, default=None,
                    help="take the test rooms from the maps of DIR")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the phase report as one JSON object")

@@ -66,9 +66,9 @@ RECOMMENDER_FIELDS: tuple[tuple[str, type, Any, str], ...] = (
     ("weight", float, 0.5, "mixture: the Gaussian posterior's share of the prediction"),
     ("map_weight", float, 1.0,
      "neo-map: the map prior's share of its precision (0: the plain Neo)"),
-    ("map_gate", float, 4.0, "neo-map: mean squared standardised residual of the room's "
+    ("map_gate", float, 16.0, "neo-map: mean squared standardised residual of the room's "
      "measurements against the map prior beyond which the prior is off"),
-    ("map_k", float, 20.0, "neo-map: rooms nearest in feature space"),
+    ("map_k", float, 40.0, "neo-map: rooms nearest in feature space"),
     ("fleet_join_min", int, 30, "machines a fleet room must have measured to join R"),
     ("seed", int, 0, "seed of the decisions (each from the seed, the room and the trial)"),
 )  # fmt: skip

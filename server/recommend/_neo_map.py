@@ -16,7 +16,8 @@ Alg. 4. The gate falls back to the plain Neo-Bandit (the same choice as ``neo``)
   nearest database map farther than 95% of the database maps' own nearest neighbours);
 - when the room's measurements contradict the prior: the mean over measured machines of the
   squared standardised residual (mean_m - mu_map)^2 / (s_map^2 + s_run^2 / n_m) exceeds
-  ``map_gate`` (4: about two standard deviations on average).
+  ``map_gate`` (16, a mean squared residual of four standard deviations: tuned on held-out
+  training rooms, docs/results/maps).
 
 The database's map features travel with the predictor (``KnnPredictor.room_features``, rows of
 R; NaN rows have no map), the room's with its history (``RoomHistory.features``).
@@ -43,8 +44,8 @@ class NeoMapParams(NeoParams):
     """NeoParams, and the map prior's weight, its gate and its neighbours."""
 
     map_weight: Share = 1.0
-    map_gate: GateLevel = 4.0
-    map_k: MapNeighbours = 20.0
+    map_gate: GateLevel = 16.0
+    map_k: MapNeighbours = 40.0
 
 
 class MapPrior:

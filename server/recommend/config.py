@@ -89,10 +89,10 @@ class RecommenderConfig(BaseModel):
         1.0, description="neo-map: the map prior's share of its precision (0: the plain Neo)"
     )
     map_gate: GateLevel = Field(
-        4.0, description="neo-map: mean squared standardised residual of the room's measurements "
+        16.0, description="neo-map: mean squared standardised residual of the room's measurements "
         "against the map prior beyond which the prior is off",
     )  # fmt: skip
-    map_k: MapNeighbours = Field(20.0, description="neo-map: rooms nearest in feature space")
+    map_k: MapNeighbours = Field(40.0, description="neo-map: rooms nearest in feature space")
     fleet_join_min: int = Field(
         30, ge=1, description="machines a fleet room must have measured to join R"
     )

@@ -39,7 +39,8 @@ def test_the_demo_s_table_comes_back_from_its_database(tmp_path: Path) -> None:
             ).all()
         )
     engine.dispose()
-    assert (regret.known, regret.counted, regret.mixed) == (3 + 3 * 4, 3 * 4, 0)
+    fleets = 3 * len(STRATEGIES)  # one fleet of 3 robots per strategy
+    assert (regret.known, regret.counted, regret.mixed) == (3 + fleets, fleets, 0)
     assert regret.horizon == 6
     assert set(regret.strategies) == set(STRATEGIES)
     for name, s in summary["strategies"].items():
@@ -48,4 +49,4 @@ def test_the_demo_s_table_comes_back_from_its_database(tmp_path: Path) -> None:
         assert got["final_regret"] == pytest.approx(s["final_regret"], abs=1e-12)
         assert got["stderr"] == pytest.approx(s["stderr"], abs=1e-12)
         assert got["curve"] == pytest.approx(s["curve"], abs=1e-6)
-    assert drawn == {"train": 24, "test": 3, "fleet": 3 * 4}
+    assert drawn == {"train": 24, "test": 3, "fleet": fleets}

@@ -41,8 +41,14 @@ class BuildParams(BaseModel):
         return self
 
     def canonical(self) -> str:
-        """Canonical JSON of the parameters (what is stored and compared)."""
-        return json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+        """Canonical JSON of the parameters (what is stored and compared). A field added after
+        builds were stored is left out at its default (``ADDED_FIELDS``), so that those builds
+        keep their digest and can still be resumed."""
+        doc = self.model_dump(mode="json")
+        for name, default in ADDED_FIELDS.items():
+            if doc[name] == default:
+                del doc[name]
+        return json.dumps(doc, sort_keys=True, separators=(",", ":"))
 
     def digest(self) -> str:
         """SHA-256 of the canonical JSON."""
@@ -52,6 +58,10 @@ class BuildParams(BaseModel):
         """Fields that differ from ``other``: name -> (ours, theirs)."""
         a, b = self.model_dump(mode="json"), other.model_dump(mode="json")
         return {k: (a[k], b[k]) for k in a if a[k] != b[k]}
+
+
+ADDED_FIELDS: dict[str, Any] = {"homes_share": 0.0}
+"""Fields added to the parameters after builds were stored, with the default they had then."""
 
 
 def is_home(index: int, share: float) -> bool:

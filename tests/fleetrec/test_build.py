@@ -362,3 +362,15 @@ def test_the_mix_option_refuses_a_share_outside_0_to_1(
     assert main(["build", "--db", f"sqlite:///{tmp_path / 'x.db'}", "--homes-share", bad]) == 2
     assert "--homes-share" in capsys.readouterr().err
     assert not (tmp_path / "x.db").exists()
+
+
+def test_a_build_stored_before_homes_share_keeps_its_digest() -> None:
+    from fleetrec.build.params import BuildParams
+
+    params = BuildParams(train_rooms=4, library_rooms=2, candidates=3, test_rooms=1)
+    old = json.loads(params.canonical())
+    assert "homes_share" not in old  # as stored before the field existed
+    assert BuildParams.model_validate(old).digest() == params.digest()
+    mixed = BuildParams(train_rooms=4, library_rooms=2, candidates=3, test_rooms=1, homes_share=0.5)
+    assert json.loads(mixed.canonical())["homes_share"] == 0.5
+    assert mixed.digest() != params.digest()

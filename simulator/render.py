@@ -151,7 +151,15 @@ def frame(indices: Indices, size_m: tuple[float, float], title: str, dpi: float)
     ImageDraw.Draw(ylabel).text((1, 1), "y (m)", fill=0, font=small)
     ylabel = ylabel.rotate(90, expand=True, fillcolor=255)
     text.paste(ylabel, (2, top + (mh - ylabel.height) // 2))
-    draw.text((left + mw // 2, top - round(4 * pt)), title, fill=0, font=label, anchor="md")
+    size = round(10 * pt)  # the title over the map, smaller (then cut) where it would not fit
+    while size > 6 and label.getlength(title) > width - 8:
+        size -= 1
+        label = _font(size)
+    while len(title) > 1 and label.getlength(title) > width - 8:
+        title = title[:-2] + "\u2026"
+    half = round(label.getlength(title) / 2)
+    x = min(max(left + mw // 2, half + 4), width - 4 - half)
+    draw.text((x, top - round(4 * pt)), title, fill=0, font=label, anchor="md")
     grey = GREY0 + (np.asarray(text, np.uint16) * (GREY_LEVELS - 1) + 127) // 255
     out = grey.astype(np.uint8)
     out[top : top + mh, left : left + mw] = indices

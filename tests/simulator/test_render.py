@@ -12,6 +12,7 @@ from formats import stream
 from simulator import SimSettings, generate_room, random_machine, render_run, run_png, simulate
 from simulator.render import (
     GREY0,
+    GREY_LEVELS,
     PATH0,
     PATH_LEVELS,
     palette,
@@ -105,3 +106,14 @@ def test_draw_run_fills_the_axes_at_their_size_in_pixels(run) -> None:  # type: 
     assert abs(w - box.width * 400) <= 1
     assert abs(h - box.height * 300) <= 1
     assert ax.get_title() == "t"
+
+
+def test_a_long_title_stays_inside_the_picture(run) -> None:  # type: ignore[no-untyped-def]
+    room, result = run
+    title = "a title much longer than the picture is wide, " * 3
+    a = np.asarray(Image.open(io.BytesIO(run_png(room, result, SETTINGS.radius2_cells, title))))
+    band = a[: round(20 * 80 / 72) - 2]
+    ink = band < GREY0 + GREY_LEVELS - 1  # anything but white
+    assert ink.sum() > 100  # the title is drawn
+    assert not ink[:, :2].any()  # and none of it is cut at the picture's edges
+    assert not ink[:, -2:].any()

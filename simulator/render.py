@@ -126,10 +126,16 @@ def ticks(length_m: float, most: int = 8) -> list[float]:
     return [float(v) for v in np.arange(0.0, length_m + step * 1e-9, step).round(9)]
 
 
+def _margins_px(dpi: float) -> tuple[int, int, int, int]:
+    """``MARGINS_PT`` in pixels at ``dpi``: left, right, top, bottom."""
+    left, right, top, bottom = (round(v * dpi / 72.0) for v in MARGINS_PT)
+    return left, right, top, bottom
+
+
 def frame(indices: Indices, size_m: tuple[float, float], title: str, dpi: float) -> Image.Image:
     """The map's raster in a box with ticks in metres, the axis names and a title above."""
     pt = dpi / 72.0
-    left, right, top, bottom = (round(v * pt) for v in MARGINS_PT)
+    left, right, top, bottom = _margins_px(dpi)
     mh, mw = indices.shape
     width, height = left + mw + right, top + mh + bottom
     text = Image.new("L", (width, height), 255)
@@ -171,8 +177,7 @@ def frame(indices: Indices, size_m: tuple[float, float], title: str, dpi: float)
 def _picture(
     room: Room, result: RunResult, radius2: int, title: str | None, width_in: float, dpi: float
 ) -> Image.Image:
-    pt = dpi / 72.0
-    left, right = round(MARGINS_PT[0] * pt), round(MARGINS_PT[1] * pt)
+    left, right, top, _ = _margins_px(dpi)
     w_m, h_m = room.size_m
     mw = max(1, round(width_in * dpi) - left - right)
     mh = max(1, round(mw * h_m / w_m)) if w_m else mw
@@ -181,8 +186,8 @@ def _picture(
     pic = frame(indices, room.size_m, title or f"coverage {result.coverage:.3f}", dpi)
     if trj is not None and trj.t.size > 1:  # the start, a red dot
         x = left + trj.x[0] * mw / room.shape[1]
-        y = round(MARGINS_PT[2] * pt) + trj.y[0] * mh / room.shape[0]
-        r = 2.5 * pt
+        y = top + trj.y[0] * mh / room.shape[0]
+        r = 2.5 * dpi / 72.0
         ImageDraw.Draw(pic).ellipse((x - r, y - r, x + r, y + r), fill=PATH0)
     return pic
 

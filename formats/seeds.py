@@ -8,15 +8,16 @@ Two forms, one naming:
   ``(build_seed, phase, room, machine, k)`` (the phase's number, ``fleetrec.build.params.PHASES``),
   a library room's candidates ``(build_seed, 2, room)`` and their runs
   ``(build_seed, 3, room, candidate)``, the experiment its fresh simulations
-  ``(seed, "trial", room, strategy, trial)``, a simulated robot its runs
+  ``(seed, "trial", room, machine, k)`` (the k-th trial of the machine in the room, whatever
+  the strategy), a simulated robot its runs
   ``(seed, "run", room, trial)``.
 - ``stream(*keys)`` is a numpy generator for keys that are integers (a string key stands for its
   CRC-32): ``default_rng(SeedSequence(keys))``. The room generator (``seed, index``), the random
   machines (``seed, index``; a library room's candidates with the seed above), a run's start pose
-  (``seed, 0x5EED``), the server's decisions (``seed, trial, room``) and the experiment's draws
-  from a test room's bank (``seed, room, strategy, 1``; ``seed, room, 1`` in the fleet-learning
-  arms) draw from it. ``lazy_stream`` is the same generator, made only when first drawn from
-  (the server's decisions and the experiment's).
+  (``seed, 0x5EED``), the server's decisions (``seed, trial, room``) and the experiment's order
+  of a test room's bank runs (``seed, room, 1``: one order per room, which every strategy and the
+  fleet-learning arms read) draw from it. ``lazy_stream`` is the same generator, made only when
+  first drawn from (the server's decisions and the experiment's).
 """
 
 from __future__ import annotations

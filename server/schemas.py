@@ -79,6 +79,8 @@ PARAM_FIELDS: dict[str, Any] = {
     "map_weight": Field(None, ge=0.0, le=1.0, description="the map prior's share of precision"),
     "map_gate": Field(None, gt=0.0, description="the residual level that turns the prior off"),
     "map_k": Field(None, ge=1.0, description="rooms nearest in feature space"),
+    "map_trust": Field(None, gt=0.0, description="pseudo-machines on which the prior agrees"),
+    "map_evidence": Field(None, ge=0.0, description="nats the database mean may win by"),
 }
 """The constraints of every strategy parameter, by name (the strategies' ``check`` methods)."""
 

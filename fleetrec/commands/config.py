@@ -69,6 +69,10 @@ RECOMMENDER_FIELDS: tuple[tuple[str, type, Any, str], ...] = (
     ("map_gate", float, 16.0, "neo-map: mean squared standardised residual of the room's "
      "measurements against the map prior beyond which the prior is off"),
     ("map_k", float, 40.0, "neo-map: rooms nearest in feature space"),
+    ("map_trust", float, 1e6, "neo-map: pseudo-machines on which the prior agrees with the "
+     "room; below the gate, its variance grows with the room's residuals against it"),
+    ("map_evidence", float, 1e6, "neo-map: nats by which the database's mean may explain the "
+     "room's measurements better than the map prior before the prior's weight falls"),
     ("fleet_join_min", int, 30, "machines a fleet room must have measured to join R"),
     ("seed", int, 0, "seed of the decisions (each from the seed, the room and the trial)"),
 )  # fmt: skip

@@ -38,7 +38,8 @@ class EvaluateOptions:
     tune_rooms: int = 60
     tune_runs: int = 10
     tune_map: bool = False
-    """neo-map's map_weight, map_gate and map_k chosen on the held-out training rooms too."""
+    """neo-map's map_weight, map_gate, map_k and map_trust chosen on the held-out training rooms
+    too."""
 
 
 def _tuned(

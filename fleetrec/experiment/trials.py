@@ -4,7 +4,8 @@ A strategy sees only its room's history; it is never told the number of trials. 
 decided by ``server.recommend.config.decide``, as the server decides it: the same strategy built
 from the same configuration, with the same random stream for (room, trial). Each trial's
 coverage is drawn from the room's bank of runs of the chosen machine, or comes from a fresh
-simulation of it; the keys of both are in ``formats.seeds``.
+simulation of it; the keys of both are in ``formats.seeds``. Both are common random numbers:
+the k-th trial of a machine in a room gives the same coverage whichever strategy chose it.
 """
 
 from __future__ import annotations
@@ -91,32 +92,53 @@ def _library(docs: tuple[str, ...], n_bumps: int, tick_s: float) -> tuple[Compil
     return tuple(compile_machine(Machine.from_json(d), n_bumps, tick_s) for d in docs)
 
 
-@dataclass(frozen=True)
 class BankOutcome:
-    """A trial's coverage: one of the room's bank runs of the machine, drawn uniformly."""
+    """A trial's coverage: one of the room's bank runs of the machine, drawn uniformly.
 
-    bank: npt.NDArray[np.float64]
-    rng: np.random.Generator
+    The k-th trial of machine m takes the run ``order(k)[m]``, where ``order(k)`` is the k-th
+    draw of one index per machine from the room's generator: every strategy run on the room sees
+    the same run at the same pull of the same machine (common random numbers), so two
+    strategies' paired difference carries no draw noise where they chose alike. The draws are
+    made as the pulls reach them, so the outcomes do not depend on the number of trials.
+    """
+
+    def __init__(self, bank: npt.NDArray[np.float64], rng: np.random.Generator) -> None:
+        self.bank = bank
+        self.rng = rng
+        self.pulls = np.zeros(bank.shape[0], np.int64)
+        self.orders: list[npt.NDArray[np.int64]] = []
 
     def __call__(self, arm: int, t: int) -> float:
-        """Coverage of trial ``t`` with machine ``arm``."""
-        return float(self.bank[arm, self.rng.integers(self.bank.shape[1])])
+        """Coverage of trial ``t`` with machine ``arm``: the run its next pull takes."""
+        k = int(self.pulls[arm])
+        self.pulls[arm] += 1
+        while len(self.orders) <= k:
+            draw = self.rng.integers(self.bank.shape[1], size=self.bank.shape[0])
+            self.orders.append(np.asarray(draw, dtype=np.int64))
+        return float(self.bank[arm, self.orders[k][arm]])
 
 
 @dataclass(frozen=True)
 class SimulatedOutcome:
-    """A trial's coverage: a fresh simulation of the machine in the room."""
+    """A trial's coverage: a fresh simulation of the machine in the room.
+
+    The k-th trial of machine m is the run of seed ``(seed, "trial", room, m, k)``: the same run
+    for every strategy at the same pull of the same machine (common random numbers, as
+    ``BankOutcome``).
+    """
 
     room: Room
     library: tuple[CompiledMachine, ...]
     seed: int
     room_id: int
-    strategy: int
     settings: SimSettings
+    pulls: dict[int, int] = field(default_factory=dict)
 
     def __call__(self, arm: int, t: int) -> float:
         """Coverage of trial ``t`` with machine ``arm``."""
-        seed = derive_seed(self.seed, "trial", self.room_id, self.strategy, t)
+        k = self.pulls.get(arm, 0)
+        self.pulls[arm] = k + 1
+        seed = derive_seed(self.seed, "trial", self.room_id, arm, k)
         return simulate(self.room, self.library[arm], seed, self.settings).coverage
 
 
@@ -161,10 +183,9 @@ def trials_task(job: TrialsJob) -> TrialsResult:
         for s, strategy in enumerate(strategies):
             outcome: BankOutcome | SimulatedOutcome
             if room is None:
-                draw = stream(job.seed, room_id, s, 1)
-                outcome = BankOutcome(job.banks[a], draw)
+                outcome = BankOutcome(job.banks[a], stream(job.seed, room_id, 1))
             else:
-                outcome = SimulatedOutcome(room, library, job.seed, room_id, s, job.settings)
+                outcome = SimulatedOutcome(room, library, job.seed, room_id, job.settings)
             features = None if job.room_features is None else job.room_features[a]
             cov[a, s], arms[a, s] = run_room(
                 strategy, config, job.room_names[a], n_m, job.trials, outcome, features

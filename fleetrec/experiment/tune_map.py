@@ -1,4 +1,4 @@
-"""neo-map's parameters chosen on held-out training rooms only: its weight, its gate, its k.
+"""neo-map's parameters chosen on held-out training rooms only: its weight, gate, k and trust.
 
 The validation rooms are ``tune.validation_set``'s (the last training rooms, never library rooms,
 with a bank of fresh runs of every library machine); they leave R and its map features, and
@@ -23,28 +23,37 @@ from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
 from fleetrec.experiment.tune import ROOMS_PER_JOB, Validation, jsonable
 from server.recommend import RecommenderConfig
 
-WEIGHTS = (0.25, 0.5, 1.0)
-GATES = (1.0, 4.0, 16.0)
-MAP_KS = (10, 20, 40)
+MAP_GRID: dict[str, tuple[float, ...]] = {
+    "map_weight": (0.5, 1.0),
+    "map_gate": (4.0, 16.0),
+    "map_k": (20, 40),
+    "map_trust": (1.0, 1e6),
+    "map_evidence": (0.0, 2.0, 1e6),
+}
+"""The values each parameter takes in the grid (1e6: the rule it sets is off)."""
+MAP_PARAMS = tuple(MAP_GRID)
+"""The parameters the grid spans, in its order."""
 CHECKPOINTS = (10,)
 """Trials where the ratio counts, besides the last."""
 
 FloatArray = npt.NDArray[np.float64]
 
 
-def map_grid(
-    weights: tuple[float, ...] = WEIGHTS,
-    gates: tuple[float, ...] = GATES,
-    ks: tuple[int, ...] = MAP_KS,
-) -> tuple[StrategySpec, ...]:
-    """``neo`` and ``neo-map`` at every (map_weight, map_gate, map_k) of the grid."""
-    if not weights or not gates or not ks:
-        raise ValueError("the neo-map grid needs at least one weight, one gate and one k")
+def map_grid(grid: dict[str, tuple[float, ...]] = MAP_GRID) -> tuple[StrategySpec, ...]:
+    """``neo``, and ``neo-map`` at every point of ``grid`` (each of ``MAP_PARAMS`` a values)."""
+    if set(grid) != set(MAP_PARAMS) or not all(grid.values()):
+        raise ValueError(f"the neo-map grid needs at least one value of each of {MAP_PARAMS}")
     points = [
-        StrategySpec(f"w={w},g={g},k={k}", "neo-map", {"map_weight": w, "map_gate": g, "map_k": k})
-        for w, g, k in itertools.product(weights, gates, ks)
+        dict(zip(MAP_PARAMS, values, strict=True))
+        for values in itertools.product(*(grid[p] for p in MAP_PARAMS))
     ]
-    return (StrategySpec("neo", "neo"), *points)
+    specs = [
+        StrategySpec(
+            ",".join(f"{p.removeprefix('map_')}={v:g}" for p, v in point.items()), "neo-map", point
+        )
+        for point in points
+    ]
+    return (StrategySpec("neo", "neo"), *specs)
 
 
 def ratio_score(curves: FloatArray, trials: int) -> FloatArray:
@@ -100,7 +109,7 @@ def tune_map(
     ]  # fmt: skip
     return {
         "strategy": "neo-map",
-        "chosen": {k: specs[best].params[k] for k in ("map_weight", "map_gate", "map_k")},
+        "chosen": {k: specs[best].params[k] for k in MAP_PARAMS},
         "score": "mean over trials " + ", ".join(map(str, at)) + " of regret / neo's regret",
         "points": points,
         "rooms": len(val.room_ids),

@@ -15,9 +15,19 @@ Alg. 4. The gate falls back to the plain Neo-Bandit (the same choice as ``neo``)
 - when the room lies outside the database's range in feature space (``NeighbourScale``: its
   nearest database map farther than 95% of the database maps' own nearest neighbours);
 - when the room's measurements contradict the prior: the mean over measured machines of the
-  squared standardised residual (mean_m - mu_map)^2 / (s_map^2 + s_run^2 / n_m) exceeds
-  ``map_gate`` (16, a mean squared residual of four standard deviations: tuned on held-out
-  training rooms, docs/results/maps).
+  squared standardised residual r_m^2 = (mean_m - mu_map)^2 / (s_map^2 + s_run^2 / n_m) exceeds
+  ``map_gate`` (a mean squared residual of four standard deviations at 16).
+
+Short of the gate, the measurements still grade the prior. A prior that fits the room has
+E[r_m^2] = 1; one whose neighbours rank machines unlike this room has larger residuals, so its
+variance is scaled by their mean, shrunk towards 1 by ``map_trust`` pseudo-machines that agree:
+
+    s_map^2 <- s_map^2 * max(1, (map_trust + sum_m r_m^2) / (map_trust + #measured)).
+
+A prior the first trials bear out keeps its weight; one they contradict fades as the room's
+measurements accumulate, instead of steering the bandit away from machines its neighbours rated
+low. ``map_weight``, ``map_gate``, ``map_k`` and ``map_trust`` are tuned on held-out training
+rooms only (``fleetrec evaluate --tune-map``, docs/results/maps).
 
 The database's map features travel with the predictor (``KnnPredictor.room_features``, rows of
 R; NaN rows have no map), the room's with its history (``RoomHistory.features``).
@@ -26,14 +36,24 @@ R; NaN rows have no map), the room's with its history (``RoomHistory.features``)
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 from pydantic.dataclasses import dataclass
 
 from formats import FEATURE_NAMES, NeighbourScale
 from server.recommend._neo import NeoParams, neo_blend
-from server.recommend._params import PARAMS_CONFIG, GateLevel, MapNeighbours, Share
+from server.recommend._params import (
+    PARAMS_CONFIG,
+    EvidenceSlack,
+    GateLevel,
+    MapNeighbours,
+    PseudoCount,
+    Share,
+)
 from server.recommend.base import IndexStrategy
 from server.recommend.history import RoomHistory
 from server.recommend.knn import FloatArray, KnnPredictor
+
+BoolArray = npt.NDArray[np.bool_]
 
 VAR_FLOOR = 1e-4
 """The least variance of the prior (sd 0.01): a few neighbours that agree are not certainty."""
@@ -41,11 +61,13 @@ VAR_FLOOR = 1e-4
 
 @dataclass(frozen=True, slots=True, config=PARAMS_CONFIG)
 class NeoMapParams(NeoParams):
-    """NeoParams, and the map prior's weight, its gate and its neighbours."""
+    """NeoParams, and the map prior's weight, its gate, its neighbours and its trust."""
 
     map_weight: Share = 1.0
     map_gate: GateLevel = 16.0
     map_k: MapNeighbours = 40.0
+    map_trust: PseudoCount = 1e6
+    map_evidence: EvidenceSlack = 1e6
 
 
 class MapPrior:
@@ -61,6 +83,13 @@ class MapPrior:
         self.R = R
         self.k = k
         self.scale = NeighbourScale.fit(features[known]) if self.rows.size >= 2 else None
+        rated = R[self.rows]
+        n = np.isfinite(rated).sum(axis=0)
+        mean = np.where(n > 0, np.nansum(rated, axis=0) / np.maximum(n, 1), 0.0)
+        var = np.nansum((rated - mean) ** 2, axis=0) / np.maximum(n - 1, 1)
+        self.population = (mean, np.where(n >= 2, np.maximum(var, VAR_FLOOR), np.inf))
+        """(mean, variance) per machine over the database's rooms with maps: what a room is
+        like when its map says nothing."""
 
     def prior(
         self, features: FloatArray, exclude: int = -1
@@ -110,17 +139,36 @@ class NeoMap(IndexStrategy[NeoMapParams]):
         if prior is None:
             return None
         mu_m, var_m = prior
+        seen, err = self.measured(history, var_m)
+        if not seen.any():
+            return mu_m, var_m
+        means = history.means[seen]
+        resid2 = (means - mu_m[seen]) ** 2 / (var_m[seen] + err)
+        if float(resid2.mean()) > self.params.map_gate:
+            return None
+        trust = self.params.map_trust
+        widen = max(1.0, (trust + float(resid2.sum())) / (trust + resid2.size))
+        mu_d, var_d = self.maps.population
+        rated = np.isfinite(var_d[seen])
+        v_m, v_d = var_m[seen][rated] + err[rated], var_d[seen][rated] + err[rated]
+        db2 = (means[rated] - mu_d[seen][rated]) ** 2 / v_d
+        log_ratio = 0.5 * float((db2 - resid2[rated]).sum() + np.log(v_d / v_m).sum())
+        widen *= max(1.0, float(np.exp(-(log_ratio + self.params.map_evidence))))
+        return mu_m, var_m * widen
+
+    def measured(self, history: RoomHistory, var_m: FloatArray) -> tuple[BoolArray, FloatArray]:
+        """The machines the room measured that have a prior, and their means' variances."""
         n = history.counts
         seen = (n > 0) & np.isfinite(var_m)
-        if seen.any():
-            run = np.where(n > 1, history.variances, 0.0)
-            run_var = np.maximum(np.nan_to_num(run), self.params.noise_floor)
-            resid2 = (history.means[seen] - mu_m[seen]) ** 2 / (
-                var_m[seen] + run_var[seen] / n[seen]
-            )
-            if float(resid2.mean()) > self.params.map_gate:
-                return None
-        return mu_m, var_m
+        run = np.where(n > 1, history.variances, 0.0)
+        run_var = np.maximum(np.nan_to_num(run), self.params.noise_floor)
+        return seen, run_var[seen] / n[seen]
+
+    def residuals(self, history: RoomHistory, mu_m: FloatArray, var_m: FloatArray) -> FloatArray:
+        """r_m^2 of the module doc, over the machines the room measured that have a prior."""
+        seen, err = self.measured(history, var_m)
+        resid2 = (history.means[seen] - mu_m[seen]) ** 2 / (var_m[seen] + err)
+        return np.asarray(resid2, dtype=np.float64)
 
     def estimate(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
         """The Neo blend of the room's measurements with the kNN prediction and the map prior."""

@@ -26,6 +26,10 @@ GateLevel = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 """map_gate: the mean squared standardised residual beyond which the prior is contradicted."""
 MapNeighbours = Annotated[float, Field(ge=1, allow_inf_nan=False)]
 """map_k: neighbours in feature space (a number, rounded down)."""
+PseudoCount = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+"""map_trust: pseudo-machines on which the map prior is taken to agree with the room."""
+EvidenceSlack = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+"""map_evidence: nats by which the database's mean may explain a room better than its map."""
 
 PARAMS_CONFIG = ConfigDict(extra="forbid", strict=True)
 """The pydantic configuration every parameter dataclass takes."""

@@ -20,9 +20,11 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from formats import lazy_stream
 from server.recommend._params import (
     Bandwidth,
+    EvidenceSlack,
     ExplorationScale,
     GateLevel,
     MapNeighbours,
+    PseudoCount,
     RatingVariance,
     RunVariance,
     Share,
@@ -93,6 +95,14 @@ class RecommenderConfig(BaseModel):
         "against the map prior beyond which the prior is off",
     )  # fmt: skip
     map_k: MapNeighbours = Field(40.0, description="neo-map: rooms nearest in feature space")
+    map_trust: PseudoCount = Field(
+        1e6, description="neo-map: pseudo-machines on which the prior agrees with the room; "
+        "below the gate, its variance grows with the room's residuals against it",
+    )  # fmt: skip
+    map_evidence: EvidenceSlack = Field(
+        1e6, description="neo-map: nats by which the database's mean may explain the room's "
+        "measurements better than the map prior before the prior's weight falls",
+    )  # fmt: skip
     fleet_join_min: int = Field(
         30, ge=1, description="machines a fleet room must have measured to join R"
     )

@@ -13,10 +13,11 @@ from fleetrec.build.executor import InlineExecutor, PoolExecutor
 from fleetrec.build.params import BuildParams
 from fleetrec.build.pipeline import run_build
 from fleetrec.cli import main
-from fleetrec.experiment.data import ExperimentData, load_experiment_data
+from fleetrec.experiment.data import ExperimentData, load_experiment_data, room_grids
 from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
 from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
+from fleetrec.experiment.tune_map import MAP_PARAMS, map_grid, ratio_score
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.recommend.config import RecommenderConfig
@@ -114,6 +115,46 @@ def _regret_by_hand(data: ExperimentData, specs: tuple[StrategySpec, ...]) -> di
         var = sum((f - mean) ** 2 for f in finals) / (len(finals) - 1)
         out[spec.label] = {"final": mean, "stderr": (var / len(finals)) ** 0.5, "found": found}
     return out
+
+
+def _pulls(coverage: Any, arms: Any) -> dict[int, list[float]]:
+    """Each machine's coverages in the order its pulls came."""
+    out: dict[int, list[float]] = {}
+    for c, m in zip(coverage.tolist(), arms.tolist(), strict=True):
+        out.setdefault(m, []).append(c)
+    return out
+
+
+@pytest.mark.parametrize("outcomes", ["bank", "simulate"])
+def test_strategies_see_the_same_run_at_the_same_pull_of_a_machine(
+    built: str, outcomes: str
+) -> None:
+    engine = create_db_engine(built)
+    data = load_experiment_data(engine)
+    grids = room_grids(engine, data.test_ids[:2]) if outcomes == "simulate" else {}
+    engine.dispose()
+    specs = tuple(StrategySpec.parse(n) for n in ("random", "ucb", "neo"))
+    trials = 12 if outcomes == "simulate" else 40
+    job = TrialsJob(
+        batch=0, room_ids=data.test_ids[:2], banks=data.bank[:2],
+        grids=tuple(grids[r] for r in data.test_ids[:2]) if grids else (),
+        room_names=data.test_names[:2], R=data.R, recommender=CONFIG, strategies=specs,
+        trials=trials, seed=0, outcomes=outcomes,  # type: ignore[arg-type]
+        machine_docs=data.machine_docs, settings=data.params.sim,
+    )  # fmt: skip
+    res = trials_task(job)
+    shared = 0
+    for a in range(2):
+        first = _pulls(res.coverage[a, 0], res.arms[a, 0])
+        for s in range(1, len(specs)):
+            other = _pulls(res.coverage[a, s], res.arms[a, s])
+            for m in set(first) & set(other):
+                n = min(len(first[m]), len(other[m]))
+                assert first[m][:n] == other[m][:n], (a, s, m)
+                shared += n
+    assert shared > 0  # the strategies did pull some machine alike
+    runs = [c for m, cs in _pulls(res.coverage[0, 0], res.arms[0, 0]).items() for c in cs]
+    assert len(set(runs)) > 1  # and the pulls are draws, not one value
 
 
 def test_evaluate_bank_outcomes(built: str) -> None:
@@ -225,20 +266,67 @@ def test_fleet_learning_runs_both_arms_on_the_same_rooms(built: str) -> None:
     assert always["settings"]["recommender"]["fleet_join_min"] == 1
 
 
+def test_fleet_learning_with_maps_brings_a_joined_rooms_features(
+    built: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import fleetrec.experiment.fleet_learning as fl
+
+    engine = create_db_engine(built)
+    data = load_experiment_data(engine)
+    engine.dispose()
+    assert data.train_features is not None
+    seen: list[tuple[int, int]] = []
+    from server.recommend import build_strategy as real_build
+
+    def spy(name: str, config: RecommenderConfig, predictor: Any) -> Any:
+        features = predictor.room_features
+        seen.append((predictor.ratings.shape[0], -1 if features is None else features.shape[0]))
+        return real_build(name, config, predictor)
+
+    monkeypatch.setattr(fl, "build_strategy", spy)
+    config = {**CONFIG.model_dump(), "fleet_join_min": 1}
+    mapped = fl.fleet_learning(
+        data, RecommenderConfig(**{**config, "strategy": "neo-map"}), trials=12, oracle=True,
+        progress=False,
+    )  # fmt: skip
+    assert mapped["joined"] >= 1
+    assert all(rows == features for rows, features in seen)  # every row of R has its map
+    assert max(rows for rows, _ in seen) > data.R.shape[0]  # and rooms did join
+    per_room = mapped["per_room"]
+    assert per_room["names"] == list(data.test_names)
+    assert len(per_room["final"]["learning"]) == len(data.test_names)
+    half = len(data.test_names) // 2
+    for arm in ("fixed", "learning", "oracle"):
+        assert np.mean(per_room["final"][arm][:half]) == pytest.approx(
+            mapped["by_half"]["first_half"][arm], abs=1e-6
+        )
+    plain = fl.fleet_learning(
+        data, RecommenderConfig(**{**config, "strategy": "neo"}), trials=12, oracle=True,
+        progress=False,
+    )  # fmt: skip
+    both = fl.paired_runs(plain, mapped)
+    assert (both["early"]["a"], both["early"]["b"]) == ("neo", "neo-map")
+    finals = np.asarray(plain["per_room"]["final"]["learning"])
+    assert both["final"]["mean_difference"] == pytest.approx(
+        finals.mean() - np.mean(mapped["per_room"]["final"]["learning"]), abs=1e-6
+    )
+    with pytest.raises(ValueError, match="same rooms"):
+        fl.paired_runs(plain, {**mapped, "trials": 13})
+
+
 def test_evaluate_tunes_neo_map_on_training_rooms_only(built: str) -> None:
     res = run(built, tune_map=True, trials=12, strategies=("neo", "neo-map"), test_rooms=2)
     mt = res["tuning"]["map_tuning"]
     chosen = res["settings"]["recommender"]
-    assert {k: chosen[k] for k in ("map_weight", "map_gate", "map_k")} == mt["chosen"]
+    assert {k: chosen[k] for k in MAP_PARAMS} == mt["chosen"]
     assert (chosen["k"], chosen["c"]) == (CONFIG.k, CONFIG.c)  # --tune-map alone: k, c kept
     assert mt["rooms"] == 6  # the held-out training rooms, not the test rooms
     points = mt["points"]
     assert points[0]["label"] == "neo"
     assert points[0]["score"] == pytest.approx(1.0)
     best = min(p["score"] for p in points[1:])
-    assert next(p["params"] for p in points if p["score"] == best) == {
-        k: mt["chosen"][k] for k in ("map_weight", "map_gate", "map_k")
-    }
+    assert next(p["params"] for p in points if p["score"] == best) == mt["chosen"]
+    assert len(points) == len(map_grid())  # neo and every point of the grid
     assert res["strategies"]["neo-map"]["params"]["map_k"] == mt["chosen"]["map_k"]
     early = res["paired_tests_early"]
     assert early["trial"] == 10
@@ -246,13 +334,20 @@ def test_evaluate_tunes_neo_map_on_training_rooms_only(built: str) -> None:
 
 
 def test_ratio_score_and_grid() -> None:
-    from fleetrec.experiment.tune_map import map_grid, ratio_score
-
-    specs = map_grid((0.5,), (4.0,), (10, 20))
-    assert [s.label for s in specs] == ["neo", "w=0.5,g=4.0,k=10", "w=0.5,g=4.0,k=20"]
+    grid = {"map_weight": (0.5,), "map_gate": (4.0,), "map_k": (10, 20), "map_trust": (2.0,),
+            "map_evidence": (1e6,)}  # fmt: skip
+    specs = map_grid(grid)
+    assert [s.label for s in specs] == [
+        "neo", "weight=0.5,gate=4,k=10,trust=2,evidence=1e+06",
+        "weight=0.5,gate=4,k=20,trust=2,evidence=1e+06",
+    ]  # fmt: skip
+    assert specs[1].params == {"map_weight": 0.5, "map_gate": 4.0, "map_k": 10, "map_trust": 2.0,
+                               "map_evidence": 1e6}  # fmt: skip
     curves = np.ones((2, 3, 20))
     curves[:, 1, 9] = 0.5  # half Neo's regret at trial 10, equal at the last
     curves[:, 2, :] = 2.0
     np.testing.assert_allclose(ratio_score(curves, 20), [1.0, 0.75, 2.0])
     with pytest.raises(ValueError, match="at least one"):
-        map_grid((), (4.0,), (10,))
+        map_grid({**grid, "map_k": ()})
+    with pytest.raises(ValueError, match="at least one"):
+        map_grid({k: v for k, v in grid.items() if k != "map_trust"})

@@ -90,6 +90,75 @@ def test_a_prior_the_measurements_contradict_is_gated_off() -> None:
     np.testing.assert_array_equal(var_m, var_n)
 
 
+def test_residuals_below_the_gate_widen_the_prior_by_their_shrunk_mean() -> None:
+    predictor = database()
+    room = kind_features(0, np.random.default_rng(9))[0]
+    graded = build_strategy("neo-map", RecommenderConfig(map_trust=1.0), predictor)
+    fixed = build_strategy("neo-map", RecommenderConfig(), predictor)  # map_trust 1e6: never
+    assert isinstance(graded, NeoMap)
+    assert isinstance(fixed, NeoMap)
+    h = RoomHistory(M)
+    h.features = room
+    before = graded.map_prior(h)
+    assert before is not None  # nothing measured: the prior as its neighbours give it
+    mu, var = before
+    h.update(0, float(mu[0]))  # a measurement the prior foresaw: no residual, no change
+    after = graded.map_prior(h)
+    assert after is not None
+    np.testing.assert_array_equal(after[1], var)
+    h = RoomHistory(M)
+    h.features = room
+    h.update(0, float(mu[0]) - 0.3)  # 0.3 below the prior's mean: r^2 of about 4, below the gate
+    r2 = graded.residuals(h, mu, var)
+    assert r2.shape == (1,)
+    assert 1.0 < r2[0] < 16.0
+    widened = graded.map_prior(h)
+    assert widened is not None
+    np.testing.assert_allclose(widened[1], var * (1.0 + r2[0]) / 2.0)
+    kept = fixed.map_prior(h)
+    assert kept is not None
+    np.testing.assert_allclose(kept[1], var * (1e6 + r2[0]) / (1e6 + 1))
+    # the wider prior pulls the estimate less far from the plain Neo's than the fixed one
+    plain = build_strategy("neo", RecommenderConfig(), predictor).estimate(h)[0]  # type: ignore[attr-defined]
+    gap_graded = np.abs(graded.estimate(h)[0] - plain).sum()
+    gap_fixed = np.abs(fixed.estimate(h)[0] - plain).sum()
+    assert gap_graded < gap_fixed
+
+
+def test_a_prior_the_database_mean_explains_better_loses_weight_by_the_evidence() -> None:
+    predictor = database()
+    room = kind_features(0, np.random.default_rng(10))[0]  # the map says kind 0: machine 0 at 0.9
+    config = RecommenderConfig(map_evidence=0.0)
+    graded = build_strategy("neo-map", config, predictor)
+    fixed = build_strategy("neo-map", RecommenderConfig(), predictor)  # map_evidence 1e6: never
+    assert isinstance(graded, NeoMap)
+    assert isinstance(fixed, NeoMap)
+    assert graded.maps is not None
+    h = RoomHistory(M)
+    h.features = room
+    prior = graded.map_prior(h)
+    assert prior is not None
+    mu, var = prior
+    for _ in range(5):  # machine 0 measures 0.8: the database's mean (0.81), not its map's
+        h.update(0, 0.8)
+    err = config.noise_floor / 5
+    mu_d, var_d = graded.maps.population
+    assert abs(mu_d[0] - 0.81) < 0.01  # 70 rooms of kind 0 at 0.9, 30 of kind 1 at 0.6
+    log_map = -0.5 * ((0.8 - mu[0]) ** 2 / (var[0] + err) + np.log(var[0] + err))
+    log_db = -0.5 * ((0.8 - mu_d[0]) ** 2 / (var_d[0] + err) + np.log(var_d[0] + err))
+    assert log_db > log_map  # the room is more like the database than like its neighbours
+    widened = graded.map_prior(h)
+    kept = fixed.map_prior(h)
+    assert widened is not None
+    assert kept is not None
+    np.testing.assert_allclose(kept[1], var, rtol=1e-5)  # below the gate, the rule off: kept
+    np.testing.assert_allclose(widened[1], var * np.exp(log_db - log_map), rtol=1e-5)
+    h.update(1, 0.6)  # a second machine as the map foresaw (kind 0: machine 1 at 0.6)
+    again = graded.map_prior(h)
+    assert again is not None
+    assert again[1][0] < widened[1][0]  # evidence for the map: less wide
+
+
 def test_a_room_outside_the_range_or_without_a_map_is_the_plain_neo() -> None:
     predictor = database()
     neo, neo_map = strategies(predictor)
@@ -117,3 +186,5 @@ def test_the_weight_zero_is_the_plain_neo_and_parameters_are_checked() -> None:
         RecommenderConfig(map_gate=0.0)
     with pytest.raises(ValueError, match="map_k"):
         build_strategy("neo-map", RecommenderConfig(), predictor, {"map_k": 0.5})
+    with pytest.raises(ValueError, match="map_trust"):
+        build_strategy("neo-map", RecommenderConfig(), predictor, {"map_trust": 0.0})

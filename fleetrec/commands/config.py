@@ -64,12 +64,12 @@ RECOMMENDER_FIELDS: tuple[tuple[str, type, Any, str], ...] = (
      "gaussian/latent/mixture: noise in R's cells (None: estimated)"),
     ("bandwidth", float, 0.1, "latent: the kernel's bandwidth"),
     ("weight", float, 0.5, "mixture: the Gaussian posterior's share of the prediction"),
-    ("map_weight", float, 1.0,
+    ("map_weight", float, 0.5,
      "neo-map: the map prior's share of its precision (0: the plain Neo)"),
     ("map_gate", float, 16.0, "neo-map: mean squared standardised residual of the room's "
      "measurements against the map prior beyond which the prior is off"),
-    ("map_k", float, 40.0, "neo-map: rooms nearest in feature space"),
-    ("map_trust", float, 1e6, "neo-map: pseudo-machines on which the prior agrees with the "
+    ("map_k", float, 20.0, "neo-map: rooms nearest in feature space"),
+    ("map_trust", float, 1.0, "neo-map: pseudo-machines on which the prior agrees with the "
      "room; below the gate, its variance grows with the room's residuals against it"),
     ("map_evidence", float, 1e6, "neo-map: nats by which the database's mean may explain the "
      "room's measurements better than the map prior before the prior's weight falls"),

@@ -63,10 +63,10 @@ VAR_FLOOR = 1e-4
 class NeoMapParams(NeoParams):
     """NeoParams, and the map prior's weight, its gate, its neighbours and its trust."""
 
-    map_weight: Share = 1.0
+    map_weight: Share = 0.5
     map_gate: GateLevel = 16.0
-    map_k: MapNeighbours = 40.0
-    map_trust: PseudoCount = 1e6
+    map_k: MapNeighbours = 20.0
+    map_trust: PseudoCount = 1.0
     map_evidence: EvidenceSlack = 1e6
 
 

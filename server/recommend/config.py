@@ -88,15 +88,15 @@ class RecommenderConfig(BaseModel):
         0.5, description="mixture: the Gaussian posterior's share of the prediction"
     )
     map_weight: Share = Field(
-        1.0, description="neo-map: the map prior's share of its precision (0: the plain Neo)"
+        0.5, description="neo-map: the map prior's share of its precision (0: the plain Neo)"
     )
     map_gate: GateLevel = Field(
         16.0, description="neo-map: mean squared standardised residual of the room's measurements "
         "against the map prior beyond which the prior is off",
     )  # fmt: skip
-    map_k: MapNeighbours = Field(40.0, description="neo-map: rooms nearest in feature space")
+    map_k: MapNeighbours = Field(20.0, description="neo-map: rooms nearest in feature space")
     map_trust: PseudoCount = Field(
-        1e6, description="neo-map: pseudo-machines on which the prior agrees with the room; "
+        1.0, description="neo-map: pseudo-machines on which the prior agrees with the room; "
         "below the gate, its variance grows with the room's residuals against it",
     )  # fmt: skip
     map_evidence: EvidenceSlack = Field(

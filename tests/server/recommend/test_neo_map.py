@@ -94,7 +94,7 @@ def test_residuals_below_the_gate_widen_the_prior_by_their_shrunk_mean() -> None
     predictor = database()
     room = kind_features(0, np.random.default_rng(9))[0]
     graded = build_strategy("neo-map", RecommenderConfig(map_trust=1.0), predictor)
-    fixed = build_strategy("neo-map", RecommenderConfig(), predictor)  # map_trust 1e6: never
+    fixed = build_strategy("neo-map", RecommenderConfig(map_trust=1e6), predictor)  # ~never
     assert isinstance(graded, NeoMap)
     assert isinstance(fixed, NeoMap)
     h = RoomHistory(M)
@@ -128,9 +128,9 @@ def test_residuals_below_the_gate_widen_the_prior_by_their_shrunk_mean() -> None
 def test_a_prior_the_database_mean_explains_better_loses_weight_by_the_evidence() -> None:
     predictor = database()
     room = kind_features(0, np.random.default_rng(10))[0]  # the map says kind 0: machine 0 at 0.9
-    config = RecommenderConfig(map_evidence=0.0)
+    config = RecommenderConfig(map_evidence=0.0, map_trust=1e6)
     graded = build_strategy("neo-map", config, predictor)
-    fixed = build_strategy("neo-map", RecommenderConfig(), predictor)  # map_evidence 1e6: never
+    fixed = build_strategy("neo-map", RecommenderConfig(map_trust=1e6), predictor)  # never
     assert isinstance(graded, NeoMap)
     assert isinstance(fixed, NeoMap)
     assert graded.maps is not None

@@ -2,12 +2,18 @@
 machine each strategy settled on (run from the repository's root).
 
     python docs/make_map_results.py NAME RESULT.json [DB_URL ROOM ...]
+    python docs/make_map_results.py fleet NEO.json NEO_MAP.json
+    python docs/make_map_results.py inside DB_URL NEO.json NEO_MAP.json
 
 NAME.png: the regret curves of ``neo`` and ``neo-map`` of an ``fleetrec evaluate`` result (its
 95% bands, log trials); printed: a markdown table of regret at trials 1, 10, 30, 100 and the last,
 and the paired tests. With DB_URL and test room names (``test-<map>``): NAME-rooms.png, each room
 with the machine each strategy chose on its last trial run once on it, the trials replayed
 exactly as the evaluation ran them (same configuration, same strategies in the same order).
+``fleet``: two ``fleetrec fleet-learning --json`` results of the same rooms and seed, one per
+strategy; printed: the paired tests room by room, in both arms, at the early and the last trial.
+``inside``: the same two results' fixed arm (which is ``fleetrec evaluate``'s run) split by
+whether the test room lies inside the database's range in feature space, by the maps' source.
 """
 
 from __future__ import annotations
@@ -118,15 +124,75 @@ def plot_rooms(url: str, result: dict[str, Any], names: list[str], path: Path) -
             machine = Machine.from_json(data.machine_docs[arm])
             run = simulate(room, machine, 1, data.params.sim, trajectory=True, keep_covered=True)
             title = (
-                f"{data.test_names[a][5:]}\n{name}: machine {arm}, bank mean {truth[arm]:.3f} "
+                f"{data.test_names[a][5:]}\n{name}: machine {arm}\nbank mean {truth[arm]:.3f} "
                 f"(best {truth.max():.3f}); this run {run.coverage:.3f}"
             )
             draw_run(axes[r][c], room, run, data.params.sim.radius2_cells, title)
     fig.savefig(path, metadata={"Software": None})
 
 
+def fleet_table(a: dict[str, Any], b: dict[str, Any]) -> str:
+    """The second strategy's regret over the first's, room by room, in each arm."""
+    from fleetrec.experiment.fleet_learning import paired_runs
+
+    lines = [f"joined R: {a['joined']} and {b['joined']} of {a['rooms']} rooms",
+             "| arm | trial | b / a | paired t p | Wilcoxon p | a better | b better |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for arm in ("fixed", "learning"):
+        tests = paired_runs(a, b, arm)
+        for when, trial in (("early", tests["early_trial"]), ("final", tests["final_trial"])):
+            t = tests[when]
+            lines.append(
+                f"| {arm} | {trial} | {1 / t['ratio']:.3f} | {t['t_pvalue']:.2g} | "
+                f"{t['wilcoxon_pvalue']:.2g} | {t['a_better_rooms']} | {t['b_better_rooms']} |"
+            )
+    return "\n".join(lines)
+
+
+def inside_table(url: str, a: dict[str, Any], b: dict[str, Any]) -> str:
+    """neo-map / neo inside the database's range, in all and by source (the name's prefix)."""
+    from scipy import stats
+    from sqlalchemy import create_engine
+
+    from fleetrec.experiment.data import load_experiment_data
+    from server.recommend._neo_map import MapPrior
+
+    data = load_experiment_data(create_engine(url))
+    assert data.train_features is not None
+    assert data.test_features is not None
+    if a["per_room"]["names"] != list(data.test_names):
+        raise ValueError("the results are not of this database's test rooms")
+    maps = MapPrior(data.train_features, data.R, int(b["settings"]["recommender"]["map_k"]))
+    inside = np.array([maps.prior(f) is not None for f in data.test_features])
+    source = np.array([n.removeprefix("test-").split("_")[0] for n in data.test_names])
+    lines = [f"{int(inside.sum())} of {inside.size} rooms inside the range",
+             "| rooms | trial | count | neo-map / neo | paired t p |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    for when in ("early", "final"):
+        x, y = (np.asarray(r["per_room"][when]["fixed"]) for r in (a, b))
+        trial = a["per_room"]["early_trial"] if when == "early" else a["trials"]
+        if not np.allclose(x[~inside], y[~inside]):
+            lines.append(f"| outside | {trial} | differ: the gate did not fall back |  |")
+        groups = [("inside", inside)] + [
+            (f"inside, {s}", inside & (source == s)) for s in sorted(set(source[inside]))
+        ]
+        for label, sel in groups:
+            p = stats.ttest_rel(x[sel], y[sel]).pvalue if sel.sum() > 1 else float("nan")
+            ratio = y[sel].mean() / x[sel].mean()
+            lines.append(f"| {label} | {trial} | {int(sel.sum())} | {ratio:.3f} | {p:.2g} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     """Write the figures for one result."""
+    if sys.argv[1] == "inside":
+        a, b = (json.loads(Path(p).read_text()) for p in sys.argv[3:5])
+        print(inside_table(sys.argv[2], a, b))
+        return
+    if sys.argv[1] == "fleet":
+        a, b = (json.loads(Path(p).read_text()) for p in sys.argv[2:4])
+        print(fleet_table(a, b))
+        return
     name, path = sys.argv[1], Path(sys.argv[2])
     result = json.loads(path.read_text())
     title = f"{result['rooms']} test rooms ({name}), {result['trials']} trials, 95% bands"

@@ -95,15 +95,16 @@ def fleet_learning(
     joined: dict[str, list[npt.NDArray[np.float64]]] = {a: [] for a in arms_}
     maps = _maps(data, config)
     joined_maps: dict[str, list[npt.NDArray[np.float64]]] = {a: [] for a in arms_}
+    fixed = config.predictor(data.R)
+    fixed.room_features = None if maps is None else maps[0]
     bar = tqdm(total=n_rooms, desc="fleet", unit="room", disable=not progress)
     for i in range(n_rooms):
         for arm in arms_:
             rows = joined[arm]
-            predictor = config.predictor(np.vstack([data.R, *rows]))
-            features = None
-            if maps is not None:
+            predictor = config.predictor(np.vstack([data.R, *rows])) if rows else fixed
+            if rows and maps is not None:
                 predictor.room_features = np.vstack([maps[0], *joined_maps[arm]])
-                features = maps[1][i]
+            features = None if maps is None else maps[1][i]
             strategy = build_strategy(config.strategy, config, predictor)
             outcome = BankOutcome(data.bank[i], stream(seed, data.test_ids[i], 1))
             cov, picked = run_room(

@@ -26,8 +26,12 @@ variance is scaled by their mean, shrunk towards 1 by ``map_trust`` pseudo-machi
 
 A prior the first trials bear out keeps its weight; one they contradict fades as the room's
 measurements accumulate, instead of steering the bandit away from machines its neighbours rated
-low. ``map_weight``, ``map_gate``, ``map_k`` and ``map_trust`` are tuned on held-out training
-rooms only (``fleetrec evaluate --tune-map``, docs/results/maps).
+low. ``map_evidence`` asks whether the map's neighbours explain the room's measured means better
+than the database's whole population does: when the log-likelihood ratio of the neighbours
+against the population falls below -map_evidence, the prior's variance grows by its exponential
+(``log_likelihood_ratio``; 1e6 is off). ``map_weight``, ``map_gate``, ``map_k``, ``map_trust`` and
+``map_evidence`` are tuned on held-out training rooms only (``fleetrec evaluate --tune-map``,
+docs/results/maps).
 
 The database's map features travel with the predictor (``KnnPredictor.room_features``, rows of
 R; NaN rows have no map), the room's with its history (``RoomHistory.features``).
@@ -68,6 +72,26 @@ class NeoMapParams(NeoParams):
     map_k: MapNeighbours = 20.0
     map_trust: PseudoCount = 1.0
     map_evidence: EvidenceSlack = 1e6
+
+
+MAX_LOG_WIDEN = 50.0
+"""The most ``map_evidence`` widens the prior by: e^50, which is off in all but name."""
+
+
+def log_likelihood_ratio(
+    means: FloatArray,
+    a: tuple[FloatArray, FloatArray],
+    b: tuple[FloatArray, FloatArray],
+    err: FloatArray,
+) -> float:
+    """log p(means | a) - log p(means | b): each mean normal about a prediction (mean, variance),
+    with its own measurement variance ``err`` added; machines ``b`` has no variance for are left
+    out."""
+    (mu_a, var_a), (mu_b, var_b) = a, b
+    ok = np.isfinite(var_b) & np.isfinite(var_a)
+    v_a, v_b = var_a[ok] + err[ok], var_b[ok] + err[ok]
+    z_a, z_b = (means[ok] - mu_a[ok]) ** 2 / v_a, (means[ok] - mu_b[ok]) ** 2 / v_b
+    return 0.5 * float((z_b - z_a).sum() + np.log(v_b / v_a).sum())
 
 
 class MapPrior:
@@ -142,18 +166,16 @@ class NeoMap(IndexStrategy[NeoMapParams]):
         seen, err = self.measured(history, var_m)
         if not seen.any():
             return mu_m, var_m
-        means = history.means[seen]
-        resid2 = (means - mu_m[seen]) ** 2 / (var_m[seen] + err)
+        resid2 = self.residuals(history, mu_m, var_m)
         if float(resid2.mean()) > self.params.map_gate:
             return None
         trust = self.params.map_trust
         widen = max(1.0, (trust + float(resid2.sum())) / (trust + resid2.size))
         mu_d, var_d = self.maps.population
-        rated = np.isfinite(var_d[seen])
-        v_m, v_d = var_m[seen][rated] + err[rated], var_d[seen][rated] + err[rated]
-        db2 = (means[rated] - mu_d[seen][rated]) ** 2 / v_d
-        log_ratio = 0.5 * float((db2 - resid2[rated]).sum() + np.log(v_d / v_m).sum())
-        widen *= max(1.0, float(np.exp(-(log_ratio + self.params.map_evidence))))
+        ratio = log_likelihood_ratio(
+            history.means[seen], (mu_m[seen], var_m[seen]), (mu_d[seen], var_d[seen]), err
+        )
+        widen *= float(np.exp(np.clip(-(ratio + self.params.map_evidence), 0.0, MAX_LOG_WIDEN)))
         return mu_m, var_m * widen
 
     def measured(self, history: RoomHistory, var_m: FloatArray) -> tuple[BoolArray, FloatArray]:

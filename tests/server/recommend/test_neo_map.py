@@ -9,7 +9,7 @@ import pytest
 
 from formats import FEATURE_NAMES
 from server.recommend import KnnPredictor, RecommenderConfig, RoomHistory, build_strategy
-from server.recommend._neo_map import NeoMap
+from server.recommend._neo_map import NeoMap, log_likelihood_ratio
 
 M = 8
 BEST = {0: 0, 1: 1}
@@ -157,6 +157,21 @@ def test_a_prior_the_database_mean_explains_better_loses_weight_by_the_evidence(
     again = graded.map_prior(h)
     assert again is not None
     assert again[1][0] < widened[1][0]  # evidence for the map: less wide
+
+
+def test_the_log_likelihood_ratio_is_that_of_two_normal_predictions() -> None:
+    from scipy.stats import norm
+
+    means, err = np.array([0.5, 0.7, 0.2]), np.array([0.01, 0.004, 0.02])
+    a = (np.array([0.45, 0.8, 0.3]), np.array([0.002, 0.01, 0.005]))
+    b = (np.array([0.6, 0.6, 0.6]), np.array([0.03, 0.03, np.inf]))  # no variance: left out
+    want = sum(
+        norm.logpdf(means[i], a[0][i], np.sqrt(a[1][i] + err[i]))
+        - norm.logpdf(means[i], b[0][i], np.sqrt(b[1][i] + err[i]))
+        for i in range(2)
+    )
+    assert log_likelihood_ratio(means, a, b, err) == pytest.approx(want, rel=1e-12)
+    assert log_likelihood_ratio(means, a, a, err) == 0.0
 
 
 def test_a_room_outside_the_range_or_without_a_map_is_the_plain_neo() -> None:

@@ -4,6 +4,7 @@ machine each strategy settled on (run from the repository's root).
     python docs/make_map_results.py NAME RESULT.json [DB_URL ROOM ...]
     python docs/make_map_results.py fleet NEO.json NEO_MAP.json
     python docs/make_map_results.py inside DB_URL NEO.json NEO_MAP.json
+    python docs/make_map_results.py first DB_URL
 
 NAME.png: the regret curves of ``neo`` and ``neo-map`` of an ``fleetrec evaluate`` result (its
 95% bands, log trials); printed: a markdown table of regret at trials 1, 10, 30, 100 and the last,
@@ -14,6 +15,8 @@ exactly as the evaluation ran them (same configuration, same strategies in the s
 strategy; printed: the paired tests room by room, in both arms, at the early and the last trial.
 ``inside``: the same two results' fixed arm (which is ``fleetrec evaluate``'s run) split by
 whether the test room lies inside the database's range in feature space, by the maps' source.
+``first``: the first pick's regret over the test rooms inside the range, by rule: the plain
+Neo-Bandit's, neo-map's index (mu + s of its blend) and greedy (mu), and the map prior's alone.
 """
 
 from __future__ import annotations
@@ -183,8 +186,50 @@ def inside_table(url: str, a: dict[str, Any], b: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def first_picks(url: str) -> str:
+    """Mean regret of the first pick (nothing measured yet) by each rule, default parameters."""
+    from sqlalchemy import create_engine
+
+    from fleetrec.experiment.data import load_experiment_data
+    from server.recommend import RecommenderConfig, RoomHistory, build_strategy
+    from server.recommend._neo_map import NeoMap
+
+    data = load_experiment_data(create_engine(url))
+    assert data.test_features is not None
+    config = RecommenderConfig()
+    predictor = config.predictor(data.R)
+    predictor.room_features = data.train_features
+    neo, neo_map = (build_strategy(n, config, predictor) for n in ("neo", "neo-map"))
+    assert isinstance(neo_map, NeoMap)
+    truth = data.bank.mean(axis=2)
+    best = truth.max(axis=1)
+    mu_n, var_n = neo.estimate(RoomHistory(data.R.shape[1]))  # type: ignore[attr-defined]
+    picks: dict[str, list[float]] = {}
+    for i, features in enumerate(data.test_features):
+        h = RoomHistory(data.R.shape[1])
+        h.features = features
+        prior = neo_map.map_prior(h)
+        if prior is None:
+            continue
+        mu, var = neo_map.estimate(h)
+        rules = {"neo (mu + s)": mu_n + np.sqrt(var_n), "neo-map (mu + s)": mu + np.sqrt(var),
+                 "neo-map greedy (mu)": mu, "map prior greedy": prior[0],
+                 "map prior (mu + s)": prior[0] + np.sqrt(prior[1])}  # fmt: skip
+        for rule, index in rules.items():
+            arm = int(np.argmax(index))
+            picks.setdefault(rule, []).append(float((best[i] - truth[i, arm]) / best[i]))
+    n = len(next(iter(picks.values())))
+    lines = [f"first pick's regret, {n} test rooms inside the range", "| rule | regret |",
+             "|---|---|"]  # fmt: skip
+    lines += [f"| {rule} | {np.mean(v):.4f} |" for rule, v in picks.items()]
+    return "\n".join(lines)
+
+
 def main() -> None:
     """Write the figures for one result."""
+    if sys.argv[1] == "first":
+        print(first_picks(sys.argv[2]))
+        return
     if sys.argv[1] == "inside":
         a, b = (json.loads(Path(p).read_text()) for p in sys.argv[3:5])
         print(inside_table(sys.argv[2], a, b))

@@ -81,7 +81,6 @@ PARAM_FIELDS: dict[str, Any] = {
     "map_k": Field(None, ge=1.0, description="rooms nearest in feature space"),
     "map_trust": Field(None, gt=0.0, description="pseudo-machines on which the prior agrees"),
     "map_evidence": Field(None, ge=0.0, description="nats the database mean may win by"),
-    "map_narrow": Field(None, ge=0.0, le=1.0, description="share of the variance narrowed"),
 }
 """The constraints of every strategy parameter, by name (the strategies' ``check`` methods)."""
 

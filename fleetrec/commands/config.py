@@ -71,8 +71,6 @@ RECOMMENDER_FIELDS: tuple[tuple[str, type, Any, str], ...] = (
     ("map_k", float, 20.0, "neo-map: rooms nearest in feature space"),
     ("map_trust", float, 1.0, "neo-map: pseudo-machines on which the prior agrees with the "
      "room; below the gate, its variance grows with the room's residuals against it"),
-    ("map_narrow", float, 1.0, "neo-map: share of the prediction's variance the map prior "
-     "narrows (0: it moves the mean only)"),
     ("map_evidence", float, 1e6, "neo-map: nats by which the database's mean may explain the "
      "room's measurements better than the map prior before the prior's weight falls"),
     ("fleet_join_min", int, 30, "machines a fleet room must have measured to join R"),

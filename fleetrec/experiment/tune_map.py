@@ -24,14 +24,13 @@ from fleetrec.experiment.tune import ROOMS_PER_JOB, Validation, jsonable
 from server.recommend import RecommenderConfig
 
 MAP_GRID: dict[str, tuple[float, ...]] = {
-    "map_weight": (0.5, 1.0),
+    "map_weight": (0.25, 0.5, 1.0),
     "map_gate": (4.0, 16.0),
-    "map_k": (20, 40),
+    "map_k": (10, 20, 40),
     "map_trust": (1.0, 1e6),
-    "map_narrow": (0.0, 1.0),
+    "map_evidence": (2.0, 1e6),
 }
-"""The values each parameter takes in the grid (1e6: the rule it sets is off). ``map_evidence``
-is not in it: in two grids at the paper's scale it never beat off (docs/results/maps)."""
+"""The values each parameter takes in the grid (1e6: the rule it sets is off)."""
 MAP_PARAMS = tuple(MAP_GRID)
 """The parameters the grid spans, in its order."""
 CHECKPOINTS = (10,)

@@ -33,11 +33,6 @@ against the population falls below -map_evidence, the prior's variance grows by 
 ``map_evidence`` are tuned on held-out training rooms only (``fleetrec evaluate --tune-map``,
 docs/results/maps).
 
-``map_narrow`` is the share of the blend's variance that comes from the blend: at 1 the prior
-narrows the prediction's variance as it moves its mean; at 0 it moves only the mean, and the
-variance (the index's upper bound, and the weight the room's measurements get against the
-prediction) stays the kNN's, as in the plain Neo-Bandit.
-
 The database's map features travel with the predictor (``KnnPredictor.room_features``, rows of
 R; NaN rows have no map), the room's with its history (``RoomHistory.features``).
 """
@@ -77,7 +72,6 @@ class NeoMapParams(NeoParams):
     map_k: MapNeighbours = 20.0
     map_trust: PseudoCount = 1.0
     map_evidence: EvidenceSlack = 1e6
-    map_narrow: Share = 1.0
 
 
 MAX_LOG_WIDEN = 50.0
@@ -208,6 +202,5 @@ class NeoMap(IndexStrategy[NeoMapParams]):
             mu_m, var_m = prior
             precision = 1.0 / var_p + w / var_m
             mu_p = (mu_p / var_p + w * mu_m / var_m) / precision
-            narrow = self.params.map_narrow
-            var_p = narrow / precision + (1.0 - narrow) * var_p
+            var_p = 1.0 / precision
         return neo_blend(mu_p, var_p, history, self.params.noise_floor)

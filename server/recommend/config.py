@@ -99,10 +99,6 @@ class RecommenderConfig(BaseModel):
         1.0, description="neo-map: pseudo-machines on which the prior agrees with the room; "
         "below the gate, its variance grows with the room's residuals against it",
     )  # fmt: skip
-    map_narrow: Share = Field(
-        1.0, description="neo-map: share of the prediction's variance the map prior narrows "
-        "(0: it moves the mean only)",
-    )  # fmt: skip
     map_evidence: EvidenceSlack = Field(
         1e6, description="neo-map: nats by which the database's mean may explain the room's "
         "measurements better than the map prior before the prior's weight falls",

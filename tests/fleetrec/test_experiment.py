@@ -335,14 +335,14 @@ def test_evaluate_tunes_neo_map_on_training_rooms_only(built: str) -> None:
 
 def test_ratio_score_and_grid() -> None:
     grid = {"map_weight": (0.5,), "map_gate": (4.0,), "map_k": (10, 20), "map_trust": (2.0,),
-            "map_narrow": (0.0,)}  # fmt: skip
+            "map_evidence": (1e6,)}  # fmt: skip
     specs = map_grid(grid)
     assert [s.label for s in specs] == [
-        "neo", "weight=0.5,gate=4,k=10,trust=2,narrow=0",
-        "weight=0.5,gate=4,k=20,trust=2,narrow=0",
+        "neo", "weight=0.5,gate=4,k=10,trust=2,evidence=1e+06",
+        "weight=0.5,gate=4,k=20,trust=2,evidence=1e+06",
     ]  # fmt: skip
     assert specs[1].params == {"map_weight": 0.5, "map_gate": 4.0, "map_k": 10, "map_trust": 2.0,
-                               "map_narrow": 0.0}  # fmt: skip
+                               "map_evidence": 1e6}  # fmt: skip
     curves = np.ones((2, 3, 20))
     curves[:, 1, 9] = 0.5  # half Neo's regret at trial 10, equal at the last
     curves[:, 2, :] = 2.0

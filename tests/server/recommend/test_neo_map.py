@@ -174,24 +174,6 @@ def test_the_log_likelihood_ratio_is_that_of_two_normal_predictions() -> None:
     assert log_likelihood_ratio(means, a, a, err) == 0.0
 
 
-def test_map_narrow_zero_moves_the_mean_only() -> None:
-    predictor = database()
-    room = kind_features(1, np.random.default_rng(11))[0]
-    neo = build_strategy("neo", RecommenderConfig(), predictor)
-    wide = build_strategy("neo-map", RecommenderConfig(map_narrow=0.0), predictor)
-    narrow = build_strategy("neo-map", RecommenderConfig(map_narrow=1.0), predictor)
-    h = RoomHistory(M)
-    h.features = room
-    h.update(1, 0.88)
-    mean_n, var_n = neo.estimate(h)  # type: ignore[attr-defined]
-    mean_w, var_w = wide.estimate(h)  # type: ignore[attr-defined]
-    mean_x, var_x = narrow.estimate(h)  # type: ignore[attr-defined]
-    np.testing.assert_allclose(var_w, var_n)  # the plain Neo's variance ...
-    np.testing.assert_allclose(mean_w, mean_x)  # ... with the map's mean
-    assert abs(mean_w[1] - 0.9) < abs(mean_n[1] - 0.9)  # the map knows a room of kind 1
-    assert (var_x[[0, 2]] < var_n[[0, 2]]).all()  # at 1, the prior narrows it too
-
-
 def test_a_room_outside_the_range_or_without_a_map_is_the_plain_neo() -> None:
     predictor = database()
     neo, neo_map = strategies(predictor)

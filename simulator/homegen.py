@@ -3,7 +3,7 @@
 Home ``index`` of ``seed`` draws everything from the stream ``(seed, "home", index)``
 (``formats.seeds``), so it never shares draws with room ``index`` of ``seed``. Distributions:
 
-- kind: office w.p. 0.3 (``OFFICE``), else home; an office is a large floor w.p. 0.5
+- kind: office w.p. 0.25 (``OFFICE``), else home; an office is a large floor w.p. 0.5
   (``FLOOR_SHARE``: office buildings, as the IPA maps of the real set, median 843 m^2).
 - area: the inner area (rooms, corridor and doorways, before the walls between them) is
   Triangular(30, 140, 250) m^2 for a home, Triangular(60, 150, 250) m^2 for an office and
@@ -19,9 +19,8 @@ Home ``index`` of ``seed`` draws everything from the stream ``(seed, "home", ind
 - doorways: every split joins its two halves with one door between two rooms facing each other
   across it (a door Uniform(0.75, 0.95) m wide, at least 0.15 m from the corners); w.p. 0.45
   (``OPEN_PLAN``) the door is an opening of Uniform(0.5, 1) of the shared wall instead (open
-  plan). Every room on a corridor opens onto it w.p. 0.8 (offices: always; on a large floor
-  through an opening w.p. 0.45), and at least one room of each side does. The door graph is
-  connected by construction.
+  plan). Every room on a corridor opens onto it w.p. 0.8 (offices: always), and at least one
+  room of each side does. The door graph is connected by construction.
 - notches (``NOTCHES``): w.p. 0.85 a corner room with a single door is left out, if the home keeps
   30 m^2 and two rooms (an L outline), then w.p. 0.6 a room with a single door on the outline's
   edge (a U or a T), then w.p. 0.4 another. A floor then loses Uniform(0.05, 0.25) of its rooms
@@ -33,22 +32,12 @@ Home ``index`` of ``seed`` draws everything from the stream ``(seed, "home", ind
 - uses: a home's largest room is a living room, a kitchen is drawn among the others, rooms under
   6 m^2 are kitchens (bathrooms: cabinets and clutter), the rest bedroom .6, office .2, living .2;
   an office's rooms are offices, w.p. 0.2 each a living room (a meeting room).
-- cores (``CORE``): each office room over 30 m^2 w.p. 0.6 gets a solid block in its middle,
-  Uniform(0.15, 0.45) of each side (a pillar, a shaft, a built-in: an obstacle island).
 - furniture: each room is furnished as ``simulator.roomgen`` furnishes a room (its wall pieces,
   centre pieces and clutter, the same refusals), at the home's density Uniform(0, 1) plus
   Uniform(-0.2, 0.2) per room (clipped), with a keep-out zone 0.7 m deep and 0.2 m wider than
   each door in front of it. Corridors stay bare, and w.p. 0.7 (``BARE``) the whole home does: a
   floor plan as drawn (126 of the 168 real maps show no furniture; HouseExpo's none). A room whose
   floor the robot cannot reach from the home's pose region loses its furniture.
-- the rest from the stream ``(seed, "home-scan", index)`` (so the layout's draws stay as they
-  are), by ``simulator.scangen``: w.p. 0.5 (``CUT``) a corner of the outline is cut off by a
-  diagonal wall or a quarter ellipse (30-80% of each side), kept when the robot's floor keeps
-  85% of the free cells (real outlines are not all rectangles);
-  w.p. 0.3 (``SCAN``) the home is a robot-vacuum map: furnished w.p. 0.7 (``SCAN_BARE``), seen
-  in discs of 1-3.5 m around points of its floor until Uniform(0.15, 0.9) of it is
-  (``SCAN_SHARE``), the frontier frayed, specks of sensor noise inside, a few stray fragments
-  beyond; then only what the robot reaches is kept, with small fragments up to a tenth of it.
 
 The coverage check of ``docs/results/maps`` measured each of these choices (that page).
 """
@@ -65,7 +54,6 @@ import numpy as np
 from formats import stream
 from simulator.room import Room, compute_geometry
 from simulator.roomgen import RADIUS2, USES, Mask, Rng, _c, _Canvas, _finish, _furnish
-from simulator.scangen import cut_outline, reached, scan
 from simulator.settings import CELL_M
 
 MIN_AREA_M2, MAX_AREA_M2 = 30.0, 1600.0
@@ -73,7 +61,7 @@ MIN_SIDE_M = 2.2
 DOOR_MARGIN_M = 0.15
 KEEP_OUT_M = 0.7
 BARE = 0.7
-OFFICE = 0.3
+OFFICE = 0.25
 FLOOR_SHARE = 0.5
 FLOOR_M2 = (250.0, 700.0, 1600.0)
 HOME_ROOM_M2 = (20.0, 60.0)
@@ -84,11 +72,6 @@ FLOOR_CUT = (0.05, 0.25)
 CLOSED = 0.5
 CLOSET_M2 = 15.0
 CLOSET_SHARE = 0.06
-CUT = 0.5
-SCAN = 0.3
-SCAN_SHARE = (0.15, 0.9)
-SCAN_BARE = 0.3
-CORE = (0.6, 30.0)
 
 
 @dataclass
@@ -219,7 +202,7 @@ def _layout(rng: Rng, office: bool) -> tuple[_Plan, int, int, int]:
             wall_cells = plan.facing(i, hall)
             joined = any({e[0], e[1]} == {i, hall} for e in plan.edges)
             if wall_cells is not None and not joined and (office or rng.random() < 0.8):
-                plan.door(i, hall, wall_cells, open_plan=floor and rng.random() < OPEN_PLAN)
+                plan.door(i, hall, wall_cells, open_plan=False)
     return plan, outer, h, w
 
 
@@ -309,14 +292,6 @@ def _furnish_room(leaf: _Leaf, use: str, density: float, rng: Rng) -> tuple[Mask
     return free, Counter(p[3] for p in cv.pieces)
 
 
-def _core(leaf: _Leaf, outer: int, rng: Rng) -> tuple[slice, slice]:
-    """A solid block in the middle of an office room (a pillar, a shaft, a built-in)."""
-    h, w = leaf.r1 - leaf.r0, leaf.c1 - leaf.c0
-    dh, dw = round(h * float(rng.uniform(0.15, 0.45))), round(w * float(rng.uniform(0.15, 0.45)))
-    r, c = outer + leaf.r0 + (h - dh) // 2, outer + leaf.c0 + (w - dw) // 2
-    return slice(r, r + dh), slice(c, c + dw)
-
-
 def generate_home(seed: int, index: int) -> Room:
     """Home ``index`` of ``seed``, always the same grid."""
     rng = stream(seed, "home", index)
@@ -346,10 +321,6 @@ def generate_home(seed: int, index: int) -> Room:
     uses = _uses(plan, rng)
     base = float(rng.uniform(0.0, 1.0))
     bare_plan = bool(rng.random() < BARE)
-    look = stream(seed, "home-scan", index)  # its own stream: the layout's draws stay as they are
-    scanned = bool(look.random() < SCAN)
-    if scanned:
-        bare_plan = bool(look.random() < SCAN_BARE)
     free = np.zeros((h + 2 * outer, w + 2 * outer), dtype=bool)
     for _, _, (r0, c0, r1, c1) in plan.edges:
         free[outer + r0 : outer + r1, outer + c0 : outer + c1] = True
@@ -363,8 +334,6 @@ def generate_home(seed: int, index: int) -> Room:
         bare[i][window] = True
         if use == "corridor" or use not in USES or bare_plan:
             free[window] = True
-            if plan.office and leaf.area_m2 > CORE[1] and look.random() < CORE[0]:
-                free[_core(leaf, outer, look)] = False
             continue
         density = min(max(base + float(rng.uniform(-0.2, 0.2)), 0.0), 1.0)
         room_free, pieces = _furnish_room(leaf, use, density, rng)
@@ -374,12 +343,6 @@ def generate_home(seed: int, index: int) -> Room:
     for mask in bare.values():  # a room cut off by its furniture loses it
         if (floor & mask).sum() < 0.5 * mask.sum():
             free |= mask
-    if look.random() < CUT:
-        cut = cut_outline(free, look)
-        if compute_geometry(cut, RADIUS2).floor.sum() >= 0.85 * cut.sum():
-            free = cut
-    if scanned:
-        free = reached(scan(free, look, float(look.uniform(*SCAN_SHARE))))
     rows, cols = np.flatnonzero(free.any(axis=1)), np.flatnonzero(free.any(axis=0))
     free = free[rows[0] - outer : rows[-1] + outer + 1, cols[0] - outer : cols[-1] + outer + 1]
     inner = sum(x.area_m2 for x in plan.leaves) + sum(
@@ -389,7 +352,7 @@ def generate_home(seed: int, index: int) -> Room:
     meta |= {"shape": "notched" if notched else "rect", "area_m2": round(inner, 2)}
     meta |= {"rooms": sum(u not in ("none", "corridor") for u in uses)}
     meta |= {"corridor": "corridor" in uses, "density": round(base, 4), "bare": bare_plan}
-    meta |= {"scan": scanned, "uses": sorted(u for u in uses if u != "none")}
+    meta |= {"uses": sorted(u for u in uses if u != "none")}
     meta |= {"furniture": dict(sorted(furniture.items()))}
     return Room(free=free, name=f"home-{seed}-{index}", origin="generated", meta=meta)
 

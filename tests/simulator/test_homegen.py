@@ -5,17 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from simulator.homegen import (
-    MAX_AREA_M2,
-    MIN_AREA_M2,
-    _core,
-    _Leaf,
-    generate_home,
-    generate_homes,
-)
+from simulator.homegen import MAX_AREA_M2, MIN_AREA_M2, generate_home, generate_homes
 from simulator.room import Room, RoomError
 from simulator.roomgen import RADIUS2, generate_room
-from simulator.scangen import cut_outline, scan
 from simulator.settings import CELL_M
 from simulator.sources import load_room
 
@@ -47,8 +39,7 @@ def test_inner_area_lies_in_range_and_bounds_the_free_area(homes: list[Room]) ->
         area = float(h.meta["area_m2"])
         free_m2 = float(h.free.sum()) * CELL_M**2
         assert MIN_AREA_M2 * 0.9 <= area <= MAX_AREA_M2, h.name
-        least = 0.05 if h.meta["scan"] else 0.4  # a scan shows only what the robot saw
-        assert least * area <= free_m2 <= area + 0.01, h.name  # area is rounded to 0.01 m^2
+        assert 0.4 * area <= free_m2 <= area + 0.01, h.name  # area is rounded to 0.01 m^2
     areas = [float(h.meta["area_m2"]) for h in homes]
     assert min(areas) < 80
     assert max(areas) > 140
@@ -94,44 +85,3 @@ def test_a_home_reference_loads_the_home() -> None:
     assert load_room("home:4:2") == generate_home(4, 2)
     with pytest.raises(RoomError, match=r"'home:4': expected home:SEED:INDEX"):
         load_room("home:4")
-
-
-def test_scans_show_part_of_the_home_and_the_robot_still_fits(homes: list[Room]) -> None:
-    scans = [h for h in homes if h.meta["scan"]]
-    assert 2 <= len(scans) < len(homes) // 2  # scans are drawn w.p. 0.3
-    for h in scans:
-        free_m2 = float(h.free.sum()) * CELL_M**2
-        assert free_m2 < 0.95 * float(h.meta["area_m2"]), h.name
-        assert h.geometry(RADIUS2).floor_cells >= 0.5 * h.free.sum(), h.name
-
-
-def test_a_scan_is_seeded_partial_and_frayed() -> None:
-    free = np.zeros((300, 400), dtype=bool)
-    free[10:290, 10:390] = True
-    a = scan(free, np.random.default_rng(3), 0.5)
-    assert np.array_equal(a, scan(free, np.random.default_rng(3), 0.5))
-    assert not (a & ~free).any()
-    assert 0.3 * free.sum() <= a.sum() <= 0.9 * free.sum()
-    p = np.pad(a, 1)
-    edges = int((p[1:] != p[:-1]).sum() + (p[:, 1:] != p[:, :-1]).sum())
-    disc = 2 * np.sqrt(np.pi * a.sum())  # the perimeter of a disc of the same area
-    assert edges > 2 * disc  # ragged, not a smooth outline
-
-
-def test_a_cut_outline_loses_one_corner_only() -> None:
-    free = np.zeros((200, 300), dtype=bool)
-    free[5:195, 5:295] = True
-    for seed in range(8):
-        cut = cut_outline(free, np.random.default_rng(seed))
-        assert not (cut & ~free).any()
-        assert 0.5 * free.sum() < cut.sum() < 0.97 * free.sum()
-        corners = [cut[6, 6], cut[6, 293], cut[193, 6], cut[193, 293]]
-        assert sum(corners) == 3, seed
-
-
-def test_office_cores_are_solid_blocks_inside_their_room() -> None:
-    leaf = _Leaf(0, 0, 200, 120)
-    for seed in range(5):
-        rows, cols = _core(leaf, 4, np.random.default_rng(seed))
-        assert 4 + 0.27 * 200 <= rows.start < rows.stop <= 4 + 0.73 * 200
-        assert 4 + 0.27 * 120 <= cols.start < cols.stop <= 4 + 0.73 * 120

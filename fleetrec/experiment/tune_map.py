@@ -1,4 +1,4 @@
-"""neo-map's parameters chosen on held-out training rooms only: its weight, gate, k and trust.
+"""neo-map's parameters chosen on held-out training rooms only: weight, gate, k, trust, evidence.
 
 The validation rooms are ``tune.validation_set``'s (the last training rooms, never library rooms,
 with a bank of fresh runs of every library machine); they leave R and its map features, and

@@ -203,3 +203,5 @@ def test_the_weight_zero_is_the_plain_neo_and_parameters_are_checked() -> None:
         build_strategy("neo-map", RecommenderConfig(), predictor, {"map_k": 0.5})
     with pytest.raises(ValueError, match="map_trust"):
         build_strategy("neo-map", RecommenderConfig(), predictor, {"map_trust": 0.0})
+    with pytest.raises(ValueError, match="map_evidence"):
+        RecommenderConfig(map_evidence=-1.0)

@@ -62,9 +62,12 @@ def _squared_distance(feature: npt.NDArray[np.bool_], out: npt.NDArray[np.int64]
             out[r, q] = f[p] + (q - p) * (q - p)
 
 
-def squared_distance(feature: Mask) -> npt.NDArray[np.int64]:
+def squared_distance(feature: Mask, outside: bool = False) -> npt.NDArray[np.int64]:
     """Squared Euclidean distance (cells) from every cell centre to the nearest ``True`` cell's;
-    ``(rows + cols)^2 + 1`` or more where there is none."""
+    ``(rows + cols)^2 + 1`` or more where there is none. With ``outside``, the cells around the
+    grid count as ``True`` too (a wall beyond the edge)."""
+    if outside:
+        return squared_distance(np.pad(feature, 1, constant_values=True))[1:-1, 1:-1]
     f = np.ascontiguousarray(feature, dtype=np.bool_)
     out = np.empty(f.shape, np.int64)
     if f.size:

@@ -63,8 +63,7 @@ class RoomGeometry:
 
 def _squared_distance_to(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int32]:
     """Squared distance from every cell centre to the nearest True cell (outside counts as True)."""
-    d = squared_distance(np.pad(mask, 1, constant_values=True))[1:-1, 1:-1]
-    return d.astype(np.int32)
+    return squared_distance(mask, outside=True).astype(np.int32)
 
 
 def compute_geometry(free: npt.NDArray[np.bool_], radius2: int) -> RoomGeometry:

@@ -194,8 +194,7 @@ class _Canvas:
     pieces: list[tuple[int, int, Mask, str]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        d = squared_distance(np.pad(~self.inside, 1, constant_values=True))[1:-1, 1:-1]
-        self.fits: Mask = d > RADIUS2
+        self.fits: Mask = squared_distance(~self.inside, outside=True) > RADIUS2
         self.region, self.region_size = self.fits.copy(), int(self.fits.sum())
         self.max_loss = int(MAX_LOSS * self.region_size)
         self.occ, self.taken = np.zeros_like(self.inside), np.zeros_like(self.inside)

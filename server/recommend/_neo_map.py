@@ -78,6 +78,11 @@ MAX_LOG_WIDEN = 50.0
 """The most ``map_evidence`` widens the prior by: e^50, which is off in all but name."""
 
 
+def _residuals(means: FloatArray, mu: FloatArray, var: FloatArray, err: FloatArray) -> FloatArray:
+    """Squared standardised residuals of measured means against a prior (mean, variance)."""
+    return np.asarray((means - mu) ** 2 / (var + err), dtype=np.float64)
+
+
 def log_likelihood_ratio(
     means: FloatArray,
     a: tuple[FloatArray, FloatArray],
@@ -90,7 +95,8 @@ def log_likelihood_ratio(
     (mu_a, var_a), (mu_b, var_b) = a, b
     ok = np.isfinite(var_b) & np.isfinite(var_a)
     v_a, v_b = var_a[ok] + err[ok], var_b[ok] + err[ok]
-    z_a, z_b = (means[ok] - mu_a[ok]) ** 2 / v_a, (means[ok] - mu_b[ok]) ** 2 / v_b
+    z_a = _residuals(means[ok], mu_a[ok], var_a[ok], err[ok])
+    z_b = _residuals(means[ok], mu_b[ok], var_b[ok], err[ok])
     return 0.5 * float((z_b - z_a).sum() + np.log(v_b / v_a).sum())
 
 
@@ -166,7 +172,7 @@ class NeoMap(IndexStrategy[NeoMapParams]):
         seen, err = self.measured(history, var_m)
         if not seen.any():
             return mu_m, var_m
-        resid2 = self.residuals(history, mu_m, var_m)
+        resid2 = _residuals(history.means[seen], mu_m[seen], var_m[seen], err)
         if float(resid2.mean()) > self.params.map_gate:
             return None
         trust = self.params.map_trust
@@ -189,8 +195,7 @@ class NeoMap(IndexStrategy[NeoMapParams]):
     def residuals(self, history: RoomHistory, mu_m: FloatArray, var_m: FloatArray) -> FloatArray:
         """r_m^2 of the module doc, over the machines the room measured that have a prior."""
         seen, err = self.measured(history, var_m)
-        resid2 = (history.means[seen] - mu_m[seen]) ** 2 / (var_m[seen] + err)
-        return np.asarray(resid2, dtype=np.float64)
+        return _residuals(history.means[seen], mu_m[seen], var_m[seen], err)
 
     def estimate(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
         """The Neo blend of the room's measurements with the kNN prediction and the map prior."""

@@ -9,12 +9,21 @@ socket of its own, bound to the same address with ``SO_REUSEPORT``, and the kern
 connections over them by a hash of their addresses. Everything else is uvicorn's ``Multiprocess``:
 health checks, a worker that dies replaced (on the same socket, so the connections the kernel
 queued on it wait for the new worker), SIGHUP to restart, SIGINT and SIGTERM to stop.
+
+One rule differs. uvicorn stops the whole server when any worker fails before it serves, on the
+grounds that a restart would fail alike. That holds for the first start (a broken app or
+configuration: ``fleetrec serve`` exits). A replacement that fails to start, though, is a worker
+lost while the others still serve: here it is logged, its socket is closed (so the kernel sends
+new connections to the workers that serve), and a new socket and worker are tried after 0.5 s,
+then 1, 2 ... up to 30 s while it keeps failing (exit status 3, ``STARTUP_FAILURE``, from
+``fleetrec serve`` only when a first worker failed).
 """
 
 from __future__ import annotations
 
 import logging
 import socket
+import time
 
 from uvicorn import Config
 from uvicorn.config import STARTUP_FAILURE
@@ -49,6 +58,14 @@ class ReusePortMultiprocess(Multiprocess):
             self.close()
             raise
         super().__init__(config, sockets=self.own_sockets)
+        self.replaced = [False] * config.workers
+        """Whether socket i's worker is a replacement (the first ones failing stop the server)."""
+        self.failures = [0] * config.workers
+        """Replacements in a row on socket i that failed to start."""
+        self.retry_at: dict[int, float] = {}
+        """Sockets closed for want of a worker, and when the next one starts (monotonic)."""
+        self.failed_to_start = False
+        """Whether a first worker failed before it served (and so the server stopped)."""
 
     def _process(self, index: int) -> Process:
         process = Process(self.config, [self.own_sockets[index]])
@@ -60,23 +77,53 @@ class ReusePortMultiprocess(Multiprocess):
         self.processes = [self._process(i) for i in range(self.processes_num)]
 
     def keep_subprocess_alive(self) -> None:
-        """uvicorn's: a worker that does not answer is killed and replaced, on its own socket;
-        one that failed before it served stops the server (a restart would fail alike)."""
-        if self.should_exit.is_set():
-            return
+        """uvicorn's: a worker that does not answer is killed and replaced, on its own socket.
+        A first worker that failed before it served stops the server (a restart would fail
+        alike); a replacement that did is tried again later (``retry_delay_s``)."""
         for idx, process in enumerate(self.processes):
+            if self.should_exit.is_set():
+                return
+            if idx in self.retry_at:
+                if time.monotonic() >= self.retry_at[idx]:
+                    self._retry(idx)
+                continue
             if process.is_alive(timeout=self.config.timeout_worker_healthcheck):
                 continue
             process.kill()
             process.join()
-            if process.exitcode == STARTUP_FAILURE:
+            if process.exitcode != STARTUP_FAILURE:
+                self.failures[idx] = 0
+                log.warning("worker [%s] died (exit code %s); a new one takes its socket",
+                            process.pid, process.exitcode)  # fmt: skip
+                self._replace(idx)
+            elif not self.replaced[idx]:
                 log.error("worker [%s] failed to start, stopping", process.pid)
+                self.failed_to_start = True
                 self.should_exit.set()
-                return
-            if self.should_exit.is_set():
-                return
-            log.info("worker [%s] died; a new one takes its socket", process.pid)
-            self.processes[idx] = self._process(idx)
+            else:
+                self._back_off(idx, f"worker [{process.pid}] failed to start")
+
+    def _replace(self, idx: int) -> None:
+        self.replaced[idx] = True
+        self.processes[idx] = self._process(idx)
+
+    def _back_off(self, idx: int, why: str) -> None:
+        """No worker on socket ``idx`` for a while: its socket closed (the kernel sends new
+        connections to the others), a new one bound later, listening once its worker serves."""
+        delay = retry_delay_s(self.failures[idx])
+        self.failures[idx] += 1
+        self.own_sockets[idx].close()
+        self.retry_at[idx] = time.monotonic() + delay
+        log.error("%s; another in %.1f s, the other workers serve meanwhile", why, delay)
+
+    def _retry(self, idx: int) -> None:
+        del self.retry_at[idx]
+        try:
+            self.own_sockets[idx] = reuse_port_socket(self.config.host, self.config.port)
+        except OSError as exc:
+            self._back_off(idx, f"socket {idx} cannot listen again ({exc.strerror})")
+            return
+        self._replace(idx)
 
     def restart_all(self) -> None:
         """SIGHUP: each worker replaced in turn, the new one on the old one's socket."""
@@ -87,10 +134,13 @@ class ReusePortMultiprocess(Multiprocess):
             if not new.wait_until_ready(self.config.timeout_worker_healthcheck, self.should_exit):
                 new.kill()
                 new.join()
+                log.error("worker [%s] was not ready in time; the restart stops", new.pid)
                 return
             old.terminate()
             old.join()
+            self.retry_at.pop(idx, None)
             self.processes[idx] = new
+            self.replaced[idx] = True
 
     def handle_ttin(self) -> None:
         """SIGTTIN adds a worker in uvicorn; here the workers are one per socket: ignored."""
@@ -104,13 +154,21 @@ class ReusePortMultiprocess(Multiprocess):
             sock.close()
 
 
-def serve_workers(config: Config) -> None:
-    """Run ``config.workers`` workers, each on its own ``SO_REUSEPORT`` socket, until stopped."""
+def retry_delay_s(failures: int) -> float:
+    """The wait before a socket's next replacement after ``failures`` that failed to start in a
+    row: 0.5 s, then doubling, at most 30 s."""
+    return float(min(30.0, 0.5 * 2.0**failures))
+
+
+def serve_workers(config: Config) -> int:
+    """Run ``config.workers`` workers, each on its own ``SO_REUSEPORT`` socket, until stopped;
+    the exit status: 0, or uvicorn's ``STARTUP_FAILURE`` (3) if a first worker failed to start."""
     supervisor = ReusePortMultiprocess(config)
     try:
         supervisor.run()
     finally:
         supervisor.close()
+    return STARTUP_FAILURE if supervisor.failed_to_start else 0
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -125,9 +183,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--loop", default="asyncio")
     args = p.parse_args(argv)
-    serve_workers(Config(args.app, factory=True, host="127.0.0.1", port=args.port,
-                         workers=args.workers, loop=args.loop, log_level="warning",
-                         access_log=False))  # fmt: skip
+    config = Config(args.app, factory=True, host="127.0.0.1", port=args.port,
+                    workers=args.workers, loop=args.loop, log_level="warning",
+                    access_log=False)  # fmt: skip
+    raise SystemExit(serve_workers(config))
 
 
 if __name__ == "__main__":

@@ -52,10 +52,9 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.supervisor import serve_workers  # a socket of its own for each worker
 
     try:
-        serve_workers(uvicorn.Config("server.app:create_app", **options))
+        return serve_workers(uvicorn.Config("server.app:create_app", **options))
     except OSError as exc:
         raise UsageError(f"cannot listen on {args.host}:{args.port}: {exc.strerror}") from None
-    return 0
 
 
 def _tokens_create(args: argparse.Namespace, settings: Settings) -> int:

@@ -1,11 +1,13 @@
 """``fleetrec serve --workers 2``: each worker on a socket of its own; the kernel spreads
-connections over them; a worker killed is replaced on its socket."""
+connections over them; a worker killed is replaced on its socket; a replacement that fails to
+start is tried again while the others serve; a first worker that fails stops the server."""
 
 from __future__ import annotations
 
 import os
 import signal
 import socket
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -14,8 +16,8 @@ import httpx
 import pytest
 
 from fleetrec.bench_cpu import server_workers
-from fleetrec.live import live_server
-from fleetrec.supervisor import reuse_port_socket
+from fleetrec.live import ServerProcess, free_port, live_server
+from fleetrec.supervisor import retry_delay_s, reuse_port_socket
 from tests.server.world import seed
 
 
@@ -64,17 +66,77 @@ def test_each_worker_listens_on_its_own_socket_and_gets_connections(
             for c in conns:
                 c.close()
         os.kill(pids[0], signal.SIGKILL)  # a worker dies: a new one takes its socket
-        _wait_for(lambda: len(server_workers(port)) == 2 and pids[0] not in server_workers(port))
-        _wait_for(lambda: _listening(port) == 2)
+        log = tmp_path / "server.log"
+        _wait_for(lambda: len(server_workers(port)) == 2 and pids[0] not in server_workers(port),
+                  log=log)  # fmt: skip
+        _wait_for(lambda: _listening(port) == 2, log=log)
         for _ in range(10):
             assert httpx.get(f"{base}/health", timeout=30).status_code == 200
+        assert f"worker [{pids[0]}] died (exit code -9)" in log.read_text()
 
 
-def _wait_for(done: Callable[[], bool], seconds: float = 60) -> None:
+def _wait_for(done: Callable[[], bool], seconds: float = 60, log: Path | None = None) -> None:
     deadline = time.monotonic() + seconds
     while not done():
-        assert time.monotonic() < deadline, "timed out"
+        said = log.read_text()[-3000:] if log is not None else ""
+        assert time.monotonic() < deadline, f"timed out; the server said:\n{said}"
         time.sleep(0.2)
+
+
+def _startup_app(port: int, log: Path, flag: Path) -> ServerProcess:
+    """Two workers of ``startup_app`` on ``port``: their start-up fails while ``flag`` exists."""
+    cmd = [sys.executable, "-m", "fleetrec.supervisor", "tests.fleetrec.startup_app:create_app",
+           "--port", str(port), "--workers", "2"]  # fmt: skip
+    return ServerProcess(cmd, port, log, env={"FLEETREC_TEST_FAIL_WHILE": str(flag)})
+
+
+def test_a_replacement_that_fails_to_start_is_retried_while_the_other_worker_serves(
+    tmp_path: Path,
+) -> None:
+    port, log, flag = free_port(), tmp_path / "server.log", tmp_path / "fail"
+    server = _startup_app(port, log, flag)
+    base = server.start()
+    try:
+        _wait_for(lambda: len(server_workers(port)) == 2 and _listening(port) == 2, log=log)
+        dead, alive = server_workers(port)
+        flag.touch()  # from now on a worker's start-up fails
+        os.kill(dead, signal.SIGKILL)
+        _wait_for(lambda: log.read_text().count("failed to start; another in") >= 2, log=log)
+        assert server.proc is not None
+        assert server.proc.poll() is None  # the server goes on
+        # its socket closed, every new connection goes to the worker that serves
+        assert _listening(port) == 1
+        for _ in range(20):
+            with httpx.Client() as fresh:  # a connection of its own each time
+                assert fresh.get(f"{base}/health", timeout=10).json() == {"pid": alive}
+        flag.unlink()  # the next try starts
+        _wait_for(lambda: _listening(port) == 2, log=log)
+        answered = set()
+        for _ in range(200):
+            with httpx.Client() as fresh:
+                answered.add(fresh.get(f"{base}/health", timeout=10).json()["pid"])
+            if len(answered) == 2:
+                break
+        assert len(answered) == 2, answered  # both sockets serve again
+        assert alive in answered
+    finally:
+        server.stop()
+
+
+def test_a_first_worker_that_fails_to_start_stops_the_server(tmp_path: Path) -> None:
+    flag = tmp_path / "fail"
+    flag.touch()
+    port, log = free_port(), tmp_path / "server.log"
+    server = _startup_app(port, log, flag)
+    with pytest.raises(RuntimeError, match="server exited"):
+        server.start()
+    assert server.proc is not None
+    assert server.proc.returncode == 3  # uvicorn's STARTUP_FAILURE
+    assert "failed to start, stopping" in log.read_text()
+
+
+def test_retry_delay_doubles_from_half_a_second_up_to_thirty() -> None:
+    assert [retry_delay_s(n) for n in range(8)] == [0.5, 1, 2, 4, 8, 16, 30, 30]
 
 
 def test_a_port_in_use_is_refused() -> None:

@@ -8,9 +8,14 @@ measured once, all 64 of wrk's connections on one of two workers. Here each work
 socket of its own, bound to the same address with ``SO_REUSEPORT``, and the kernel spreads new
 connections over them by a hash of their addresses. Everything else is uvicorn's ``Multiprocess``:
 health checks, a worker that dies replaced (on the same socket, so the connections the kernel
-queued on it wait for the new worker), SIGHUP to restart, SIGINT and SIGTERM to stop.
+queued on it wait for the new worker), SIGHUP to restart, SIGINT and SIGTERM to stop. Two
+things differ.
 
-One rule differs. uvicorn stops the whole server when any worker fails before it serves, on the
+A worker that dies while the supervisor awaits its health check's answer is replaced at once:
+uvicorn keeps the worker's end of that pipe open in the supervisor too, so the wait ran to its
+timeout (``--worker-start-s``, 60 s) and a killed worker's socket went unserved that long.
+
+uvicorn stops the whole server when any worker fails before it serves, on the
 grounds that a restart would fail alike. That holds for the first start (a broken app or
 configuration: ``fleetrec serve`` exits). A replacement that fails to start, though, is a worker
 lost while the others still serve: here it is logged, its socket is closed (so the kernel sends
@@ -70,6 +75,10 @@ class ReusePortMultiprocess(Multiprocess):
     def _process(self, index: int) -> Process:
         process = Process(self.config, [self.own_sockets[index]])
         process.start()
+        # uvicorn keeps the worker's end of the health-check pipe open here too, so a worker that
+        # dies while the supervisor awaits its answer is noticed only when the wait times out
+        # (--worker-start-s, 60 s). Closed, the pipe reads end-of-file the moment it dies.
+        process.child_conn.close()
         return process
 
     def init_processes(self) -> None:
@@ -182,10 +191,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--port", type=int, required=True)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--loop", default="asyncio")
+    p.add_argument("--worker-start-s", type=int, default=60, help="health check's timeout")
     args = p.parse_args(argv)
     config = Config(args.app, factory=True, host="127.0.0.1", port=args.port,
                     workers=args.workers, loop=args.loop, log_level="warning",
-                    access_log=False)  # fmt: skip
+                    access_log=False, timeout_worker_healthcheck=args.worker_start_s)  # fmt: skip
     raise SystemExit(serve_workers(config))
 
 

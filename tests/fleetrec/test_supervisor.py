@@ -123,6 +123,27 @@ def test_a_replacement_that_fails_to_start_is_retried_while_the_other_worker_ser
         server.stop()
 
 
+def test_a_worker_killed_while_the_supervisor_awaits_its_health_check_is_replaced_at_once(
+    tmp_path: Path,
+) -> None:
+    port, log = free_port(), tmp_path / "server.log"
+    server = _startup_app(port, log, tmp_path / "never")  # health checks wait up to 60 s
+    server.start()
+    try:
+        _wait_for(lambda: len(server_workers(port)) == 2 and _listening(port) == 2, log=log)
+        stuck = server_workers(port)[0]
+        os.kill(stuck, signal.SIGSTOP)  # it answers no health check now
+        time.sleep(3)  # the supervisor pings every 0.5 s: it is waiting for this one's answer
+        os.kill(stuck, signal.SIGKILL)
+        killed = time.monotonic()
+        _wait_for(lambda: len(server_workers(port)) == 2 and stuck not in server_workers(port),
+                  seconds=30, log=log)  # fmt: skip
+        assert time.monotonic() - killed < 30  # not the 60 s of the health check's timeout
+        assert f"worker [{stuck}] died (exit code -9)" in log.read_text()
+    finally:
+        server.stop()
+
+
 def test_a_first_worker_that_fails_to_start_stops_the_server(tmp_path: Path) -> None:
     flag = tmp_path / "fail"
     flag.touch()

@@ -135,19 +135,22 @@ class ReusePortMultiprocess(Multiprocess):
         self._replace(idx)
 
     def restart_all(self) -> None:
-        """SIGHUP: each worker replaced in turn, the new one on the old one's socket."""
+        """SIGHUP: each worker replaced in turn, the new one on the old one's socket (a socket
+        waiting for its next try gets it now)."""
         for idx, old in enumerate(self.processes):
             if self.should_exit.is_set():
                 return
+            if idx in self.retry_at:
+                self._retry(idx)
+                continue
             new = self._process(idx)
             if not new.wait_until_ready(self.config.timeout_worker_healthcheck, self.should_exit):
                 new.kill()
                 new.join()
-                log.error("worker [%s] was not ready in time; the restart stops", new.pid)
+                log.error("worker [%s] did not start serving; the restart stops there", new.pid)
                 return
             old.terminate()
             old.join()
-            self.retry_at.pop(idx, None)
             self.processes[idx] = new
             self.replaced[idx] = True
 

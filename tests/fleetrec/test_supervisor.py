@@ -101,7 +101,8 @@ def test_a_replacement_that_fails_to_start_is_retried_while_the_other_worker_ser
         dead, alive = server_workers(port)
         flag.touch()  # from now on a worker's start-up fails
         os.kill(dead, signal.SIGKILL)
-        _wait_for(lambda: log.read_text().count("failed to start; another in") >= 2, log=log)
+        # four failures in a row: the next try waits 8 s (retry_delay_s), time for what follows
+        _wait_for(lambda: log.read_text().count("failed to start; another in") >= 4, log=log)
         assert server.proc is not None
         assert server.proc.poll() is None  # the server goes on
         # its socket closed, every new connection goes to the worker that serves
@@ -109,6 +110,12 @@ def test_a_replacement_that_fails_to_start_is_retried_while_the_other_worker_ser
         for _ in range(20):
             with httpx.Client() as fresh:  # a connection of its own each time
                 assert fresh.get(f"{base}/health", timeout=10).json() == {"pid": alive}
+        os.kill(server.proc.pid, signal.SIGHUP)  # a restart meanwhile: no new worker can start
+        _wait_for(lambda: "the restart stops there" in log.read_text(), log=log)
+        assert server.proc.poll() is None
+        assert alive in server_workers(port)  # the old worker kept
+        with httpx.Client() as fresh:
+            assert fresh.get(f"{base}/health", timeout=10).json() == {"pid": alive}
         flag.unlink()  # the next try starts
         _wait_for(lambda: _listening(port) == 2, log=log)
         answered = set()

@@ -191,6 +191,7 @@ def first_picks(url: str) -> str:
     from sqlalchemy import create_engine
 
     from fleetrec.experiment.data import load_experiment_data
+    from fleetrec.experiment.stats import fractional_regret
     from server.recommend import RecommenderConfig, RoomHistory, build_strategy
     from server.recommend._neo_map import NeoMap
 
@@ -217,7 +218,7 @@ def first_picks(url: str) -> str:
                  "map prior (mu + s)": prior[0] + np.sqrt(prior[1])}  # fmt: skip
         for rule, index in rules.items():
             arm = int(np.argmax(index))
-            picks.setdefault(rule, []).append(float((best[i] - truth[i, arm]) / best[i]))
+            picks.setdefault(rule, []).append(float(fractional_regret(best[i], truth[i, arm])))
     n = len(next(iter(picks.values())))
     lines = [f"first pick's regret, {n} test rooms inside the range", "| rule | regret |",
              "|---|---|"]  # fmt: skip

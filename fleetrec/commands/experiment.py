@@ -151,8 +151,8 @@ def register(sub: Commands) -> None:
     )  # fmt: skip
     p.add_argument(
         "--tune-map", action="store_true",
-        help="choose neo-map's map_weight, map_gate, map_k and map_trust on the held-out "
-        "training rooms (how their defaults were chosen)",
+        help="choose neo-map's map_weight, map_gate, map_k, map_trust and map_evidence on the "
+        "held-out training rooms (how their defaults were chosen)",
     )  # fmt: skip
     p.add_argument("--tune-rooms", type=positive_int, default=60,
                    help="with --tune or --tune-map: training rooms held out")  # fmt: skip

@@ -38,8 +38,7 @@ class EvaluateOptions:
     tune_rooms: int = 60
     tune_runs: int = 10
     tune_map: bool = False
-    """neo-map's map_weight, map_gate, map_k and map_trust chosen on the held-out training rooms
-    too."""
+    """neo-map's parameters (``tune_map.MAP_PARAMS``) chosen on the held-out training rooms too."""
 
 
 def _tuned(

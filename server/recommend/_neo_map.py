@@ -65,7 +65,7 @@ VAR_FLOOR = 1e-4
 
 @dataclass(frozen=True, slots=True, config=PARAMS_CONFIG)
 class NeoMapParams(NeoParams):
-    """NeoParams, and the map prior's weight, its gate, its neighbours and its trust."""
+    """NeoParams, and the map prior's weight, gate, neighbours, trust and evidence slack."""
 
     map_weight: Share = 0.5
     map_gate: GateLevel = 16.0

@@ -24,7 +24,8 @@ def _hashmix(value: np.uint64, hash_const: npt.NDArray[np.uint64]) -> np.uint64:
     value = (value ^ hash_const[0]) & _M32
     hash_const[0] = (hash_const[0] * _U(0x931E8875)) & _M32
     value = (value * hash_const[0]) & _M32
-    return value ^ (value >> _U(16))
+    mixed: np.uint64 = value ^ (value >> _U(16))
+    return mixed
 
 
 @njit(cache=True, inline="always")

@@ -7,29 +7,46 @@ from pathlib import Path
 
 import pytest
 
-from tests.databases import PG_ADMIN_URL, drop_pg_database, new_pg_database
+from tests.databases import EXTERNAL_PG_URL, drop_pg_database, new_pg_database
 from tests.paths import FLOORPLANS
+from tests.pgserver import ThrowawayPostgres, postgres_bindir
+from tests.system import require
 
 
 @pytest.fixture(scope="session")
 def floorplans_dir() -> Path:
-    """The folder of real indoor maps (``../shared/data/floorplans`` beside the checkout)."""
-    if not (FLOORPLANS / "index.csv").exists():
-        pytest.fail(f"real maps not found at {FLOORPLANS} (set FLEETREC_FLOORPLANS)")
+    """The folder of real indoor maps shipped in the repository (``data/floorplans``)."""
+    assert (FLOORPLANS / "index.csv").exists(), f"the repository's maps are missing: {FLOORPLANS}"
     return FLOORPLANS
 
 
-@pytest.fixture(scope="session")
-def pg_admin() -> str:
-    """The PostgreSQL server the suite creates its databases on (fails loudly if it is down)."""
-    import psycopg
+def throwaway_postgres() -> ThrowawayPostgres:
+    """A new, not yet started server of the suite's own (skips if PostgreSQL is not installed)."""
+    bindir = postgres_bindir()
+    require(bindir is not None, "PostgreSQL's initdb and pg_ctl", "postgresql")
+    assert bindir is not None
+    return ThrowawayPostgres(bindir)
 
+
+@pytest.fixture(scope="session")
+def pg_admin() -> Iterator[str]:
+    """The admin URL of the suite's PostgreSQL: its own throwaway server (one per test process),
+    or the server ``FLEETREC_TEST_PG`` names."""
+    if EXTERNAL_PG_URL is not None:
+        import psycopg
+
+        try:
+            with psycopg.connect(EXTERNAL_PG_URL, connect_timeout=5) as conn:
+                conn.execute("SELECT 1")
+        except psycopg.OperationalError as exc:
+            pytest.fail(f"FLEETREC_TEST_PG={EXTERNAL_PG_URL} is not reachable: {exc}")
+        yield EXTERNAL_PG_URL
+        return
+    server = throwaway_postgres()
     try:
-        with psycopg.connect(PG_ADMIN_URL, connect_timeout=5) as conn:
-            conn.execute("SELECT 1")
-    except psycopg.OperationalError as exc:
-        pytest.fail(f"PostgreSQL is not reachable at {PG_ADMIN_URL}: {exc}")
-    return PG_ADMIN_URL
+        yield server.start()
+    finally:
+        server.stop()
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])
@@ -54,3 +71,14 @@ def pg_url(pg_admin: str) -> Iterator[str]:
         yield url
     finally:
         drop_pg_database(pg_admin, url)
+
+
+@pytest.fixture
+def own_pg() -> Iterator[ThrowawayPostgres]:
+    """A started PostgreSQL server for this test alone, that the test may restart."""
+    server = throwaway_postgres()
+    try:
+        server.start()
+        yield server
+    finally:
+        server.stop()

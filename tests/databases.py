@@ -1,10 +1,14 @@
-"""Fresh PostgreSQL databases for the tests, made and dropped on the suite's server."""
+"""Fresh PostgreSQL databases for the tests, made and dropped on the suite's server.
+
+The suite's server is its own throwaway one (``tests.pgserver``), or the one that
+``FLEETREC_TEST_PG`` names (an admin URL such as ``postgresql://postgres@127.0.0.1:5432/postgres``).
+"""
 
 from __future__ import annotations
 
 import os
 
-PG_ADMIN_URL = os.environ.get("FLEETREC_TEST_PG", "postgresql://postgres@127.0.0.1:5432/postgres")
+EXTERNAL_PG_URL = os.environ.get("FLEETREC_TEST_PG") or None
 
 
 def new_pg_database(admin_url: str) -> str:

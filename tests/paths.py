@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-FLOORPLANS = Path(
-    os.environ.get("FLEETREC_FLOORPLANS", REPO.parent / "shared" / "data" / "floorplans")
-)
+# the redistributable real maps, shipped in the repository with their licences
+FLOORPLANS = REPO / "data" / "floorplans"

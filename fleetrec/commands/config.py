@@ -144,7 +144,8 @@ def recommender_from(args: argparse.Namespace, base: RecommenderConfig) -> Recom
     values = {n: getattr(args, f"rec_{n}") for n, _, _, _ in RECOMMENDER_FIELDS}
     values = {n: v for n, v in values.items() if v is not None}
     try:
-        config = RecommenderConfig(**{**base.model_dump(), **values})
+        # unset fields stay unset: a default is checked as a default (``check_library``)
+        config = RecommenderConfig(**{**base.model_dump(exclude_unset=True), **values})
         config.check_strategies()
     except ValidationError as exc:
         raise RecommenderOptionError(

@@ -6,7 +6,7 @@ import argparse
 import json
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from fleetrec.commands.config import (
     database_url,
@@ -72,7 +72,7 @@ def _build(args: argparse.Namespace, settings: Settings) -> int:
     ):
         t0 = time.perf_counter()
         report = run_build(engine, params, executor, progress=not args.quiet)
-    out = report.record() | {"params": params.model_dump(mode="json"),
+    out: dict[str, Any] = report.record() | {"params": params.model_dump(mode="json"),
                              "wall_seconds": round(time.perf_counter() - t0, 3),
                              "executor": executor.name, "workers": executor.workers}  # fmt: skip
     if args.json:

@@ -34,8 +34,10 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
         rev = upgrade(engine)
     print(f"schema at revision {rev}; serving {url} on http://{args.host}:{args.port}")
     os.environ["FLEETREC_DATABASE_URL"] = url  # the workers build their Settings from these
-    for name, value in config.model_dump(mode="json").items():
+    chosen = config.model_dump(mode="json", exclude_unset=True)  # defaults stay defaults
+    for name in type(config).model_fields:
         var = f"FLEETREC_RECOMMENDER__{name.upper()}"
+        value = chosen.get(name)
         if value is None:
             os.environ.pop(var, None)
         else:

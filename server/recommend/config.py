@@ -146,8 +146,11 @@ class RecommenderConfig(BaseModel):
         make_params(name, self.params_for(name, overrides))
 
     def check_library(self, machines: int) -> None:
-        """ConfigError if the kNN asks neighbours to share more machines than the library has."""
-        if 0 < machines < self.min_overlap:
+        """ConfigError if a ``min_overlap`` the user set asks neighbours to share more machines
+        than the library has. The default is valid on every library: the kNN asks for at most
+        the machines the room has measured, so an unset ``min_overlap`` above the library's size
+        acts as the library's size."""
+        if "min_overlap" in self.model_fields_set and 0 < machines < self.min_overlap:
             raise ConfigError(
                 f"min_overlap (--min-overlap, FLEETREC_RECOMMENDER__MIN_OVERLAP): "
                 f"{self.min_overlap} is more than the library's {machines} machines"

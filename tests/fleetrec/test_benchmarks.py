@@ -14,6 +14,7 @@ import shutil
 import pytest
 
 from fleetrec.cli import main
+from tests.system import require
 
 
 def _ordered(*values: float) -> bool:
@@ -80,8 +81,7 @@ def test_bench_app_json(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def _need_wrk() -> None:
-    if shutil.which("wrk") is None:
-        pytest.fail("no wrk: apt-get install wrk (.ci/run does)")
+    require(shutil.which("wrk") is not None, "wrk", "wrk")
 
 
 def test_bench_server_with_wrk_on_two_workers(capsys: pytest.CaptureFixture[str]) -> None:

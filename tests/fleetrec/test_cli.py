@@ -268,3 +268,33 @@ def test_an_overlap_above_the_library_is_refused(
         TestClient(create_app(settings)),
     ):
         pass
+
+
+def test_serve_takes_a_library_smaller_than_the_default_overlap(tmp_path: Path) -> None:
+    """A two-machine library (under min_overlap's default of 10) is served with the defaults;
+    the same overlap set by the user is refused in one line naming it."""
+    import httpx
+
+    from fleetrec.build.executor import InlineExecutor
+    from fleetrec.build.pipeline import run_build
+    from fleetrec.live import live_server
+    from server.db.engine import create_db_engine
+    from server.db.migrate import upgrade
+    from server.services.tokens import create_token
+    from tests.ui.built import TINY
+
+    url = f"sqlite:///{tmp_path / 'small.db'}"
+    engine = create_db_engine(url)
+    upgrade(engine)
+    run_build(engine, TINY, InlineExecutor(), progress=False)
+    with engine.begin() as conn:
+        robot = create_token(conn=conn, role="robot", room_names=["r1"])
+    engine.dispose()
+    with live_server(url, tmp_path / "server.log") as base:
+        r = httpx.post(f"{base}/recommend", json={"room_id": "r1"},
+                       headers={"Authorization": f"Bearer {robot}"}, timeout=30)  # fmt: skip
+    assert r.status_code == 200, r.text
+    assert r.json()["machine_id"] >= 1
+    with pytest.raises(SystemExit) as exc:
+        main(["serve", "--db", url, "--min-overlap", "10"])
+    assert exc.value.code == 2

@@ -1,19 +1,15 @@
 """Faults against a real uvicorn on loopback: the server killed with kill -9 in the middle of a
-fleet run and started again; PostgreSQL restarted under load. The robots finish, and every report
-the server acknowledged is stored exactly once."""
+fleet run and started again; the suite's own PostgreSQL restarted under load. The robots finish,
+and every report the server acknowledged is stored exactly once."""
 
 from __future__ import annotations
 
 import asyncio
-import os
-import shutil
-import subprocess
 import threading
 import time
 from pathlib import Path
 
 import httpx
-import pytest
 from sqlalchemy import select
 
 from fleetrec.live import ServerProcess, free_port, serve_command
@@ -23,6 +19,8 @@ from robot_client.sim import SimPool
 from server.db.engine import create_db_engine
 from server.db.models import Trial
 from simulator.settings import SimSettings
+from tests.databases import new_pg_database
+from tests.pgserver import ThrowawayPostgres
 from tests.server.aggregates import aggregate_mismatches
 from tests.server.world import seed
 
@@ -125,22 +123,18 @@ def test_the_server_killed_mid_run_and_restarted_loses_no_report(
     assert_aggregates_exact(db_url)
 
 
-def _pg_restart() -> None:
-    version = sorted(os.listdir("/etc/postgresql"))[-1]
-    cmd = ["pg_ctlcluster", "--skip-systemctl-redirect", version, "main", "restart"]
-    subprocess.run([*cmd, "-m", "immediate"], check=True, capture_output=True, timeout=120)
-
-
-def test_postgresql_restarted_under_load_loses_no_report(pg_url: str, tmp_path: Path) -> None:
-    if shutil.which("pg_ctlcluster") is None or not Path("/etc/postgresql").is_dir():
-        pytest.fail("this test restarts the local PostgreSQL cluster with pg_ctlcluster")
+def test_postgresql_restarted_under_load_loses_no_report(
+    own_pg: ThrowawayPostgres, tmp_path: Path
+) -> None:
+    """The suite's own server for this test alone, restarted in immediate mode mid-run."""
+    pg_url = new_pg_database(own_pg.url)
     operator = seed(pg_url).operator
     server = two_workers(pg_url, tmp_path / "server.log")
     base = server.start()
     try:
         fleet = FleetInBackground(base, operator, robots=8, trials=40, state=tmp_path / "fleet")
         fleet.wait_for(20)
-        _pg_restart()  # immediate: the server processes die as in a crash, then recover
+        own_pg.restart_immediately()  # the server processes die as in a crash, then recover
         during = fleet.acked
         result = fleet.finish()
     finally:

@@ -28,6 +28,7 @@ from server.services.results import store_evaluation
 from server.services.tokens import create_token
 from server.settings import Settings
 from tests.server.world import seed_database
+from tests.system import require
 
 if TYPE_CHECKING:
     from playwright.sync_api import Browser, Page
@@ -107,8 +108,7 @@ ERRORS: dict[int, list[str]] = {}
 
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
-    if not CHROMIUM.exists():
-        pytest.fail(f"no Chromium at {CHROMIUM}: apt-get install chromium (.ci/run does)")
+    require(CHROMIUM.exists(), f"Chromium at {CHROMIUM}", "chromium")
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:

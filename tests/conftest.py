@@ -20,12 +20,12 @@ def floorplans_dir() -> Path:
     return FLOORPLANS
 
 
-def throwaway_postgres() -> ThrowawayPostgres:
+def throwaway_postgres(*, durable: bool = False) -> ThrowawayPostgres:
     """A new, not yet started server of the suite's own (skips if PostgreSQL is not installed)."""
     bindir = postgres_bindir()
     require(bindir is not None, "PostgreSQL's initdb and pg_ctl", "postgresql")
     assert bindir is not None
-    return ThrowawayPostgres(bindir)
+    return ThrowawayPostgres(bindir, durable=durable)
 
 
 @pytest.fixture(scope="session")
@@ -75,10 +75,19 @@ def pg_url(pg_admin: str) -> Iterator[str]:
 
 @pytest.fixture
 def own_pg() -> Iterator[ThrowawayPostgres]:
-    """A started PostgreSQL server for this test alone, that the test may restart."""
-    server = throwaway_postgres()
+    """A started PostgreSQL server for this test alone, that the test may crash and restart
+    (with PostgreSQL's durable defaults)."""
+    server = throwaway_postgres(durable=True)
     try:
         server.start()
         yield server
     finally:
         server.stop()
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Fill numba's cache once, before xdist's workers start (they then load the kernels)."""
+    if not hasattr(config, "workerinput") and config.getoption("numprocesses", None):
+        from tests.numba_cache import warm
+
+        warm()

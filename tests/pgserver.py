@@ -18,10 +18,9 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-# durability is not under test where the server is thrown away: fsync off makes CREATE DATABASE fast
-SERVER_OPTIONS = (
-    "-c fsync=off -c synchronous_commit=off -c full_page_writes=off -c max_connections=300"
-)
+FAST_OPTIONS = "-c fsync=off -c synchronous_commit=off -c full_page_writes=off"
+"""For a server that is never crashed: a commit is not flushed to disk (CREATE DATABASE is fast).
+A server that a test crashes keeps PostgreSQL's defaults, so an acknowledged commit survives."""
 
 
 def postgres_bindir() -> Path | None:
@@ -48,8 +47,9 @@ def _free_port() -> int:
 class ThrowawayPostgres:
     """One PostgreSQL server in a temporary folder; ``url`` is its admin database's URL."""
 
-    def __init__(self, bindir: Path) -> None:
+    def __init__(self, bindir: Path, *, durable: bool = False) -> None:
         self.bindir = bindir
+        self.options = "-c max_connections=300" + ("" if durable else f" {FAST_OPTIONS}")
         self.root = Path(tempfile.mkdtemp(prefix="fleetrec-pg-"))
         self.data = self.root / "data"
         self.port = _free_port()
@@ -70,7 +70,7 @@ class ThrowawayPostgres:
         """Initialise the folder and start the server; return its URL."""
         self._run("initdb", "-D", str(self.data), "-U", "postgres", "--auth=trust",
                   "--no-sync", "-E", "UTF8", "--locale=C")  # fmt: skip
-        opts = f"-p {self.port} -k {self.root} -c listen_addresses=127.0.0.1 {SERVER_OPTIONS}"
+        opts = f"-p {self.port} -k {self.root} -c listen_addresses=127.0.0.1 {self.options}"
         self._run("pg_ctl", "-D", str(self.data), "-o", opts, "-l", str(self.root / "log"),
                   "-w", "-t", "60", "start")  # fmt: skip
         return self.url

@@ -9,17 +9,17 @@ from __future__ import annotations
 
 import io
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 from fastapi import Request
 from fastapi.responses import Response
-from matplotlib import colormaps
-from matplotlib.figure import Figure
-from matplotlib.patches import Circle, FancyArrowPatch
 
 from server.deps import AppState
+
+if TYPE_CHECKING:  # matplotlib is imported by the first chart, not by every server process
+    from matplotlib.figure import Figure
 
 CACHE_SIZE = 256
 _PALETTE = (
@@ -71,6 +71,8 @@ def chart_response(
 
 def coverage_chart(trials: Sequence[tuple[int, int, float]], title: str) -> bytes:
     """Coverage per trial, coloured by machine, with the best-so-far line."""
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(8.0, 3.4), layout="constrained")
     ax = fig.add_subplot()
     if trials:
@@ -119,6 +121,9 @@ def heatmap_chart(
 ) -> bytes:
     """Rooms x machines; missing cells grey; a line between build rows and fleet rows."""
     rows, cols = R.shape
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(HEATMAP_PX[0] / 100, HEATMAP_PX[1] / 100))
     ax = fig.add_axes(HEATMAP_AXES)
     cax = fig.add_axes((0.88, 0.08, 0.025, 0.84))
@@ -155,6 +160,8 @@ def heatmap_chart(
 
 def regret_chart(curves: dict[str, Sequence[float]], title: str) -> bytes:
     """Mean regret per trial, one line per strategy."""
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(8.0, 3.8), layout="constrained")
     ax = fig.add_subplot()
     for i, (name, curve) in enumerate(sorted(curves.items())):
@@ -182,6 +189,9 @@ def state_diagram(doc: dict[str, Any], title: str) -> bytes:
     pos = {s: (float(np.cos(a)), float(np.sin(a))) for s, a in zip(states, angle, strict=False)}
     if n == 1:
         pos = {states[0]: (0.0, 0.0)} if states else {}
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle, FancyArrowPatch
+
     fig = Figure(figsize=(4.6, 4.0), layout="constrained")
     ax = fig.add_subplot()
     ax.set_axis_off()

@@ -16,6 +16,8 @@ import pytest
 from fleetrec.cli import main
 from tests.system import require
 
+pytestmark = pytest.mark.slow  # a system test: outside the quick tier
+
 
 def _ordered(*values: float) -> bool:
     return all(a <= b for a, b in itertools.pairwise(values))

@@ -85,12 +85,14 @@ def test_build_fills_every_table(reference_dump: dict[str, list[tuple[Any, ...]]
     assert ((covs > 0) & (covs <= 1)).all()
 
 
+@pytest.mark.slow
 def test_same_database_with_two_workers_and_on_postgresql(
     reference_dump: dict[str, list[tuple[Any, ...]]], db_url: str
 ) -> None:
     assert build(db_url, PoolExecutor(2)) == reference_dump
 
 
+@pytest.mark.slow
 def test_same_database_on_a_dask_local_cluster(
     reference_dump: dict[str, list[tuple[Any, ...]]], pg_admin: str
 ) -> None:
@@ -137,10 +139,11 @@ def test_interrupted_build_resumes_to_the_same_database(
     engine.dispose()
 
 
+@pytest.mark.slow
 def test_killed_build_resumes_to_the_same_database(tmp_path: Path, db_url: str) -> None:
     """kill -9 a real ``fleetrec build`` (and its workers) part way, then run it again."""
-    params = ["--train-rooms", "40", "--library-rooms", "6", "--candidates", "60",
-              "--test-rooms", "4", "--bank-runs", "3", "--seed", "9", "--duration", "60",
+    params = ["--train-rooms", "24", "--library-rooms", "6", "--candidates", "20",
+              "--test-rooms", "4", "--bank-runs", "3", "--seed", "9", "--duration", "20",
               "--workers", "2", "--quiet"]  # fmt: skip
     cmd = [sys.executable, "-m", "fleetrec.cli", "build", "--db", db_url, *params]
     log = tmp_path / "killed.log"

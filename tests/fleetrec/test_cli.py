@@ -124,6 +124,7 @@ def test_rooms_import_and_render(machine_file: Path, tmp_path: Path, floorplans_
         assert im.height > 200
 
 
+@pytest.mark.slow
 def test_bench_sim_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "sim", "--repeats", "1", "--parallel-runs", "8", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -270,7 +271,10 @@ def test_an_overlap_above_the_library_is_refused(
         pass
 
 
-def test_serve_takes_a_library_smaller_than_the_default_overlap(tmp_path: Path) -> None:
+@pytest.mark.slow
+def test_serve_takes_a_library_smaller_than_the_default_overlap(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """A two-machine library (under min_overlap's default of 10) is served with the defaults;
     the same overlap set by the user is refused in one line naming it."""
     import httpx
@@ -295,6 +299,5 @@ def test_serve_takes_a_library_smaller_than_the_default_overlap(tmp_path: Path) 
                        headers={"Authorization": f"Bearer {robot}"}, timeout=30)  # fmt: skip
     assert r.status_code == 200, r.text
     assert r.json()["machine_id"] >= 1
-    with pytest.raises(SystemExit) as exc:
-        main(["serve", "--db", url, "--min-overlap", "10"])
-    assert exc.value.code == 2
+    assert main(["serve", "--db", url, "--min-overlap", "10"]) == 2
+    assert "min_overlap (--min-overlap" in capsys.readouterr().err

@@ -17,6 +17,8 @@ from server.db.models import BankRun, Room, Trial
 from server.recommend.config import RecommenderConfig
 from simulator.settings import SimSettings
 
+pytestmark = pytest.mark.slow  # a system test: outside the quick tier
+
 
 def regret_from_the_database(db: Path) -> dict[str, list[float]]:
     """Per strategy, each room's average fractional regret: its reported trials against the best

@@ -157,6 +157,7 @@ def test_strategies_see_the_same_run_at_the_same_pull_of_a_machine(
     assert len(set(runs)) > 1  # and the pulls are draws, not one value
 
 
+@pytest.mark.slow
 def test_evaluate_bank_outcomes(built: str) -> None:
     res = run(built)
     assert res["trials"] == 20
@@ -314,6 +315,7 @@ def test_fleet_learning_with_maps_brings_a_joined_rooms_features(
         fl.paired_runs(plain, {**mapped, "trials": 13})
 
 
+@pytest.mark.slow
 def test_evaluate_tunes_neo_map_on_training_rooms_only(built: str) -> None:
     res = run(built, tune_map=True, trials=12, strategies=("neo", "neo-map"), test_rooms=2)
     mt = res["tuning"]["map_tuning"]

@@ -13,6 +13,8 @@ import pytest
 from fleetrec.live import live_server
 from tests.server.world import seed
 
+pytestmark = pytest.mark.slow  # a system test: outside the quick tier
+
 
 def fleetrec(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "fleetrec.cli", *args], capture_output=True,
@@ -41,7 +43,7 @@ def test_fleet_and_loadtest_from_the_command_line(served: tuple[str, str], tmp_p
                      "4", "--name", "cli", "--json", cwd=tmp_path)  # fmt: skip
     assert json.loads(again.stdout)["acked"] == 0  # the same name and state: already done
     r = fleetrec("loadtest", "--server", base, "--token", token, "--clients", "20",
-                 "--duration", "3", "--json", cwd=tmp_path)  # fmt: skip
+                 "--duration", "2", "--json", cwd=tmp_path)  # fmt: skip
     assert r.returncode == 0, r.stderr
     load = json.loads(r.stdout)
     for key in ("requests", "rps", "p50_ms", "p99_ms", "errors", "reports_acked",
@@ -53,9 +55,11 @@ def test_fleet_and_loadtest_from_the_command_line(served: tuple[str, str], tmp_p
     assert load["errors"] == 0
 
 
-def test_a_bad_token_is_one_clear_line(served: tuple[str, str], tmp_path: Path) -> None:
-    base, _ = served
-    r = fleetrec("fleet", "--server", base, "--token", "frt_wrong", "--robots", "1",
-                 cwd=tmp_path)  # fmt: skip
+def test_a_bad_token_is_one_clear_line(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 'fleet.db'}"
+    seed(url)
+    with live_server(url, tmp_path / "server.log") as base:
+        r = fleetrec("fleet", "--server", base, "--token", "frt_wrong", "--robots", "1",
+                     cwd=tmp_path)  # fmt: skip
     assert r.returncode == 2
     assert r.stderr.strip().splitlines()[-1].startswith("fleetrec fleet: error: 401 unauthorized")

@@ -20,6 +20,8 @@ from fleetrec.live import ServerProcess, free_port, live_server
 from fleetrec.supervisor import retry_delay_s, reuse_port_socket
 from tests.server.world import seed
 
+pytestmark = pytest.mark.slow  # a system test: outside the quick tier
+
 
 def _listening(port: int) -> int:
     """Listening TCP sockets on ``port`` (IPv4), from /proc/net/tcp."""

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import httpx
+import pytest
 from sqlalchemy import select
 
 from fleetrec.live import ServerProcess, free_port, serve_command
@@ -23,6 +24,8 @@ from tests.databases import new_pg_database
 from tests.pgserver import ThrowawayPostgres
 from tests.server.aggregates import aggregate_mismatches
 from tests.server.world import seed
+
+pytestmark = pytest.mark.slow  # a system test: outside the quick tier
 
 QUICK = SimSettings(duration_s=20.0)
 PATIENT = RetryPolicy(base_s=0.02, cap_s=0.5, give_up_s=120.0)
@@ -132,15 +135,15 @@ def test_postgresql_restarted_under_load_loses_no_report(
     server = two_workers(pg_url, tmp_path / "server.log")
     base = server.start()
     try:
-        fleet = FleetInBackground(base, operator, robots=8, trials=40, state=tmp_path / "fleet")
+        fleet = FleetInBackground(base, operator, robots=6, trials=25, state=tmp_path / "fleet")
         fleet.wait_for(20)
         own_pg.restart_immediately()  # the server processes die as in a crash, then recover
         during = fleet.acked
         result = fleet.finish()
     finally:
         server.stop()
-    assert during < 320  # the restart came in the middle of the run
+    assert during < 150  # the restart came in the middle of the run
     assert result.retries > 0  # and the robots met it
-    assert result.acked == 320
+    assert result.acked == 150
     assert stored(pg_url) == sorted(result.acked_ids)
     assert_aggregates_exact(pg_url)

@@ -7,12 +7,15 @@ import random
 from pathlib import Path
 
 import httpx
+import pytest
 from sqlalchemy import func, select
 
 from fleetrec.live import live_server
 from server.db.engine import create_db_engine
 from server.db.models import Decision, Room, Trial
 from tests.server.world import seed
+
+pytestmark = pytest.mark.slow  # a system test: outside the quick tier
 
 ROOMS = ["busy", "a", "b", "c"]
 ROBOTS_PER_ROOM = {"busy": 12, "a": 3, "b": 3, "c": 3}

@@ -133,6 +133,7 @@ def sqlite_served(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
         yield base, token, path
 
 
+@pytest.mark.slow
 def test_finding_11_a_held_sqlite_lock_freezes_nothing(
     sqlite_served: tuple[str, str, Path],
 ) -> None:

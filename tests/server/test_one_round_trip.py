@@ -15,6 +15,8 @@ from server.recommend.config import RecommenderConfig, build_strategy
 from server.recommend.strategies import STRATEGIES
 from tests.server.world import TRIALS, World, coverage_of, recommend
 
+pytestmark = pytest.mark.slow  # a system test: outside the quick tier
+
 
 @pytest.mark.parametrize("name", sorted(STRATEGIES))
 def test_the_sequence_served_by_next_is_the_evaluated_one(

@@ -14,9 +14,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from fleetrec.live import live_server
 from tests.paths import REPO
 from tests.server.world import Tokens
+
+pytestmark = pytest.mark.slow  # a system test: outside the quick tier
 
 EXAMPLES = os.environ.get("FLEETREC_ST_EXAMPLES", "10")
 

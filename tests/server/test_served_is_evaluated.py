@@ -18,6 +18,8 @@ from server.recommend.strategies import STRATEGIES
 from server.settings import Settings
 from tests.server.world import TRIALS, Tokens, coverage_of
 
+pytestmark = pytest.mark.slow  # a system test: outside the quick tier
+
 
 @pytest.mark.parametrize("name", sorted(STRATEGIES))
 def test_the_served_sequence_is_the_evaluated_one(

@@ -89,9 +89,10 @@ def test_bad_images_are_refused_with_a_clear_message(tmp_path: Path) -> None:
         simulate(import_image(tiny), random_machines(1, 0)[0], 0)
 
 
+@pytest.mark.slow
 def test_every_real_map_loads_and_runs(floorplans_dir: Path) -> None:
     plans = read_floorplan_index(floorplans_dir)
-    assert len(plans) == 168
+    assert len(plans) == 124  # the redistributable maps shipped in data/floorplans
     m = random_machines(1, 5)[0]
     short = SimSettings(duration_s=5.0)
     for plan in plans:

@@ -26,7 +26,7 @@ REAL_MAPS = [
     "turtlebot3_office_raw",
     "valetudo_S8_FW1286_with_obstacles",
     "valetudo_1c_1096_fullcleanup",
-    "ipa_office_b_furnitures",
+    "nav2_depot",
     "houseexpo_06a0e96d04560015cb2062975f94cac4",
 ]
 

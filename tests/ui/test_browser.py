@@ -30,6 +30,8 @@ from server.settings import Settings
 from tests.server.world import seed_database
 from tests.system import require
 
+pytestmark = pytest.mark.slow  # a system test: outside the quick tier
+
 if TYPE_CHECKING:
     from playwright.sync_api import Browser, Page
 

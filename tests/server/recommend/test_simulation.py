@@ -13,6 +13,8 @@ import pytest
 from server.recommend import STRATEGIES, KnnPredictor, make_strategy
 from tests.server.recommend.synthetic import make_world, run_regret
 
+pytestmark = pytest.mark.slow  # 18,000 decisions
+
 
 @pytest.fixture(scope="module")
 def regret() -> dict[str, float]:

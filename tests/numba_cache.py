@@ -1,0 +1,49 @@
+"""numba's cache filled once before the suite's worker processes start.
+
+On a fresh clone every ``@njit(cache=True)`` kernel compiles on its first call (about 35 s in
+all here); the suite's workers, and the servers and pool workers the tests start, would each
+compile the same kernels at once. ``python -m tests.numba_cache sim|knn`` compiles one family;
+``warm()`` runs both side by side and waits; afterwards every process loads the kernels from the
+cache in a fraction of a second.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from tests.paths import REPO
+
+
+def _compile(family: str) -> None:
+    if family == "sim":
+        from simulator import warm_up
+
+        warm_up()
+        return
+    import numpy as np
+
+    from server.recommend.knn import KnnPredictor
+
+    rng = np.random.default_rng(0)
+    R = rng.random((400, 30))
+    R[rng.random(R.shape) < 0.3] = np.nan
+    obs = np.full(30, np.nan)
+    obs[:12] = 0.5
+    KnnPredictor(R, 5, 1).predict(obs)  # the exact scan
+    KnnPredictor(R, 5, 1, candidates=100).predict(obs)  # the index
+
+
+def warm() -> None:
+    """Compile (or load) every kernel family in a process of its own, side by side."""
+    procs = [
+        subprocess.Popen([sys.executable, "-m", "tests.numba_cache", family], cwd=REPO)
+        for family in ("sim", "knn")
+    ]
+    for proc in procs:
+        if proc.wait() != 0:
+            raise RuntimeError(f"warming numba's cache failed: {proc.args!r}")
+
+
+if __name__ == "__main__":
+    _compile(sys.argv[1])

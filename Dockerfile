@@ -17,7 +17,9 @@ WORKDIR /src
 COPY pyproject.toml README.md ./
 COPY formats/ formats/
 COPY simulator/ simulator/
+COPY recommend/ recommend/
 COPY server/ server/
+COPY migrations/ migrations/
 COPY robot_client/ robot_client/
 COPY fleetrec/ fleetrec/
 # A regular (not editable) install; bokeh only serves the Dask dashboard on :8787.

@@ -20,8 +20,8 @@ from fleetrec.commands.config import environment_settings, field_errors
 from fleetrec.options import Parser, UsageError
 
 USER_ERRORS = (
-    ("simulator.room", "RoomError"),
-    ("simulator.machine", "MachineError"),
+    ("formats.room", "RoomError"),
+    ("formats.machine", "MachineError"),
     ("pydantic", "ValidationError"),
     ("builtins", "FileNotFoundError"),
     ("builtins", "IsADirectoryError"),
@@ -30,7 +30,7 @@ USER_ERRORS = (
     ("sqlalchemy.exc", "OperationalError"),
     ("fleetrec.experiment.data", "ExperimentDataError"),
     ("robot_client.api", "ApiError"),
-    ("server.recommend.config", "ConfigError"),
+    ("recommend.config", "ConfigError"),
 )
 """Errors that are the user's (printed as one line) besides ``UsageError``: (module, class). Only
 the modules a command has imported are looked at (an error of a module never imported cannot have

@@ -38,10 +38,10 @@ from fleetrec.experiment.stats import accumulated, curve_summary, fractional_reg
 from fleetrec.live import InProcessServer
 from fleetrec.pictures import draw_pictures_at
 from formats import Machine
+from recommend import RecommenderConfig
 from robot_client import FleetResult, SimPool, generated_rooms, run_fleet
 from server import Settings, create_app
 from server.db import create_db_engine, upgrade
-from server.recommend import RecommenderConfig
 from server.services import create_token
 from simulator import SimSettings, load_room, render_run, simulate
 

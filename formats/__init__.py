@@ -4,6 +4,9 @@ A leaf: it imports nothing of ours, and simulator, server, robot_client and flee
 
 - ``formats.machine``: the machine document (``fleetrec.machine/1``): ``Machine``, its
   validation (``machine_problems``, ``MachineError``) and its JSON Schema (``json_schema``).
+- ``formats.room``: the room file (``fleetrec.room/1``): ``encode_room``, ``decode_room``,
+  ``RoomDocument`` and ``RoomError``; ``formats.documents.read_document`` reads a machine's or a
+  room's file for both.
 - ``formats.wire``: the HTTP bodies robots and the server share (strict requests, responses
   that ignore unknown fields, the error shape ``ErrorBody``).
 - ``formats.seeds``: ``derive_seed``, ``stream`` and ``lazy_stream``.
@@ -26,6 +29,7 @@ from typing import TYPE_CHECKING
 from formats.faces import lazy_attributes
 
 if TYPE_CHECKING:
+    from formats.documents import read_document
     from formats.machine import (
         MACHINE_FORMAT,
         Drive,
@@ -45,6 +49,7 @@ if TYPE_CHECKING:
         map_features,
     )
     from formats.occupancy import decode_free_mask, image_features, resample_free
+    from formats.room import ROOM_FORMAT, RoomDocument, RoomError, decode_room, encode_room
     from formats.seeds import (
         derive_seed,
         lazy_stream,
@@ -112,6 +117,12 @@ _WHERE = {
     "machine_problems": "formats.machine",
     "stream": "formats.seeds",
     "lazy_stream": "formats.seeds",
+    "ROOM_FORMAT": "formats.room",
+    "RoomDocument": "formats.room",
+    "RoomError": "formats.room",
+    "decode_room": "formats.room",
+    "encode_room": "formats.room",
+    "read_document": "formats.documents",
 }
 
 __all__ = [
@@ -119,6 +130,7 @@ __all__ = [
     "ID_PATTERN",
     "MACHINE_FORMAT",
     "MAX_ID",
+    "ROOM_FORMAT",
     "SPLITS",
     "Drive",
     "ErrorBody",
@@ -133,6 +145,8 @@ __all__ = [
     "RecommendResponse",
     "ReportCreate",
     "RequestBody",
+    "RoomDocument",
+    "RoomError",
     "RoomId",
     "RoomMap",
     "RoomMetaBase",
@@ -143,7 +157,9 @@ __all__ = [
     "TokenRead",
     "TrialRead",
     "decode_free_mask",
+    "decode_room",
     "derive_seed",
+    "encode_room",
     "features_from_json",
     "features_json",
     "image_features",
@@ -152,6 +168,7 @@ __all__ = [
     "lazy_stream",
     "machine_problems",
     "map_features",
+    "read_document",
     "resample_free",
     "stream",
 ]

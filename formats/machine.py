@@ -15,6 +15,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from formats.documents import read_document
+
 MACHINE_FORMAT = "fleetrec.machine/1"
 NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_.\-]{0,63}$"
 SENSOR_EVENT = re.compile(r"^(collision|bump(0|[1-9][0-9]*))$")
@@ -128,12 +130,8 @@ class Machine(_Strict):
     @classmethod
     def load(cls, path: str | Path) -> Machine:
         """Read and validate a machine file."""
-        p = Path(path)
-        try:
-            text = p.read_bytes()
-        except OSError as exc:
-            raise MachineError(f"{p}: cannot read machine file ({exc.strerror})") from None
-        return cls.from_json(text, source=str(p))
+        text, source = read_document(path, "machine", MachineError)
+        return cls.from_json(text, source=source)
 
     def save(self, path: str | Path) -> Path:
         """Write the machine as JSON."""

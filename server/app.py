@@ -15,8 +15,7 @@ from sqlalchemy.ext.asyncio import AsyncEngine
 from sqlalchemy.pool import NullPool
 
 from server.bodies import BodyLimitMiddleware, JSONRoute
-from server.db.engine import BEGIN_MODE, create_async_db_engine, create_db_engine
-from server.db.writerlock import sqlite_writer_lock
+from server.db import BEGIN_MODE, create_async_db_engine, create_db_engine, sqlite_writer_lock
 from server.deps import AppState, Caller, StateDep, TokenCache
 from server.errors import install_error_handlers
 from server.groupcommit import GroupCommit
@@ -24,8 +23,7 @@ from server.library import LibraryCache
 from server.metrics import Metrics, install_metrics
 from server.openapi import AUTH_ERRORS, SERVICE_ERRORS, install_openapi
 from server.routes import operators, robots
-from server.services.decisions import warm_up
-from server.services.trials import Job, TrialBatch
+from server.services import Job, TrialBatch, warm_up
 from server.settings import Settings
 from server.ui import html_error, install_ui
 

@@ -21,9 +21,7 @@ from server.errors import UnauthorizedError, UnavailableError
 from server.groupcommit import GroupCommit
 from server.library import LibraryCache
 from server.metrics import Metrics
-from server.services.fleet import SummaryCache, TrialCounts
-from server.services.tokens import Principal, authenticate
-from server.services.trials import Job
+from server.services import Job, Principal, SummaryCache, TrialCounts, authenticate
 from server.settings import Settings
 
 T = TypeVar("T")

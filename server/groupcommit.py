@@ -33,7 +33,7 @@ from typing import Any, Generic, TypeVar
 from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
 from sqlalchemy.ext.asyncio import AsyncConnection, AsyncEngine
 
-from server.db.writerlock import WriterLock
+from server.db import WriterLock
 from server.errors import DomainError, UnavailableError
 
 log = logging.getLogger("fleetrec.server")

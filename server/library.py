@@ -23,10 +23,8 @@ from sqlalchemy import Connection, Engine, bindparam, select
 from sqlalchemy.ext.asyncio import AsyncConnection
 
 from formats import FEATURE_NAMES, features_from_json
-from server.db.models import Machine, Rating, Room, RoomMachineStats
-from server.recommend.base import Strategy
-from server.recommend.config import RecommenderConfig, build_strategy
-from server.recommend.knn import KnnPredictor
+from recommend import KnnPredictor, RecommenderConfig, Strategy, build_strategy
+from server.db import Machine, Rating, Room, RoomMachineStats
 from server.settings import Settings
 
 log = logging.getLogger("fleetrec.server")

@@ -28,7 +28,7 @@ from formats import (
     RoomMap,
     RoomMetaBase,
 )
-from server.recommend.strategies import STRATEGIES
+from recommend import STRATEGIES
 
 
 def _utc(v: Any) -> Any:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from server.recommend.config import RecommenderConfig
+from recommend import RecommenderConfig
 
 DEFAULT_DATABASE_URL = "sqlite:///fleetrec.db"
 
@@ -13,7 +13,7 @@ DEFAULT_DATABASE_URL = "sqlite:///fleetrec.db"
 class Settings(BaseSettings):
     """Settings of the fleet server and the offline jobs that share its database.
 
-    ``recommender`` is the one recommender configuration (``server.recommend.config``); its fields
+    ``recommender`` is the one recommender configuration (``recommend.config``); its fields
     are the variables ``FLEETREC_RECOMMENDER__<FIELD>``, e.g. ``FLEETREC_RECOMMENDER__K=50``.
     """
 

@@ -12,8 +12,6 @@ A room is only its grid and its scale; everything else is derived for a given ro
 
 from __future__ import annotations
 
-import io
-import json
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -22,15 +20,13 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from formats import ROOM_FORMAT, RoomDocument, RoomError, decode_room, encode_room, read_document
 from simulator.morphology import label8, squared_distance
 from simulator.settings import CELL_M
 
-ROOM_FORMAT = "fleetrec.room/1"
+__all__ = ["ROOM_FORMAT", "Room", "RoomError", "RoomGeometry", "compute_geometry"]
+
 Origin = Literal["generated", "imported"]
-
-
-class RoomError(ValueError):
-    """A room that cannot be built, read or used, with the reason."""
 
 
 @dataclass(frozen=True)
@@ -125,47 +121,18 @@ class Room:
     def __hash__(self) -> int:
         return hash((self.shape, self.free.tobytes()))
 
-    # -- our own compact lossless file form ---------------------------------------------------
+    # -- the room file (formats.room) ----------------------------------------------------------
     def to_bytes(self) -> bytes:
-        """Serialise: the grid as packed bits plus a JSON header, zlib-compressed (npz)."""
-        header = {
-            "format": ROOM_FORMAT,
-            "name": self.name,
-            "origin": self.origin,
-            "cell_m": self.cell_m,
-            "shape": list(self.shape),
-            "meta": self.meta,
-        }
-        buf = io.BytesIO()
-        np.savez_compressed(
-            buf,
-            header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
-            bits=np.packbits(self.free.ravel()),
-        )
-        return buf.getvalue()
+        """The room file's bytes (``formats.room``: packed bits and a JSON header, compressed)."""
+        doc = RoomDocument(self.free, self.name, self.origin, self.cell_m, self.meta)
+        return encode_room(doc)
 
     @classmethod
     def from_bytes(cls, data: bytes, *, source: str = "room data") -> Room:
         """Inverse of :meth:`to_bytes`; refuses anything that is not a room of ours."""
-        try:
-            with np.load(io.BytesIO(data), allow_pickle=False) as z:
-                header = json.loads(z["header"].tobytes().decode())
-                bits = z["bits"]
-        except Exception as exc:
-            raise RoomError(f"{source}: not a fleetrec room file ({exc})") from exc
-        if header.get("format") != ROOM_FORMAT:
-            raise RoomError(f"{source}: format is {header.get('format')!r}, expected {ROOM_FORMAT}")
-        rows, cols = (int(v) for v in header["shape"])
-        if bits.size * 8 < rows * cols:
-            raise RoomError(f"{source}: grid data shorter than its shape {rows}x{cols}")
-        free = np.unpackbits(bits)[: rows * cols].reshape(rows, cols).astype(bool)
-        return cls(
-            free=free,
-            name=str(header.get("name", "room")),
-            origin=header.get("origin", "imported"),
-            cell_m=float(header["cell_m"]),
-            meta=dict(header.get("meta", {})),
-        )
+        doc = decode_room(data, source=source)
+        origin: Origin = "generated" if doc.origin == "generated" else "imported"
+        return cls(free=doc.free, name=doc.name, origin=origin, cell_m=doc.cell_m, meta=doc.meta)
 
     def save(self, path: str | Path) -> Path:
         """Write the room to ``path`` (conventionally ``*.room``)."""
@@ -176,9 +143,5 @@ class Room:
     @classmethod
     def load(cls, path: str | Path) -> Room:
         """Read a room written by :meth:`save`."""
-        p = Path(path)
-        try:
-            data = p.read_bytes()
-        except OSError as exc:
-            raise RoomError(f"{p}: cannot read room file ({exc.strerror})") from exc
-        return cls.from_bytes(data, source=str(p))
+        data, source = read_document(path, "room", RoomError)
+        return cls.from_bytes(data, source=source)

@@ -23,7 +23,7 @@ def _compile(family: str) -> None:
         return
     import numpy as np
 
-    from server.recommend.knn import KnnPredictor
+    from recommend.knn import KnnPredictor
 
     rng = np.random.default_rng(0)
     R = rng.random((400, 30))

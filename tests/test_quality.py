@@ -35,14 +35,15 @@ def test_mypy_is_clean() -> None:
     assert out.returncode == 0, out.stdout + out.stderr
 
 
-PACKAGES = ("formats", "simulator", "server", "robot_client", "fleetrec")
+PACKAGES = ("formats", "simulator", "recommend", "server", "robot_client", "fleetrec", "migrations")
 FORBIDDEN = {
-    "formats": ("simulator", "server", "robot_client", "fleetrec"),
-    "simulator": ("server", "robot_client", "fleetrec"),
-    "server": ("simulator", "robot_client", "fleetrec"),
-    "robot_client": ("server", "fleetrec"),
+    "formats": ("simulator", "recommend", "server", "robot_client", "fleetrec", "migrations"),
+    "simulator": ("recommend", "server", "robot_client", "fleetrec", "migrations"),
+    "recommend": ("simulator", "server", "robot_client", "fleetrec", "migrations"),
+    "server": ("simulator", "robot_client", "fleetrec", "migrations"),
+    "robot_client": ("recommend", "server", "fleetrec", "migrations"),
 }
-FACES = ("formats", "simulator", "robot_client", "server", "server.db", "server.recommend",
+FACES = ("formats", "simulator", "recommend", "robot_client", "server", "server.db",
          "server.services")  # fmt: skip
 """Where code outside a package may import from: a package's ``__init__`` and its subpackages'."""
 
@@ -61,7 +62,8 @@ def _sources(package: str) -> Iterator[Path]:
 
 
 def test_imports_flow_one_way() -> None:
-    """formats, simulator, server and robot_client import only downwards (the README's picture)."""
+    """formats, simulator, recommend, server and robot_client import only downwards
+    (docs/architecture.md)."""
     bad = [
         f"{path.relative_to(REPO)}:{line}: {module}"
         for package, banned in FORBIDDEN.items()
@@ -127,3 +129,93 @@ def test_every_name_of_a_face_is_used_outside_it() -> None:
                     used[module].update(names)
     unused = {f: sorted(set(_face(f)) - used[f]) for f in FACES}
     assert {f: n for f, n in unused.items() if n} == {}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(REPO).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _module_edges(path: Path, modules: set[str]) -> set[str]:
+    """The modules of ours that ``path`` names at its top level, ``if TYPE_CHECKING:`` blocks
+    included (imports inside functions are how a module reaches up on demand, and not counted)."""
+    edges: set[str] = set()
+    for node in ast.parse(path.read_text()).body:
+        for sub in ast.walk(node) if isinstance(node, ast.If | ast.Try) else [node]:
+            if isinstance(sub, ast.Import):
+                edges |= {a.name for a in sub.names if a.name in modules}
+            elif isinstance(sub, ast.ImportFrom) and sub.module and sub.level == 0:
+                for a in sub.names:
+                    full = f"{sub.module}.{a.name}"
+                    edges |= {full} if full in modules else ({sub.module} & modules)
+    return edges
+
+
+def test_no_import_circle() -> None:
+    """No module of ours imports a module that imports it back, directly or through others (for
+    type annotations too: two modules that need each other are one concern, or need a third)."""
+    paths = {_module_name(p): p for package in PACKAGES for p in _sources(package)}
+    graph = {m: _module_edges(p, set(paths)) - {m} for m, p in paths.items()}
+    circles: list[list[str]] = []
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        path.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                circles.append([*path[path.index(n) :], n])
+            elif n not in state:
+                visit(n)
+        path.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
+    assert circles == []
+
+
+SQL_BUILDERS = {"select", "insert", "update", "delete", "text", "func", "bindparam", "and_", "or_"}
+
+
+def test_routes_and_pages_build_no_sql() -> None:
+    """Routes and console pages call services; SQL is built in ``server.services`` and
+    ``server.db`` only (no statement builders, no table models above them)."""
+    bad = [
+        f"{path.relative_to(REPO)}:{line}: {module} {sorted(names)}"
+        for folder in ("server/routes", "server/ui")
+        for path in (REPO / folder).rglob("*.py")
+        for line, module, names in _imports(path)
+        if (module.startswith("sqlalchemy") and SQL_BUILDERS & set(names))
+        or module == "server.db.models"
+    ]
+    assert bad == []
+
+
+SERVER_LAYERS = ("db", "services", "routes", "ui")
+
+
+def test_server_s_layers_import_each_other_through_their_faces() -> None:
+    """Inside ``server``, code outside ``server.db`` or ``server.services`` imports their names
+    from the subpackage's face (``from server.services import create_token``), never from its
+    modules; a face lists each name it offers."""
+    faces = {s: set(_face(f"server.{s}")) for s in ("db", "services")}
+    bad = []
+    for path in (REPO / "server").rglob("*.py"):
+        rel = path.relative_to(REPO)
+        inside = rel.parts[1] if len(rel.parts) > 2 else None
+        for line, module, names in _imports(path):
+            parts = module.split(".")
+            if parts[0] != "server" or len(parts) < 2 or parts[1] not in SERVER_LAYERS:
+                continue
+            if parts[1] == inside:
+                continue
+            if len(parts) > 2:
+                bad.append(f"{rel}:{line}: {module} is past the face of server.{parts[1]}")
+            elif parts[1] in faces:
+                submodules = {p.stem for p in (REPO / "server" / parts[1]).glob("*.py")}
+                bad += [f"{rel}:{line}: server.{parts[1]}.{n} is not in its __all__"
+                        for n in names if n not in faces[parts[1]] | submodules]  # fmt: skip
+    assert bad == []

@@ -33,7 +33,7 @@ def _show(args: argparse.Namespace, out: dict[str, Any],
 
 
 def _sim(args: argparse.Namespace) -> int:
-    from fleetrec.bench_sim import bench_sim
+    from fleetrec.bench.sim import bench_sim
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
         yield (f"{out['ms_per_run']:.3f} ms per 10-minute run (median of {out['runs']}), "
@@ -45,7 +45,7 @@ def _sim(args: argparse.Namespace) -> int:
 
 
 def _cli(args: argparse.Namespace) -> int:
-    from fleetrec.bench_cli import bench_cli
+    from fleetrec.bench.cli import bench_cli
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
         yield (f"--help {out['help_s']:.3f} s, slowest COMMAND --help "
@@ -58,7 +58,7 @@ def _cli(args: argparse.Namespace) -> int:
 
 
 def _server(args: argparse.Namespace) -> int:
-    from fleetrec.bench_server import bench_server
+    from fleetrec.bench.server import bench_server
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
         yield (f"{'engine':<11}{'workers':>8}{'clients':>8}{'trials/s':>10}{'req/s':>8}{'p50':>7}"
@@ -79,7 +79,7 @@ def _server(args: argparse.Namespace) -> int:
 
 
 def _load(args: argparse.Namespace) -> int:
-    from fleetrec.bench_server import bench_load
+    from fleetrec.bench.server import bench_load
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
         for r in out["results"]:
@@ -101,7 +101,7 @@ def _load(args: argparse.Namespace) -> int:
 
 
 def _knn(args: argparse.Namespace) -> int:
-    from fleetrec.bench_knn import bench_knn, bench_knn_scale
+    from fleetrec.bench.knn import bench_knn, bench_knn_scale
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
         yield f"{'rooms in R':>11}{'measured':>10}{'predict ms':>12}{'build s':>9}"
@@ -142,7 +142,7 @@ def _knn(args: argparse.Namespace) -> int:
 
 
 def _app(args: argparse.Namespace) -> int:
-    from fleetrec.bench_app import bench_app
+    from fleetrec.bench.app import bench_app
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
         yield (f"POST /report (next): {out['report_us']} us, echo {out['echo_us']} us "
@@ -153,7 +153,7 @@ def _app(args: argparse.Namespace) -> int:
 
 
 def _ui(args: argparse.Namespace) -> int:
-    from fleetrec.bench_ui import bench_ui
+    from fleetrec.bench.ui import bench_ui
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
         yield f"{'page':<48}{'median ms':>10}{'p95 ms':>8}{'first ms':>10}{'statements':>11}"
@@ -167,7 +167,7 @@ def _ui(args: argparse.Namespace) -> int:
 
 
 def _reload(args: argparse.Namespace) -> int:
-    from fleetrec.bench_reload import bench_reload
+    from fleetrec.bench.reload import bench_reload
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
         yield (f"R's fleet part, {out['fleet_rooms']} rooms and {out['trials']} trials: "

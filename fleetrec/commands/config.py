@@ -22,8 +22,8 @@ if TYPE_CHECKING:
     from sqlalchemy.engine import Engine
 
     from fleetrec.build.executor import Executor
+    from recommend import RecommenderConfig
     from server import Settings
-    from server.recommend import RecommenderConfig
     from simulator import SimSettings
 
 CELL_M = 0.0254
@@ -139,7 +139,7 @@ def recommender_from(args: argparse.Namespace, base: RecommenderConfig) -> Recom
     """The configuration ``base`` (the environment's) with the options set on it."""
     from pydantic import ValidationError
 
-    from server.recommend import RecommenderConfig
+    from recommend import RecommenderConfig
 
     values = {n: getattr(args, f"rec_{n}") for n, _, _, _ in RECOMMENDER_FIELDS}
     values = {n: v for n, v in values.items() if v is not None}

@@ -25,8 +25,8 @@ from fleetrec.options import (
 )
 
 if TYPE_CHECKING:
+    from recommend import RecommenderConfig
     from server import Settings
-    from server.recommend import RecommenderConfig
 
 
 def table_markdown(result: dict[str, Any]) -> str:

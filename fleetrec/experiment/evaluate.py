@@ -16,7 +16,7 @@ from fleetrec.experiment.stats import accumulated, curve_summary, fractional_reg
 from fleetrec.experiment.trials import Outcomes, StrategySpec, TrialsJob, TrialsResult, trials_task
 from fleetrec.experiment.tune import C_GRID, K_GRID, knn_curve, tune, validation_set
 from fleetrec.experiment.tune_map import tune_map
-from server.recommend import RecommenderConfig
+from recommend import RecommenderConfig
 
 ROOMS_PER_BATCH = 10
 EARLY = 10

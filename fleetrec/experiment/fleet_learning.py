@@ -28,8 +28,8 @@ from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
 from fleetrec.experiment.trials import BankOutcome, run_room
 from formats import stream
+from recommend import RecommenderConfig, build_strategy, strategy_class
 from server import fleet_rows
-from server.recommend import RecommenderConfig, build_strategy, strategy_class
 
 EARLY = 10
 """The early trial whose per-room regret the result keeps, beside the last."""

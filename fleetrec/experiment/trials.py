@@ -1,7 +1,7 @@
 """Strategies on test rooms, trial by trial: the worker side of the experiment.
 
 A strategy sees only its room's history; it is never told the number of trials. Each trial is
-decided by ``server.recommend.config.decide``, as the server decides it: the same strategy built
+decided by ``recommend.config.decide``, as the server decides it: the same strategy built
 from the same configuration, with the same random stream for (room, trial). Each trial's
 coverage is drawn from the room's bank of runs of the chosen machine, or comes from a fresh
 simulation of it; the keys of both are in ``formats.seeds``. Both are common random numbers:
@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from formats import Machine, derive_seed, stream
-from server.recommend import RecommenderConfig, RoomHistory, Strategy, build_strategy, decide
+from recommend import RecommenderConfig, RoomHistory, Strategy, build_strategy, decide
 from simulator import CompiledMachine, Room, SimSettings, compile_machine, simulate
 
 Outcomes = Literal["bank", "simulate"]

@@ -26,7 +26,7 @@ from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, fractional_regret
 from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
 from formats import stream
-from server.recommend import KnnPredictor, RecommenderConfig, rating_matrix
+from recommend import KnnPredictor, RecommenderConfig, rating_matrix
 
 K_CURVE = (1, 2, 3, 5, 8, 10, 15, 20, 30, 50, 75, 100, 150)
 K_GRID = (5, 10, 15, 20, 30, 50)

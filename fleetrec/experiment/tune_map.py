@@ -21,7 +21,7 @@ from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, fractional_regret
 from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
 from fleetrec.experiment.tune import ROOMS_PER_JOB, Validation, jsonable
-from server.recommend import RecommenderConfig
+from recommend import RecommenderConfig
 
 MAP_GRID: dict[str, tuple[float, ...]] = {
     "map_weight": (0.25, 0.5, 1.0),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from importlib.resources import files
 from pathlib import Path
 
 from alembic import command
@@ -10,8 +11,9 @@ from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
 from sqlalchemy import Engine
 
-MIGRATIONS_DIR = Path(__file__).resolve().parents[1] / "migrations"
-"""The Alembic environment and versions, shipped inside the server package."""
+MIGRATIONS_DIR = Path(str(files("migrations")))
+"""The Alembic environment and versions: the top-level ``migrations`` package, shipped in the
+wheel beside ``server``."""
 
 
 def alembic_config() -> Config:

@@ -9,11 +9,9 @@ from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Header, Path, Query, Response
-from sqlalchemy import func, select
 
 from formats import (
     MAX_ID,
-    SPLITS,
     ErrorBody,
     MachineRead,
     MachineStats,
@@ -25,8 +23,7 @@ from formats import (
     TrialRead,
 )
 from server.bodies import JSONRoute
-from server.db.engine import write_transaction
-from server.db.models import Decision, Machine, Rating, Room, Trial
+from server.db import write_transaction
 from server.deps import Caller, StateDep
 from server.errors import InvalidError, NotFoundError
 from server.schemas import (
@@ -37,19 +34,29 @@ from server.schemas import (
     TokenInfoRead,
     params_of,
 )
-from server.services.audit import record
-from server.services.decisions import room_history
-from server.services.fleet import RoomQuery, RoomSummary, room_summaries, room_summary
-from server.services.machines import create_machine
-from server.services.rooms import (
+from server.services import (
+    RATING_COLUMNS,
+    RoomQuery,
+    RoomSummary,
+    TokenInfo,
+    create_machine,
     create_room,
+    create_token_row,
     get_room,
+    list_tokens,
+    machine_rows,
+    rating_rows,
+    record,
+    revoke_token,
+    room_history,
     room_map_features,
+    room_summaries,
+    room_summary,
     room_trials,
     set_strategy,
+    table_counts,
     visible_room,
 )
-from server.services.tokens import TokenInfo, create_token_row, list_tokens, revoke_token
 
 router = APIRouter(tags=["operators"], route_class=JSONRoute)
 Offset = Annotated[int, Query(ge=0, le=MAX_ID)]
@@ -171,11 +178,8 @@ def list_machines(
     offset: Offset = 0,
 ) -> list[MachineRead]:  # fmt: skip
     """Machines, the library's or all."""
-    q = select(Machine.id, Machine.name, Machine.in_library, Machine.sha256).order_by(Machine.id)
-    if library is not None:
-        q = q.where(Machine.in_library.is_(library))
     with state.reader.connect() as conn:
-        rows = conn.execute(q.limit(limit).offset(offset)).all()
+        rows = machine_rows(conn=conn, library=library, limit=limit, offset=offset)
     return [
         MachineRead(machine_id=int(i), name=n, in_library=bool(b), sha256=h) for i, n, b, h in rows
     ]
@@ -202,18 +206,10 @@ def list_ratings(
 ) -> Response:  # fmt: skip
     """Cells of R (room, machine, coverage, runs, source); CSV with ``Accept: text/csv``."""
     caller.require_operator()
-    q = (
-        select(Room.name, Rating.machine_id, Rating.coverage, Rating.runs, Rating.source)
-        .join(Room, Room.id == Rating.room_id)
-        .order_by(Rating.room_id, Rating.machine_id)
-    )
-    if room_id is not None:
-        q = q.where(Room.name == room_id)
-    if machine_id is not None:
-        q = q.where(Rating.machine_id == machine_id)
     with state.reader.connect() as conn:
-        rows = conn.execute(q.limit(limit).offset(offset)).all()
-    keys = ("room_id", "machine_id", "coverage", "runs", "source")
+        rows = rating_rows(conn=conn, room=room_id, machine_id=machine_id, limit=limit,
+                           offset=offset)  # fmt: skip
+    keys = RATING_COLUMNS
     if accept is not None and "text/csv" in accept:
         buf = io.StringIO()
         w = csv.writer(buf)
@@ -233,18 +229,11 @@ def get_stats(state: StateDep, caller: Caller) -> dict[str, Any]:
     caller.require_operator()
     library = state.library.get()
     with state.reader.connect() as conn:
-        splits = dict(conn.execute(select(Room.split, func.count()).group_by(Room.split)).all())
-
-        def count(table: Any) -> int:
-            return int(conn.execute(select(func.count()).select_from(table)).scalar_one())
-
-        return {
-            "rooms": {s: int(splits.get(s, 0)) for s in SPLITS},
-            "machines": count(Machine), "library": len(library.machine_ids),
-            "ratings": count(Rating), "decisions": count(Decision), "trials": count(Trial),
-            "fleet_rooms_in_R": library.fleet_rows,
-            "recommender": state.settings.recommender.model_dump(mode="json"),
-        }  # fmt: skip
+        counts = table_counts(conn=conn)
+    return counts | {
+        "library": len(library.machine_ids), "fleet_rooms_in_R": library.fleet_rows,
+        "recommender": state.settings.recommender.model_dump(mode="json"),
+    }  # fmt: skip
 
 
 @router.post("/tokens", response_model=TokenRead, status_code=201, responses=ERRORS)

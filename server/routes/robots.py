@@ -13,20 +13,16 @@ import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Path, Request, Response
-from sqlalchemy import bindparam, select
 from sqlalchemy.exc import DBAPIError
 
 from formats import MAX_ID, ErrorBody, RecommendRequest, RecommendResponse, ReportCreate, TrialRead
 from server.bodies import JSONRoute
-from server.db.models import Machine
 from server.deps import BEARER_SECURITY, Caller, StateDep, robot_call
 from server.errors import ForbiddenError, InvalidError, NotFoundError
 from server.groupcommit import unavailable
-from server.services.tokens import NOT_YOURS
-from server.services.trials import Job, Reported
+from server.services import NOT_YOURS, Job, Reported, machine_document
 
 router = APIRouter(tags=["robots"], route_class=JSONRoute)
-_MACHINE_DOC = select(Machine.doc, Machine.sha256).where(Machine.id == bindparam("machine_id"))
 ERRORS: dict[int | str, dict[str, Any]] = {
     s: {"model": ErrorBody} for s in (401, 403, 404, 409, 422)
 }
@@ -91,14 +87,15 @@ async def get_machine(
     """A machine's JSON document (SPEC format), with its ETag."""
     try:
         async with state.areader.connect() as conn:
-            row = (await conn.execute(_MACHINE_DOC, {"machine_id": machine_id})).first()
+            row = await machine_document(conn=conn, machine_id=machine_id)
     except (OSError, DBAPIError) as exc:  # a database down or restarting: 503, robots retry
         raise unavailable(exc) from exc
     if row is None:
         raise NotFoundError(f"no machine {machine_id}")
-    etag = f'"{row.sha256}"'
+    text, sha256 = row
+    etag = f'"{sha256}"'
     headers = {"ETag": etag, "Cache-Control": "private, max-age=3600"}
     if if_none_match is not None and etag in [t.strip() for t in if_none_match.split(",")]:
         return Response(status_code=304, headers=headers)
-    doc = json.dumps(json.loads(row.doc), allow_nan=False)  # standard JSON, or a 500
+    doc = json.dumps(json.loads(text), allow_nan=False)  # standard JSON, or a 500
     return Response(doc, media_type="application/json", headers=headers)

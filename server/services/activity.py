@@ -13,7 +13,7 @@ from typing import Any
 from sqlalchemy import Connection, case, func, select
 
 from formats import SPLITS
-from server.db.models import Decision, Machine, Room, Trial
+from server.db import Decision, Machine, Room, Trial
 
 WINDOW = 2000
 """Rows of the newest trials and decisions that the recent figures read."""

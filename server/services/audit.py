@@ -9,8 +9,8 @@ from typing import Any
 
 from sqlalchemy import Connection, func, insert, select
 
-from server.db.models import AuditEntry
-from server.services.tokens import Principal
+from server.db import AuditEntry
+from server.services.principals import Principal
 
 ACTIONS = ("strategy", "machine", "token.create", "token.revoke", "evaluation", "login")
 

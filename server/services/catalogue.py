@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 from sqlalchemy import Connection, func, select
 
-from server.db.models import Decision, Machine, Rating, Room, RoomPicture, Trial
+from server.db import Decision, Machine, Rating, Room, RoomPicture, Trial
 from server.errors import InvalidError, NotFoundError
 from server.library import Library
 

@@ -22,13 +22,12 @@ from sqlalchemy import Connection, bindparam, func, select
 from sqlalchemy.ext.asyncio import AsyncConnection
 
 from formats import RecommendResponse
-from server.db.models import Decision, Machine, Room, RoomMachineStats
-from server.db.upsert import insert_ignoring_conflicts
+from recommend import RoomHistory, decide
+from server.db import Decision, Machine, Room, RoomMachineStats, insert_ignoring_conflicts
 from server.errors import ConflictError, DomainError, NotFoundError
 from server.library import Library
-from server.recommend import RoomHistory, decide
+from server.services.principals import Principal
 from server.services.rooms import RoomRow, room_row
-from server.services.tokens import Principal
 from server.settings import Settings
 
 RETRIES = 20

@@ -19,11 +19,11 @@ import numpy.typing as npt
 from sqlalchemy import Connection, func, literal, select
 
 from formats import SPLITS
-from server.db.models import Room, Trial
-from server.db.models import RoomMachineStats as S
+from recommend import STRATEGIES
+from server.db import Room, Trial
+from server.db import RoomMachineStats as S
 from server.errors import InvalidError
 from server.library import Library
-from server.recommend.strategies import STRATEGIES
 from server.services.decisions import room_strategy
 from server.services.rooms import RoomRow, room_row
 from server.settings import Settings

@@ -1,4 +1,5 @@
-"""``POST /machines``: an operator uploads a state machine, validated before it is stored.
+"""Machines: an operator uploads one (``POST /machines``), validated before it is stored; a robot
+fetches one's document (``GET /machines/{id}``).
 
 The document is validated by the format's one model (``formats.machine``, the one the simulator
 runs): the schema's constraints, and what a schema cannot say (names are unique, states and
@@ -11,11 +12,12 @@ import hashlib
 import json
 from typing import Any
 
-from sqlalchemy import Connection, insert, select
+from sqlalchemy import Connection, bindparam, insert, select
 from sqlalchemy.exc import IntegrityError
+from sqlalchemy.ext.asyncio import AsyncConnection
 
 from formats import MACHINE_FORMAT, MachineRead, machine_problems
-from server.db.models import Machine
+from server.db import Machine
 from server.errors import ConflictError, InvalidError
 
 
@@ -43,3 +45,13 @@ def create_machine(
             raise
         raise ConflictError(f"a machine is already called {name!r}") from None
     return MachineRead(machine_id=int(machine_id), name=name, in_library=False, sha256=sha)
+
+
+_MACHINE_DOC = select(Machine.doc, Machine.sha256).where(Machine.id == bindparam("machine_id"))
+"""Built once: the robots' path runs it on every machine fetch."""
+
+
+async def machine_document(*, conn: AsyncConnection, machine_id: int) -> tuple[str, str] | None:
+    """The machine's stored document (JSON text) and its digest, or None."""
+    row = (await conn.execute(_MACHINE_DOC, {"machine_id": machine_id})).first()
+    return None if row is None else (str(row.doc), str(row.sha256))

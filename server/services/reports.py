@@ -19,10 +19,9 @@ from sqlalchemy import bindparam, select
 from sqlalchemy.ext.asyncio import AsyncConnection
 
 from formats import ReportCreate, TrialRead
-from server.db.models import Decision, Machine, Room, Trial
-from server.db.upsert import insert_ignoring_conflicts
+from server.db import Decision, Machine, Room, Trial, insert_ignoring_conflicts
 from server.errors import ConflictError, DomainError, NotFoundError
-from server.services.tokens import Principal
+from server.services.principals import Principal
 
 _RETURNING = (Trial.id, Trial.room_id, Trial.machine_id, Trial.coverage, Trial.decision_id,
               Trial.report_id)  # fmt: skip

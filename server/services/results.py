@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy import Connection, func, insert, select
 
-from server.db.models import BankRun, Decision, Evaluation, Room, Trial
+from server.db import BankRun, Decision, Evaluation, Room, Trial
 from server.errors import InvalidError, NotFoundError
 
 

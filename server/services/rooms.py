@@ -12,12 +12,12 @@ from sqlalchemy import Connection, bindparam, insert, select, update
 from sqlalchemy.exc import IntegrityError
 
 from formats import MapError, MapTooLargeError, RoomMap, features_json, image_features
-from server.db.models import Room, RoomMachineStats, Trial
+from recommend import STRATEGIES, RecommenderConfig, make_params, strategy_class
+from server.db import Room, RoomMachineStats, Trial
 from server.errors import ConflictError, InvalidError, NotFoundError, TooLargeError
-from server.recommend import STRATEGIES, RecommenderConfig, make_params, strategy_class
 
 if TYPE_CHECKING:
-    from server.services.tokens import Principal
+    from server.services.principals import Principal
 
 
 @dataclass(frozen=True)

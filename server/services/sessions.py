@@ -15,9 +15,10 @@ import secrets
 
 from sqlalchemy import Connection, bindparam, delete, insert, select
 
-from server.db.models import Token, UiSession
+from server.db import Token, UiSession
 from server.errors import ForbiddenError
-from server.services.tokens import Principal, token_principal
+from server.services.principals import Principal
+from server.services.tokens import token_principal
 
 
 def _hash(session_id: str) -> str:

@@ -5,56 +5,22 @@ from __future__ import annotations
 import datetime as dt
 import hashlib
 import secrets
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from sqlalchemy import Connection, delete, func, insert, select, update
 
-from server.db.models import Room, Token, TokenRoom, UiSession
-from server.errors import ForbiddenError, NotFoundError, UnauthorizedError
+from server.db import Room, Token, TokenRoom, UiSession
+from server.errors import NotFoundError, UnauthorizedError
+from server.services.principals import Principal
 from server.services.rooms import ensure_room
 
 TOKEN_PREFIX = "frt_"
-NOT_YOURS = "this token may not act for that room"
 """What a robot hears of a room that is not its own, whether or not it exists."""
 
 
 def hash_token(token: str) -> str:
     """The stored form of a token."""
     return hashlib.sha256(token.encode()).hexdigest()
-
-
-@dataclass(frozen=True)
-class Principal:
-    """Who calls: an operator, or a robot with the rooms (ids) it may use."""
-
-    role: str
-    room_ids: frozenset[int] = field(default_factory=frozenset)
-    token_id: int | None = None
-    label: str | None = None
-
-    @property
-    def actor(self) -> str:
-        """How the audit log names this caller: the token's label, else its id."""
-        return self.label or (f"token {self.token_id}" if self.token_id is not None else "?")
-
-    @property
-    def is_operator(self) -> bool:
-        """Operators may do everything."""
-        return self.role == "operator"
-
-    def require_operator(self) -> None:
-        """Refuse robots."""
-        if not self.is_operator:
-            raise ForbiddenError("this needs an operator token")
-
-    def require_room(self, room_id: int) -> None:
-        """Refuse a robot outside its rooms."""
-        self.require_operator_or_room(room_id)
-
-    def require_operator_or_room(self, room_id: int | None) -> None:
-        """Refuse a robot outside its rooms; ``None``: a room that does not exist."""
-        if not self.is_operator and (room_id is None or room_id not in self.room_ids):
-            raise ForbiddenError(NOT_YOURS)
 
 
 def create_token(

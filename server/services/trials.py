@@ -22,8 +22,8 @@ from server.errors import DomainError
 from server.groupcommit import Outcome
 from server.library import LibraryCache
 from server.services.decisions import Digests, Want, decide_many, new_id, next_id, stored_decisions
+from server.services.principals import Principal
 from server.services.reports import Stored, store_reports
-from server.services.tokens import Principal
 from server.settings import Settings
 
 

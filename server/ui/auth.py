@@ -19,10 +19,8 @@ from starlette.datastructures import FormData
 
 from server.deps import StateDep
 from server.errors import DomainError, ForbiddenError, UnauthorizedError
-from server.services.audit import record
-from server.services.sessions import create_session, csrf_ok, csrf_token, end_session
-from server.services.sessions import session_principal as lookup
-from server.services.tokens import Principal
+from server.services import Principal, create_session, csrf_ok, csrf_token, end_session, record
+from server.services import session_principal as lookup
 from server.ui.render import page
 
 SESSION_COOKIE = "fleetrec_session"

@@ -11,9 +11,15 @@ from fastapi.responses import RedirectResponse, Response
 from formats import ID_PATTERN, MAX_ID
 from server.deps import StateDep
 from server.errors import InvalidError
-from server.services import activity
-from server.services.audit import ACTIONS, list_audit, record
-from server.services.tokens import create_token_row, list_tokens, revoke_token
+from server.services import (
+    ACTIONS,
+    activity,
+    create_token_row,
+    list_audit,
+    list_tokens,
+    record,
+    revoke_token,
+)
 from server.ui.auth import CheckedForm, User
 from server.ui.render import page
 

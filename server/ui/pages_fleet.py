@@ -11,24 +11,27 @@ from typing import Annotated, Any
 import numpy as np
 from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import RedirectResponse, Response
-from sqlalchemy import Connection, func, select
 
-from server.db.models import Decision, Trial
+from recommend import STRATEGIES
 from server.deps import AppState, StateDep
 from server.errors import DomainError, NotFoundError
-from server.recommend.strategies import STRATEGIES
-from server.services import activity, catalogue
-from server.services.audit import record
-from server.services.decisions import room_history
-from server.services.fleet import (
+from server.services import (
     SORTS,
     RoomQuery,
     RoomSummary,
+    activity,
+    catalogue,
     count_rooms,
+    get_room,
+    record,
+    room_decisions,
+    room_history,
     room_summaries,
     room_summary,
+    room_trial_rows,
+    set_strategy,
+    trial_count_and_last,
 )
-from server.services.rooms import get_room, set_strategy
 from server.ui.auth import CheckedForm, User
 from server.ui.charts import chart_response, coverage_chart, machine_colour
 from server.ui.render import page
@@ -230,30 +233,6 @@ def rooms_csv(
     )
 
 
-def _decisions(conn: Connection, room_id: int, limit: int = 100) -> list[Any]:
-    q = (
-        select(
-            Decision.trial,
-            Decision.machine_id,
-            Decision.strategy,
-            Decision.predicted_coverage,
-            Decision.score,
-            Decision.created_at,
-            Trial.coverage,
-        )
-        .outerjoin(Trial, Trial.decision_id == Decision.id)
-        .where(Decision.room_id == room_id)
-        .order_by(Decision.trial.desc())
-        .limit(limit)
-    )
-    return list(conn.execute(q).all())
-
-
-def _trials(conn: Connection, room_id: int) -> list[tuple[int, int, float]]:
-    q = select(Trial.id, Trial.machine_id, Trial.coverage).where(Trial.room_id == room_id)
-    return [(int(a), int(b), float(c)) for a, b, c in conn.execute(q.order_by(Trial.id))]
-
-
 def _room_context(state: AppState, name: str) -> dict[str, Any]:
     library = state.library.get()
     with state.reader.connect() as conn:
@@ -263,7 +242,7 @@ def _room_context(state: AppState, name: str) -> dict[str, Any]:
         if summary is None:
             raise NotFoundError(f"no room {name!r}")
         h = room_history(conn=conn, room_id=summary.room.id, library=library)
-        decisions = _decisions(conn, summary.room.id)
+        decisions = room_decisions(conn=conn, room_id=summary.room.id)
         room_map = catalogue.room_map(conn=conn, room_id=summary.room.id)
     measured = {m.machine_id: m for m in summary.machines}
     predictions: list[dict[str, Any]] = []
@@ -304,13 +283,11 @@ def room_chart(request: Request, name: str, state: StateDep, user: User) -> Resp
     del user
     with state.reader.connect() as conn:
         room = get_room(conn=conn, name=name)
-        n, last = conn.execute(
-            select(func.count(), func.max(Trial.id)).where(Trial.room_id == room.id)
-        ).one()
+        n, last = trial_count_and_last(conn=conn, room_id=room.id)
 
     def draw() -> bytes:
         with state.reader.connect() as conn:
-            trials = _trials(conn, room.id)
+            trials = room_trial_rows(conn=conn, room_id=room.id)
         return coverage_chart(trials, f"{name}: coverage per trial")
 
     return chart_response(request, state, f"room-{room.id}-{n}-{last or 0}", draw)

@@ -8,16 +8,13 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
-from sqlalchemy import Connection, func, select
+from sqlalchemy import Connection
 from starlette.datastructures import UploadFile
 
 from formats import ID_PATTERN, MAX_ID
-from server.db.models import Trial
 from server.deps import AppState, StateDep
 from server.errors import ConflictError, InvalidError, NotFoundError
-from server.services import catalogue, results
-from server.services.audit import record
-from server.services.machines import create_machine
+from server.services import catalogue, create_machine, last_trial_id, record, results
 from server.ui.auth import CheckedForm, User
 from server.ui.charts import (
     chart_response,
@@ -222,7 +219,7 @@ def _fleet_regret(
     """The fleet's regret and its ETag, recomputed only when a trial, a room or the bank is new."""
     tag = results.oracle_tag(conn=conn)
     oracle = keyed(state, "oracle", tag, lambda: results.oracles(conn=conn))
-    last = conn.execute(select(func.max(Trial.id))).scalar() or 0
+    last = last_trial_id(conn=conn)
     full = f"{tag}-{last}-{horizon or 0}"
     return full, keyed(
         state, "fleet-regret", full,

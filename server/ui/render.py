@@ -14,8 +14,7 @@ from fastapi.templating import Jinja2Templates
 from starlette.responses import Response
 
 from server.deps import AppState
-from server.services.sessions import csrf_token
-from server.services.tokens import Principal
+from server.services import Principal, csrf_token
 
 T = TypeVar("T")
 HERE = Path(__file__).parent

@@ -1,11 +1,11 @@
-"""fleetrec.bench_cpu: the CPU of a server on a port, of PostgreSQL, of waited-for children."""
+"""fleetrec.bench.cpu: the CPU of a server on a port, of PostgreSQL, of waited-for children."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 
-from fleetrec.bench_cpu import CpuUse, cpu_by_group, cpu_meter
+from fleetrec.bench.cpu import CpuUse, cpu_by_group, cpu_meter
 
 
 def test_a_busy_child_is_counted_as_the_generator() -> None:

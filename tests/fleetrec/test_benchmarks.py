@@ -132,7 +132,7 @@ def test_bench_load_refuses_a_pace_for_wrk(capsys: pytest.CaptureFixture[str]) -
 
 
 def test_bench_knn_figures() -> None:
-    from fleetrec.bench_knn import bench_knn
+    from fleetrec.bench.knn import bench_knn
 
     out = bench_knn(rooms=(50, 200), observed=(1, 10), repeats=2, k=7, min_overlap=3)
     assert (out["machines"], out["k"], out["min_overlap"]) == (200, 7, 3)
@@ -145,7 +145,7 @@ def test_bench_knn_figures() -> None:
 
 
 def test_bench_reload_figures() -> None:
-    from fleetrec.bench_reload import bench_reload
+    from fleetrec.bench.reload import bench_reload
 
     out = bench_reload(fleet_rooms=12, trials=600, train_rooms=10, machines=60, repeats=2)
     assert out["same_means"] is True  # the aggregates give the means the trials give
@@ -158,7 +158,7 @@ def test_bench_reload_figures() -> None:
 
 
 def test_bench_knn_scale_figures() -> None:
-    from fleetrec.bench_knn import bench_knn_scale
+    from fleetrec.bench.knn import bench_knn_scale
 
     out = bench_knn_scale(rooms=3000, machines=40, train=300, candidates=300,
                           observed=(5, 40), queries=4, exact_queries=2, k=10,
@@ -185,7 +185,7 @@ def test_bench_knn_scale_figures() -> None:
 
 
 def test_bench_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
-    from fleetrec.bench_cli import COMMANDS
+    from fleetrec.bench.cli import COMMANDS
 
     assert main(["bench", "cli", "--repeats", "1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

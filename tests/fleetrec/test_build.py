@@ -32,6 +32,8 @@ from simulator.run import simulate
 from simulator.settings import SimSettings
 from tests.databases import drop_pg_database, new_pg_database
 
+pytestmark = pytest.mark.slow  # real builds: outside the quick tier
+
 SMALL = BuildParams(
     train_rooms=14, library_rooms=4, candidates=10, test_rooms=3, bank_runs=2, seed=3,
     sim=SimSettings(duration_s=20.0),
@@ -85,14 +87,12 @@ def test_build_fills_every_table(reference_dump: dict[str, list[tuple[Any, ...]]
     assert ((covs > 0) & (covs <= 1)).all()
 
 
-@pytest.mark.slow
 def test_same_database_with_two_workers_and_on_postgresql(
     reference_dump: dict[str, list[tuple[Any, ...]]], db_url: str
 ) -> None:
     assert build(db_url, PoolExecutor(2)) == reference_dump
 
 
-@pytest.mark.slow
 def test_same_database_on_a_dask_local_cluster(
     reference_dump: dict[str, list[tuple[Any, ...]]], pg_admin: str
 ) -> None:
@@ -139,7 +139,6 @@ def test_interrupted_build_resumes_to_the_same_database(
     engine.dispose()
 
 
-@pytest.mark.slow
 def test_killed_build_resumes_to_the_same_database(tmp_path: Path, db_url: str) -> None:
     """kill -9 a real ``fleetrec build`` (and its workers) part way, then run it again."""
     params = ["--train-rooms", "24", "--library-rooms", "6", "--candidates", "20",

@@ -248,8 +248,8 @@ def test_a_bad_configuration_variable_is_refused_at_start_up(
 def test_an_overlap_above_the_library_is_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    from recommend.config import RecommenderConfig
     from server.app import create_app
-    from server.recommend.config import RecommenderConfig
     from server.settings import Settings
 
     url = f"sqlite:///{tmp_path / 'lib.db'}"
@@ -301,3 +301,29 @@ def test_serve_takes_a_library_smaller_than_the_default_overlap(
     assert r.json()["machine_id"] >= 1
     assert main(["serve", "--db", url, "--min-overlap", "10"]) == 2
     assert "min_overlap (--min-overlap" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [("not json", "not valid JSON"),
+     ('{"format": "fleetrec.machine/1", "states": [], "initial": "a"}', "states: List should")],
+)  # fmt: skip
+def test_machines_validate_judges_a_bad_machine_in_one_line(
+    text: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text(text)
+    assert main(["machines", "validate", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"fleetrec machines validate: error: {bad}: {message}")
+    assert len(err.splitlines()) == 1
+
+
+def test_a_file_that_is_not_a_room_is_refused_in_one_line(
+    machine_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.room"
+    bad.write_bytes(b"junk")
+    assert main(["simulate", "--room", str(bad), "--machine", str(machine_file)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"fleetrec simulate: error: {bad}: not a fleetrec room file")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 import subprocess
 import sys
 import threading
@@ -79,4 +80,18 @@ def test_the_wheel_ships_the_templates_and_static_files(tmp_path: Path) -> None:
     assert {f"server/ui/templates/{t}" for t in templates} <= names
     assert {f"server/ui/static/{s}" for s in static} <= names
     assert "server/ui/static/htmx.min.js" in names
-    assert "server/migrations/versions/0003_console.py" in names
+    assert {"migrations/env.py", "migrations/script.py.mako",
+            "migrations/versions/0003_console.py"} <= names  # fmt: skip
+    assert {"fleetrec/bench/lua/trial.lua", "fleetrec/bench/csrc/bounce.c"} <= names
+    # fleetrec db upgrade from the wheel's own files, far from the checkout
+    site = tmp_path / "site"
+    zipfile.ZipFile(wheel).extractall(site)
+    run = subprocess.run(
+        [sys.executable, "-c", "import migrations, sys; print(migrations.__file__); "
+         "from fleetrec.cli import main; sys.exit(main(sys.argv[1:]))",
+         "db", "upgrade", "--db", f"sqlite:///{tmp_path / 'w.db'}"],
+        capture_output=True, text=True, timeout=120, cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(site)},
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith(str(site / "migrations"))

@@ -12,9 +12,9 @@ from sqlalchemy import select
 
 from fleetrec.build.params import BuildParams
 from fleetrec.demo import STRATEGIES, print_table, run_demo
+from recommend.config import RecommenderConfig
 from server.db.engine import create_db_engine
 from server.db.models import BankRun, Room, Trial
-from server.recommend.config import RecommenderConfig
 from simulator.settings import SimSettings
 
 pytestmark = pytest.mark.slow  # a system test: outside the quick tier

@@ -18,10 +18,12 @@ from fleetrec.experiment.evaluate import EvaluateOptions, evaluate
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
 from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
 from fleetrec.experiment.tune_map import MAP_PARAMS, map_grid, ratio_score
+from recommend.config import RecommenderConfig
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
-from server.recommend.config import RecommenderConfig
 from simulator.settings import SimSettings
+
+pytestmark = pytest.mark.slow  # the experiment on a real build: outside the quick tier
 
 PARAMS = BuildParams(
     train_rooms=40, library_rooms=8, candidates=25, test_rooms=6, bank_runs=4, seed=5,
@@ -157,7 +159,6 @@ def test_strategies_see_the_same_run_at_the_same_pull_of_a_machine(
     assert len(set(runs)) > 1  # and the pulls are draws, not one value
 
 
-@pytest.mark.slow
 def test_evaluate_bank_outcomes(built: str) -> None:
     res = run(built)
     assert res["trials"] == 20
@@ -277,7 +278,7 @@ def test_fleet_learning_with_maps_brings_a_joined_rooms_features(
     engine.dispose()
     assert data.train_features is not None
     seen: list[tuple[int, int]] = []
-    from server.recommend import build_strategy as real_build
+    from recommend import build_strategy as real_build
 
     def spy(name: str, config: RecommenderConfig, predictor: Any) -> Any:
         features = predictor.room_features
@@ -315,7 +316,6 @@ def test_fleet_learning_with_maps_brings_a_joined_rooms_features(
         fl.paired_runs(plain, {**mapped, "trials": 13})
 
 
-@pytest.mark.slow
 def test_evaluate_tunes_neo_map_on_training_rooms_only(built: str) -> None:
     res = run(built, tune_map=True, trials=12, strategies=("neo", "neo-map"), test_rooms=2)
     mt = res["tuning"]["map_tuning"]

@@ -273,7 +273,7 @@ def test_the_option_tables_are_the_models_fields() -> None:
     from fleetrec.commands.config import CELL_M, RECOMMENDER_FIELDS, SIM_FIELDS
     from fleetrec.commands.database import BUILD_OPTIONS, HOMES_SHARE
     from fleetrec.options import DATABASE_DEFAULT, non_negative_int, positive_int
-    from server.recommend.config import RecommenderConfig
+    from recommend.config import RecommenderConfig
     from server.settings import DEFAULT_DATABASE_URL
     from simulator.settings import SimSettings
     from simulator.units import CELL_M as SIM_CELL_M

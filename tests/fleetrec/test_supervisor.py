@@ -15,7 +15,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from fleetrec.bench_cpu import server_workers
+from fleetrec.bench.cpu import server_workers
 from fleetrec.live import ServerProcess, free_port, live_server
 from fleetrec.supervisor import retry_delay_s, reuse_port_socket
 from tests.server.world import seed

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from fleetrec.experiment.tune import choose_k, leave_one_out_curve
-from tests.server.recommend.synthetic import make_world
+from tests.recommend.synthetic import make_world
 
 NAN = np.nan
 

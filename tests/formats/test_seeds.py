@@ -7,8 +7,8 @@ import pytest
 
 from formats import lazy_stream, stream
 from formats.seeds import LazyStream
-from server.recommend import RoomHistory
-from server.recommend.base import argmax_random
+from recommend import RoomHistory
+from recommend.base import argmax_random
 
 
 def test_a_lazy_stream_draws_what_the_stream_draws() -> None:
@@ -34,7 +34,7 @@ def test_a_lazy_stream_needs_a_key() -> None:
 
 
 def test_a_decision_without_a_tie_makes_no_generator() -> None:
-    from server.recommend.config import RecommenderConfig, build_strategy, decide
+    from recommend.config import RecommenderConfig, build_strategy, decide
 
     config = RecommenderConfig(strategy="ucb")
     h = RoomHistory(3)

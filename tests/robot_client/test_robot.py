@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 from sqlalchemy import func, select
 
 from formats import features_from_json, map_features
@@ -22,6 +23,8 @@ from server.db.models import Decision, Room, Trial
 from simulator import generate_room
 from simulator.settings import SimSettings
 from tests.robot_client.world import Server
+
+pytestmark = pytest.mark.slow  # fleets of robots over HTTP: outside the quick tier
 
 QUICK = SimSettings(duration_s=20.0)
 

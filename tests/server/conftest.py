@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
+from recommend.config import RecommenderConfig
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.library import load_training
-from server.recommend.config import RecommenderConfig
 from server.settings import Settings
 from tests.server.world import Tokens, World, seed
 

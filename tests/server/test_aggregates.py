@@ -3,6 +3,7 @@ recount, backfilled by the migration, and no valid coverage breaks the arithmeti
 
 from __future__ import annotations
 
+import pytest
 from sqlalchemy import insert, select
 
 from server.db.engine import create_db_engine
@@ -42,6 +43,7 @@ def test_extreme_coverages_are_stored_and_every_later_read_answers(world: World)
     assert sum(m["count"] for m in room["machines"]) == 2 * len(EXTREMES)
 
 
+@pytest.mark.slow
 def test_aggregates_follow_every_trial(world: World) -> None:
     for i in range(30):
         d = world.client.post("/recommend", json={"room_id": "r2"}, headers=world.bot).json()

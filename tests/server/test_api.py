@@ -5,9 +5,9 @@ from __future__ import annotations
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
+from recommend.config import RecommenderConfig
 from server.app import create_app
 from server.db.models import Decision, Machine, Trial
-from server.recommend.config import RecommenderConfig
 from server.settings import Settings
 from tests.server.world import JSON, N_MACHINES, World, recommend
 

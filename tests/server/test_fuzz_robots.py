@@ -10,12 +10,15 @@ from __future__ import annotations
 import json
 from typing import Any
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from sqlalchemy import func, select
 
 from server.db.models import Decision, Room, Token, TokenRoom, Trial
 from tests.server.world import World
+
+pytestmark = pytest.mark.slow  # hypothesis over the robots' endpoints: outside the quick tier
 
 REFUSALS = {401, 403, 404, 409, 413, 422}
 """What the OpenAPI documents for these operations (and 503 only if the database is down)."""

@@ -225,7 +225,7 @@ def test_the_api_states_each_strategys_parameters_as_the_strategy_checks_them() 
 
     from pydantic import ValidationError
 
-    from server.recommend.strategies import STRATEGIES
+    from recommend.strategies import STRATEGIES
     from server.schemas import PARAMS
 
     for name, cls in STRATEGIES.items():

@@ -27,6 +27,8 @@ from server.settings import Settings
 from simulator.randmachine import random_machines
 from tests.server.world import World, counts, seed
 
+pytestmark = pytest.mark.slow  # faults under held locks and dead databases: outside the quick tier
+
 
 def test_finding_9_a_500_keeps_the_connection_and_is_logged(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
@@ -133,7 +135,6 @@ def sqlite_served(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
         yield base, token, path
 
 
-@pytest.mark.slow
 def test_finding_11_a_held_sqlite_lock_freezes_nothing(
     sqlite_served: tuple[str, str, Path],
 ) -> None:

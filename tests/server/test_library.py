@@ -10,8 +10,8 @@ from typing import Any
 import pytest
 
 import server.library as library_module
+from recommend.config import RecommenderConfig
 from server.library import Library, LibraryCache
-from server.recommend.config import RecommenderConfig
 from server.settings import Settings
 from tests.server.world import N_MACHINES, World
 

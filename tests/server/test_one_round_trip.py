@@ -10,9 +10,9 @@ from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
 from fleetrec.experiment.trials import run_room
+from recommend.config import RecommenderConfig, build_strategy
+from recommend.strategies import STRATEGIES
 from server.db.models import Decision, Trial
-from server.recommend.config import RecommenderConfig, build_strategy
-from server.recommend.strategies import STRATEGIES
 from tests.server.world import TRIALS, World, coverage_of, recommend
 
 pytestmark = pytest.mark.slow  # a system test: outside the quick tier

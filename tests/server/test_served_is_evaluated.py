@@ -9,12 +9,12 @@ import pytest
 from fastapi.testclient import TestClient
 
 from fleetrec.experiment.trials import run_room
+from recommend.config import RecommenderConfig, build_strategy
+from recommend.knn import KnnPredictor
+from recommend.strategies import STRATEGIES
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.library import load_training
-from server.recommend.config import RecommenderConfig, build_strategy
-from server.recommend.knn import KnnPredictor
-from server.recommend.strategies import STRATEGIES
 from server.settings import Settings
 from tests.server.world import TRIALS, Tokens, coverage_of
 

@@ -10,7 +10,7 @@ import pytest
 
 from server.deps import AppState, TokenCache, principal_of
 from server.errors import UnauthorizedError
-from server.services.tokens import Principal
+from server.services.principals import Principal
 
 
 def _state(answer: Principal | Exception) -> tuple[AppState, list[str]]:

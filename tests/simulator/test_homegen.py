@@ -18,6 +18,7 @@ def homes() -> list[Room]:
     return generate_homes(21, 24)
 
 
+@pytest.mark.slow
 def test_same_seed_and_index_give_the_same_home() -> None:
     a, b = generate_home(4, 2), generate_home(4, 2)
     assert np.array_equal(a.free, b.free)
@@ -34,6 +35,7 @@ def test_other_index_or_seed_or_a_room_differ() -> None:
     assert generate_room(4, 2).shape != a.shape
 
 
+@pytest.mark.slow
 def test_inner_area_lies_in_range_and_bounds_the_free_area(homes: list[Room]) -> None:
     for h in homes:
         area = float(h.meta["area_m2"])

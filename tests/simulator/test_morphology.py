@@ -41,6 +41,7 @@ def test_label8_numbers_components_as_scipy_does(seed: int) -> None:
         assert np.array_equal(labels, ref)
 
 
+@pytest.mark.slow
 def test_a_room_and_its_geometry_need_no_scipy() -> None:
     code = (
         "import sys\n"

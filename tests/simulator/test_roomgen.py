@@ -40,6 +40,7 @@ def test_other_index_or_seed_gives_another_room() -> None:
     assert generate_room(4, 5) != a
 
 
+@pytest.mark.slow
 def test_sizes_are_within_range(population: list[Room]) -> None:
     slack = 2 * WALL_MAX * CELL_M
     for room in population:

@@ -14,10 +14,10 @@ from sqlalchemy import Engine
 from fleetrec.build.executor import InlineExecutor
 from fleetrec.build.pipeline import run_build
 from fleetrec.build.report import BuildReport
+from recommend.config import RecommenderConfig
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
-from server.recommend.config import RecommenderConfig
 from server.services.tokens import create_token
 from server.settings import Settings
 from tests.server.world import seed_database

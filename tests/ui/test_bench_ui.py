@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from fleetrec.bench_ui import PAGES, bench_ui
+from fleetrec.bench.ui import PAGES, bench_ui
 
 
 @pytest.mark.slow

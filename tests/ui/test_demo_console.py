@@ -13,9 +13,9 @@ from sqlalchemy import func, select
 
 from fleetrec.build.params import BuildParams
 from fleetrec.demo import STRATEGIES, run_demo
+from recommend.config import RecommenderConfig
 from server.db.engine import create_db_engine
 from server.db.models import Room, RoomPicture
-from server.recommend.config import RecommenderConfig
 from server.services.results import fleet_regret, oracles
 from simulator.settings import SimSettings
 

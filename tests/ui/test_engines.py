@@ -11,11 +11,11 @@ from sqlalchemy import select
 from fleetrec.build.executor import InlineExecutor
 from fleetrec.build.pipeline import run_build
 from fleetrec.pictures import draw_pictures
+from recommend.config import RecommenderConfig
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.db.models import Room
-from server.recommend.config import RecommenderConfig
 from server.services.catalogue import room_map, room_map_png
 from server.services.results import fleet_regret, oracles
 from server.services.tokens import create_token

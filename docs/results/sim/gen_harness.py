@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from fleetrec.bench_sim import BENCH_SETTINGS, moving_machines, standard_room
+from fleetrec.bench.sim import BENCH_SETTINGS, moving_machines, standard_room
 from simulator import compile_machine, footprint_offsets, kernel_grid, prepare
 
 

@@ -21,7 +21,7 @@ from collections.abc import Callable
 from functools import partial
 from typing import Any
 
-import fleetrec.bench_sim as bench
+import fleetrec.bench.sim as bench
 from simulator import SimSettings, compile_machine, simulate
 
 
@@ -45,7 +45,7 @@ def main() -> None:
     after = hasattr(bench, "BEST_OF")
     c_module: Any = bench
     if after:
-        import fleetrec.bench_sim_c as c_module
+        import fleetrec.bench.sim_c as c_module
     room, s = bench.standard_room(), bench.BENCH_SETTINGS
     moving = {
         k: compile_machine(m, s.n_bumps, s.tick_s) for k, m in bench.moving_machines().items()

@@ -1,0 +1,242 @@
+"""The console's benchmark: every page's server time on a database of the paper's size.
+
+A synthetic database: 1,000 training rooms rated on 200 library machines, 526 test rooms, 1,000
+fleet rooms and 300,000 decided and reported trials among them (spread over the last day). Each
+page is requested in-process (ASGI, no network) after one warm-up; the figures are the median
+and the 95th percentile of the time from request to response, and the statements each ran.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import io
+import re
+import statistics
+import tempfile
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sqlalchemy import Engine, event, insert, update
+
+from fleetrec.bench.server import seed_synthetic
+from server.db import (
+    Decision,
+    Machine,
+    Room,
+    RoomPicture,
+    Trial,
+    create_db_engine,
+    sync_sequences,
+    upgrade,
+)
+from server.services import create_token
+
+TRANSACTION_CONTROL = ("BEGIN", "BEGIN IMMEDIATE", "COMMIT", "ROLLBACK")
+"""Statements not counted (SQLite's BEGIN is sent explicitly)."""
+PAGES = (
+    "/ui/",
+    "/ui/overview/panel",
+    "/ui/rooms",
+    "/ui/rooms?sort=trials&desc=1",
+    "/ui/rooms?split=fleet&sort=last_trial&desc=1",
+    "/ui/rooms.csv?split=fleet",
+    "/ui/rooms/{room}",
+    "/ui/rooms/{room}/coverage.png",
+    "/ui/rooms/{room}/map.png",
+    "/ui/machines",
+    "/ui/machines/1",
+    "/ui/machines/1/diagram.png",
+    "/ui/machines/1/picture.png",
+    "/ui/matrix",
+    "/ui/matrix.png",
+    "/ui/matrix/cell?room=1&machine=1",
+    "/ui/strategies",
+    "/ui/strategies/fleet.png",
+    "/ui/activity",
+    "/ui/tokens",
+    "/ui/audit",
+    "/rooms?limit=40",
+)
+"""The pages timed; charts are timed from their cache (the first, drawing, request apart)."""
+
+
+def seed_console(
+    engine: Engine,
+    *,
+    train: int = 1000,
+    test: int = 526,
+    fleet: int = 1000,
+    trials: int = 300_000,
+    machines: int = 200,
+    seed: int = 0,
+) -> None:
+    """The paper-sized database: ratings of the training rooms and the fleet's history."""
+    seed_synthetic(engine, rooms=train, machines=machines, seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    room = [
+        {
+            "id": train + i + 1,
+            "name": f"test-{i:04d}",
+            "split": "test",
+            "origin": "generated",
+            "rows": 0,
+            "cols": 0,
+            "cell_m": 0.0254,
+            "meta": "{}",
+        }
+        for i in range(test)
+    ]
+    room += [
+        {
+            "id": train + test + i + 1,
+            "name": f"fleet-{i:04d}",
+            "split": "fleet",
+            "origin": "fleet",
+            "rows": 0,
+            "cols": 0,
+            "cell_m": 0.0254,
+            "meta": "{}",
+        }
+        for i in range(fleet)
+    ]
+    first_fleet = train + test + 1
+    per_room = trials // fleet
+    start = dt.datetime.now(dt.UTC) - dt.timedelta(days=1)
+    step = dt.timedelta(days=1) / max(1, trials)
+    with engine.begin() as conn:
+        conn.execute(insert(Room), room)
+        sync_sequences(conn)
+        decisions, rows = [], []
+        n = 0
+        for r in range(fleet):
+            arms = rng.integers(1, machines + 1, per_room)
+            cov = np.clip(rng.normal(0.4, 0.1, per_room), 0, 1)
+            for t in range(per_room):
+                when = start + step * (t * fleet + r)
+                did = str(uuid.UUID(int=int(rng.integers(0, 2**63)) << 64 | n))
+                decisions.append(
+                    {
+                        "id": did,
+                        "room_id": first_fleet + r,
+                        "trial": t + 1,
+                        "machine_id": int(arms[t]),
+                        "strategy": "neo",
+                        "predicted_coverage": 0.5,
+                        "score": 0.6,
+                        "created_at": when,
+                    }
+                )
+                rows.append(
+                    {
+                        "room_id": first_fleet + r,
+                        "machine_id": int(arms[t]),
+                        "decision_id": did,
+                        "coverage": float(cov[t]),
+                        "created_at": when,
+                    }
+                )
+                n += 1
+            if len(rows) >= 50_000 or r == fleet - 1:
+                conn.execute(insert(Decision), decisions)
+                conn.execute(insert(Trial), rows)
+                decisions, rows = [], []
+        picture = _blank_png()  # what the build and fleetrec machines pictures store
+        conn.execute(update(Machine).where(Machine.id == 1).values(picture=picture))
+        conn.execute(insert(RoomPicture).values(
+            room_id=first_fleet + 7, machine_id=1, basis="trials", mean=0.5, coverage=0.4,
+            png=picture, sha256=hashlib.sha256(picture).hexdigest(),
+        ))  # fmt: skip
+
+
+def _blank_png(size: tuple[int, int] = (384, 300)) -> bytes:
+    """A plain PNG of a stored picture's size."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", size, "white").save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
+
+
+def bench_ui(*, repeats: int = 15, url: str | None = None, trials: int = 300_000) -> dict[str, Any]:
+    """Median and p95 milliseconds and the statements of every page (a fresh database)."""
+    from fastapi.testclient import TestClient
+
+    from server import Settings, create_app
+
+    with tempfile.TemporaryDirectory() as tmp:
+        db = url or f"sqlite:///{Path(tmp) / 'console.db'}"
+        engine = create_db_engine(db)
+        upgrade(engine)
+        t0 = time.perf_counter()
+        seed_console(engine, trials=trials)
+        with engine.begin() as conn:
+            token = create_token(conn=conn, role="operator", label="bench")
+        engine.dispose()
+        seeded_s = time.perf_counter() - t0
+        base = "http://bench"
+        results = []
+        with TestClient(create_app(Settings(database_url=db)), base_url=base) as client:
+            form = client.get("/ui/login").text
+            csrf = re.search(r'name="csrf" value="([^"]+)"', form)
+            assert csrf is not None
+            client.post(
+                "/ui/login", data={"csrf": csrf[1], "token": token}, headers={"Origin": base}
+            )
+            state = client.app.state.fleetrec  # type: ignore[attr-defined]
+            engines: list[Engine] = list({id(e): e for e in (state.reader, state.engine)}.values())
+            seen: list[int] = [0]
+
+            def count(*args: Any) -> None:
+                if str(args[2]).strip().upper() not in TRANSACTION_CONTROL:
+                    seen[0] += 1
+
+            for e in engines:  # the console reads on the reader; writes (none here) on the engine
+                event.listen(e, "before_cursor_execute", count)
+            headers = {"Authorization": f"Bearer {token}"}
+            for path in PAGES:
+                target = path.format(room="fleet-0007")
+                t = time.perf_counter()
+                first = client.get(target, headers=headers)
+                first_ms = (time.perf_counter() - t) * 1000
+                if first.status_code != 200:
+                    raise RuntimeError(f"{target}: {first.status_code} {first.text[:200]}")
+                times = []
+                for _ in range(repeats):
+                    seen[0] = 0
+                    t = time.perf_counter()
+                    client.get(target, headers=headers)
+                    times.append((time.perf_counter() - t) * 1000)
+                results.append(
+                    {
+                        "page": target,
+                        "median_ms": round(statistics.median(times), 1),
+                        "p95_ms": round(_percentile(times, 0.95), 1),
+                        "first_ms": round(first_ms, 1),
+                        "statements": seen[0],
+                    }
+                )
+            for e in engines:
+                event.remove(e, "before_cursor_execute", count)
+        return {
+            "engine": db.split(":", 1)[0],
+            "repeats": repeats,
+            "seed_s": round(seeded_s, 1),
+            "database": {
+                "train": 1000,
+                "test": 526,
+                "fleet": 1000,
+                "trials": trials,
+                "machines": 200,
+            },
+            "goal_ms": 200,
+            "pages": results,
+        }

@@ -1,6 +1,6 @@
 """``neo-map``: the Neo-Bandit with a prior from the room's map, gated.
 
-Idea (issue 16): a robot maps its room before it cleans, and rooms that look alike in feature
+Idea: a robot maps its room before it cleans, and rooms that look alike in feature
 space (``formats.mapfeatures``) rate machines alike. The prior of a machine's coverage in this
 room is the mean of its ratings in the ``map_k`` database rooms nearest in feature space, with
 the spread of those ratings as its variance. On every trial it is blended by precision into the

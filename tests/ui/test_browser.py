@@ -230,6 +230,8 @@ def test_a_bad_machine_upload_shows_its_error_at_the_field(page: Page, site: Sit
     pg.fill("#machine-form input[name=name]", "docking")
     pg.fill("#machine-form textarea[name=machine]", BAD_MACHINE)
     pg.click("#machine-form button")
+    # the error is swapped in when the server's answer arrives: wait for it
+    pg.wait_for_selector("#machine-error:not(:empty)")
     error = pg.locator("#machine-error")
     assert "transitions[0].to[0]: unknown state 'dock'" in (error.text_content() or "")
     assert pg.get_attribute("#machine-form textarea", "aria-invalid") == "true"

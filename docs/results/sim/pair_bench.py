@@ -1,4 +1,4 @@
-"""One tree's figures, the same way on the tree before issue 15's second round and after it.
+"""One tree's figures, measured the same way on any tree (run it on two trees to compare them).
 
     PYTHONPATH=OLD_TREE python docs/results/sim/pair_bench.py    # the tree of fcdf267
     python docs/results/sim/pair_bench.py                        # this tree

@@ -49,7 +49,7 @@ if TYPE_CHECKING:
         map_features,
     )
     from formats.occupancy import decode_free_mask, image_features, resample_free
-    from formats.room import ROOM_FORMAT, RoomDocument, RoomError, decode_room, encode_room
+    from formats.room import RoomDocument, RoomError, decode_room, encode_room
     from formats.seeds import (
         derive_seed,
         lazy_stream,
@@ -117,7 +117,6 @@ _WHERE = {
     "machine_problems": "formats.machine",
     "stream": "formats.seeds",
     "lazy_stream": "formats.seeds",
-    "ROOM_FORMAT": "formats.room",
     "RoomDocument": "formats.room",
     "RoomError": "formats.room",
     "decode_room": "formats.room",
@@ -130,7 +129,6 @@ __all__ = [
     "ID_PATTERN",
     "MACHINE_FORMAT",
     "MAX_ID",
-    "ROOM_FORMAT",
     "SPLITS",
     "Drive",
     "ErrorBody",

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from formats import MapError, decode_free_mask
+from formats import MapError, RoomError, decode_free_mask
 from formats import resample_free as _resample
-from simulator.room import Room, RoomError
+from simulator.room import Room
 from simulator.settings import CELL_M
 
 IMAGE_SUFFIXES = (".png", ".pgm")

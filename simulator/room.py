@@ -20,11 +20,9 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from formats import ROOM_FORMAT, RoomDocument, RoomError, decode_room, encode_room, read_document
+from formats import RoomDocument, RoomError, decode_room, encode_room, read_document
 from simulator.morphology import label8, squared_distance
 from simulator.settings import CELL_M
-
-__all__ = ["ROOM_FORMAT", "Room", "RoomError", "RoomGeometry", "compute_geometry"]
 
 Origin = Literal["generated", "imported"]
 

@@ -10,8 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from formats import RoomError
 from simulator.images import IMAGE_SUFFIXES, import_image, read_floorplan_index
-from simulator.room import Room, RoomError
+from simulator.room import Room
 from simulator.settings import CELL_M
 
 ROOM_SUFFIX = ".room"

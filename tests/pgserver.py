@@ -13,10 +13,11 @@ import glob
 import os
 import pwd
 import shutil
-import socket
 import subprocess
 import tempfile
 from pathlib import Path
+
+from fleetrec.live import free_port
 
 FAST_OPTIONS = "-c fsync=off -c synchronous_commit=off -c full_page_writes=off"
 """For a server that is never crashed: a commit is not flushed to disk (CREATE DATABASE is fast).
@@ -38,12 +39,6 @@ def postgres_bindir() -> Path | None:
     return None
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 class ThrowawayPostgres:
     """One PostgreSQL server in a temporary folder; ``url`` is its admin database's URL."""
 
@@ -52,7 +47,7 @@ class ThrowawayPostgres:
         self.options = "-c max_connections=300" + ("" if durable else f" {FAST_OPTIONS}")
         self.root = Path(tempfile.mkdtemp(prefix="fleetrec-pg-"))
         self.data = self.root / "data"
-        self.port = _free_port()
+        self.port = free_port()
         self.url = f"postgresql://postgres@127.0.0.1:{self.port}/postgres"
         self._as: list[str] = []
         if os.geteuid() == 0:

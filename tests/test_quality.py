@@ -201,7 +201,11 @@ def test_server_s_layers_import_each_other_through_their_faces() -> None:
     """Inside ``server``, code outside ``server.db`` or ``server.services`` imports their names
     from the subpackage's face (``from server.services import create_token``), never from its
     modules; a face lists each name it offers."""
-    faces = {s: set(_face(f"server.{s}")) for s in ("db", "services")}
+    # a face's own names, and its modules (``from server.services import catalogue``)
+    faces = {
+        s: set(_face(f"server.{s}")) | {p.stem for p in (REPO / "server" / s).glob("*.py")}
+        for s in ("db", "services")
+    }
     bad = []
     for path in (REPO / "server").rglob("*.py"):
         rel = path.relative_to(REPO)
@@ -215,7 +219,6 @@ def test_server_s_layers_import_each_other_through_their_faces() -> None:
             if len(parts) > 2:
                 bad.append(f"{rel}:{line}: {module} is past the face of server.{parts[1]}")
             elif parts[1] in faces:
-                submodules = {p.stem for p in (REPO / "server" / parts[1]).glob("*.py")}
                 bad += [f"{rel}:{line}: server.{parts[1]}.{n} is not in its __all__"
-                        for n in names if n not in faces[parts[1]] | submodules]  # fmt: skip
+                        for n in names if n not in faces[parts[1]]]  # fmt: skip
     assert bad == []

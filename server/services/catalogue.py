@@ -15,6 +15,7 @@ from sqlalchemy import Connection, func, select
 from server.db import Decision, Machine, Rating, Room, RoomPicture, Trial
 from server.errors import InvalidError, NotFoundError
 from server.library import Library
+from server.services.listings import split_counts
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -155,13 +156,9 @@ def matrix_tag(*, conn: Connection, library: Library) -> str:
 
 def rating_matrix_size(*, conn: Connection) -> dict[str, int]:
     """Cells of R stored by the build, and the rooms of each split."""
-    splits = dict(conn.execute(select(Room.split, func.count()).group_by(Room.split)).all())
+    splits = split_counts(conn=conn)
     ratings = conn.execute(select(func.count()).select_from(Rating)).scalar_one()
-    return {
-        "ratings": int(ratings),
-        "train_rooms": int(splits.get("train", 0)),
-        "fleet_rooms": int(splits.get("fleet", 0)),
-    }
+    return {"ratings": int(ratings), "train_rooms": splits["train"], "fleet_rooms": splits["fleet"]}
 
 
 def rating_matrix(*, conn: Connection, library: Library) -> Matrix:

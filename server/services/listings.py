@@ -40,15 +40,20 @@ def rating_rows(
     return [tuple(r) for r in conn.execute(q.limit(limit).offset(offset))]
 
 
+def split_counts(*, conn: Connection) -> dict[str, int]:
+    """How many rooms each split holds (every split of ``SPLITS``, 0 if it has none)."""
+    found = dict(conn.execute(select(Room.split, func.count()).group_by(Room.split)).all())
+    return {s: int(found.get(s, 0)) for s in SPLITS}
+
+
 def table_counts(*, conn: Connection) -> dict[str, Any]:
     """Rooms by split, and the machines, ratings, decisions and trials stored."""
-    splits = dict(conn.execute(select(Room.split, func.count()).group_by(Room.split)).all())
 
     def count(table: Any) -> int:
         return int(conn.execute(select(func.count()).select_from(table)).scalar_one())
 
     return {
-        "rooms": {s: int(splits.get(s, 0)) for s in SPLITS},
+        "rooms": split_counts(conn=conn),
         "machines": count(Machine), "ratings": count(Rating),
         "decisions": count(Decision), "trials": count(Trial),
     }  # fmt: skip

@@ -18,7 +18,7 @@ from fastapi.responses import Response
 
 from server.deps import AppState
 
-if TYPE_CHECKING:  # matplotlib is imported by the first chart, not by every server process
+if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 CACHE_SIZE = 256
@@ -43,6 +43,14 @@ _PALETTE = (
 def machine_colour(machine_id: int) -> str:
     """A machine's colour, the same on every chart."""
     return _PALETTE[machine_id % len(_PALETTE)]
+
+
+def _figure(width: float, height: float, *, constrained: bool = True) -> Figure:
+    """A new figure of ``width`` x ``height`` inches: matplotlib is imported by the first chart
+    drawn, not by every server process at start-up."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height), layout="constrained" if constrained else None)
 
 
 def png(fig: Figure) -> bytes:
@@ -71,9 +79,7 @@ def chart_response(
 
 def coverage_chart(trials: Sequence[tuple[int, int, float]], title: str) -> bytes:
     """Coverage per trial, coloured by machine, with the best-so-far line."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8.0, 3.4), layout="constrained")
+    fig = _figure(8.0, 3.4)
     ax = fig.add_subplot()
     if trials:
         x = np.arange(1, len(trials) + 1)
@@ -122,9 +128,8 @@ def heatmap_chart(
     """Rooms x machines; missing cells grey; a line between build rows and fleet rows."""
     rows, cols = R.shape
     from matplotlib import colormaps
-    from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(HEATMAP_PX[0] / 100, HEATMAP_PX[1] / 100))
+    fig = _figure(HEATMAP_PX[0] / 100, HEATMAP_PX[1] / 100, constrained=False)
     ax = fig.add_axes(HEATMAP_AXES)
     cax = fig.add_axes((0.88, 0.08, 0.025, 0.84))
     cmap = colormaps["viridis"].with_extremes(bad="#d0d0d0")
@@ -160,9 +165,7 @@ def heatmap_chart(
 
 def regret_chart(curves: dict[str, Sequence[float]], title: str) -> bytes:
     """Mean regret per trial, one line per strategy."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8.0, 3.8), layout="constrained")
+    fig = _figure(8.0, 3.8)
     ax = fig.add_subplot()
     for i, (name, curve) in enumerate(sorted(curves.items())):
         ax.plot(np.arange(1, len(curve) + 1), curve, label=name, color=_PALETTE[i % 14], lw=1.6)
@@ -189,10 +192,9 @@ def state_diagram(doc: dict[str, Any], title: str) -> bytes:
     pos = {s: (float(np.cos(a)), float(np.sin(a))) for s, a in zip(states, angle, strict=False)}
     if n == 1:
         pos = {states[0]: (0.0, 0.0)} if states else {}
-    from matplotlib.figure import Figure
     from matplotlib.patches import Circle, FancyArrowPatch
 
-    fig = Figure(figsize=(4.6, 4.0), layout="constrained")
+    fig = _figure(4.6, 4.0)
     ax = fig.add_subplot()
     ax.set_axis_off()
     ax.set_xlim(-1.7, 1.7)

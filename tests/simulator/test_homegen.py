@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from formats import RoomError
 from simulator.homegen import MAX_AREA_M2, MIN_AREA_M2, generate_home, generate_homes
-from simulator.room import Room, RoomError
+from simulator.room import Room
 from simulator.roomgen import RADIUS2, generate_room
 from simulator.settings import CELL_M
 from simulator.sources import load_room

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from formats import RoomError
 from simulator.images import import_image, read_floorplan_index, read_free_mask, resample_free
 from simulator.randmachine import random_machines
-from simulator.room import RoomError
 from simulator.run import simulate
 from simulator.settings import CELL_M, SimSettings
 

@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from formats import RoomError
 from simulator.footprint import disk_cells
-from simulator.room import Room, RoomError
+from simulator.room import Room
 from simulator.roomgen import generate_room
 from simulator.settings import SimSettings
 from tests.factories import box_room

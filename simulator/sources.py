@@ -67,7 +67,7 @@ class RoomRef:
 def folder_rooms(folder: str | Path) -> list[RoomRef]:
     """The rooms of a folder, sorted by name.
 
-    A folder with an ``index.csv`` (as ``shared/data/floorplans``) lists its maps and their
+    A folder with an ``index.csv`` (as ``data/floorplans``) lists its maps and their
     resolutions there (a map of unknown scale is read at 2.54 cm per pixel); otherwise every
     ``.room`` file and every image (at 2.54 cm per pixel) of the folder counts.
     """

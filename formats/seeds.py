@@ -10,14 +10,24 @@ Two forms, one naming:
   ``(build_seed, 3, room, candidate)``, the experiment its fresh simulations
   ``(seed, "trial", room, machine, k)`` (the k-th trial of the machine in the room, whatever
   the strategy), a simulated robot its runs
-  ``(seed, "run", room, trial)``.
+  ``(seed, "run", room, trial)``, a build's room generators ``(build_seed, "rooms", split)``,
+  ``fleetrec simulate``'s runs ``(seed, "simulate", i)``, the tuning sweeps' experiments
+  ``(seed, "tune-k")`` and ``(seed, "tune-map")``, the load test's beta-distributed coverages
+  ``(seed, "load-runs")``. A simulation's own generator (xorshift64* in
+  ``simulator.kernel``) starts from ``splitmix64`` of the seed a run is given, which is one of
+  these.
 - ``stream(*keys)`` is a numpy generator for keys that are integers (a string key stands for its
   CRC-32): ``default_rng(SeedSequence(keys))``. The room generator (``seed, index``), the random
   machines (``seed, index``; a library room's candidates with the seed above), a run's start pose
   (``seed, 0x5EED``), the server's decisions (``seed, trial, room``) and the experiment's order
   of a test room's bank runs (``seed, room, 1``: one order per room, which every strategy and the
-  fleet-learning arms read) draw from it. ``lazy_stream`` is the same generator, made only when
-  first drawn from (the server's decisions and the experiment's).
+  fleet-learning arms read), the synthetic fleet history of ``fleetrec bench ui``
+  (``seed, "fleet-history"``) and the server's warm-up decision (``0, "warm-up"``) draw from it.
+  ``lazy_stream`` is the same generator, made only when first drawn from (the server's
+  decisions and the experiment's).
+
+No other arithmetic on seeds (``seed + 1``, ``2 * seed``, a fixed ``default_rng(0)``) belongs in
+the product: a new random thing gets a new name here (``tests/test_quality.py`` checks).
 """
 
 from __future__ import annotations

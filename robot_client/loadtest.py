@@ -20,7 +20,7 @@ from typing import Any, Literal
 import httpx
 import numpy as np
 
-from formats import RecommendResponse
+from formats import RecommendResponse, derive_seed
 from robot_client.api import ApiError, FleetClient, Observer
 from robot_client.outbox import MemoryOutbox
 from robot_client.retry import RetryPolicy
@@ -125,7 +125,7 @@ async def run_load_test(
     tokens = await _gather_bounded([op.create_token("robot", [r]) for r in rooms], 16)
     timings = Timings()
     pools = list(robot_http) or [http]
-    rng = random.Random(seed)
+    rng = random.Random(derive_seed(seed, "load-runs"))
     robots = [
         Robot(FleetClient(pools[i % len(pools)], tok, retry=retry, observer=timings), room,
               _beta_runs(rng), MemoryOutbox(), trials=0, fetch_machines=False)
@@ -174,7 +174,7 @@ async def closed_loop(
     ``base``. The figures of ``Timings``, with the trials reported and their rate.
     """
     timings = Timings()
-    rng = random.Random(0)
+    rng = random.Random(derive_seed(0, "load-runs"))
     n = len(robots)
     limits = httpx.Limits(max_connections=n, max_keepalive_connections=n)
     async with httpx.AsyncClient(base_url=base, timeout=30, limits=limits) as http:

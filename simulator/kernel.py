@@ -36,9 +36,11 @@ _SPLIT_GAMMA = 0x9E3779B97F4A7C15
 _XS_MULT = 0x2545F4914F6CDD1D
 
 
-def splitmix64(seed: int) -> int:
-    """A non-zero 64-bit starting state for xorshift64* from any integer seed."""
-    z = (seed + _SPLIT_GAMMA) & MASK64
+def splitmix64(value: int) -> int:
+    """A non-zero 64-bit starting state for xorshift64* from any integer (a run's seed).
+
+    The seed is a run's, named by ``formats.derive_seed``; this only spreads its bits."""
+    z = (value + _SPLIT_GAMMA) & MASK64
     z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK64
     z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK64
     z ^= z >> 31

@@ -222,3 +222,44 @@ def test_server_s_layers_import_each_other_through_their_faces() -> None:
                 bad += [f"{rel}:{line}: server.{parts[1]}.{n} is not in its __all__"
                         for n in names if n not in faces[parts[1]]]  # fmt: skip
     assert bad == []
+
+
+SEED_HOME = REPO / "formats" / "seeds.py"
+FIXED_GENERATORS = {"default_rng", "Random", "RandomState", "SeedSequence", "seed"}
+
+
+def _called(call: ast.Call) -> str:
+    func = call.func
+    return func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
+
+
+def _seed_arithmetic(path: Path) -> Iterator[str]:
+    """Arithmetic on a name that holds a seed (bit operations, as in a generator's own mixing,
+    are not a derivation), and generators seeded outside the seed rule."""
+    tree = ast.parse(path.read_text(), str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Add, ast.Sub, ast.Mult)):
+            for side in (node.left, node.right):
+                name = side.id if isinstance(side, ast.Name) else getattr(side, "attr", "")
+                if "seed" in name.lower():
+                    yield f"{path.relative_to(REPO)}:{node.lineno}: arithmetic on {name}"
+        elif isinstance(node, ast.Call):
+            name = _called(node)
+            derived = [
+                a for a in node.args if isinstance(a, ast.Call) and _called(a) == "derive_seed"
+            ]
+            if name in FIXED_GENERATORS and (not node.args or len(derived) < len(node.args)):
+                yield f"{path.relative_to(REPO)}:{node.lineno}: {name}() outside formats.seeds"
+
+
+def test_every_seed_is_derived_by_the_one_rule() -> None:
+    """Product code derives seeds with ``formats.derive_seed``/``stream`` only: no ``seed + 1``,
+    no ``2 * seed``, no generator made with a seed of its own (``default_rng(0)``)."""
+    bad = [
+        hit
+        for package in PACKAGES
+        for path in _sources(package)
+        if path != SEED_HOME and "migrations" not in path.parts
+        for hit in _seed_arithmetic(path)
+    ]
+    assert bad == []

@@ -23,6 +23,7 @@ import numpy as np
 from sqlalchemy import Engine, event, insert, update
 
 from fleetrec.bench.server import seed_synthetic
+from formats import stream
 from server.db import (
     Decision,
     Machine,
@@ -76,7 +77,7 @@ def seed_console(
 ) -> None:
     """The paper-sized database: ratings of the training rooms and the fleet's history."""
     seed_synthetic(engine, rooms=train, machines=machines, seed=seed)
-    rng = np.random.default_rng(seed + 1)
+    rng = stream(seed, "fleet-history")
     room = [
         {
             "id": train + i + 1,

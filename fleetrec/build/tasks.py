@@ -29,9 +29,9 @@ from simulator import (
 
 
 def room_generator_seed(build_seed: int, split: str) -> int:
-    """Train room i is ``generated:2S:i`` and test room j ``generated:2S+1:j`` for build seed S
-    (``home:2S:i`` and ``home:2S+1:j`` where the build mixes in homes)."""
-    return 2 * build_seed + (0 if split == "train" else 1)
+    """The seed G of a split's room generator, ``derive_seed(build_seed, "rooms", split)``:
+    room i of the split is ``generated:G:i`` (``home:G:i`` where the build mixes in homes)."""
+    return derive_seed(build_seed, "rooms", split)
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ def room_record(room: Room) -> dict[str, Any]:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from formats import Machine
+    from formats import Machine, derive_seed
     from simulator import load_room, simulate
 
     settings = sim_settings_from(args)
@@ -48,7 +48,8 @@ def _simulate(args: argparse.Namespace) -> int:
     results = []
     for i in range(args.runs):
         want_trace = bool(args.trace) and i == 0
-        results.append(simulate(room, machine, args.seed + i, settings, trajectory=want_trace))
+        seed = derive_seed(args.seed, "simulate", i)
+        results.append(simulate(room, machine, seed, settings, trajectory=want_trace))
     if args.trace and results[0].trajectory is not None:
         names = tuple(s.name for s in machine.states)
         results[0].trajectory.write_csv(args.trace, names)
@@ -98,7 +99,8 @@ def register(sub: Commands) -> None:
         "simulate", help="run a state machine in a room and print its coverage",
         parents=[_room_machine(), *shared("seed", "json"), sim_options()],
     )  # fmt: skip
-    p.add_argument("--runs", type=positive_int, default=1, help="runs, seeds SEED..SEED+N-1")
+    p.add_argument("--runs", type=positive_int, default=1,
+                   help='runs; run i has the seed derive_seed(SEED, "simulate", i)')  # fmt: skip
     p.add_argument("--trace", metavar="FILE.csv", type=new_file,
                    help="write the first run's t,x,y,heading,state")  # fmt: skip
     p.set_defaults(run=_simulate)

@@ -25,7 +25,7 @@ from fleetrec.build.tasks import RunsJob, runs_task
 from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, fractional_regret
 from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
-from formats import stream
+from formats import derive_seed, stream
 from recommend import KnnPredictor, RecommenderConfig, rating_matrix
 
 K_CURVE = (1, 2, 3, 5, 8, 10, 15, 20, 30, 50, 75, 100, 150)
@@ -206,7 +206,8 @@ def tune(
                 batch=len(jobs), room_ids=val.room_ids[i : i + ROOMS_PER_JOB],
                 banks=val.bank[i : i + ROOMS_PER_JOB], grids=(),
                 room_names=tuple(f"validation-{r}" for r in val.room_ids[i : i + ROOMS_PER_JOB]),
-                R=R_rest, recommender=at_k, strategies=specs, trials=trials, seed=seed + 1,
+                R=R_rest, recommender=at_k, strategies=specs, trials=trials,
+                seed=derive_seed(seed, "tune-k"),
                 outcomes="bank", machine_docs=(), settings=data.params.sim,
             ))  # fmt: skip
     cov_o = val.bank.mean(axis=2).max(axis=1)

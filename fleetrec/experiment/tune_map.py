@@ -21,6 +21,7 @@ from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.stats import accumulated, fractional_regret
 from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
 from fleetrec.experiment.tune import ROOMS_PER_JOB, Validation, jsonable
+from formats import derive_seed
 from recommend import RecommenderConfig
 
 MAP_GRID: dict[str, tuple[float, ...]] = {
@@ -86,7 +87,8 @@ def tune_map(
             batch=b, room_ids=val.room_ids[i : i + ROOMS_PER_JOB],
             banks=val.bank[i : i + ROOMS_PER_JOB], grids=(),
             room_names=tuple(f"validation-{r}" for r in val.room_ids[i : i + ROOMS_PER_JOB]),
-            R=R_rest, recommender=config, strategies=specs, trials=trials, seed=seed + 2,
+            R=R_rest, recommender=config, strategies=specs, trials=trials,
+            seed=derive_seed(seed, "tune-map"),
             outcomes="bank", machine_docs=(), settings=data.params.sim,
             R_features=f_rest, room_features=f_val[i : i + ROOMS_PER_JOB],
         )

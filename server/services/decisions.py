@@ -17,11 +17,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from sqlalchemy import Connection, bindparam, func, select
 from sqlalchemy.ext.asyncio import AsyncConnection
 
-from formats import RecommendResponse
+from formats import RecommendResponse, stream
 from recommend import RoomHistory, decide
 from server.db import Decision, Machine, Room, RoomMachineStats, insert_ignoring_conflicts
 from server.errors import ConflictError, DomainError, NotFoundError
@@ -98,7 +97,7 @@ def warm_up(library: Library, settings: Settings) -> None:
         return
     strategy = library.strategy(*room_strategy(_DEFAULT_ROOM, settings))
     h = RoomHistory(len(library.machine_ids))
-    rng = np.random.default_rng(0)
+    rng = stream(0, "warm-up")
     strategy.choose(h, rng)
     h.update(0, 0.5)
     strategy.choose(h, rng)

@@ -344,7 +344,8 @@ def test_a_build_mixes_homes_with_rooms(tmp_path: Path, capsys: pytest.CaptureFi
     assert kinds == [("train", "room"), ("train", "home"), ("train", "room"), ("train", "home"),
                      ("test", "room"), ("test", "home")]  # fmt: skip
     home = json.loads(rows[1][2])
-    assert (home["seed"], home["index"]) == (6, 1)  # home:2S:i, as room i is generated:2S:i
+    train_rooms = derive_seed(3, "rooms", "train")  # home:G:i, as room i is generated:G:i
+    assert (home["seed"], home["index"]) == (train_rooms, 1)
     assert stored_params_of(url).homes_share == 0.5
 
 

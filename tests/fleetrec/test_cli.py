@@ -13,7 +13,7 @@ import pytest
 from PIL import Image
 
 from fleetrec.cli import main
-from formats import Machine
+from formats import Machine, derive_seed
 from simulator.room import Room
 
 
@@ -40,6 +40,7 @@ def test_simulate_json(
     assert len(out["coverages"]) == 3
     assert out["coverage"] == pytest.approx(np.mean(out["coverages"]))
     assert out["seed"] == 5
+    assert out["seeds"] == [derive_seed(5, "simulate", i) for i in range(3)]
     assert out["settings"]["duration_s"] == 30.0
     with trace.open() as fh:
         rows = list(csv.reader(fh))

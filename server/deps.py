@@ -28,7 +28,11 @@ T = TypeVar("T")
 
 
 class TokenCache:
-    """Principals of recently seen tokens, for ``ttl_s`` seconds (a revocation takes that long)."""
+    """Principals of recently seen tokens, for ``ttl_s`` seconds, for the robots' hot path.
+
+    A revocation does not wait for the cache: the hot path's batch reads the revocations of its
+    jobs' tokens in its own transaction (``server.services.trials``), and every other route looks
+    its caller's token up afresh (``get_principal``)."""
 
     def __init__(self, ttl_s: float, size: int = 10_000) -> None:
         self.ttl_s = ttl_s
@@ -147,9 +151,9 @@ def _authenticate(engine: Engine, authorization: str) -> Principal:
 
 
 async def principal_of(state: AppState, authorization: str | None) -> Principal:
-    """The caller of an ``Authorization`` header (401 without a valid bearer token); known tokens
-    are cached: a hit costs a dict look-up on the event loop, a miss one indexed query, on a
-    worker thread."""
+    """The caller of an ``Authorization`` header (401 without a valid bearer token), for the
+    robots' hot routes only, whose batch checks revocations itself; known tokens are cached: a hit
+    costs a dict look-up on the event loop, a miss one indexed query, on a worker thread."""
     scheme, _, token = (authorization or "").partition(" ")
     if scheme.lower() != "bearer" or not token.strip():
         raise UnauthorizedError("a bearer token is required")
@@ -171,10 +175,14 @@ async def get_principal(
     state: StateDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(BEARER)],
 ) -> Principal:
-    """The caller, from its bearer token (``principal_of``)."""
-    if credentials is None:
+    """The caller, from its bearer token, looked up afresh: a token revoked a moment ago (by any
+    process) is refused at once. Operators' routes and ``GET /machines/{id}`` are not the hot
+    path; one indexed query on a worker thread is theirs to pay."""
+    if credentials is None or not credentials.credentials.strip():
         raise UnauthorizedError("a bearer token is required")
-    return await principal_of(state, f"Bearer {credentials.credentials}")
+    return await state.read(
+        _authenticate, engine=state.reader, authorization=f"Bearer {credentials.credentials}"
+    )
 
 
 Caller = Annotated[Principal, Depends(get_principal)]

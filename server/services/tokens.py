@@ -5,9 +5,11 @@ from __future__ import annotations
 import datetime as dt
 import hashlib
 import secrets
+from collections.abc import Collection
 from dataclasses import dataclass
 
 from sqlalchemy import Connection, delete, func, insert, select, update
+from sqlalchemy.ext.asyncio import AsyncConnection
 
 from server.db import Room, Token, TokenRoom, UiSession
 from server.errors import NotFoundError, UnauthorizedError
@@ -15,7 +17,9 @@ from server.services.principals import Principal
 from server.services.rooms import ensure_room
 
 TOKEN_PREFIX = "frt_"
-"""What a robot hears of a room that is not its own, whether or not it exists."""
+"""How every token begins (secret scanners can tell them)."""
+REVOKED = "unknown or revoked token"
+"""What a caller hears of a token that is not (or no longer) valid."""
 
 
 def hash_token(token: str) -> str:
@@ -66,7 +70,7 @@ def token_principal(*, conn: Connection, token: str) -> Principal:
         )
     ).first()
     if row is None or row.revoked_at is not None:
-        raise UnauthorizedError("unknown or revoked token")
+        raise UnauthorizedError(REVOKED)
     rooms: frozenset[int] = frozenset()
     if row.role == "robot":
         rooms = frozenset(
@@ -76,6 +80,19 @@ def token_principal(*, conn: Connection, token: str) -> Principal:
             ).scalars()
         )
     return Principal(role=str(row.role), room_ids=rooms, token_id=int(row.id), label=row.label)
+
+
+async def revoked_among(conn: AsyncConnection, token_ids: Collection[int]) -> set[int]:
+    """Which of ``token_ids`` are revoked, read in the caller's transaction (one indexed query).
+
+    The hot path's batch asks this of the tokens of its jobs, so a token revoked before the batch
+    began is refused however fresh its cached principal is."""
+    if not token_ids:
+        return set()
+    rows = await conn.execute(
+        select(Token.id).where(Token.id.in_(sorted(token_ids)), Token.revoked_at.is_not(None))
+    )
+    return {int(i) for i in rows.scalars()}
 
 
 @dataclass(frozen=True)

@@ -18,12 +18,13 @@ from dataclasses import dataclass
 from sqlalchemy.ext.asyncio import AsyncConnection
 
 from formats import RecommendResponse, ReportCreate, TrialRead
-from server.errors import DomainError
+from server.errors import DomainError, UnauthorizedError
 from server.groupcommit import Outcome
 from server.library import LibraryCache
 from server.services.decisions import Digests, Want, decide_many, new_id, next_id, stored_decisions
 from server.services.principals import Principal
 from server.services.reports import Stored, store_reports
+from server.services.tokens import REVOKED, revoked_among
 from server.settings import Settings
 
 
@@ -58,10 +59,24 @@ class TrialBatch:
         self.digests = Digests()
 
     async def __call__(self, conn: AsyncConnection, jobs: Sequence[Job]) -> list[Outcome]:
-        """Every job's outcome: ``RecommendResponse``, ``Reported`` or a ``DomainError``."""
+        """Every job's outcome: ``RecommendResponse``, ``Reported`` or a ``DomainError``.
+
+        A job whose token was revoked before this transaction began is refused (401): the
+        principals come from a cache, the revocations are read here."""
         library = await self.library.current()
         out: list[Outcome] = [None] * len(jobs)
-        reports = [(i, j.report, j.principal) for i, j in enumerate(jobs) if j.report is not None]
+        revoked = await revoked_among(
+            conn, {j.principal.token_id for j in jobs if j.principal.token_id is not None}
+        )
+        live = [j.principal.token_id not in revoked for j in jobs]
+        for i, ok in enumerate(live):
+            if not ok:
+                out[i] = UnauthorizedError(REVOKED)
+        reports = [
+            (i, j.report, j.principal)
+            for i, j in enumerate(jobs)
+            if j.report is not None and live[i]
+        ]
         stored = await store_reports(conn, [(r, p) for _, r, p in reports])
         wants: list[tuple[int, Want]] = []
         again: dict[int, str] = {}  # repeated reports that asked for next: their next's id
@@ -73,7 +88,7 @@ class TrialBatch:
                 if not s.new:
                     again[i] = want.decision_id
         for i, j in enumerate(jobs):
-            if j.room_name is not None:
+            if j.room_name is not None and live[i]:
                 wants.append((i, Want(j.room_name, j.principal, new_id())))
         if again:  # a repeated report is answered the next decision it was given before
             found = await stored_decisions(conn, list(again.values()), self.digests)

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 from formats.faces import lazy_attributes
 
 if TYPE_CHECKING:
-    from formats.documents import read_document
+    from formats.documents import json_problem, parse_json, read_document
     from formats.machine import (
         MACHINE_FORMAT,
         Drive,
@@ -63,6 +63,7 @@ if TYPE_CHECKING:
         ID_PATTERN,
         MAX_ID,
         ErrorBody,
+        Label,
         MachineRead,
         MachineStats,
         RecommendRequest,
@@ -76,6 +77,8 @@ if TYPE_CHECKING:
         TokenCreate,
         TokenRead,
         TrialRead,
+        is_label,
+        is_room_id,
     )
 
 _WHERE = {
@@ -102,6 +105,9 @@ _WHERE = {
     "ReportCreate": "formats.wire",
     "RequestBody": "formats.wire",
     "RoomId": "formats.wire",
+    "Label": "formats.wire",
+    "is_room_id": "formats.wire",
+    "is_label": "formats.wire",
     "RoomMetaBase": "formats.wire",
     "RoomRead": "formats.wire",
     "SPLITS": "formats.splits",
@@ -122,6 +128,8 @@ _WHERE = {
     "decode_room": "formats.room",
     "encode_room": "formats.room",
     "read_document": "formats.documents",
+    "parse_json": "formats.documents",
+    "json_problem": "formats.documents",
 }
 
 __all__ = [
@@ -132,6 +140,7 @@ __all__ = [
     "SPLITS",
     "Drive",
     "ErrorBody",
+    "Label",
     "Machine",
     "MachineError",
     "MachineRead",
@@ -161,11 +170,15 @@ __all__ = [
     "features_from_json",
     "features_json",
     "image_features",
+    "is_label",
+    "is_room_id",
+    "json_problem",
     "json_schema",
     "lazy_attributes",
     "lazy_stream",
     "machine_problems",
     "map_features",
+    "parse_json",
     "read_document",
     "resample_free",
     "stream",

@@ -15,7 +15,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from formats.documents import read_document
+from formats.documents import json_problem, parse_json, read_document
 
 MACHINE_FORMAT = "fleetrec.machine/1"
 NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_.\-]{0,63}$"
@@ -122,9 +122,9 @@ class Machine(_Strict):
     def from_json(cls, text: str | bytes, *, source: str = "machine") -> Machine:
         """Parse and validate JSON text."""
         try:
-            doc = json.loads(text)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise MachineError(f"{source}: not valid JSON ({exc})") from None
+            doc = parse_json(text)
+        except json.JSONDecodeError as exc:
+            raise MachineError(f"{source}: not valid JSON ({json_problem(exc)})") from None
         return cls.from_dict(doc, source=source)
 
     @classmethod

@@ -16,6 +16,8 @@ from pydantic import (
     ConfigDict,
     Field,
     StringConstraints,
+    TypeAdapter,
+    ValidationError,
     model_validator,
 )
 
@@ -29,11 +31,32 @@ RoomId = Annotated[
     str, StringConstraints(pattern=ID_PATTERN, max_length=128), Field(examples=["kitchen-1"])
 ]
 """A room's id: 1 to 128 of letters, digits and ``_.:-``, starting with a letter or a digit."""
+_ROOM_ID: TypeAdapter[str] = TypeAdapter(RoomId)
 Key = Annotated[str, StringConstraints(pattern=NO_CONTROL, min_length=1, max_length=64)]
 """A decision or report id: 1 to 64 characters, no control character."""
 Label = Annotated[str, StringConstraints(pattern=NO_CONTROL, max_length=128)]
+"""A token's or an uploaded result's label: at most 128 characters, no control character."""
+_LABEL: TypeAdapter[str] = TypeAdapter(Label)
 Coverage = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
 RoomRef = Annotated[str, StringConstraints(pattern=NO_CONTROL, min_length=1, max_length=1024)]
+
+
+def _accepts(adapter: TypeAdapter[str], value: object) -> bool:
+    try:
+        adapter.validate_python(value)
+    except ValidationError:
+        return False
+    return True
+
+
+def is_room_id(value: object) -> bool:
+    """Whether ``value`` is a ``RoomId`` (what a path or a form may name a room by)."""
+    return _accepts(_ROOM_ID, value)
+
+
+def is_label(value: object) -> bool:
+    """Whether ``value`` is a ``Label`` (a form's or an uploaded document's label or name)."""
+    return _accepts(_LABEL, value)
 
 
 def _integral(v: Any) -> Any:

@@ -8,7 +8,6 @@ the limit (``FLEETREC_MAX_BODY_BYTES``) is refused with 413 (``too_large``).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Coroutine
 from typing import Any
 
@@ -19,21 +18,8 @@ from starlette.datastructures import Headers
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from formats import parse_json
 from server.errors import error_response
-
-
-def _refuse_constant(name: str) -> Any:
-    raise json.JSONDecodeError(f"{name} is not JSON", name, 0)
-
-
-def parse_json(body: bytes) -> Any:
-    """Standard JSON only: an error is a ``json.JSONDecodeError``."""
-    try:
-        return json.loads(body, parse_constant=_refuse_constant)
-    except UnicodeDecodeError as exc:
-        raise json.JSONDecodeError("not UTF-8", "", exc.start) from None
-    except RecursionError:
-        raise json.JSONDecodeError("nested too deep", "", 0) from None
 
 
 class JSONRequest(Request):

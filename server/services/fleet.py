@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 from sqlalchemy import Connection, func, literal, select
 
-from formats import SPLITS
+from formats import SPLITS, is_room_id
 from recommend import STRATEGIES
 from server.db import Room, Trial
 from server.db import RoomMachineStats as S
@@ -221,7 +221,9 @@ def room_summary(
     name: str,
     cache: SummaryCache | None = None,
 ) -> RoomSummary | None:
-    """One room's summary by name, or None."""
+    """One room's summary by name, or None (without a query, for a name no room can have)."""
+    if not is_room_id(name):
+        return None
     found = conn.execute(_counted()[0].where(Room.name == name)).all()
     if not found:
         return None

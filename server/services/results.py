@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy import Connection, func, insert, select
 
+from formats import is_label, json_problem, parse_json
 from server.db import BankRun, Decision, Evaluation, Room, Trial
 from server.errors import InvalidError, NotFoundError
 
@@ -154,26 +155,31 @@ class EvaluationRow:
     strategies: dict[str, dict[str, Any]]
 
 
+def _finite(value: object) -> bool:
+    """A JSON number (not a boolean) that is finite."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def parse_evaluation(text: str) -> dict[str, Any]:
     """The parts of a ``fleetrec evaluate``/``demo`` result the page shows; 422 naming the field."""
     try:
-        doc = json.loads(text)
+        doc = parse_json(text)
     except json.JSONDecodeError as exc:
-        raise InvalidError(
-            f"not JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}"
-        ) from None
+        raise InvalidError(f"not JSON: {json_problem(exc)}") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("strategies"), dict):
         raise InvalidError("strategies: missing (a result of fleetrec evaluate or fleetrec demo)")
     out: dict[str, dict[str, Any]] = {}
     for name, s in doc["strategies"].items():
+        if not is_label(name) or not name:
+            raise InvalidError("strategies: a name of 1 to 128 characters, no control characters")
         if not isinstance(s, dict):
             raise InvalidError(f"strategies.{name}: not an object")
-        try:
-            final, se = float(s["final_regret"]), float(s.get("stderr", math.nan))
-            curve = [float(v) for v in s["curve"]]
-        except (KeyError, TypeError, ValueError):
-            raise InvalidError(f"strategies.{name}: needs final_regret and curve") from None
-        out[str(name)[:64]] = {"final_regret": final, "stderr": se, "curve": curve}
+        final, se, curve = s.get("final_regret"), s.get("stderr"), s.get("curve")
+        if not _finite(final) or not isinstance(curve, list) or not all(map(_finite, curve)):
+            raise InvalidError(f"strategies.{name}: needs final_regret and curve (numbers)")
+        if se is not None and not _finite(se):
+            raise InvalidError(f"strategies.{name}: stderr is a number, if given")
+        out[name[:64]] = {"final_regret": final, "stderr": se, "curve": curve}
     if not out:
         raise InvalidError("strategies: empty")
     trials, rooms = doc.get("trials"), doc.get("rooms")

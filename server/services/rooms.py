@@ -11,7 +11,14 @@ from typing import TYPE_CHECKING, Any
 from sqlalchemy import Connection, bindparam, insert, select, update
 from sqlalchemy.exc import IntegrityError
 
-from formats import MapError, MapTooLargeError, RoomMap, features_json, image_features
+from formats import (
+    MapError,
+    MapTooLargeError,
+    RoomMap,
+    features_json,
+    image_features,
+    is_room_id,
+)
 from recommend import STRATEGIES, RecommenderConfig, make_params, strategy_class
 from server.db import Room, RoomMachineStats, Trial
 from server.errors import ConflictError, InvalidError, NotFoundError, TooLargeError
@@ -72,8 +79,8 @@ _BY_NAME = select(*_COLUMNS).where(Room.name == bindparam("name"))
 
 
 def get_room(*, conn: Connection, name: str) -> RoomRow:
-    """The room called ``name``, or 404."""
-    r = conn.execute(_BY_NAME, {"name": name}).first()
+    """The room called ``name``, or 404 (without a query, for a name no room can have)."""
+    r = conn.execute(_BY_NAME, {"name": name}).first() if is_room_id(name) else None
     if r is None:
         raise NotFoundError(f"no room {name!r}")
     return room_row(r)

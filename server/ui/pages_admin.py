@@ -8,7 +8,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
 
-from formats import ID_PATTERN, MAX_ID
+from formats import MAX_ID, is_room_id
 from server.deps import StateDep
 from server.errors import InvalidError
 from server.services import (
@@ -20,6 +20,7 @@ from server.services import (
     record,
     revoke_token,
 )
+from server.ui import forms
 from server.ui.auth import CheckedForm, User
 from server.ui.render import page
 
@@ -64,27 +65,36 @@ def tokens_page(request: Request, state: StateDep, user: User) -> Response:
     return _tokens_page(request, state, user, {})
 
 
+def _rooms_problem(role: str, rooms: list[str]) -> str | None:
+    """What is wrong with a new token's rooms, if anything (the API's rule)."""
+    bad = [r for r in rooms if not is_room_id(r)]
+    if bad:
+        return f"not a room id: {bad[0]!r}"
+    if role == "robot" and not rooms:
+        return "a robot token needs at least one room"
+    if role == "operator" and rooms:
+        return "operator tokens are not bound to rooms"
+    if len(rooms) > 1000:
+        return "at most 1,000 rooms"
+    return None
+
+
 @router.post("/tokens")
 def tokens_create(request: Request, state: StateDep, user: User, form: CheckedForm) -> Response:
     """Create a token: the secret is shown once, on the page this answers."""
     import re
 
-    values = {k: str(form.get(k) or "").strip() for k in ("role", "label", "rooms")}
     errors: dict[str, str] = {}
+    values = {
+        "role": forms.text(form, "role", errors),
+        "label": forms.label(form, "label", errors),
+        "rooms": forms.text(form, "rooms", errors, forms.MAX_ROOMS_FIELD),
+    }
     if values["role"] not in ("robot", "operator"):
         errors["role"] = "robot or operator"
-    if len(values["label"]) > 128:
-        errors["label"] = "at most 128 characters"
     rooms = [r for r in re.split(r"[\s,]+", values["rooms"]) if r]
-    bad = [r for r in rooms if not re.match(ID_PATTERN, r)]
-    if bad:
-        errors["rooms"] = f"not a room id: {bad[0]!r}"
-    elif values["role"] == "robot" and not rooms:
-        errors["rooms"] = "a robot token needs at least one room"
-    elif values["role"] == "operator" and rooms:
-        errors["rooms"] = "operator tokens are not bound to rooms"
-    elif len(rooms) > 1000:
-        errors["rooms"] = "at most 1,000 rooms"
+    if "rooms" not in errors and (problem := _rooms_problem(values["role"], rooms)):
+        errors["rooms"] = problem
     if errors:
         return _tokens_page(request, state, user, {"errors": errors, "form": values}, 422)
     with state.engine.begin() as conn:

@@ -32,6 +32,7 @@ from server.services import (
     set_strategy,
     trial_count_and_last,
 )
+from server.ui import forms
 from server.ui.auth import CheckedForm, User
 from server.ui.charts import chart_response, coverage_chart, machine_colour
 from server.ui.render import page
@@ -311,8 +312,8 @@ def room_map_picture(request: Request, name: str, state: StateDep, user: User) -
 
 
 def _float_field(form: CheckedForm, key: str, errors: dict[str, str]) -> float | None:
-    raw = form.get(key)
-    if not isinstance(raw, str) or not raw.strip():
+    raw = forms.text(form, key, errors, limit=64)
+    if not raw:
         return None
     try:
         value = float(raw)
@@ -330,13 +331,13 @@ def room_strategy(
 ) -> Response:
     """Change a room's strategy (after the form's confirmation); errors shown at the field."""
     errors: dict[str, str] = {}
-    strategy = form.get("strategy")
-    if not isinstance(strategy, str) or strategy not in STRATEGIES:
+    strategy = forms.text(form, "strategy", errors, limit=64)
+    if strategy not in STRATEGIES:
         errors["strategy"] = f"one of {', '.join(sorted(STRATEGIES))}"
     params = {
         k: v for k in ("c", "noise_floor") if (v := _float_field(form, k, errors)) is not None
     }
-    if form.get("confirm") != "yes":
+    if forms.text(form, "confirm", errors, limit=8) != "yes":
         errors["confirm"] = "tick to confirm the change"
     if not errors:
         try:
@@ -362,6 +363,7 @@ def room_strategy(
             errors["strategy"] = exc.detail
     if errors:
         ctx = _room_context(state, name)
-        ctx.update(errors=errors, form={k: form.get(k) for k in ("strategy", "c", "noise_floor")})
+        shown = {k: forms.text(form, k, {}, limit=64) for k in ("strategy", "c", "noise_floor")}
+        ctx.update(errors=errors, form=shown)
         return page(request, "room.html", ctx, user=user, active="rooms", status=422)
     return RedirectResponse(f"/ui/rooms/{name}?changed=1", status_code=303)

@@ -11,10 +11,11 @@ from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import Connection
 from starlette.datastructures import UploadFile
 
-from formats import ID_PATTERN, MAX_ID
+from formats import MAX_ID, is_room_id, json_problem, parse_json
 from server.deps import AppState, StateDep
 from server.errors import ConflictError, InvalidError, NotFoundError
 from server.services import catalogue, create_machine, last_trial_id, record, results
+from server.ui import forms
 from server.ui.auth import CheckedForm, User
 from server.ui.charts import (
     chart_response,
@@ -68,21 +69,20 @@ async def machines_upload(
     request: Request, state: StateDep, user: User, form: CheckedForm
 ) -> Response:
     """Upload a machine: validated, then stored; a bad field is shown at the field."""
-    name = str(form.get("name") or "").strip()
-    text = (await _text(form.get("machine_file"))).strip() or str(form.get("machine") or "")
-    picture = form.get("picture")
     errors: dict[str, str] = {}
-    if not re.match(ID_PATTERN, name):
-        errors["name"] = (
-            "letters, digits and _ . : - (at most 128), starting with a letter or digit"
-        )
+    name = forms.text(form, "name", errors, limit=128)
+    pasted = forms.text(form, "machine", errors, limit=state.settings.max_body_bytes)
+    text = (await _text(form.get("machine_file"))).strip() or pasted
+    picture = form.get("picture")
+    if "name" not in errors and not is_room_id(name):
+        errors["name"] = forms.ROOM_RULE
     doc: Any = None
     try:
-        doc = json.loads(text)
+        doc = parse_json(text.encode())
         if not isinstance(doc, dict):
             errors["machine"] = "a JSON object (a fleetrec.machine/1 document)"
     except json.JSONDecodeError as exc:
-        errors["machine"] = f"not JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}"
+        errors.setdefault("machine", f"not JSON: {json_problem(exc)}")
     png: bytes | None = None
     if isinstance(picture, UploadFile) and picture.filename:
         try:
@@ -287,11 +287,9 @@ async def strategies_upload(
     request: Request, state: StateDep, user: User, form: CheckedForm
 ) -> Response:
     """Upload a result JSON of ``fleetrec evaluate`` (or ``fleetrec demo``'s demo.json)."""
-    label = str(form.get("label") or "").strip()
-    text = await _text(form.get("result"))
     errors: dict[str, str] = {}
-    if not label or len(label) > 128:
-        errors["label"] = "a label of 1 to 128 characters"
+    label = forms.label(form, "label", errors, required=True)
+    text = await _text(form.get("result"))
     if not text.strip():
         errors["result"] = "choose a result JSON file"
     if not errors:

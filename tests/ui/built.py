@@ -11,6 +11,7 @@ from typing import Any
 from sqlalchemy import Engine, event, func, insert, select
 
 from fleetrec.build.params import BuildParams
+from fleetrec.build.tasks import room_generator_seed
 from server.db.models import Decision, Room, Trial
 from server.services.rooms import create_room
 from simulator.settings import SimSettings
@@ -19,8 +20,8 @@ TINY = BuildParams(
     train_rooms=4, library_rooms=2, candidates=3, test_rooms=2, bank_runs=2, seed=5,
     sim=SimSettings(duration_s=20.0),
 )  # fmt: skip
-TEST_MAP = "generated:11:{}"
-"""The map of test room j of build seed 5 (test rooms are generated from seed 2 * 5 + 1)."""
+TEST_MAP = f"generated:{room_generator_seed(TINY.seed, 'test')}:{{}}"
+"""The map of test room j of the tiny build (``TEST_MAP.format(j)``)."""
 
 
 def add_trials(

@@ -60,10 +60,8 @@ if TYPE_CHECKING:
         Split,
     )
     from formats.wire import (
-        ID_PATTERN,
         MAX_ID,
         ErrorBody,
-        Label,
         MachineRead,
         MachineStats,
         RecommendRequest,
@@ -93,7 +91,6 @@ _WHERE = {
     "features_from_json": "formats.mapfeatures",
     "image_features": "formats.occupancy",
     "RoomMap": "formats.wire",
-    "ID_PATTERN": "formats.wire",
     "MACHINE_FORMAT": "formats.machine",
     "MAX_ID": "formats.wire",
     "Machine": "formats.machine",
@@ -105,7 +102,6 @@ _WHERE = {
     "ReportCreate": "formats.wire",
     "RequestBody": "formats.wire",
     "RoomId": "formats.wire",
-    "Label": "formats.wire",
     "is_room_id": "formats.wire",
     "is_label": "formats.wire",
     "RoomMetaBase": "formats.wire",
@@ -134,13 +130,11 @@ _WHERE = {
 
 __all__ = [
     "FEATURE_NAMES",
-    "ID_PATTERN",
     "MACHINE_FORMAT",
     "MAX_ID",
     "SPLITS",
     "Drive",
     "ErrorBody",
-    "Label",
     "Machine",
     "MachineError",
     "MachineRead",

@@ -33,13 +33,20 @@ def _pool_for(url: str, lock_timeout_s: float) -> dict[str, Any]:
 
     PostgreSQL: no ping before each checkout (a round trip per request); a connection that broke
     (a database restart) fails its request with a 503, which robots retry, and is replaced.
-    Waiting for a connection, or for SQLite's lock, ends after ``lock_timeout_s`` (503).
+    Waiting for a connection, or for a lock (SQLite's busy timeout, PostgreSQL's
+    ``lock_timeout``), ends after ``lock_timeout_s`` (503).
     """
     if url.startswith("sqlite"):
         return {"pool_size": 1, "max_overflow": 0, "pool_timeout": lock_timeout_s,
                 "sqlite_busy_timeout_s": lock_timeout_s}  # fmt: skip
+    options = f"-c lock_timeout={_ms(lock_timeout_s)}"
     return {"pool_size": 10, "max_overflow": 20, "pool_pre_ping": False,
-            "pool_timeout": lock_timeout_s}  # fmt: skip
+            "pool_timeout": lock_timeout_s, "connect_args": {"options": options}}  # fmt: skip
+
+
+def _ms(seconds: float) -> int:
+    """PostgreSQL's milliseconds for a wait in seconds (at least 1: 0 would wait for ever)."""
+    return max(1, int(seconds * 1000))
 
 
 def _reader_for(url: str, lock_timeout_s: float, engine: Engine) -> Engine:
@@ -73,7 +80,7 @@ def _async_engines(cfg: Settings) -> tuple[AsyncEngine, AsyncEngine, int]:
     lanes = cfg.commit_lanes
     engine = create_async_db_engine(
         url, pool_size=lanes + 4, max_overflow=8, pool_timeout=wait,
-        connect_args={"server_settings": HOT_PATH_SETTINGS},
+        connect_args={"server_settings": {**HOT_PATH_SETTINGS, "lock_timeout": str(_ms(wait))}},
     )  # fmt: skip
     return engine, engine, lanes
 

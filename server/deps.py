@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import functools
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Annotated, Any, TypeVar
@@ -17,6 +18,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import Engine
 from sqlalchemy.ext.asyncio import AsyncEngine
 
+from server.db import write_deadline
 from server.errors import UnauthorizedError, UnavailableError
 from server.groupcommit import GroupCommit
 from server.library import LibraryCache
@@ -117,14 +119,18 @@ class AppState:
         return out
 
     async def write(self, fn: Callable[..., T], /, **kwargs: Any) -> T:
-        """``fn(**kwargs)`` on a worker thread, once one of the engine's connections is free."""
+        """``fn(**kwargs)`` on a worker thread, once one of the engine's connections is free; the
+        wait for a connection and for the database's lock together end after ``lock_timeout_s``
+        (503)."""
+        deadline = time.monotonic() + self.settings.lock_timeout_s
         try:
             with anyio.fail_after(self.settings.lock_timeout_s):
                 await self.writes.acquire()
         except TimeoutError:
             raise UnavailableError("the database is busy, retry") from None
         try:
-            return await run_sync(functools.partial(fn, **kwargs))
+            with write_deadline(deadline):  # the worker thread runs in a copy of this context
+                return await run_sync(functools.partial(fn, **kwargs))
         finally:
             self.writes.release()
 

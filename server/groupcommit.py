@@ -33,7 +33,7 @@ from typing import Any, Generic, TypeVar
 from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
 from sqlalchemy.ext.asyncio import AsyncConnection, AsyncEngine
 
-from server.db import WriterLock
+from server.db import DEADLINE, WriterLock
 from server.errors import DomainError, UnavailableError
 
 log = logging.getLogger("fleetrec.server")
@@ -90,12 +90,19 @@ class GroupCommit(Generic[J]):
                 q.future.set_exception(UnavailableError("the server is stopping, retry"))
 
     async def submit(self, job: J) -> Any:
-        """Queue ``job``; its outcome once its batch committed (a domain error is raised)."""
+        """Queue ``job``; its outcome once its batch committed (a domain error is raised).
+
+        Whatever holds the database, the answer comes within ``wait_s``: a job not committed by
+        then is answered 503. (A batch already under way may still commit it: a report's retry
+        is then answered as the same report again.)"""
         future: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
         self._queue.put_nowait(_Queued(job, future))
         if self._want and self._queue.qsize() >= self._want:
             self._enough.set()
-        return await future
+        try:
+            return await asyncio.wait_for(future, self.wait_s)
+        except TimeoutError:
+            raise UnavailableError("the database is busy, retry") from None
 
     async def _linger(self, last: int) -> None:
         """After a batch of ``last`` jobs: wait up to ``linger_s`` for half as many to queue."""
@@ -141,15 +148,17 @@ class GroupCommit(Generic[J]):
         if not live:
             return
         try:
-            outcomes = await self._transaction([q.job for q in live])
+            outcomes = await self._transaction([q.job for q in live], self._deadline(live))
         except DBAPIError as exc:
-            if len(live) == 1 or exc.connection_invalidated:
+            if len(live) == 1 or exc.connection_invalidated or _busy(exc):
                 _fail(live, exc)
                 return
             log.warning("a batch of %d failed (%s); each job again alone", len(live), exc.orig)
             for q in live:
+                if q.future.done():
+                    continue
                 try:
-                    _answer([q], await self._transaction([q.job]))
+                    _answer([q], await self._transaction([q.job], self._deadline([q])))
                 except Exception as one:
                     _fail([q], one)
             return
@@ -158,11 +167,16 @@ class GroupCommit(Generic[J]):
             return
         _answer(live, outcomes)
 
-    async def _transaction(self, jobs: list[J]) -> list[Outcome]:
-        held = self.lock.held(self.wait_s) if self.lock is not None else nullcontext()
+    def _deadline(self, queued: Sequence[_Queued[J]]) -> float:
+        """When the oldest of ``queued`` must have been answered."""
+        return min(q.at for q in queued) + self.wait_s
+
+    async def _transaction(self, jobs: list[J], deadline: float) -> list[Outcome]:
+        """``jobs`` in one transaction, whose waits for locks end at ``deadline``."""
+        left = max(0.0, deadline - time.monotonic())
+        held = self.lock.held(left) if self.lock is not None else nullcontext()
         async with held, self.engine.connect() as conn:
-            if self.options:
-                conn = await conn.execution_options(**self.options)
+            conn = await conn.execution_options(**self.options, **{DEADLINE: deadline})
             async with conn.begin():
                 outcomes = await self.run(conn, jobs)
         self.batches += 1
@@ -180,9 +194,11 @@ def _answer(queued: Sequence[_Queued[Any]], outcomes: Sequence[Outcome]) -> None
             q.future.set_result(out)
 
 
-RETRYABLE_SQLSTATES = ("08", "40001", "40P01", "53", "57P")
+LOCK_NOT_AVAILABLE = "55P03"
+"""PostgreSQL's error when ``lock_timeout`` ends a wait for a lock."""
+RETRYABLE_SQLSTATES = ("08", "40001", "40P01", "53", "57P", LOCK_NOT_AVAILABLE)
 """PostgreSQL's classes of errors a retry may pass: connection, serialisation, deadlock,
-resources, shutdown and start-up."""
+resources, shutdown and start-up, a lock not had within ``lock_timeout``."""
 
 
 def unavailable(exc: BaseException) -> BaseException:
@@ -196,6 +212,14 @@ def unavailable(exc: BaseException) -> BaseException:
     if invalidated or (state and state.startswith(RETRYABLE_SQLSTATES)):
         return UnavailableError(f"the database is unavailable, retry: {type(orig).__name__}")
     return exc
+
+
+def _busy(exc: DBAPIError) -> bool:
+    """The database's lock could not be had in time (SQLite busy, PostgreSQL lock_timeout): no
+    job of the batch would fare better alone."""
+    orig = exc.orig
+    state = str(getattr(orig, "sqlstate", None) or getattr(orig, "pgcode", None) or "")
+    return state == LOCK_NOT_AVAILABLE or "database is locked" in str(orig)
 
 
 def _fail(queued: Sequence[_Queued[Any]], exc: BaseException) -> None:

@@ -13,9 +13,11 @@ from formats import lazy_attributes
 if TYPE_CHECKING:
     from server.db.engine import (
         BEGIN_MODE,
+        DEADLINE,
         create_async_db_engine,
         create_db_engine,
         sync_sequences,
+        write_deadline,
         write_transaction,
     )
     from server.db.migrate import current_revision, head_revision, upgrade
@@ -45,6 +47,8 @@ if TYPE_CHECKING:
 _WHERE = {
     "AuditEntry": "server.db.models",
     "BEGIN_MODE": "server.db.engine",
+    "DEADLINE": "server.db.engine",
+    "write_deadline": "server.db.engine",
     "BankRun": "server.db.models",
     "Base": "server.db.models",
     "Build": "server.db.models",
@@ -75,6 +79,7 @@ _WHERE = {
 
 __all__ = [
     "BEGIN_MODE",
+    "DEADLINE",
     "AuditEntry",
     "BankRun",
     "Base",
@@ -101,6 +106,7 @@ __all__ = [
     "sqlite_writer_lock",
     "sync_sequences",
     "upgrade",
+    "write_deadline",
     "write_transaction",
 ]
 

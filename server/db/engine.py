@@ -8,12 +8,17 @@ documentation describes ("Enabling Non-Legacy SQLite Transactional Modes"). Conn
 ``AUTOCOMMIT`` mode get no ``BEGIN``: each statement is its own transaction there. A
 ``write_transaction`` takes SQLite's write lock at its start (``BEGIN IMMEDIATE``), so that a
 transaction that reads before it writes never fails on a snapshot another writer made stale.
+A transaction given a deadline (the ``DEADLINE`` execution option, or ``write_deadline`` around
+the call) waits for SQLite's write lock only until then: the busy timeout of its ``BEGIN`` is what
+is left of the deadline.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import Any
 
 from sqlalchemy import Connection, Engine, create_engine, event, text
@@ -45,6 +50,22 @@ def normalise_url(url: str, *, asyncio: bool = False) -> str:
 
 BEGIN_MODE = "fleetrec_sqlite_begin"
 """The execution option that makes a SQLite transaction begin with ``BEGIN <mode>``."""
+DEADLINE = "fleetrec_deadline"
+"""The execution option that bounds how long a SQLite transaction's ``BEGIN`` waits for the
+write lock: until this ``time.monotonic()`` instant (``write_deadline`` sets it for a thread)."""
+_WRITE_DEADLINE: ContextVar[float | None] = ContextVar("fleetrec_write_deadline", default=None)
+_LOWERED = "fleetrec_busy_timeout_lowered"
+
+
+@contextmanager
+def write_deadline(deadline: float) -> Iterator[None]:
+    """Within the block (and the worker threads it starts, which copy the context), a SQLite
+    transaction's wait for the write lock ends at ``deadline`` (``time.monotonic()``)."""
+    token = _WRITE_DEADLINE.set(deadline)
+    try:
+        yield
+    finally:
+        _WRITE_DEADLINE.reset(token)
 
 
 def _sqlite_connect(busy_timeout_s: float) -> Any:
@@ -60,11 +81,23 @@ def _sqlite_connect(busy_timeout_s: float) -> Any:
     return on_connect
 
 
-def _sqlite_begin(conn: Connection) -> None:
-    options = conn.get_execution_options()
-    if options.get("isolation_level") == "AUTOCOMMIT":
-        return
-    conn.exec_driver_sql(f"BEGIN {options.get(BEGIN_MODE, '')}".rstrip())
+def _sqlite_begin(busy_timeout_s: float) -> Callable[[Connection], None]:
+    default_ms = int(busy_timeout_s * 1000)
+
+    def begin(conn: Connection) -> None:
+        options = conn.get_execution_options()
+        if options.get("isolation_level") == "AUTOCOMMIT":
+            return
+        deadline = options.get(DEADLINE) or _WRITE_DEADLINE.get()
+        if deadline is not None:  # the lock wait ends at the deadline, whatever holds the lock
+            left_ms = int((deadline - time.monotonic()) * 1000)
+            conn.exec_driver_sql(f"PRAGMA busy_timeout={max(1, min(left_ms, default_ms))}")
+            conn.info[_LOWERED] = True
+        elif conn.info.pop(_LOWERED, False):
+            conn.exec_driver_sql(f"PRAGMA busy_timeout={default_ms}")
+        conn.exec_driver_sql(f"BEGIN {options.get(BEGIN_MODE, '')}".rstrip())
+
+    return begin
 
 
 def create_db_engine(url: str, *, sqlite_busy_timeout_s: float = 30.0, **kwargs: Any) -> Engine:
@@ -80,7 +113,7 @@ def create_db_engine(url: str, *, sqlite_busy_timeout_s: float = 30.0, **kwargs:
         )
         engine = create_engine(norm, **kwargs)
         event.listen(engine, "connect", _sqlite_connect(sqlite_busy_timeout_s))
-        event.listen(engine, "begin", _sqlite_begin)
+        event.listen(engine, "begin", _sqlite_begin(sqlite_busy_timeout_s))
         return engine
     kwargs.setdefault("pool_pre_ping", True)
     return create_engine(norm, **kwargs)
@@ -99,15 +132,25 @@ def create_async_db_engine(
         kwargs.setdefault("connect_args", {"timeout": sqlite_busy_timeout_s})
         engine = create_async_engine(norm, **kwargs)
         event.listen(engine.sync_engine, "connect", _sqlite_connect(sqlite_busy_timeout_s))
-        event.listen(engine.sync_engine, "begin", _sqlite_begin)
+        event.listen(engine.sync_engine, "begin", _sqlite_begin(sqlite_busy_timeout_s))
         return engine
     return create_async_engine(norm, **kwargs)
 
 
 @contextmanager
 def write_transaction(engine: Engine) -> Iterator[Connection]:
-    """A transaction that will write: on SQLite it takes the write lock first (BEGIN IMMEDIATE)."""
-    with engine.connect().execution_options(**{BEGIN_MODE: "IMMEDIATE"}) as conn, conn.begin():
+    """A transaction that will write: on SQLite it takes the write lock first (BEGIN IMMEDIATE),
+    waiting for it no longer than the engine's pool timeout from now, the wait for a connection
+    included (or until the ``write_deadline`` the caller set)."""
+    deadline = _WRITE_DEADLINE.get()
+    if deadline is None:
+        timeout = getattr(engine.pool, "timeout", None)
+        deadline = time.monotonic() + (float(timeout()) if callable(timeout) else 30.0)
+    with (
+        write_deadline(deadline),
+        engine.connect().execution_options(**{BEGIN_MODE: "IMMEDIATE"}) as conn,
+        conn.begin(),
+    ):
         yield conn
 
 

@@ -17,6 +17,7 @@ from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import Engine
 from starlette.datastructures import FormData
 
+from server.db import write_transaction
 from server.deps import StateDep
 from server.errors import DomainError, ForbiddenError, UnauthorizedError
 from server.services import Principal, create_session, csrf_ok, csrf_token, end_session, record
@@ -127,7 +128,7 @@ async def login(request: Request, state: StateDep) -> Response:
         raise ForbiddenError("missing or wrong CSRF token")
     token = form.get("token")
     try:
-        with state.engine.begin() as conn:
+        with write_transaction(state.engine) as conn:
             sid, principal = create_session(
                 conn=conn,
                 token=token if isinstance(token, str) else "",
@@ -154,7 +155,7 @@ async def login(request: Request, state: StateDep) -> Response:
 def logout(request: Request, state: StateDep, form: CheckedForm) -> Response:
     """End the session."""
     del form
-    with state.engine.begin() as conn:
+    with write_transaction(state.engine) as conn:
         end_session(conn=conn, session_id=request.cookies.get(SESSION_COOKIE, ""))
     response = RedirectResponse("/ui/login", status_code=303)
     response.delete_cookie(SESSION_COOKIE, path="/ui", httponly=True, samesite="strict")

@@ -9,6 +9,7 @@ from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
 
 from formats import MAX_ID, is_room_id
+from server.db import write_transaction
 from server.deps import StateDep
 from server.errors import InvalidError
 from server.services import (
@@ -97,7 +98,7 @@ def tokens_create(request: Request, state: StateDep, user: User, form: CheckedFo
         errors["rooms"] = problem
     if errors:
         return _tokens_page(request, state, user, {"errors": errors, "form": values}, 422)
-    with state.engine.begin() as conn:
+    with write_transaction(state.engine) as conn:
         token_id, token = create_token_row(
             conn=conn, role=values["role"], room_names=rooms, label=values["label"] or None
         )
@@ -121,7 +122,7 @@ def tokens_revoke(
 ) -> Response:
     """Revoke a token; its sessions end (this one too, if it is the caller's own)."""
     del form
-    with state.engine.begin() as conn:
+    with write_transaction(state.engine) as conn:
         info = revoke_token(conn=conn, token_id=token_id)
         record(
             conn=conn,

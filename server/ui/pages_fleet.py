@@ -13,6 +13,7 @@ from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import RedirectResponse, Response
 
 from recommend import STRATEGIES
+from server.db import write_transaction
 from server.deps import AppState, StateDep
 from server.errors import DomainError, NotFoundError
 from server.services import (
@@ -341,7 +342,7 @@ def room_strategy(
         errors["confirm"] = "tick to confirm the change"
     if not errors:
         try:
-            with state.engine.begin() as conn:
+            with write_transaction(state.engine) as conn:
                 room = get_room(conn=conn, name=name)
                 set_strategy(
                     conn=conn,

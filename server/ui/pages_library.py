@@ -12,6 +12,7 @@ from sqlalchemy import Connection
 from starlette.datastructures import UploadFile
 
 from formats import MAX_ID, is_room_id, json_problem, parse_json
+from server.db import write_transaction
 from server.deps import AppState, StateDep
 from server.errors import ConflictError, InvalidError, NotFoundError
 from server.services import catalogue, create_machine, last_trial_id, record, results
@@ -92,7 +93,7 @@ async def machines_upload(
     if not errors:
         doc = {k: v for k, v in doc.items() if k != "format"}
         try:
-            with state.engine.begin() as conn:
+            with write_transaction(state.engine) as conn:
                 made = create_machine(conn=conn, name=name, doc=doc, picture=png)
                 record(
                     conn=conn,
@@ -294,7 +295,7 @@ async def strategies_upload(
         errors["result"] = "choose a result JSON file"
     if not errors:
         try:
-            with state.engine.begin() as conn:
+            with write_transaction(state.engine) as conn:
                 new = results.store_evaluation(conn=conn, text=text, label=label)
                 record(
                     conn=conn,

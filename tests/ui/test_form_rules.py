@@ -34,9 +34,10 @@ def _post(
 ) -> httpx.Response:
     """A form of the page at ``page`` posted to ``path``, with its CSRF token."""
     csrf = console.form(page)
-    return console.client.post(
+    r: httpx.Response = console.client.post(
         path, data={**data, "csrf": csrf}, files=files, headers=ORIGIN, follow_redirects=False
     )
+    return r
 
 
 def _result(doc: bytes) -> dict[str, Any]:

@@ -25,6 +25,7 @@ from server.openapi import AUTH_ERRORS, SERVICE_ERRORS, install_openapi
 from server.routes import operators, robots
 from server.services import Job, TrialBatch, warm_up
 from server.settings import Settings
+from server.throttle import TokenBuckets
 from server.ui import html_error, install_ui
 
 
@@ -109,8 +110,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             linger_s=cfg.commit_linger_s, lock=writer_lock,
         )  # fmt: skip
         app.state.fleetrec = AppState(
-            cfg, engine, library, metrics, tokens, reader, writes, hot, areader
-        )
+            cfg, engine, library, metrics, tokens, reader, writes, hot, areader,
+            logins=TokenBuckets(cfg.ui_login_burst, cfg.ui_login_per_s),
+        )  # fmt: skip
         with contextlib.suppress(SQLAlchemyError):  # a database not built yet: on first use
             # R and the kNN's kernels, before the first request (on a thread: not on the loop)
             await anyio.to_thread.run_sync(lambda: warm_up(library.get(), cfg))

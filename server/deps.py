@@ -25,6 +25,7 @@ from server.library import LibraryCache
 from server.metrics import Metrics
 from server.services import Job, Principal, SummaryCache, TrialCounts, authenticate
 from server.settings import Settings
+from server.throttle import TokenBuckets
 
 T = TypeVar("T")
 
@@ -105,6 +106,8 @@ class AppState:
     """Every room's trial count, for the console's rooms sorted by trials."""
     summaries: SummaryCache = field(default_factory=SummaryCache)
     """The console's room summaries, each kept while its room and the library are unchanged."""
+    logins: TokenBuckets = field(default_factory=lambda: TokenBuckets(10, 1.0))
+    """The console's login attempts by client address (``ui_login_burst``, ``ui_login_per_s``)."""
 
     def remember(self, key: str, ttl_s: float, compute: Callable[[], T]) -> T:
         """``compute()``, or its result of less than ``ttl_s`` seconds ago (whole-table counts)."""

@@ -37,6 +37,12 @@ class Settings(BaseSettings):
     ui_session_s: float = Field(
         8 * 3600.0, gt=0, description="seconds a console login lasts (the session's expiry)"
     )
+    ui_login_burst: int = Field(
+        10, ge=1, description="console login attempts a client address may make at once"
+    )
+    ui_login_per_s: float = Field(
+        1.0, gt=0, description="console login attempts a client address regains a second"
+    )
     ui_max_upload_bytes: int = Field(
         1024 * 1024, ge=1024, description="largest form the console accepts (413 above it)"
     )

@@ -22,6 +22,7 @@ from server.deps import StateDep
 from server.errors import DomainError, ForbiddenError, UnauthorizedError
 from server.services import Principal, create_session, csrf_ok, csrf_token, end_session, record
 from server.services import session_principal as lookup
+from server.throttle import retry_after
 from server.ui.render import page
 
 SESSION_COOKIE = "fleetrec_session"
@@ -121,7 +122,15 @@ def login_form(request: Request) -> Response:
 
 @router.post("/login")
 async def login(request: Request, state: StateDep) -> Response:
-    """Log in with an operator token: a session cookie, then the overview."""
+    """Log in with an operator token: a session cookie, then the overview.
+
+    Attempts are throttled by client address (a token bucket): past the burst, 429 with
+    ``Retry-After`` and no look-up at all."""
+    wait = state.logins.take(request.client.host if request.client else "?")
+    if wait > 0:
+        response = _login_page(request, "too many login attempts: wait a moment", status=429)
+        response.headers["Retry-After"] = retry_after(wait)
+        return response
     form = await read_form(request, state)
     sent = form.get("csrf")
     if not csrf_ok(request.cookies.get(LOGIN_COOKIE, ""), sent if isinstance(sent, str) else None):

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import math
+import time
+
+import httpx
 from sqlalchemy import func, select
 
 from server.db.models import UiSession
@@ -160,3 +164,25 @@ def test_the_json_api_ignores_the_session_cookie(console: Console) -> None:
         assert r.status_code == 401, path
     # the cookie is not even sent outside /ui
     assert console.client.cookies.get("fleetrec_session", path="/ui")
+
+
+def test_login_attempts_past_the_burst_are_throttled_per_address(console: Console) -> None:
+    data = {"token": "frt_guess"}
+
+    def attempt() -> httpx.Response:
+        csrf = csrf_of(console.client.get("/ui/login").text)  # a fresh form each time
+        r: httpx.Response = console.client.post(
+            "/ui/login", data={**data, "csrf": csrf}, headers=ORIGIN, follow_redirects=False
+        )
+        return r
+
+    t0, refused = time.monotonic(), 0
+    while (throttled := attempt()).status_code == 401 and refused < 100:
+        refused += 1
+    # the burst (10 by default), and the one attempt a second regained meanwhile
+    assert 10 <= refused <= 10 + math.ceil(time.monotonic() - t0)
+    assert throttled.status_code == 429
+    assert throttled.headers["Retry-After"] == "1"  # one attempt a second
+    assert "too many login attempts" in throttled.text
+    data["token"] = console.operator  # even the right token waits its turn
+    assert attempt().status_code == 429

@@ -18,24 +18,21 @@ from fleetrec.commands import (
 )
 from fleetrec.commands.config import environment_settings, field_errors
 from fleetrec.options import Parser, UsageError
+from formats import UserError
 
-USER_ERRORS = (
-    ("formats.room", "RoomError"),
-    ("formats.machine", "MachineError"),
-    ("pydantic", "ValidationError"),
-    ("builtins", "FileNotFoundError"),
-    ("builtins", "IsADirectoryError"),
-    ("server.db.engine", "DatabaseURLError"),
-    ("fleetrec.build.store", "BuildMismatchError"),
-    ("sqlalchemy.exc", "OperationalError"),
-    ("fleetrec.experiment.data", "ExperimentDataError"),
-    ("robot_client.api", "ApiError"),
-    ("recommend.config", "ConfigError"),
+USER_ERRORS: tuple[type[Exception], ...] = (
+    UserError,
+    FileNotFoundError,
+    IsADirectoryError,
+    NotADirectoryError,
+    PermissionError,
 )
-"""Errors that are the user's (printed as one line) besides ``UsageError``: (module, class). Only
-the modules a command has imported are looked at (an error of a module never imported cannot have
-been raised), so the command line does not import SQLAlchemy or the simulator to start. Any other
-exception is a bug: its traceback is shown."""
+"""Errors that are the user's (printed as one line) besides ``UsageError``: every package's own
+derive from ``formats.UserError``; a file that cannot be opened is the user's too. Of the
+libraries, a pydantic ``ValidationError`` (a bad setting) and SQLAlchemy's ``OperationalError``
+(a database that does not answer) are (``_library_error``), looked at only if the command
+imported them, so the command line does not import SQLAlchemy to start. Any other exception is a
+bug: its traceback is shown."""
 
 EPILOG = """\
 Each option's default is shown in COMMAND --help. A value the command cannot take is refused
@@ -43,9 +40,15 @@ in one line on stderr, exit status 2. FLEETREC_DATABASE_URL and FLEETREC_RECOMME
 what --db and the recommender options leave out."""
 
 
-def user_errors() -> tuple[type[Exception], ...]:
-    """The classes of ``USER_ERRORS`` whose modules are loaded."""
-    return tuple(getattr(sys.modules[mod], name) for mod, name in USER_ERRORS if mod in sys.modules)
+def _library_error(exc: Exception) -> str | None:
+    """The one line of a library's error that is the user's, or None."""
+    pydantic = sys.modules.get("pydantic")
+    if pydantic is not None and isinstance(exc, pydantic.ValidationError):
+        return field_errors(exc)
+    sa = sys.modules.get("sqlalchemy.exc")
+    if sa is not None and isinstance(exc, sa.OperationalError):
+        return f"database: {str(exc.orig).strip().splitlines()[0] if exc.orig else exc}"
+    return None
 
 
 def build_parser() -> Parser:
@@ -62,16 +65,6 @@ def build_parser() -> Parser:
     return parser
 
 
-def _one_line(exc: Exception) -> str:
-    pydantic = sys.modules.get("pydantic")
-    if pydantic is not None and isinstance(exc, pydantic.ValidationError):
-        return field_errors(exc)
-    exc_mod = sys.modules.get("sqlalchemy.exc")
-    if exc_mod is not None and isinstance(exc, exc_mod.OperationalError):
-        return f"database: {str(exc.orig).strip().splitlines()[0] if exc.orig else exc}"
-    return str(exc)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script: the command's status, 2 for the user's errors.
 
@@ -84,10 +77,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         code: int = args.run(args, environment_settings()) if args.with_settings else args.run(args)
     except UsageError as exc:
         return _refuse(exc.prog or command, str(exc))
+    except USER_ERRORS as exc:
+        return _refuse(command, str(exc))
     except Exception as exc:
-        if not isinstance(exc, user_errors()):
+        line = _library_error(exc)
+        if line is None:
             raise
-        return _refuse(command, _one_line(exc))
+        return _refuse(command, line)
     return code
 
 

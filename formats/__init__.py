@@ -30,6 +30,7 @@ from formats.faces import lazy_attributes
 
 if TYPE_CHECKING:
     from formats.documents import json_problem, parse_json, read_document
+    from formats.errors import UserError
     from formats.machine import (
         MACHINE_FORMAT,
         Drive,
@@ -124,6 +125,7 @@ _WHERE = {
     "decode_room": "formats.room",
     "encode_room": "formats.room",
     "read_document": "formats.documents",
+    "UserError": "formats.errors",
     "parse_json": "formats.documents",
     "json_problem": "formats.documents",
 }
@@ -157,6 +159,7 @@ __all__ = [
     "TokenCreate",
     "TokenRead",
     "TrialRead",
+    "UserError",
     "decode_free_mask",
     "decode_room",
     "derive_seed",

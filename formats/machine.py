@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from formats.documents import json_problem, parse_json, read_document
+from formats.errors import UserError
 
 MACHINE_FORMAT = "fleetrec.machine/1"
 NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_.\-]{0,63}$"
@@ -29,7 +30,7 @@ MAX_PROBLEMS = 5
 """How many problems a refusal names at most."""
 
 
-class MachineError(ValueError):
+class MachineError(UserError):
     """A state machine document that is not valid; the message names the offending field."""
 
 

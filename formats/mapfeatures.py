@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from formats.errors import UserError
+
 Mask = npt.NDArray[np.bool_]
 Vector = npt.NDArray[np.float64]
 
@@ -56,7 +58,7 @@ LOG_FEATURES = frozenset({
 _LOG = np.asarray([n in LOG_FEATURES for n in FEATURE_NAMES])
 
 
-class MapError(ValueError):
+class MapError(UserError):
     """A map that features cannot be computed for, with the reason."""
 
 

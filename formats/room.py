@@ -16,10 +16,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from formats.errors import UserError
+
 ROOM_FORMAT = "fleetrec.room/1"
 
 
-class RoomError(ValueError):
+class RoomError(UserError):
     """A room that cannot be made, read or used (the message names the problem)."""
 
 

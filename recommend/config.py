@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from formats import lazy_stream
+from formats import UserError, lazy_stream
 from recommend._params import (
     Bandwidth,
     EvidenceSlack,
@@ -36,7 +36,7 @@ if TYPE_CHECKING:  # the kNN's kernels are imported by what predicts, not by wha
     from recommend.knn import KnnPredictor
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError):
     """A configuration that cannot run (the message names the field)."""
 
 

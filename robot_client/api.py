@@ -43,6 +43,7 @@ from formats import (
     RoomRead,
     TokenRead,
     TrialRead,
+    UserError,
 )
 from robot_client.retry import RetryPolicy, retry_after_s, retryable_status
 
@@ -50,7 +51,7 @@ Observer = Callable[[str, int, float], None]
 """Called after every attempt with (route, status, seconds); status 0 for a network error."""
 
 
-class ApiError(Exception):
+class ApiError(UserError):
     """The server refused a request, or it kept failing until give-up (status 0: the network)."""
 
     def __init__(

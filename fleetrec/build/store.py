@@ -12,7 +12,7 @@ import numpy.typing as npt
 from sqlalchemy import Connection, Engine, Table, func, insert, select, update
 
 from fleetrec.build.params import BuildParams
-from formats import SPLITS
+from formats import SPLITS, UserError
 from server.db import (
     BankRun,
     Build,
@@ -28,7 +28,7 @@ BUILD_ID = 1
 SETTINGS_ID = 1
 
 
-class BuildMismatchError(ValueError):
+class BuildMismatchError(UserError):
     """The database holds a build with other parameters."""
 
 

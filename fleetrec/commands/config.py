@@ -11,12 +11,14 @@ An option left out keeps the model's value (``FLEETREC_RECOMMENDER__*`` for the 
 from __future__ import annotations
 
 import argparse
+import contextlib
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from fleetrec.options import Parser, Unset, UsageError, float_list, number
+from formats import UserError
 
 if TYPE_CHECKING:
     from sqlalchemy.engine import Engine
@@ -187,14 +189,53 @@ def database_url(args: argparse.Namespace, settings: Settings) -> str:
     return str(args.db or settings.database_url)
 
 
+class NoDatabaseError(UserError):
+    """A command that reads a database was given a URL where there is none."""
+
+    def __init__(self, url: str) -> None:
+        super().__init__(f"no fleetrec database at {url}: run fleetrec build first")
+
+
+def _no_sqlite_database(url: str) -> bool:
+    """Whether ``url`` names a SQLite file that is missing or holds no fleetrec schema (looked
+    at read-only: the file is left exactly as it is)."""
+    import sqlite3
+
+    from sqlalchemy.engine import make_url
+
+    u = make_url(url)
+    path = u.database
+    if u.get_backend_name() != "sqlite" or not path or path == ":memory:":
+        return False
+    if not Path(path).is_file():
+        return True
+    read_only = f"{Path(path).resolve().as_uri()}?mode=ro"
+    q = "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'alembic_version'"
+    try:
+        with contextlib.closing(sqlite3.connect(read_only, uri=True)) as conn:
+            return conn.execute(q).fetchone() is None
+    except sqlite3.DatabaseError:  # not a SQLite file at all
+        return True
+
+
 @contextmanager
-def open_database(url: str, *, upgrade: bool = False) -> Iterator[Engine]:
-    """An engine on ``url`` (its schema made the newest first if ``upgrade``), disposed after."""
+def open_database(url: str, *, upgrade: bool = False, create: bool = False) -> Iterator[Engine]:
+    """An engine on ``url``, disposed after; its schema made the newest first if ``upgrade``.
+
+    Only a command that makes databases (``create``: build, ``db upgrade``, serve) may be given
+    a URL where there is none yet; any other is refused (``NoDatabaseError``) before anything
+    is created, a SQLite file included."""
+    from sqlalchemy import inspect
+
     from server.db import create_db_engine
     from server.db import upgrade as upgrade_schema
 
+    if not create and _no_sqlite_database(url):
+        raise NoDatabaseError(url)
     engine = create_db_engine(url)
     try:
+        if not create and not inspect(engine).has_table("alembic_version"):
+            raise NoDatabaseError(url)
         if upgrade:
             upgrade_schema(engine)
         yield engine

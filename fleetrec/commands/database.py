@@ -67,7 +67,7 @@ def _build(args: argparse.Namespace, settings: Settings) -> int:
         seed=args.seed, rooms_dir=args.rooms, sim=sim_settings_from(args), **values
     )
     with (
-        open_database(database_url(args, settings), upgrade=True) as engine,
+        open_database(database_url(args, settings), upgrade=True, create=True) as engine,
         executor_of(args) as executor,
     ):
         t0 = time.perf_counter()
@@ -92,7 +92,7 @@ def _build(args: argparse.Namespace, settings: Settings) -> int:
 def _upgrade(args: argparse.Namespace, settings: Settings) -> int:
     from server.db import upgrade
 
-    with open_database(database_url(args, settings)) as engine:
+    with open_database(database_url(args, settings), create=True) as engine:
         print(f"schema at revision {upgrade(engine)}")
     return 0
 

@@ -29,7 +29,7 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
 
     config = recommender_from(args, settings.recommender)
     url = database_url(args, settings)
-    with open_database(url) as engine:
+    with open_database(url, create=True) as engine:
         config.check_library(library_size(engine))  # before any write
         rev = upgrade(engine)
     print(f"schema at revision {rev}; serving {url} on http://{args.host}:{args.port}")
@@ -65,7 +65,7 @@ def _tokens_create(args: argparse.Namespace, settings: Settings) -> int:
     if args.role == "robot" and not args.room:
         raise UsageError("a robot token needs at least one --room")
     with (
-        open_database(database_url(args, settings), upgrade=True) as engine,
+        open_database(database_url(args, settings), upgrade=True, create=True) as engine,
         engine.begin() as conn,
     ):
         token = create_token(conn=conn, role=args.role, room_names=args.room, label=args.label)

@@ -10,12 +10,12 @@ from sqlalchemy import Engine, select
 
 from fleetrec.build import store
 from fleetrec.build.params import BuildParams
-from formats import FEATURE_NAMES, features_from_json
+from formats import FEATURE_NAMES, UserError, features_from_json
 from server import load_training
 from server.db import BankRun, Machine, Room
 
 
-class ExperimentDataError(ValueError):
+class ExperimentDataError(UserError):
     """The database lacks what the experiment needs."""
 
 

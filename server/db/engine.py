@@ -26,8 +26,10 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError
 from sqlalchemy.ext.asyncio import AsyncEngine, create_async_engine
 
+from formats import UserError
 
-class DatabaseURLError(ValueError):
+
+class DatabaseURLError(UserError):
     """A database URL that fleetrec cannot use."""
 
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from formats.faces import lazy_attributes
+from formats.faces import lazy_attributes, lazy_face
 
 if TYPE_CHECKING:
     from formats.documents import read_document
@@ -79,49 +79,23 @@ if TYPE_CHECKING:
     )
 
 _WHERE = {
-    "Drive": "formats.machine",
-    "ErrorBody": "formats.wire",
-    "FEATURE_NAMES": "formats.mapfeatures",
-    "MapError": "formats.mapfeatures",
-    "MapTooLargeError": "formats.mapfeatures",
-    "NeighbourScale": "formats.mapfeatures",
-    "map_features": "formats.mapfeatures",
-    "features_json": "formats.mapfeatures",
-    "features_from_json": "formats.mapfeatures",
-    "image_features": "formats.occupancy",
-    "RoomMap": "formats.wire",
-    "ID_PATTERN": "formats.wire",
-    "MACHINE_FORMAT": "formats.machine",
-    "MAX_ID": "formats.wire",
-    "Machine": "formats.machine",
-    "MachineError": "formats.machine",
-    "MachineRead": "formats.wire",
-    "MachineStats": "formats.wire",
-    "RecommendRequest": "formats.wire",
-    "RecommendResponse": "formats.wire",
-    "ReportCreate": "formats.wire",
-    "RequestBody": "formats.wire",
-    "RoomId": "formats.wire",
-    "RoomMetaBase": "formats.wire",
-    "RoomRead": "formats.wire",
-    "SPLITS": "formats.splits",
-    "Spiral": "formats.machine",
-    "Split": "formats.splits",
-    "TokenCreate": "formats.wire",
-    "TokenRead": "formats.wire",
-    "TrialRead": "formats.wire",
-    "decode_free_mask": "formats.occupancy",
-    "derive_seed": "formats.seeds",
-    "json_schema": "formats.machine",
-    "resample_free": "formats.occupancy",
-    "machine_problems": "formats.machine",
-    "stream": "formats.seeds",
-    "lazy_stream": "formats.seeds",
-    "RoomDocument": "formats.room",
-    "RoomError": "formats.room",
-    "decode_room": "formats.room",
-    "encode_room": "formats.room",
-    "read_document": "formats.documents",
+    "formats.documents": "read_document",
+    "formats.machine": (
+        "Drive MACHINE_FORMAT Machine MachineError Spiral json_schema machine_problems"
+    ),
+    "formats.mapfeatures": (
+        "FEATURE_NAMES MapError MapTooLargeError NeighbourScale features_from_json features_json "
+        "map_features"
+    ),
+    "formats.occupancy": "decode_free_mask image_features resample_free",
+    "formats.room": "RoomDocument RoomError decode_room encode_room",
+    "formats.seeds": "derive_seed lazy_stream stream",
+    "formats.splits": "SPLITS Split",
+    "formats.wire": (
+        "ErrorBody ID_PATTERN MAX_ID MachineRead MachineStats RecommendRequest RecommendResponse "
+        "ReportCreate RequestBody RoomId RoomMap RoomMetaBase RoomRead TokenCreate TokenRead "
+        "TrialRead"
+    ),
 }
 
 __all__ = [
@@ -163,6 +137,7 @@ __all__ = [
     "image_features",
     "json_schema",
     "lazy_attributes",
+    "lazy_face",
     "lazy_stream",
     "machine_problems",
     "map_features",
@@ -171,4 +146,4 @@ __all__ = [
     "stream",
 ]
 
-__getattr__ = lazy_attributes(__name__, _WHERE)
+__getattr__ = lazy_face(__name__, _WHERE)

@@ -1,14 +1,13 @@
 """fleetrec robot_client package (see the README's architecture section).
 
-Code outside ``robot_client`` imports these names from here, never from its modules. They are
-imported on first use (PEP 562), so that importing the package costs nothing until a name is used.
+Other packages import these names from here, its face (the rule is ``formats.faces``'s).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from formats import lazy_attributes
+from formats import lazy_face
 
 if TYPE_CHECKING:
     from robot_client.fleet import FleetResult, folder_fleet_rooms, generated_rooms, run_fleet
@@ -16,13 +15,9 @@ if TYPE_CHECKING:
     from robot_client.sim import SimPool
 
 _WHERE = {
-    "FleetResult": "robot_client.fleet",
-    "SimPool": "robot_client.sim",
-    "closed_loop": "robot_client.loadtest",
-    "folder_fleet_rooms": "robot_client.fleet",
-    "generated_rooms": "robot_client.fleet",
-    "run_load_test": "robot_client.loadtest",
-    "run_fleet": "robot_client.fleet",
+    "robot_client.fleet": "FleetResult folder_fleet_rooms generated_rooms run_fleet",
+    "robot_client.loadtest": "closed_loop run_load_test",
+    "robot_client.sim": "SimPool",
 }
 
 __all__ = [
@@ -35,4 +30,4 @@ __all__ = [
     "run_load_test",
 ]
 
-__getattr__ = lazy_attributes(__name__, _WHERE)
+__getattr__ = lazy_face(__name__, _WHERE)

@@ -1,14 +1,13 @@
 """fleetrec server package (see the README's architecture section).
 
-Code outside ``server`` imports these names from here, never from its modules. They are
-imported on first use (PEP 562), so that importing the package costs nothing until a name is used.
+Other packages import these names from here, its face (the rule is ``formats.faces``'s).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from formats import lazy_attributes
+from formats import lazy_face
 
 if TYPE_CHECKING:
     from server.app import create_app
@@ -17,12 +16,10 @@ if TYPE_CHECKING:
     from server.settings import Settings
 
 _WHERE = {
-    "Settings": "server.settings",
-    "create_app": "server.app",
-    "create_echo_app": "server.echo",
-    "fleet_means": "server.library",
-    "fleet_rows": "server.library",
-    "load_training": "server.library",
+    "server.app": "create_app",
+    "server.echo": "create_echo_app",
+    "server.library": "fleet_means fleet_rows load_training",
+    "server.settings": "Settings",
 }
 
 __all__ = [
@@ -34,4 +31,4 @@ __all__ = [
     "load_training",
 ]
 
-__getattr__ = lazy_attributes(__name__, _WHERE)
+__getattr__ = lazy_face(__name__, _WHERE)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from formats import lazy_attributes
+from formats import lazy_face
 
 if TYPE_CHECKING:
     from simulator.footprint import footprint_offsets, kernel_grid
@@ -35,28 +35,18 @@ if TYPE_CHECKING:
     from simulator.units import CELL_M
 
 _WHERE = {
-    "CELL_M": "simulator.units",
-    "CompiledMachine": "simulator.machine",
-    "MachineTable": "simulator.run",
-    "Room": "simulator.room",
-    "SimSettings": "simulator.settings",
-    "compile_machine": "simulator.machine",
-    "folder_rooms": "simulator.sources",
-    "footprint_offsets": "simulator.footprint",
-    "generate_home": "simulator.homegen",
-    "generate_room": "simulator.roomgen",
-    "import_image": "simulator.images",
-    "kernel_grid": "simulator.footprint",
-    "load_room": "simulator.sources",
-    "numba_kernel": "simulator.run",
-    "prepare": "simulator.run",
-    "random_machine": "simulator.randmachine",
-    "random_machines": "simulator.randmachine",
-    "render_run": "simulator.render",
-    "run_png": "simulator.render",
-    "simulate": "simulator.run",
-    "simulate_batch": "simulator.run",
-    "warm_up": "simulator.run",
+    "simulator.footprint": "footprint_offsets kernel_grid",
+    "simulator.homegen": "generate_home",
+    "simulator.images": "import_image",
+    "simulator.machine": "CompiledMachine compile_machine",
+    "simulator.randmachine": "random_machine random_machines",
+    "simulator.render": "render_run run_png",
+    "simulator.room": "Room",
+    "simulator.roomgen": "generate_room",
+    "simulator.run": "MachineTable numba_kernel prepare simulate simulate_batch warm_up",
+    "simulator.settings": "SimSettings",
+    "simulator.sources": "folder_rooms load_room",
+    "simulator.units": "CELL_M",
 }
 
 __all__ = [
@@ -84,4 +74,4 @@ __all__ = [
     "warm_up",
 ]
 
-__getattr__ = lazy_attributes(__name__, _WHERE)
+__getattr__ = lazy_face(__name__, _WHERE)

@@ -19,6 +19,8 @@ Speed (``fleetrec bench sim`` has the figures, beside a C kernel of the same mod
 sine and cosine are carried from tick to tick (a tick that does not turn costs no trigonometry);
 the grid lookups index with unsigned integers (no negative-index fix-up on the hot path: every
 index is a cell of the grid by construction); ``run_batch`` runs many runs per call.
+The repeated pieces are ``inline="always"`` helpers, so the compiled kernel is as if written out
+(measured beside the written-out one: ``docs/results/sim/helpers.md``).
 
 The random numbers are xorshift64*, seeded through splitmix64, so the twin reproduces them exactly.
 """
@@ -34,6 +36,35 @@ from numba import njit
 MASK64 = (1 << 64) - 1
 _SPLIT_GAMMA = 0x9E3779B97F4A7C15
 _XS_MULT = 0x2545F4914F6CDD1D
+
+I64 = npt.NDArray[np.int64]
+F64 = npt.NDArray[np.float64]
+
+KernelRoom = tuple[npt.NDArray[np.uint8], int, I64, I64, I64]
+"""The room as the kernel reads it: (grid, width, disk, edge_ptr, edge). ``grid`` is
+``footprint.kernel_grid``'s, flat, ``width`` cells a row: bit 0 set where the centre may be (the
+pose region), bit 1 where no bump probe of a centre in that cell can leave it. (disk, edge_ptr,
+edge) are ``footprint.footprint_offsets``'s: the disk's flat offsets from its centre, and
+``edge[edge_ptr[k]:edge_ptr[k+1]]`` the offsets (from the new centre) that it gains on the unit
+move k = (dy + 1) * 3 + (dx + 1)."""
+
+MachineArrays = tuple[I64, F64, F64, I64, I64, I64, int, int]
+"""A compiled machine as the kernel reads it: (kinds, v_or_v0, drive_w, timer_ticks, trans_ptr,
+trans_to, n_events, initial), ``CompiledMachine``'s fields of those names."""
+
+TableArrays = tuple[I64, I64, F64, F64, I64, I64, I64, I64, I64, I64, I64, I64]
+"""Machines laid end to end (``run.MachineTable``): (state_ptr, kinds, v_or_v0, drive_w,
+timer_ptr, timer_ticks, ptr_ptr, trans_ptr, to_ptr, trans_to, n_events, initial). Machine j's
+states are ``state_ptr[j]:state_ptr[j+1]`` of kinds, v_or_v0 and drive_w, its timers
+``timer_ptr[j]:timer_ptr[j+1]``, its CSR ``trans_ptr[ptr_ptr[j]:ptr_ptr[j+1]]`` (pointing into its
+own ``trans_to[to_ptr[j]:to_ptr[j+1]]``), its event count and initial state ``n_events[j]`` and
+``initial[j]``."""
+
+Motion = tuple[F64, F64, float, float, float, float, float, int]
+"""What every run of a setting shares: (probe_cos, probe_sin, probe_dist, v_max, w_max,
+spiral_speed, dt, n_ticks): the bump probes' directions (cosine and sine from the heading) and
+distance in cells, the top speed in cells per second and turn rate in rad/s, a spiral's speed (a
+fraction of the top speed), the tick in seconds and the ticks of a run."""
 
 
 def splitmix64(seed: int) -> int:
@@ -57,32 +88,110 @@ def _next_uniform(state: npt.NDArray[np.uint64]) -> float:
     return float(r >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
-def run_kernel(
-    grid: npt.NDArray[np.uint8],
-    width: int,
-    disk: npt.NDArray[np.int64],
-    edge_ptr: npt.NDArray[np.int64],
-    edge: npt.NDArray[np.int64],
-    x0: float,
-    y0: float,
-    th0: float,
+@njit(cache=True, inline="always")
+def _state_motion(
     kinds: npt.NDArray[np.int64],
     v_or_v0: npt.NDArray[np.float64],
     drive_w: npt.NDArray[np.float64],
-    timer_ticks: npt.NDArray[np.int64],
-    trans_ptr: npt.NDArray[np.int64],
-    trans_to: npt.NDArray[np.int64],
-    n_events: int,
-    initial: int,
-    probe_cos: npt.NDArray[np.float64],
-    probe_sin: npt.NDArray[np.float64],
-    probe_dist: float,
+    s: int,
     v_max: float,
     w_max: float,
     spiral_speed: float,
-    dt: float,
-    n_ticks: int,
+) -> tuple[bool, float, float]:
+    """State ``s``'s instruction: (is a spiral, v, w); a spiral's w is set tick by tick."""
+    spiral = kinds[s] != 0
+    v = spiral_speed * v_max if spiral else v_or_v0[s] * v_max
+    w = 0.0 if spiral else drive_w[s] * w_max
+    return spiral, v, w
+
+
+@njit(cache=True, inline="always")
+def _move(
+    x: float, y: float, th: float, sh: float, ch: float, v: float, w: float, dt: float
+) -> tuple[float, float, float, float, float]:
+    """One tick of the exact unicycle arc: (new x, new y, heading, its sine, its cosine).
+
+    The sine and cosine of the heading are carried from tick to tick: a tick that does not turn
+    costs no trigonometry, and one that turns costs one sin and one cos (the same values, bit for
+    bit, as computing them afresh: the twin does).
+    """
+    if w == 0.0:
+        return x + v * dt * ch, y + v * dt * sh, th, sh, ch
+    th1 = th + w * dt
+    s1 = math.sin(th1)
+    c1 = math.cos(th1)
+    if abs(w) > 1e-12:
+        r = v / w
+        nx = x + r * (s1 - sh)
+        ny = y - r * (c1 - ch)
+    else:
+        nx = x + v * dt * ch
+        ny = y + v * dt * sh
+    if th1 > math.pi:
+        th1 -= 2.0 * math.pi
+        s1 = math.sin(th1)
+        c1 = math.cos(th1)
+    elif th1 <= -math.pi:
+        th1 += 2.0 * math.pi
+        s1 = math.sin(th1)
+        c1 = math.cos(th1)
+    return nx, ny, th1, s1, c1
+
+
+@njit(cache=True, inline="always")
+def _add_targets(
+    trans_ptr: npt.NDArray[np.int64],
+    trans_to: npt.NDArray[np.int64],
+    e: int,
+    mark: npt.NDArray[np.int64],
+    stamp: int,
+    cand: npt.NDArray[np.int64],
+    n_cand: int,
+) -> int:
+    """Add the targets of event slot ``e`` (state * n_events + event) to the candidate set, each
+    state once a tick (``mark[t] == stamp``: already in); return the new number of candidates."""
+    for k in range(trans_ptr[e], trans_ptr[e + 1]):
+        t = trans_to[k]
+        if mark[t] != stamp:
+            mark[t] = stamp
+            cand[n_cand] = t
+            n_cand += 1
+    return n_cand
+
+
+@njit(cache=True, inline="always")
+def _count_timers(
+    event_counts: npt.NDArray[np.int64],
+    timer0: int,
+    timer_ticks: npt.NDArray[np.int64],
+    in_state: int,
+) -> None:
+    """Timer j fired on every tick of a stay of ``in_state`` ticks from its timer_ticks[j]-th on."""
+    for j in range(timer_ticks.shape[0]):
+        if in_state >= timer_ticks[j]:
+            event_counts[timer0 + j] += in_state - timer_ticks[j] + 1
+
+
+@njit(cache=True, inline="always")
+def _record(
+    traj: npt.NDArray[np.float64], tick: int, dt: float, x: float, y: float, th: float, s: int
+) -> None:
+    """Row ``tick`` of the trajectory: (t, x, y, heading, state)."""
+    traj[tick, 0] = tick * dt
+    traj[tick, 1] = x
+    traj[tick, 2] = y
+    traj[tick, 3] = th
+    traj[tick, 4] = s
+
+
+@njit(cache=True)
+def run_kernel(
+    room: KernelRoom,
+    x0: float,
+    y0: float,
+    th0: float,
+    machine: MachineArrays,
+    motion: Motion,
     rng: npt.NDArray[np.uint64],
     covered: npt.NDArray[np.uint8],
     event_counts: npt.NDArray[np.int64],
@@ -90,12 +199,12 @@ def run_kernel(
 ) -> tuple[int, int]:
     """Run ``n_ticks`` ticks; stamp ``covered``, count events; return (covered cells, transitions).
 
-    ``grid`` is the room for the kernel (``footprint.kernel_grid``): bit 0 set where the centre
-    may be (the pose region), bit 1 where no bump probe of a centre in that cell can leave it.
-    ``covered`` must be all zero. ``edge[edge_ptr[k]:edge_ptr[k+1]]`` are the flat offsets (from
-    the new centre) that the disk gains on the unit move k = (dy + 1) * 3 + (dx + 1). ``traj``
-    has n_ticks + 1 rows of (t, x, y, heading, state) when recording, or 0 rows.
+    ``covered`` must be all zero. ``traj`` has n_ticks + 1 rows of (t, x, y, heading, state)
+    when recording, or 0 rows.
     """
+    grid, width, disk, edge_ptr, edge = room
+    kinds, v_or_v0, drive_w, timer_ticks, trans_ptr, trans_to, n_events, initial = machine
+    probe_cos, probe_sin, probe_dist, v_max, w_max, spiral_speed, dt, n_ticks = motion
     n_states = kinds.shape[0]
     n_bumps = probe_cos.shape[0]
     n_timers = timer_ticks.shape[0]
@@ -120,51 +229,19 @@ def run_kernel(
     s = initial
     in_state = 0
     n_trans = 0
-    two_pi = 2.0 * math.pi
     ch, sh = math.cos(th), math.sin(th)
-    spiral = kinds[s] != 0
-    v = spiral_speed * v_max if spiral else v_or_v0[s] * v_max
-    w = 0.0 if spiral else drive_w[s] * w_max
+    spiral, v, w = _state_motion(kinds, v_or_v0, drive_w, s, v_max, w_max, spiral_speed)
     wake_s = wake[s]
     for tick in range(n_ticks):
         if record:
-            traj[tick, 0] = tick * dt
-            traj[tick, 1] = x
-            traj[tick, 2] = y
-            traj[tick, 3] = th
-            traj[tick, 4] = s
+            _record(traj, tick, dt, x, y, th, s)
         if spiral:  # a spiral's turn rate falls with the time in the state
             w = v_or_v0[s] / math.sqrt(in_state * dt + 1.0)
             if w > w_max:
                 w = w_max
             elif w < -w_max:
                 w = -w_max
-        # The sine and cosine of the heading are carried from tick to tick: a tick that does not
-        # turn costs no trigonometry, and one that turns costs one sin and one cos (the same
-        # values, bit for bit, as computing them afresh: the twin does).
-        if w != 0.0:
-            th1 = th + w * dt
-            s1 = math.sin(th1)
-            c1 = math.cos(th1)
-            if abs(w) > 1e-12:
-                r = v / w
-                nx = x + r * (s1 - sh)
-                ny = y - r * (c1 - ch)
-            else:
-                nx = x + v * dt * ch
-                ny = y + v * dt * sh
-            if th1 > math.pi:
-                th1 -= two_pi
-                s1 = math.sin(th1)
-                c1 = math.cos(th1)
-            elif th1 <= -math.pi:
-                th1 += two_pi
-                s1 = math.sin(th1)
-                c1 = math.cos(th1)
-            th, sh, ch = th1, s1, c1
-        else:
-            nx = x + v * dt * ch
-            ny = y + v * dt * sh
+        nx, ny, th, sh, ch = _move(x, y, th, sh, ch, v, w, dt)
         ncx, ncy = int(nx), int(ny)
         ncell = ncy * width + ncx
         collided = False
@@ -193,12 +270,7 @@ def run_kernel(
         base = s * n_events
         if collided:
             event_counts[0] += 1
-            for k in range(trans_ptr[base], trans_ptr[base + 1]):
-                t = trans_to[k]
-                if mark[t] != stamp:
-                    mark[t] = stamp
-                    cand[n_cand] = t
-                    n_cand += 1
+            n_cand = _add_targets(trans_ptr, trans_to, base, mark, stamp, cand, n_cand)
         if (grid[np.uint64(cell)] & 2) == 0:  # else no probe can leave the region
             for b in range(n_bumps):
                 dcos = ch * probe_cos[b] - sh * probe_sin[b]
@@ -208,46 +280,25 @@ def run_kernel(
                 if (grid[np.uint64(py * width + px)] & 1) == 0:
                     event_counts[1 + b] += 1
                     e = base + 1 + b
-                    for k in range(trans_ptr[e], trans_ptr[e + 1]):
-                        t = trans_to[k]
-                        if mark[t] != stamp:
-                            mark[t] = stamp
-                            cand[n_cand] = t
-                            n_cand += 1
+                    n_cand = _add_targets(trans_ptr, trans_to, e, mark, stamp, cand, n_cand)
         if n_cand > 0 or in_state >= wake_s:  # the fired timers' targets join the candidates
             for j in range(n_timers):
                 if in_state >= timer_ticks[j]:
                     e = base + timer0 + j
-                    for k in range(trans_ptr[e], trans_ptr[e + 1]):
-                        t = trans_to[k]
-                        if mark[t] != stamp:
-                            mark[t] = stamp
-                            cand[n_cand] = t
-                            n_cand += 1
+                    n_cand = _add_targets(trans_ptr, trans_to, e, mark, stamp, cand, n_cand)
         if n_cand > 0:
-            # timer j fired on every tick of the stay from its timer_ticks[j]-th to this one
-            for j in range(n_timers):
-                if in_state >= timer_ticks[j]:
-                    event_counts[timer0 + j] += in_state - timer_ticks[j] + 1
+            _count_timers(event_counts, timer0, timer_ticks, in_state)
             pick = int(_next_uniform(rng) * n_cand)
             if pick >= n_cand:
                 pick = n_cand - 1
             s = cand[pick]
             in_state = 0
             n_trans += 1
-            spiral = kinds[s] != 0
-            v = spiral_speed * v_max if spiral else v_or_v0[s] * v_max
-            w = 0.0 if spiral else drive_w[s] * w_max
+            spiral, v, w = _state_motion(kinds, v_or_v0, drive_w, s, v_max, w_max, spiral_speed)
             wake_s = wake[s]
-    for j in range(n_timers):  # the last stay's timers
-        if in_state >= timer_ticks[j]:
-            event_counts[timer0 + j] += in_state - timer_ticks[j] + 1
+    _count_timers(event_counts, timer0, timer_ticks, in_state)  # the last stay's timers
     if record:
-        traj[n_ticks, 0] = n_ticks * dt
-        traj[n_ticks, 1] = x
-        traj[n_ticks, 2] = y
-        traj[n_ticks, 3] = th
-        traj[n_ticks, 4] = s
+        _record(traj, n_ticks, dt, x, y, th, s)
     n_cov = 0
     for k in range(covered.shape[0]):
         n_cov += covered[k]
@@ -256,45 +307,23 @@ def run_kernel(
 
 @njit(cache=True)
 def run_batch(
-    grid: npt.NDArray[np.uint8],
-    width: int,
-    disk: npt.NDArray[np.int64],
-    edge_ptr: npt.NDArray[np.int64],
-    edge: npt.NDArray[np.int64],
+    room: KernelRoom,
     starts: npt.NDArray[np.float64],
     rng_seeds: npt.NDArray[np.uint64],
     task_machine: npt.NDArray[np.int64],
-    state_ptr: npt.NDArray[np.int64],
-    kinds: npt.NDArray[np.int64],
-    v_or_v0: npt.NDArray[np.float64],
-    drive_w: npt.NDArray[np.float64],
-    timer_ptr: npt.NDArray[np.int64],
-    timer_ticks: npt.NDArray[np.int64],
-    ptr_ptr: npt.NDArray[np.int64],
-    trans_ptr: npt.NDArray[np.int64],
-    to_ptr: npt.NDArray[np.int64],
-    trans_to: npt.NDArray[np.int64],
-    n_events: npt.NDArray[np.int64],
-    initial: npt.NDArray[np.int64],
-    probe_cos: npt.NDArray[np.float64],
-    probe_sin: npt.NDArray[np.float64],
-    probe_dist: float,
-    v_max: float,
-    w_max: float,
-    spiral_speed: float,
-    dt: float,
-    n_ticks: int,
+    table: TableArrays,
+    motion: Motion,
     covered: npt.NDArray[np.uint8],
     n_cov_out: npt.NDArray[np.int64],
 ) -> None:
-    """Many runs in one call, in one room: run i is machine ``task_machine[i]`` from
-    ``starts[i]`` = (x, y, heading) with xorshift64* state ``rng_seeds[i]``; its covered cells go
-    to ``n_cov_out[i]``. The machines are laid end to end: machine j's states are
-    ``state_ptr[j]:state_ptr[j+1]`` of ``kinds``/``v_or_v0``/``drive_w``, its timers
-    ``timer_ptr[j]:timer_ptr[j+1]``, its CSR ``trans_ptr[ptr_ptr[j]:ptr_ptr[j+1]]`` (pointing into
-    its own ``trans_to[to_ptr[j]:to_ptr[j+1]]``). Each run is ``run_kernel`` exactly; the batch
-    only saves the per-call dispatch and the allocations of many short runs.
+    """Many runs in one call, in one room: run i is machine ``task_machine[i]`` from ``starts[i]``
+    = (x, y, heading) with xorshift64* state ``rng_seeds[i]``; its covered cells go to
+    ``n_cov_out[i]``; the machines are laid end to end (``TableArrays``). Each run is
+    ``run_kernel`` exactly; the batch only saves the per-call dispatch and the allocations of
+    many short runs.
     """
+    state_ptr, kinds, v_or_v0, drive_w, timer_ptr, timer_ticks = table[:6]
+    ptr_ptr, trans_ptr, to_ptr, trans_to, n_events, initial = table[6:]
     max_events = 0
     for j in range(n_events.shape[0]):
         max_events = max(max_events, n_events[j])
@@ -307,11 +336,11 @@ def run_batch(
         events[:] = 0
         rng[0] = rng_seeds[i]
         n_cov, _ = run_kernel(
-            grid, width, disk, edge_ptr, edge, starts[i, 0], starts[i, 1], starts[i, 2],
-            kinds[state_ptr[j] : state_ptr[j + 1]], v_or_v0[state_ptr[j] : state_ptr[j + 1]],
-            drive_w[state_ptr[j] : state_ptr[j + 1]], timer_ticks[timer_ptr[j] : timer_ptr[j + 1]],
-            trans_ptr[ptr_ptr[j] : ptr_ptr[j + 1]], trans_to[to_ptr[j] : to_ptr[j + 1]],
-            n_events[j], initial[j], probe_cos, probe_sin, probe_dist, v_max, w_max,
-            spiral_speed, dt, n_ticks, rng, covered, events[: n_events[j]], traj,
+            room, starts[i, 0], starts[i, 1], starts[i, 2],
+            (kinds[state_ptr[j] : state_ptr[j + 1]], v_or_v0[state_ptr[j] : state_ptr[j + 1]],
+             drive_w[state_ptr[j] : state_ptr[j + 1]],
+             timer_ticks[timer_ptr[j] : timer_ptr[j + 1]], trans_ptr[ptr_ptr[j] : ptr_ptr[j + 1]],
+             trans_to[to_ptr[j] : to_ptr[j + 1]], n_events[j], initial[j]),
+            motion, rng, covered, events[: n_events[j]], traj,
         )  # fmt: skip
         n_cov_out[i] = n_cov

@@ -6,6 +6,7 @@ The document's model, validation and JSON Schema are ``formats.machine``'s.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -15,6 +16,9 @@ from formats import (
     Machine,
     MachineError,
 )
+
+if TYPE_CHECKING:
+    from simulator.kernel import MachineArrays
 
 DRIVE, SPIRAL = 0, 1
 """Instruction kinds as the kernel knows them."""
@@ -37,6 +41,14 @@ class CompiledMachine:
     initial: int
     event_names: tuple[str, ...]
     state_names: tuple[str, ...]
+
+    @property
+    def kernel_arrays(self) -> MachineArrays:
+        """What the kernel reads of it (``kernel.MachineArrays``)."""
+        return (
+            self.kinds, self.v_or_v0, self.drive_w, self.timer_ticks, self.trans_ptr,
+            self.trans_to, self.n_events, self.initial,
+        )  # fmt: skip
 
 
 def compile_machine(machine: Machine, n_bumps: int, tick_s: float) -> CompiledMachine:

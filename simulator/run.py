@@ -13,7 +13,7 @@ import numpy.typing as npt
 
 from formats import Machine
 from simulator.footprint import footprint_offsets, kernel_grid
-from simulator.kernel import run_batch, run_kernel, splitmix64
+from simulator.kernel import Motion, TableArrays, run_batch, run_kernel, splitmix64
 from simulator.machine import CompiledMachine, compile_machine
 from simulator.room import Room, RoomGeometry
 from simulator.seeding import start_draws
@@ -159,6 +159,15 @@ def _v_max_cells(s: SimSettings) -> float:
     return s.max_speed_m_s / s.cell_m
 
 
+def _motion(s: SimSettings) -> Motion:
+    """The kernels' ``Motion`` of a setting."""
+    probe_cos, probe_sin = _probe_cos_sin(s.bump_angles_deg)
+    return (
+        probe_cos, probe_sin, _probe_dist(s), _v_max_cells(s), s.max_turn_rad_s, s.spiral_speed,
+        s.tick_s, s.n_ticks,
+    )  # fmt: skip
+
+
 @lru_cache(maxsize=16)
 def _probe_cos_sin(
     angles_deg: tuple[float, ...],
@@ -198,19 +207,13 @@ def numba_kernel(
 ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64], int, int, npt.NDArray[np.float64]]:
     """Run the numba kernel on prepared inputs: (covered, event counts, n_cov, n_trans, traj)."""
     s, m, g = inp.settings, inp.machine, inp.geometry
-    disk, edge_ptr, edge = footprint_offsets(g.radius2, inp.width)
     covered = np.zeros(g.fits_flat.size, np.uint8)
     events = np.zeros(m.n_events, np.int64)
     traj = np.zeros((s.n_ticks + 1 if record else 0, 5), np.float64)
-    probe_cos, probe_sin = _probe_cos_sin(s.bump_angles_deg)
     n_cov, n_trans = run_kernel(
-        kernel_grid(g, inp.probe_dist), inp.width, disk, edge_ptr, edge,
+        (kernel_grid(g, inp.probe_dist), inp.width, *footprint_offsets(g.radius2, inp.width)),
         inp.start.x, inp.start.y, inp.start.heading,
-        m.kinds, m.v_or_v0, m.drive_w, m.timer_ticks, m.trans_ptr, m.trans_to, m.n_events,
-        m.initial,
-        probe_cos, probe_sin, inp.probe_dist,
-        inp.v_max_cells, s.max_turn_rad_s, s.spiral_speed, s.tick_s, s.n_ticks,
-        np.array([inp.rng_seed], np.uint64), covered, events, traj,
+        m.kernel_arrays, _motion(s), np.array([inp.rng_seed], np.uint64), covered, events, traj,
     )  # fmt: skip
     return covered, events, int(n_cov), int(n_trans), traj
 
@@ -231,6 +234,15 @@ class MachineTable:
     trans_to: npt.NDArray[np.int64]
     n_events: npt.NDArray[np.int64]
     initial: npt.NDArray[np.int64]
+
+    @property
+    def kernel_arrays(self) -> TableArrays:
+        """What ``run_batch`` reads of it (``kernel.TableArrays``)."""
+        return (
+            self.state_ptr, self.kinds, self.v_or_v0, self.drive_w, self.timer_ptr,
+            self.timer_ticks, self.ptr_ptr, self.trans_ptr, self.to_ptr, self.trans_to,
+            self.n_events, self.initial,
+        )  # fmt: skip
 
     @classmethod
     def of(cls, machines: Sequence[CompiledMachine]) -> MachineTable:
@@ -279,15 +291,10 @@ def simulate_batch(
     starts = start_poses(g, width, seeds)
     rng_seeds = np.array([splitmix64(seed) for seed in seeds], np.uint64)
     task_machine = np.array([j for j, _ in tasks], np.int64)
-    disk, edge_ptr, edge = footprint_offsets(g.radius2, width)
-    probe_cos, probe_sin = _probe_cos_sin(s.bump_angles_deg)
     n_cov = np.zeros(n, np.int64)
-    t, grid = table, kernel_grid(g, _probe_dist(s))
     run_batch(
-        grid, width, disk, edge_ptr, edge, starts, rng_seeds, task_machine,
-        t.state_ptr, t.kinds, t.v_or_v0, t.drive_w, t.timer_ptr, t.timer_ticks, t.ptr_ptr,
-        t.trans_ptr, t.to_ptr, t.trans_to, t.n_events, t.initial, probe_cos, probe_sin,
-        _probe_dist(s), _v_max_cells(s), s.max_turn_rad_s, s.spiral_speed, s.tick_s, s.n_ticks,
+        (kernel_grid(g, _probe_dist(s)), width, *footprint_offsets(g.radius2, width)),
+        starts, rng_seeds, task_machine, table.kernel_arrays, _motion(s),
         np.zeros(g.fits_flat.size, np.uint8), n_cov,
     )  # fmt: skip
     result: npt.NDArray[np.float64] = n_cov / g.floor_cells

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import importlib
 import shutil
 import subprocess
 import sys
@@ -102,6 +103,15 @@ def test_code_outside_a_package_imports_only_its_face() -> None:
                         if n not in faces[module]
                     ]
     assert bad == []
+
+
+def test_every_name_of_a_face_loads_from_it() -> None:
+    """A face's lazy map serves each name of its ``__all__``, and no unknown name."""
+    for face in FACES:
+        module = importlib.import_module(face)
+        missing = [n for n in _face(face) if not hasattr(module, n)]
+        assert missing == [], face
+        assert not hasattr(module, "no_such_name")
 
 
 def test_no_name_of_a_face_is_also_a_submodule() -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
 from fleetrec.options import (
@@ -30,6 +30,17 @@ PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
 def _show(args: argparse.Namespace, out: dict[str, Any],
           lines: Callable[[dict[str, Any]], Iterator[str]]) -> None:  # fmt: skip
     print(json.dumps(out) if args.json else "\n".join(lines(out)))
+
+
+def _table(
+    columns: Sequence[tuple[str, str, str]], rows: Iterable[dict[str, Any]]
+) -> Iterator[str]:
+    """A fixed-width table: the titles, then a line per row. A column is (title, key, format); the
+    title takes the format's part before the precision, its alignment and width (``">12.3f"``:
+    ``">12"``)."""
+    yield "".join(f"{title:{fmt.split('.')[0]}}" for title, _, fmt in columns)
+    for r in rows:
+        yield "".join(f"{r[key]:{fmt}}" for _, key, fmt in columns)
 
 
 def _sim(args: argparse.Namespace) -> int:
@@ -100,14 +111,17 @@ def _load(args: argparse.Namespace) -> int:
     return 0 if all(r["lost"] == 0 for r in results) else 1
 
 
+KNN_COLUMNS = (
+    ("rooms in R", "rooms", ">11"), ("measured", "observed", ">10"),
+    ("predict ms", "predict_ms", ">12.3f"), ("build s", "build_s", ">9.3f"),
+)  # fmt: skip
+
+
 def _knn(args: argparse.Namespace) -> int:
     from fleetrec.bench.knn import bench_knn, bench_knn_scale
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
-        yield f"{'rooms in R':>11}{'measured':>10}{'predict ms':>12}{'build s':>9}"
-        for r in out["results"]:
-            yield (f"{r['rooms']:>11}{r['observed']:>10}{r['predict_ms']:>12.3f}"
-                   f"{r['build_s']:>9.3f}")  # fmt: skip
+        yield from _table(KNN_COLUMNS, out["results"])
         if sc := out.get("scale"):
             yield (
                 f"{sc['rooms']:,} rooms, {sc['candidates']} candidates, predictor "
@@ -152,14 +166,17 @@ def _app(args: argparse.Namespace) -> int:
     return 0
 
 
+UI_COLUMNS = (
+    ("page", "page", "<48"), ("median ms", "median_ms", ">10.1f"), ("p95 ms", "p95_ms", ">8.1f"),
+    ("first ms", "first_ms", ">10.1f"), ("statements", "statements", ">11"),
+)  # fmt: skip
+
+
 def _ui(args: argparse.Namespace) -> int:
     from fleetrec.bench.ui import bench_ui
 
     def lines(out: dict[str, Any]) -> Iterator[str]:
-        yield f"{'page':<48}{'median ms':>10}{'p95 ms':>8}{'first ms':>10}{'statements':>11}"
-        for r in out["pages"]:
-            yield (f"{r['page']:<48}{r['median_ms']:>10.1f}{r['p95_ms']:>8.1f}"
-                   f"{r['first_ms']:>10.1f}{r['statements']:>11}")  # fmt: skip
+        yield from _table(UI_COLUMNS, out["pages"])
 
     out = bench_ui(repeats=args.repeats, url=args.db, trials=args.trials)
     _show(args, out, lines)

@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from fleetrec.options import Parser, Unset, UsageError, float_list, number
+from fleetrec.options import Commands, Parser, Unset, UsageError, float_list, number, shared
 
 if TYPE_CHECKING:
     from sqlalchemy.engine import Engine
@@ -222,6 +222,24 @@ def write_series(args: argparse.Namespace, files: Iterable[tuple[str, Any]], wha
     for name, item in files:
         item.save(out / name)
     print(f"wrote {args.count} {what} of seed {args.seed} to {out}")
+
+
+def add_series(
+    group: Commands,
+    name: str,
+    help: str,
+    what: str,
+    files: Callable[[argparse.Namespace], Iterable[tuple[str, Any]]],
+) -> None:
+    """The command ``name`` of ``group`` that writes items INDEX.. of SEED (``--start``,
+    ``--count``, ``--seed``) in ``--out``, as the (file name, item) pairs ``files(args)`` gives,
+    and says it wrote so many ``what``."""
+
+    def run(args: argparse.Namespace) -> int:
+        write_series(args, files(args), what)
+        return 0
+
+    group.add_parser(name, help=help, parents=shared("series", "seed")).set_defaults(run=run)
 
 
 @contextmanager

@@ -4,22 +4,22 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
-from fleetrec.commands.config import database_url, open_database, write_series
+from fleetrec.commands.config import add_series, database_url, open_database
 from fleetrec.options import Commands, command_group, shared
 
 if TYPE_CHECKING:
+    from formats import Machine
     from server import Settings
 
 
-def _random(args: argparse.Namespace) -> int:
+def _random(args: argparse.Namespace) -> Iterator[tuple[str, Machine]]:
     from simulator import random_machines
 
     machines = random_machines(args.count, args.seed, args.start)
-    files = ((f"machine-{args.seed}-{i}.json", m) for i, m in enumerate(machines, args.start))
-    write_series(args, files, "random machines")
-    return 0
+    return ((f"machine-{args.seed}-{i}.json", m) for i, m in enumerate(machines, args.start))
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -50,9 +50,8 @@ def _pictures(args: argparse.Namespace, settings: Settings) -> int:
 def register(sub: Commands) -> None:
     """Add the ``machines`` group."""
     ms = command_group(sub, "machines", "random state machines, validation, JSON Schema")
-    p = ms.add_parser("random", help="write random machines INDEX.. of SEED as JSON files",
-                      parents=shared("series", "seed"))  # fmt: skip
-    p.set_defaults(run=_random)
+    add_series(ms, "random", "write random machines INDEX.. of SEED as JSON files",
+               "random machines", _random)  # fmt: skip
     p = ms.add_parser("validate", help="check machine files against the format")
     p.add_argument("files", nargs="+", metavar="MACHINE.json")
     p.set_defaults(run=_validate)

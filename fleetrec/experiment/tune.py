@@ -152,6 +152,42 @@ class Validation:
         return {"variance": v, "sd": float(np.sqrt(v)), "rooms": len(self.room_ids),
                 "runs": int(self.bank.shape[2])}  # fmt: skip
 
+    def jobs(
+        self,
+        data: ExperimentData,
+        R: npt.NDArray[np.float64],
+        recommender: RecommenderConfig,
+        specs: tuple[StrategySpec, ...],
+        trials: int,
+        seed: int,
+        batch0: int = 0,
+        features: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]] | None = None,
+    ) -> list[TrialsJob]:
+        """The rooms' trials of ``specs`` on their bank, ``ROOMS_PER_JOB`` rooms a job, numbered
+        from ``batch0``; ``features``: (R's rows', these rooms') map features, for neo-map."""
+        jobs = []
+        for b, i in enumerate(range(0, len(self.room_ids), ROOMS_PER_JOB), batch0):
+            rows = slice(i, i + ROOMS_PER_JOB)
+            jobs.append(TrialsJob(
+                batch=b, room_ids=self.room_ids[rows], banks=self.bank[rows], grids=(),
+                room_names=tuple(f"validation-{r}" for r in self.room_ids[rows]),
+                R=R, recommender=recommender, strategies=specs, trials=trials, seed=seed,
+                outcomes="bank", machine_docs=(), settings=data.params.sim,
+                R_features=None if features is None else features[0],
+                room_features=None if features is None else features[1][rows],
+            ))  # fmt: skip
+        return jobs
+
+    def regret(self, job: TrialsJob, coverage: npt.NDArray[np.float64]) -> tuple[int, FloatArray]:
+        """(the row of the job's first room, its rooms' accumulated fractional regret): the
+        regret against each room's best machine by its bank's mean."""
+        best = self.bank.mean(axis=2).max(axis=1)
+        offset = self.room_ids.index(job.room_ids[0])
+        n = coverage.shape[0]
+        return offset, accumulated(
+            fractional_regret(best[offset : offset + n, None, None], coverage)
+        )
+
 
 def validation_set(
     engine: Engine,
@@ -201,25 +237,13 @@ def tune(
     jobs: list[TrialsJob] = []
     for k in ks:
         at_k = RecommenderConfig(**{**config.model_dump(), "k": k})
-        for i in range(0, len(val.room_ids), ROOMS_PER_JOB):
-            jobs.append(TrialsJob(
-                batch=len(jobs), room_ids=val.room_ids[i : i + ROOMS_PER_JOB],
-                banks=val.bank[i : i + ROOMS_PER_JOB], grids=(),
-                room_names=tuple(f"validation-{r}" for r in val.room_ids[i : i + ROOMS_PER_JOB]),
-                R=R_rest, recommender=at_k, strategies=specs, trials=trials, seed=seed + 1,
-                outcomes="bank", machine_docs=(), settings=data.params.sim,
-            ))  # fmt: skip
-    cov_o = val.bank.mean(axis=2).max(axis=1)
+        jobs += val.jobs(data, R_rest, at_k, specs, trials, seed=seed + 1, batch0=len(jobs))
     finals: dict[tuple[int, float], list[float]] = {}
     bar = tqdm(total=len(jobs), desc="tune: k, c", unit="batch", disable=not progress)
     for res in executor.imap_unordered(trials_task, jobs):
         bar.update(1)
         job = jobs[res.batch]
-        n = res.coverage.shape[0]
-        offset = val.room_ids.index(job.room_ids[0])
-        regret = accumulated(
-            fractional_regret(cov_o[offset : offset + n, None, None], res.coverage)
-        )
+        _, regret = val.regret(job, res.coverage)
         for s, c in enumerate(cs):
             finals.setdefault((job.recommender.k, c), []).extend(regret[:, s, -1].tolist())
     bar.close()

@@ -18,9 +18,8 @@ import numpy.typing as npt
 
 from fleetrec.build.executor import Executor
 from fleetrec.experiment.data import ExperimentData
-from fleetrec.experiment.stats import accumulated, fractional_regret
-from fleetrec.experiment.trials import StrategySpec, TrialsJob, trials_task
-from fleetrec.experiment.tune import ROOMS_PER_JOB, Validation, jsonable
+from fleetrec.experiment.trials import StrategySpec, trials_task
+from fleetrec.experiment.tune import Validation, jsonable
 from recommend import RecommenderConfig
 
 MAP_GRID: dict[str, tuple[float, ...]] = {
@@ -81,24 +80,11 @@ def tune_map(
     R_rest = np.delete(data.R, val.rows, axis=0)
     f_rest = np.delete(data.train_features, val.rows, axis=0)
     f_val = data.train_features[val.rows]
-    jobs = [
-        TrialsJob(
-            batch=b, room_ids=val.room_ids[i : i + ROOMS_PER_JOB],
-            banks=val.bank[i : i + ROOMS_PER_JOB], grids=(),
-            room_names=tuple(f"validation-{r}" for r in val.room_ids[i : i + ROOMS_PER_JOB]),
-            R=R_rest, recommender=config, strategies=specs, trials=trials, seed=seed + 2,
-            outcomes="bank", machine_docs=(), settings=data.params.sim,
-            R_features=f_rest, room_features=f_val[i : i + ROOMS_PER_JOB],
-        )
-        for b, i in enumerate(range(0, len(val.room_ids), ROOMS_PER_JOB))
-    ]  # fmt: skip
-    cov_o = val.bank.mean(axis=2).max(axis=1)
+    jobs = val.jobs(data, R_rest, config, specs, trials, seed=seed + 2, features=(f_rest, f_val))
     curves = np.zeros((len(val.room_ids), len(specs), trials))
     for res in executor.imap_unordered(trials_task, jobs):
-        i = res.batch * ROOMS_PER_JOB
-        n = res.coverage.shape[0]
-        regret = fractional_regret(cov_o[i : i + n, None, None], res.coverage)
-        curves[i : i + n] = accumulated(regret)
+        i, regret = val.regret(jobs[res.batch], res.coverage)
+        curves[i : i + regret.shape[0]] = regret
     score = ratio_score(curves, trials)
     best = 1 + int(np.argmin(score[1:]))
     at = [t for t in CHECKPOINTS if t < trials] + [trials]

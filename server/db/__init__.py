@@ -1,14 +1,13 @@
 """The SQL side: engine, table models and the Alembic-managed schema.
 
-Code outside ``server.db`` imports these names from here, never from its modules. They are
-imported on first use (PEP 562), so that importing the package costs nothing until a name is used.
+Other packages import these names from here, its face (the rule is ``formats.faces``'s).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from formats import lazy_attributes
+from formats import lazy_face
 
 if TYPE_CHECKING:
     from server.db.engine import (
@@ -43,34 +42,16 @@ if TYPE_CHECKING:
 
 
 _WHERE = {
-    "AuditEntry": "server.db.models",
-    "BEGIN_MODE": "server.db.engine",
-    "BankRun": "server.db.models",
-    "Base": "server.db.models",
-    "Build": "server.db.models",
-    "BuildBatch": "server.db.models",
-    "Decision": "server.db.models",
-    "Evaluation": "server.db.models",
-    "Machine": "server.db.models",
-    "Rating": "server.db.models",
-    "Room": "server.db.models",
-    "RoomMachineStats": "server.db.models",
-    "RoomPicture": "server.db.models",
-    "RunSettings": "server.db.models",
-    "Token": "server.db.models",
-    "TokenRoom": "server.db.models",
-    "Trial": "server.db.models",
-    "UiSession": "server.db.models",
-    "WriterLock": "server.db.writerlock",
-    "create_async_db_engine": "server.db.engine",
-    "create_db_engine": "server.db.engine",
-    "current_revision": "server.db.migrate",
-    "head_revision": "server.db.migrate",
-    "insert_ignoring_conflicts": "server.db.upsert",
-    "sqlite_writer_lock": "server.db.writerlock",
-    "sync_sequences": "server.db.engine",
-    "upgrade": "server.db.migrate",
-    "write_transaction": "server.db.engine",
+    "server.db.engine": (
+        "BEGIN_MODE create_async_db_engine create_db_engine sync_sequences write_transaction"
+    ),
+    "server.db.migrate": "current_revision head_revision upgrade",
+    "server.db.models": (
+        "AuditEntry BankRun Base Build BuildBatch Decision Evaluation Machine Rating Room "
+        "RoomMachineStats RoomPicture RunSettings Token TokenRoom Trial UiSession"
+    ),
+    "server.db.upsert": "insert_ignoring_conflicts",
+    "server.db.writerlock": "WriterLock sqlite_writer_lock",
 }
 
 __all__ = [
@@ -104,4 +85,4 @@ __all__ = [
     "write_transaction",
 ]
 
-__getattr__ = lazy_attributes(__name__, _WHERE)
+__getattr__ = lazy_face(__name__, _WHERE)

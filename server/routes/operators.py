@@ -60,6 +60,8 @@ from server.services import (
 
 router = APIRouter(tags=["operators"], route_class=JSONRoute)
 Offset = Annotated[int, Query(ge=0, le=MAX_ID)]
+Limit = Annotated[int, Query(ge=1, le=1000)]
+"""A listing's page: at most 1,000 rows (each listing has its own default)."""
 ERRORS: dict[int | str, dict[str, Any]] = {
     s: {"model": ErrorBody} for s in (401, 403, 404, 409, 422)
 }
@@ -93,7 +95,7 @@ def _room_read(state: StateDep, name: str, with_history: bool = True) -> RoomRea
 @router.get("/rooms", response_model=list[RoomRead], responses=ERRORS)
 def list_rooms(
     state: StateDep, caller: Caller, split: Split | None = None,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    limit: Limit = 100,
     offset: Offset = 0,
 ) -> list[RoomRead]:  # fmt: skip
     """Rooms (optionally of one split), without their histories."""
@@ -174,7 +176,7 @@ def get_predictions(room_id: RoomId, state: StateDep, caller: Caller) -> list[Pr
 @router.get("/machines", response_model=list[MachineRead], responses=ERRORS)
 def list_machines(
     state: StateDep, caller: Caller, library: bool | None = None,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 200,
+    limit: Limit = 200,
     offset: Offset = 0,
 ) -> list[MachineRead]:  # fmt: skip
     """Machines, the library's or all."""
@@ -259,7 +261,7 @@ def _token_info(t: TokenInfo) -> TokenInfoRead:
 @router.get("/tokens", response_model=list[TokenInfoRead], responses=ERRORS)
 def get_tokens(
     state: StateDep, caller: Caller,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 1000,
+    limit: Limit = 1000,
     offset: Offset = 0,
 ) -> list[TokenInfoRead]:  # fmt: skip
     """Tokens, newest first (label, role, rooms, created, revoked; never the token itself)."""

@@ -1,14 +1,13 @@
 """The service's work, as keyword-only functions on a connection; routes only wire them.
 
-Code outside ``server.services`` imports these names from here, never from its modules. They are
-imported on first use (PEP 562), so that importing the package costs nothing until a name is used.
+Other packages import these names from here, its face (the rule is ``formats.faces``'s).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from formats import lazy_attributes
+from formats import lazy_face
 
 if TYPE_CHECKING:
     from server.services.audit import ACTIONS, list_audit, record
@@ -59,51 +58,24 @@ if TYPE_CHECKING:
 
 
 _WHERE = {
-    "ACTIONS": "server.services.audit",
-    "Job": "server.services.trials",
-    "NOT_YOURS": "server.services.principals",
-    "Principal": "server.services.principals",
-    "RATING_COLUMNS": "server.services.listings",
-    "Reported": "server.services.trials",
-    "RoomQuery": "server.services.fleet",
-    "RoomSummary": "server.services.fleet",
-    "SORTS": "server.services.fleet",
-    "SummaryCache": "server.services.fleet",
-    "TokenInfo": "server.services.tokens",
-    "TrialBatch": "server.services.trials",
-    "TrialCounts": "server.services.fleet",
-    "authenticate": "server.services.tokens",
-    "count_rooms": "server.services.fleet",
-    "create_machine": "server.services.machines",
-    "create_room": "server.services.rooms",
-    "create_session": "server.services.sessions",
-    "create_token": "server.services.tokens",
-    "create_token_row": "server.services.tokens",
-    "csrf_ok": "server.services.sessions",
-    "csrf_token": "server.services.sessions",
-    "end_session": "server.services.sessions",
-    "get_room": "server.services.rooms",
-    "last_trial_id": "server.services.room_log",
-    "list_audit": "server.services.audit",
-    "list_tokens": "server.services.tokens",
-    "machine_document": "server.services.machines",
-    "machine_rows": "server.services.listings",
-    "rating_rows": "server.services.listings",
-    "record": "server.services.audit",
-    "revoke_token": "server.services.tokens",
-    "room_decisions": "server.services.room_log",
-    "room_history": "server.services.decisions",
-    "room_map_features": "server.services.rooms",
-    "room_summaries": "server.services.fleet",
-    "room_summary": "server.services.fleet",
-    "room_trial_rows": "server.services.room_log",
-    "room_trials": "server.services.rooms",
-    "session_principal": "server.services.sessions",
-    "set_strategy": "server.services.rooms",
-    "table_counts": "server.services.listings",
-    "trial_count_and_last": "server.services.room_log",
-    "visible_room": "server.services.rooms",
-    "warm_up": "server.services.decisions",
+    "server.services.audit": "ACTIONS list_audit record",
+    "server.services.decisions": "room_history warm_up",
+    "server.services.fleet": (
+        "RoomQuery RoomSummary SORTS SummaryCache TrialCounts count_rooms room_summaries "
+        "room_summary"
+    ),
+    "server.services.listings": "RATING_COLUMNS machine_rows rating_rows table_counts",
+    "server.services.machines": "create_machine machine_document",
+    "server.services.principals": "NOT_YOURS Principal",
+    "server.services.room_log": "last_trial_id room_decisions room_trial_rows trial_count_and_last",
+    "server.services.rooms": (
+        "create_room get_room room_map_features room_trials set_strategy visible_room"
+    ),
+    "server.services.sessions": "create_session csrf_ok csrf_token end_session session_principal",
+    "server.services.tokens": (
+        "TokenInfo authenticate create_token create_token_row list_tokens revoke_token"
+    ),
+    "server.services.trials": "Job Reported TrialBatch",
 }
 
 __all__ = [
@@ -154,4 +126,4 @@ __all__ = [
     "warm_up",
 ]
 
-__getattr__ = lazy_attributes(__name__, _WHERE)
+__getattr__ = lazy_face(__name__, _WHERE)

@@ -82,7 +82,8 @@ def test_the_wheel_ships_the_templates_and_static_files(tmp_path: Path) -> None:
     assert "server/ui/static/htmx.min.js" in names
     assert {"migrations/env.py", "migrations/script.py.mako",
             "migrations/versions/0003_console.py"} <= names  # fmt: skip
-    assert {"fleetrec/bench/lua/trial.lua", "fleetrec/bench/csrc/bounce.c"} <= names
+    assert {"fleetrec/bench/lua/trial.lua", "fleetrec/bench/csrc/bounce.c",
+            "fleetrec/bench/csrc/bounce.h"} <= names  # fmt: skip
     # fleetrec db upgrade from the wheel's own files, far from the checkout
     site = tmp_path / "site"
     zipfile.ZipFile(wheel).extractall(site)

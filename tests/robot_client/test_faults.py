@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import httpx
@@ -103,27 +104,46 @@ def two_workers(db_url: str, log: Path) -> ServerProcess:
     return ServerProcess(serve_command(db_url, port, workers=2), port, log)
 
 
-def test_the_server_killed_mid_run_and_restarted_loses_no_report(
-    db_url: str, tmp_path: Path
-) -> None:
+def run_with_fault(
+    db_url: str,
+    tmp_path: Path,
+    robots: int,
+    trials: int,
+    after: int,
+    fault: Callable[[ServerProcess, FleetInBackground], None],
+) -> tuple[int, FleetResult]:
+    """A fleet of ``robots`` rooms x ``trials`` against two workers of ``db_url``, ``fault`` done
+    once ``after`` reports are acknowledged: (the reports acknowledged right after it, the
+    result). Every report is acknowledged in the end, each stored once, aggregates exact."""
     operator = seed(db_url).operator
     server = two_workers(db_url, tmp_path / "server.log")
     base = server.start()
     try:
-        fleet = FleetInBackground(base, operator, robots=4, trials=20, state=tmp_path / "fleet")
-        fleet.wait_for(8)
+        fleet = FleetInBackground(base, operator, robots, trials, state=tmp_path / "fleet")
+        fleet.wait_for(after)
+        fault(server, fleet)
+        during = fleet.acked
+        result = fleet.finish()
+    finally:
+        server.stop()
+    assert result.acked == robots * trials
+    assert result.retries > 0  # the robots met the fault
+    assert [r.trials for r in result.rooms] == [trials] * robots
+    assert stored(db_url) == sorted(result.acked_ids)  # every acknowledged report, each once
+    assert_aggregates_exact(db_url)
+    return during, result
+
+
+def test_the_server_killed_mid_run_and_restarted_loses_no_report(
+    db_url: str, tmp_path: Path
+) -> None:
+    def kill_and_restart(server: ServerProcess, fleet: FleetInBackground) -> None:
         server.kill()  # kill -9, in the middle of the robots' requests
         assert fleet.acked < 80
         time.sleep(1.0)  # robots meet refused connections meanwhile
         server.start()
-        result = fleet.finish()
-    finally:
-        server.stop()
-    assert result.acked == 80
-    assert result.retries > 0
-    assert [r.trials for r in result.rooms] == [20, 20, 20, 20]
-    assert stored(db_url) == sorted(result.acked_ids)  # every acknowledged report, each once
-    assert_aggregates_exact(db_url)
+
+    run_with_fault(db_url, tmp_path, robots=4, trials=20, after=8, fault=kill_and_restart)
 
 
 def test_postgresql_restarted_under_load_loses_no_report(
@@ -131,19 +151,8 @@ def test_postgresql_restarted_under_load_loses_no_report(
 ) -> None:
     """The suite's own server for this test alone, restarted in immediate mode mid-run."""
     pg_url = new_pg_database(own_pg.url)
-    operator = seed(pg_url).operator
-    server = two_workers(pg_url, tmp_path / "server.log")
-    base = server.start()
-    try:
-        fleet = FleetInBackground(base, operator, robots=6, trials=25, state=tmp_path / "fleet")
-        fleet.wait_for(20)
-        own_pg.restart_immediately()  # the server processes die as in a crash, then recover
-        during = fleet.acked
-        result = fleet.finish()
-    finally:
-        server.stop()
+    during, _ = run_with_fault(
+        pg_url, tmp_path, robots=6, trials=25, after=20,
+        fault=lambda *_: own_pg.restart_immediately(),  # the server processes die as in a crash
+    )  # fmt: skip
     assert during < 150  # the restart came in the middle of the run
-    assert result.retries > 0  # and the robots met it
-    assert result.acked == 150
-    assert stored(pg_url) == sorted(result.acked_ids)
-    assert_aggregates_exact(pg_url)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
@@ -13,7 +12,7 @@ from server.app import create_app
 from server.db.engine import create_db_engine
 from server.library import load_training
 from server.settings import Settings
-from tests.server.world import Tokens, World, seed
+from tests.server.world import SERVED_CONFIG, Served, Tokens, World, seed
 
 
 @pytest.fixture
@@ -34,16 +33,13 @@ def world(db_url: str, seeded: Tokens) -> Iterator[World]:
 
 
 @pytest.fixture
-def served(
-    db_url: str, seeded: Tokens
-) -> Iterator[tuple[TestClient, dict[str, str], np.ndarray, tuple[int, ...]]]:
+def served(db_url: str, seeded: Tokens) -> Iterator[Served]:
     """The app on a seeded database (no fleet room joins R), an operator, R and the library."""
-    operator = seeded.operator
     engine = create_db_engine(db_url)
     with engine.connect() as conn:
         training = load_training(conn)
     engine.dispose()
-    config = RecommenderConfig(fleet_join_min=10_000, seed=7)
-    settings = Settings(database_url=db_url, library_ttl_s=0.0, recommender=config)
+    settings = Settings(database_url=db_url, library_ttl_s=0.0, recommender=SERVED_CONFIG)
     with TestClient(create_app(settings)) as client:
-        yield client, {"Authorization": f"Bearer {operator}"}, training.R, training.machine_ids
+        op = {"Authorization": f"Bearer {seeded.operator}"}
+        yield Served(client, op, training.R, training.machine_ids)

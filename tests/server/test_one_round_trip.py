@@ -4,29 +4,20 @@ what is served), stored before it is answered, on a history that includes the re
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
-from fleetrec.experiment.trials import run_room
-from recommend.config import RecommenderConfig, build_strategy
 from recommend.strategies import STRATEGIES
 from server.db.models import Decision, Trial
-from tests.server.world import TRIALS, World, coverage_of, recommend
+from tests.server.world import TRIALS, Served, World, coverage_of, recommend
 
 pytestmark = pytest.mark.slow  # a system test: outside the quick tier
 
 
 @pytest.mark.parametrize("name", sorted(STRATEGIES))
-def test_the_sequence_served_by_next_is_the_evaluated_one(
-    served: tuple[TestClient, dict[str, str], np.ndarray, tuple[int, ...]], name: str
-) -> None:
-    client, op, R, machine_ids = served
-    room = f"next-{name}"
-    r = client.post("/rooms", json={"room_id": room, "strategy": name}, headers=op)
-    assert r.status_code == 201
-    column = {m: j for j, m in enumerate(machine_ids)}
+def test_the_sequence_served_by_next_is_the_evaluated_one(served: Served, name: str) -> None:
+    client, op, column = served.client, served.op, served.column
+    room = served.add_room(f"next-{name}", name)
     d = client.post("/recommend", json={"room_id": room}, headers=op).json()
     arms = []
     for t in range(TRIALS):
@@ -37,10 +28,7 @@ def test_the_sequence_served_by_next_is_the_evaluated_one(
         r = client.post("/report", json=report, headers=op)
         assert r.status_code == 201, r.text
         d = r.json()["next"]
-    config = RecommenderConfig(fleet_join_min=10_000, seed=7)
-    strategy = build_strategy(name, config, config.predictor(R))
-    _, offline = run_room(strategy, config, room, len(machine_ids), TRIALS, coverage_of)
-    assert offline.tolist() == arms
+    assert served.offline_arms(served.offline(name), room) == arms
 
 
 def test_next_is_stored_first_and_sees_the_report(world: World) -> None:

@@ -8,30 +8,22 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from fleetrec.experiment.trials import run_room
-from recommend.config import RecommenderConfig, build_strategy
+from recommend.config import RecommenderConfig
 from recommend.knn import KnnPredictor
 from recommend.strategies import STRATEGIES
 from server.app import create_app
 from server.db.engine import create_db_engine
 from server.library import load_training
 from server.settings import Settings
-from tests.server.world import TRIALS, Tokens, coverage_of
+from tests.server.world import TRIALS, Served, Tokens, coverage_of
 
 pytestmark = pytest.mark.slow  # a system test: outside the quick tier
 
 
 @pytest.mark.parametrize("name", sorted(STRATEGIES))
-def test_the_served_sequence_is_the_evaluated_one(
-    served: tuple[TestClient, dict[str, str], np.ndarray, tuple[int, ...]], name: str
-) -> None:
-    client, op, R, machine_ids = served
-    room = f"eq-{name}"
-    assert (
-        client.post("/rooms", json={"room_id": room, "strategy": name}, headers=op).status_code
-        == 201
-    )
-    column = {m: j for j, m in enumerate(machine_ids)}
+def test_the_served_sequence_is_the_evaluated_one(served: Served, name: str) -> None:
+    client, op, column = served.client, served.op, served.column
+    room = served.add_room(f"eq-{name}", name)
     served_arms, served_pred = [], []
     for t in range(TRIALS):
         d = client.post("/recommend", json={"room_id": room}, headers=op)
@@ -48,12 +40,8 @@ def test_the_served_sequence_is_the_evaluated_one(
         )
         assert r.status_code == 201, r.text
 
-    config = RecommenderConfig(fleet_join_min=10_000, seed=7)
-    strategy = build_strategy(name, config, config.predictor(R))
+    strategy = served.offline(name)
     predictions: list[float | None] = []
-
-    def outcome(arm: int, t: int) -> float:
-        return coverage_of(arm, t)
 
     # the offline path, recording each trial's predicted coverage as the server reports it
     choose = strategy.choose
@@ -64,8 +52,7 @@ def test_the_served_sequence_is_the_evaluated_one(
         return c
 
     strategy.choose = recording  # type: ignore[method-assign]
-    _, arms = run_room(strategy, config, room, len(machine_ids), TRIALS, outcome)
-    assert arms.tolist() == served_arms
+    assert served.offline_arms(strategy, room) == served_arms
     for got, want in zip(served_pred, predictions, strict=True):
         assert (got is None and want is None) or got == pytest.approx(want, rel=1e-12, abs=1e-15)
 

@@ -6,9 +6,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from fastapi.testclient import TestClient
 from sqlalchemy import Engine, func, select
 
+from fleetrec.experiment.trials import run_room
+from recommend.base import Strategy
+from recommend.config import RecommenderConfig, build_strategy
 from server.db.engine import create_db_engine
 from server.db.migrate import upgrade
 from server.db.models import Machine, Room, Token, TokenRoom, Trial
@@ -23,6 +27,42 @@ TRIALS = 12
 def coverage_of(arm: int, t: int) -> float:
     """A deterministic outcome: each machine its own level, varying with the trial."""
     return round(0.2 + 0.05 * (arm % 7) + 0.01 * ((arm * 3 + t) % 5), 6)
+
+
+SERVED_CONFIG = RecommenderConfig(fleet_join_min=10_000, seed=7)
+"""The recommender of the ``served`` app (no fleet room joins R), and of its offline twin."""
+
+
+@dataclass(frozen=True)
+class Served:
+    """The app on a seeded database (the ``served`` fixture): an operator, R and the library."""
+
+    client: TestClient
+    op: dict[str, str]
+    R: np.ndarray
+    machine_ids: tuple[int, ...]
+
+    @property
+    def column(self) -> dict[int, int]:
+        """Each machine's column of R."""
+        return {m: j for j, m in enumerate(self.machine_ids)}
+
+    def add_room(self, room: str, strategy: str) -> str:
+        """Register ``room`` with ``strategy``; its name."""
+        body = {"room_id": room, "strategy": strategy}
+        assert self.client.post("/rooms", json=body, headers=self.op).status_code == 201
+        return room
+
+    def offline(self, strategy: str) -> Strategy[Any]:
+        """The experiment's ``strategy`` on the same R and recommender."""
+        return build_strategy(strategy, SERVED_CONFIG, SERVED_CONFIG.predictor(self.R))
+
+    def offline_arms(self, strategy: Strategy[Any], room: str) -> list[int]:
+        """The experiment's ``run_room`` of ``strategy`` in ``room``: the column of each trial."""
+        _, arms = run_room(
+            strategy, SERVED_CONFIG, room, len(self.machine_ids), TRIALS, coverage_of
+        )
+        return [int(a) for a in arms]
 
 
 def seed_database(engine: Engine, seed: int = 0) -> None:

@@ -11,6 +11,7 @@ from simulator.room import Room
 from simulator.roomgen import RADIUS2, generate_room
 from simulator.settings import CELL_M
 from simulator.sources import load_room
+from tests.simulator.generated import assert_reproducible, assert_seeded
 
 
 @pytest.fixture(scope="module")
@@ -21,18 +22,11 @@ def homes() -> list[Room]:
 
 @pytest.mark.slow
 def test_same_seed_and_index_give_the_same_home() -> None:
-    a, b = generate_home(4, 2), generate_home(4, 2)
-    assert np.array_equal(a.free, b.free)
-    assert a.meta == b.meta
-    assert a.name == "home-4-2"
-    assert a.origin == "generated"
-    assert generate_homes(4, 2, start=1)[1] == a
+    assert_reproducible(generate_home, generate_homes, 4, 2, "home-4-2")
 
 
 def test_other_index_or_seed_or_a_room_differ() -> None:
-    a = generate_home(4, 2)
-    assert generate_home(4, 3) != a
-    assert generate_home(5, 2) != a
+    a = assert_seeded(generate_home, 4, 2)
     assert generate_room(4, 2).shape != a.shape
 
 

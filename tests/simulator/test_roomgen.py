@@ -10,6 +10,7 @@ import pytest
 from simulator.room import Room
 from simulator.roomgen import RADIUS2, generate_room, generate_rooms
 from simulator.settings import CELL_M
+from tests.simulator.generated import assert_reproducible, assert_seeded
 
 WALL_MAX = 4  # cells
 
@@ -26,18 +27,11 @@ def _core_obstacle_fraction(room: Room) -> float:
 
 
 def test_same_seed_and_index_give_the_same_room() -> None:
-    a, b = generate_room(3, 5), generate_room(3, 5)
-    assert np.array_equal(a.free, b.free)
-    assert a.meta == b.meta
-    assert a.name == "gen-3-5"
-    assert a.origin == "generated"
-    assert generate_rooms(3, 3, start=4)[1] == a
+    assert_reproducible(generate_room, generate_rooms, 3, 5, "gen-3-5")
 
 
 def test_other_index_or_seed_gives_another_room() -> None:
-    a = generate_room(3, 5)
-    assert generate_room(3, 6) != a
-    assert generate_room(4, 5) != a
+    assert_seeded(generate_room, 3, 5)
 
 
 @pytest.mark.slow

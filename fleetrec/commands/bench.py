@@ -100,6 +100,25 @@ def _load(args: argparse.Namespace) -> int:
     return 0 if all(r["lost"] == 0 for r in results) else 1
 
 
+def _managers(args: argparse.Namespace) -> int:
+    from fleetrec.bench.managers import bench_managers
+
+    def lines(out: dict[str, Any]) -> Iterator[str]:
+        for r in out["results"]:
+            for manager, m in r["medians"].items():
+                yield (f"{r['engine']:<11}{manager:<9} {m['trials_per_s']} trials/s (p99 "
+                       f"{m['p99_ms']} ms), fewest connections on a worker "
+                       f"{m['least_connections_on_a_worker']}; worker killed: "
+                       f"{m['kill_errors_seen']} errors, {m['kill_lost']} lost, back in "
+                       f"{m['kill_replaced_s']} s; reload: {m['reload_errors_seen']} errors, "
+                       f"{m['reload_lost']} lost")  # fmt: skip
+
+    out = bench_managers(engines=args.engines, repeats=args.repeats, seconds=args.seconds,
+                         clients=args.clients, workers=args.workers, pg_admin=args.pg)  # fmt: skip
+    _show(args, out, lines)
+    return 0
+
+
 def _knn(args: argparse.Namespace) -> int:
     from fleetrec.bench.knn import bench_knn, bench_knn_scale
 
@@ -231,6 +250,12 @@ def register(sub: Commands) -> None:
         action="store_true",
         help="py-spy the server's workers under the most clients (needs ptrace)",
     )
+    p = target("managers", "the workers under the own supervisor and under gunicorn, alternating",
+               _managers, _databases("postgresql,sqlite"),
+               _repeats(3, "alternating runs of each manager"))  # fmt: skip
+    p.add_argument("--seconds", type=positive_float, default=10.0, help="each load")
+    p.add_argument("--clients", type=positive_int, default=64, help="wrk connections")
+    p.add_argument("--workers", type=positive_int, default=2, help="server processes")
     p = target("knn", "the kNN's prediction time as R grows", _knn,
                _repeats(20, "calls per figure"))  # fmt: skip
     p.add_argument("--rooms", type=positive_int_list, default="1000,10000,100000",

@@ -6,7 +6,8 @@
 -- FLEETREC_THREADS (T, wrk's -t),
 -- FLEETREC_MODE ("trial" or "echo"), FLEETREC_NEXT ("1": each report asks for the room's next
 -- decision and the thread reports that one next, one request per trial; "0": /recommend then
--- /report, two requests per trial, as a client that ignores "next").
+-- /report, two requests per trial, as a client that ignores "next"); FLEETREC_ACKED, if set: each
+-- thread appends the decision id of every report acknowledged (201) to FLEETREC_ACKED-<thread>.
 local token = os.getenv("FLEETREC_TOKEN") or ""
 local rooms = tonumber(os.getenv("FLEETREC_ROOMS") or "1")
 local nthreads = tonumber(os.getenv("FLEETREC_THREADS") or "1")
@@ -18,6 +19,8 @@ local headers = {["Content-Type"] = "application/json", ["Authorization"] = "Bea
 local queue = {}
 local n = 0
 local threads = {}
+local acked_prefix = os.getenv("FLEETREC_ACKED")
+local acked_file = nil
 
 function setup(thread)
   table.insert(threads, thread)
@@ -50,7 +53,14 @@ response = function(status, hdrs, body)
   end
   if mode == "trial" then
     if body:find('"trial_id"', 1, true) then
-      if status == 201 then trials = trials + 1 end
+      if status == 201 then
+        trials = trials + 1
+        if acked_prefix then
+          acked_file = acked_file or io.open(acked_prefix .. "-" .. (tid or 0), "a")
+          acked_file:write((body:match('"decision_id":"([^"]+)"') or "?") .. "\n")
+          acked_file:flush()
+        end
+      end
       local d = body:match('"next":{"decision_id":"([^"]+)"')
       if d then table.insert(queue, d) end
     elseif body:find('"strategy"', 1, true) then

@@ -15,6 +15,7 @@ if TYPE_CHECKING:
     from server.echo import create_echo_app
     from server.library import fleet_means, fleet_rows, load_training
     from server.settings import Settings
+    from server.supervisor import serve_workers
 
 _WHERE = {
     "Settings": "server.settings",
@@ -23,6 +24,7 @@ _WHERE = {
     "fleet_means": "server.library",
     "fleet_rows": "server.library",
     "load_training": "server.library",
+    "serve_workers": "server.supervisor",
 }
 
 __all__ = [
@@ -32,6 +34,7 @@ __all__ = [
     "fleet_means",
     "fleet_rows",
     "load_training",
+    "serve_workers",
 ]
 
 __getattr__ = lazy_attributes(__name__, _WHERE)

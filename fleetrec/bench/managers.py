@@ -3,7 +3,7 @@ alternating, on the same database.
 
 Each manager serves the fleet app with the same uvicorn settings (``--workers``, asyncio, one
 listening socket per worker with ``SO_REUSEPORT``): the own one is ``fleetrec serve``
-(``fleetrec/supervisor.py``), gunicorn is ``python -m fleetrec.gunicorn_serve`` (gunicorn's
+(``server/supervisor.py``), gunicorn is ``python -m fleetrec.bench.gunicorn_side`` (gunicorn's
 arbiter, ``uvicorn-worker``'s worker class, ``reuse_port``). For each repetition, in turn (the
 order swapped every other one), each manager is started on the database and measured by wrk
 (``fleetrec/bench/lua/trial.lua``, one connection per room), after 2 s of load not counted:
@@ -47,7 +47,7 @@ def manager_command(manager: str, url: str, port: int, workers: int) -> list[str
     """The fleet app on ``port`` under ``manager``."""
     if manager == "own":
         return serve_command(url, port, workers)
-    return [sys.executable, "-m", "fleetrec.gunicorn_serve", "server.app:create_app", "--port",
+    return [sys.executable, "-m", "fleetrec.bench.gunicorn_side", "server.app:create_app", "--port",
             str(port), "--workers", str(workers)]  # fmt: skip
 
 

@@ -60,14 +60,14 @@ def _seeded(url: str, make: Callable[[Connection], T]) -> T:
 
 
 def echo_command(port: int, workers: int, loop: str = "asyncio") -> list[str]:
-    """The bare echo served as ``fleetrec serve`` serves (``fleetrec.supervisor`` with more than
+    """The bare echo served as ``fleetrec serve`` serves (``server.supervisor`` with more than
     one worker: a listening socket each), so that the two sides of a ratio differ in the app
     only."""
     if workers == 1:
         return [sys.executable, "-m", "uvicorn", "server.echo:create_echo_app", "--factory",
                 "--port", str(port), "--loop", loop, "--log-level", "warning",
                 "--no-access-log"]  # fmt: skip
-    return [sys.executable, "-m", "fleetrec.supervisor", "server.echo:create_echo_app", "--port",
+    return [sys.executable, "-m", "server.supervisor", "server.echo:create_echo_app", "--port",
             str(port), "--workers", str(workers), "--loop", loop]  # fmt: skip
 
 

@@ -51,7 +51,7 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
     if args.workers == 1:
         uvicorn.run("server.app:create_app", **options)
         return 0
-    from fleetrec.supervisor import serve_workers  # a socket of its own for each worker
+    from server import serve_workers  # a socket of its own for each worker
 
     try:
         return serve_workers(uvicorn.Config("server.app:create_app", **options))

@@ -125,6 +125,36 @@ def test_bench_load_with_wrk(capsys: pytest.CaptureFixture[str]) -> None:
     assert _ordered(0, r["p50_ms"], r["p99_ms"])
 
 
+def test_bench_managers_json(capsys: pytest.CaptureFixture[str]) -> None:
+    """Both managers, alternating; in each phase every acknowledged report is stored."""
+    _need_wrk()
+    argv = ["bench", "managers", "--engines", "sqlite", "--repeats", "2", "--seconds", "2",
+            "--clients", "8", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    (r,) = out["results"]
+    assert r["engine"] == "sqlite"
+    assert set(r["runs"]) == set(r["medians"]) == {"own", "gunicorn"}
+    for runs in r["runs"].values():
+        assert [run["repeat"] for run in runs] == [0, 1]
+        for run in runs:
+            load = run["load"]
+            assert load["errors"] == load["socket_errors"] == 0
+            assert load["trials"] > 0
+            assert sum(load["connections_by_worker"]) == 8
+            assert len(load["connections_by_worker"]) == 2
+            for fault in ("kill", "reload"):
+                f = run[fault]
+                assert f["fault"] == fault
+                assert f["lost"] == 0
+                assert 0 < f["reports_acked"] <= f["reports_stored"]
+                assert f["errors_seen"] == f["errors"] + f["socket_errors"]
+    assert r["gunicorn_over_own_trials_per_s"] == pytest.approx(
+        r["medians"]["gunicorn"]["trials_per_s"] / r["medians"]["own"]["trials_per_s"], abs=1e-3
+    )
+    assert (out["settings"]["repeats"], out["settings"]["workers"]) == (2, 2)
+
+
 def test_bench_load_refuses_a_pace_for_wrk(capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["bench", "load", "--generator", "wrk", "--pace", "1"]
     assert main(argv) == 2

@@ -128,6 +128,7 @@ BAD_VALUES = [
         (["bench", "reload", "--fleet-rooms", "0"],
          "argument --fleet-rooms: must be at least 1, not 0"),
         (["bench", "load", "--pace", "-1"], "argument --pace: must be at least 0, not -1"),
+        (["bench", "managers", "--clients", "0"], "argument --clients: must be at least 1, not 0"),
         (["bench", "ui", "--db", "x.db"], "argument --db: 'x.db' is not a database URL"),
         (["bench", "app", "--requests", "0"], "argument --requests: must be at least 1, not 0"),
         (["bench", "load", "--generator", "ab"],

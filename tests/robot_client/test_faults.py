@@ -1,18 +1,23 @@
 """Faults against a real uvicorn on loopback: the server killed with kill -9 in the middle of a
-fleet run and started again; the suite's own PostgreSQL restarted under load. The robots finish,
+fleet run and started again; one of its workers killed, then a reload; the suite's own
+PostgreSQL restarted under load. The robots finish,
 and every report the server acknowledged is stored exactly once."""
 
 from __future__ import annotations
 
 import asyncio
+import os
+import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import httpx
 import pytest
 from sqlalchemy import select
 
+from fleetrec.bench.cpu import server_workers
 from fleetrec.live import ServerProcess, free_port, serve_command
 from robot_client.fleet import FleetResult, generated_rooms, run_fleet
 from robot_client.retry import RetryPolicy
@@ -124,6 +129,42 @@ def test_the_server_killed_mid_run_and_restarted_loses_no_report(
     assert [r.trials for r in result.rooms] == [20, 20, 20, 20]
     assert stored(db_url) == sorted(result.acked_ids)  # every acknowledged report, each once
     assert_aggregates_exact(db_url)
+
+
+def test_a_worker_killed_and_a_reload_under_load_lose_no_report(
+    db_url: str, tmp_path: Path
+) -> None:
+    """One of the two workers killed with kill -9 mid-run, later a reload (SIGHUP): the robots
+    finish, every acknowledged report stored once."""
+    operator = seed(db_url).operator
+    server = two_workers(db_url, tmp_path / "server.log")
+    base = server.start()
+    try:
+        _wait(lambda: len(server_workers(server.port)) == 2)
+        first = server_workers(server.port)
+        fleet = FleetInBackground(base, operator, robots=4, trials=20, state=tmp_path / "fleet")
+        fleet.wait_for(8)
+        os.kill(first[0], signal.SIGKILL)
+        fleet.wait_for(30)
+        assert fleet.acked < 80
+        _wait(lambda: len(server_workers(server.port)) == 2)
+        assert server.proc is not None
+        os.kill(server.proc.pid, signal.SIGHUP)  # each worker replaced in turn
+        result = fleet.finish()
+        _wait(lambda: not set(server_workers(server.port)) & set(first))
+    finally:
+        server.stop()
+    assert result.acked == 80
+    assert [r.trials for r in result.rooms] == [20, 20, 20, 20]
+    assert stored(db_url) == sorted(result.acked_ids)
+    assert_aggregates_exact(db_url)
+
+
+def _wait(done: Callable[[], bool], seconds: float = 60) -> None:
+    deadline = time.monotonic() + seconds
+    while not done():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.1)
 
 
 def test_postgresql_restarted_under_load_loses_no_report(

@@ -1,6 +1,8 @@
-"""``fleetrec serve --workers 2``: each worker on a socket of its own; the kernel spreads
-connections over them; a worker killed is replaced on its socket; a replacement that fails to
-start is tried again while the others serve; a first worker that fails stops the server."""
+"""``fleetrec serve --workers 2`` (``server/supervisor.py``): each worker on a socket of its own;
+the kernel spreads connections over them; a socket listens only once its worker is warm; a
+worker killed is replaced on its socket; a reload replaces each worker once its successor serves,
+with no request refused; a replacement that fails to start is tried again while the others serve;
+a first worker that fails stops the server; the recommender's options reach every worker."""
 
 from __future__ import annotations
 
@@ -8,6 +10,7 @@ import os
 import signal
 import socket
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -16,32 +19,12 @@ import httpx
 import pytest
 
 from fleetrec.bench.cpu import server_workers
-from fleetrec.live import ServerProcess, free_port, live_server
-from fleetrec.supervisor import retry_delay_s, reuse_port_socket
+from fleetrec.bench.sockets import connections_by_pid, listening
+from fleetrec.live import ServerProcess, free_port, live_server, running, serve_command
+from server.supervisor import retry_delay_s, reuse_port_socket
 from tests.server.world import seed
 
 pytestmark = pytest.mark.slow  # a system test: outside the quick tier
-
-
-def _listening(port: int) -> int:
-    """Listening TCP sockets on ``port`` (IPv4), from /proc/net/tcp."""
-    rows = Path("/proc/net/tcp").read_text().splitlines()[1:]
-    return sum(1 for r in rows if r.split()[1].endswith(f":{port:04X}") and r.split()[3] == "0A")
-
-
-def _established_by_pid(port: int, pids: list[int]) -> dict[int, int]:
-    """Established connections accepted on ``port``, per worker process."""
-    inodes = {}
-    for row in Path("/proc/net/tcp").read_text().splitlines()[1:]:
-        f = row.split()
-        if f[1].endswith(f":{port:04X}") and f[3] == "01":
-            inodes[f[9]] = True
-    out = {}
-    for pid in pids:
-        fds = Path(f"/proc/{pid}/fd")
-        links = [os.readlink(fd) for fd in fds.iterdir()]
-        out[pid] = sum(1 for link in links if link.startswith("socket:[") and link[8:-1] in inodes)
-    return out
 
 
 def test_each_worker_listens_on_its_own_socket_and_gets_connections(
@@ -50,14 +33,14 @@ def test_each_worker_listens_on_its_own_socket_and_gets_connections(
     seed(db_url)
     with live_server(db_url, tmp_path / "server.log", workers=2) as base:
         port = int(base.rsplit(":", 1)[1])
-        _wait_for(lambda: _listening(port) == 2)  # the second worker may still be starting
+        _wait_for(lambda: listening(port) == 2)  # the second worker may still be starting
         pids = server_workers(port)
         assert len(pids) == 2
         conns = [socket.create_connection(("127.0.0.1", port)) for _ in range(40)]
         try:
             deadline = time.monotonic() + 10
             while time.monotonic() < deadline:
-                per = _established_by_pid(port, pids)
+                per = connections_by_pid(port, pids)
                 if sum(per.values()) == 40:
                     break
                 time.sleep(0.1)
@@ -71,7 +54,7 @@ def test_each_worker_listens_on_its_own_socket_and_gets_connections(
         log = tmp_path / "server.log"
         _wait_for(lambda: len(server_workers(port)) == 2 and pids[0] not in server_workers(port),
                   log=log)  # fmt: skip
-        _wait_for(lambda: _listening(port) == 2, log=log)
+        _wait_for(lambda: listening(port) == 2, log=log)
         for _ in range(10):
             assert httpx.get(f"{base}/health", timeout=30).status_code == 200
         assert f"worker [{pids[0]}] died (exit code -9)" in log.read_text()
@@ -85,11 +68,82 @@ def _wait_for(done: Callable[[], bool], seconds: float = 60, log: Path | None = 
         time.sleep(0.2)
 
 
-def _startup_app(port: int, log: Path, flag: Path) -> ServerProcess:
+def _startup_app(port: int, log: Path, flag: Path, **env: str) -> ServerProcess:
     """Two workers of ``startup_app`` on ``port``: their start-up fails while ``flag`` exists."""
-    cmd = [sys.executable, "-m", "fleetrec.supervisor", "tests.fleetrec.startup_app:create_app",
+    cmd = [sys.executable, "-m", "server.supervisor", "tests.server.startup_app:create_app",
            "--port", str(port), "--workers", "2"]  # fmt: skip
-    return ServerProcess(cmd, port, log, env={"FLEETREC_TEST_FAIL_WHILE": str(flag)})
+    return ServerProcess(cmd, port, log, env={"FLEETREC_TEST_FAIL_WHILE": str(flag), **env})
+
+
+def test_a_socket_listens_once_its_worker_is_warm_and_a_reload_refuses_no_request(
+    tmp_path: Path,
+) -> None:
+    """Start-ups of 2 s: no socket listens before its worker's start-up has finished; SIGHUP
+    under requests replaces both workers, every request answered, each by a warm worker."""
+    port, log, warm = free_port(), tmp_path / "server.log", tmp_path / "warm"
+    warm.mkdir()
+    server = _startup_app(port, log, tmp_path / "never", FLEETREC_TEST_WARM_DIR=str(warm),
+                          FLEETREC_TEST_START_S="2")  # fmt: skip
+    assert server.proc is None
+    start = threading.Thread(target=server.start, daemon=True)
+    start.start()
+    deadline = time.monotonic() + 60
+    while len(list(warm.iterdir())) < 2 and time.monotonic() < deadline:
+        sockets = listening(port)  # read before the warm workers: never more than then
+        assert sockets <= len(list(warm.iterdir()))
+        time.sleep(0.02)
+    start.join(60)
+    try:
+        first = set(server_workers(port))
+        assert {f"warm-{pid}" for pid in first} <= {p.name for p in warm.iterdir()}
+        answers: list[int] = []
+        failures: list[str] = []
+        stop = threading.Event()
+
+        def ask() -> None:
+            with httpx.Client(base_url=server.base, timeout=30) as http:
+                while not stop.is_set():
+                    try:
+                        answers.append(http.get("/health").json()["pid"])
+                    except httpx.HTTPError as exc:
+                        failures.append(repr(exc))
+
+        askers = [threading.Thread(target=ask, daemon=True) for _ in range(4)]
+        for a in askers:
+            a.start()
+        assert server.proc is not None
+        os.kill(server.proc.pid, signal.SIGHUP)
+        _wait_for(lambda: len(server_workers(port)) == 2 and not set(server_workers(port)) & first,
+                  log=log)  # fmt: skip
+        time.sleep(0.5)
+        stop.set()
+        for a in askers:
+            a.join(30)
+        assert failures == []
+        served = set(answers)
+        assert served - first  # the new workers served
+        assert {f"warm-{pid}" for pid in served} <= {p.name for p in warm.iterdir()}
+    finally:
+        server.stop()
+
+
+def test_the_recommender_s_options_reach_every_worker(db_url: str, tmp_path: Path) -> None:
+    operator = seed(db_url).operator
+    port = free_port()
+    cmd = [*serve_command(db_url, port, workers=2), "--k", "7"]
+    with running(cmd, port, tmp_path / "server.log") as base:
+        _wait_for(lambda: listening(port) == 2)
+        pids = server_workers(port)
+        ks = {}
+        for _ in range(200):  # fresh connections until each worker has answered
+            with httpx.Client(base_url=base, timeout=30) as fresh:
+                k = fresh.get("/stats", headers={"Authorization": f"Bearer {operator}"}).json()[
+                    "recommender"]["k"]  # fmt: skip
+                answered = [p for p, n in connections_by_pid(port, pids).items() if n]
+                ks.update(dict.fromkeys(answered, k))
+            if len(ks) == 2:
+                break
+    assert ks == {pids[0]: 7, pids[1]: 7}
 
 
 def test_a_replacement_that_fails_to_start_is_retried_while_the_other_worker_serves(
@@ -99,7 +153,7 @@ def test_a_replacement_that_fails_to_start_is_retried_while_the_other_worker_ser
     server = _startup_app(port, log, flag)
     base = server.start()
     try:
-        _wait_for(lambda: len(server_workers(port)) == 2 and _listening(port) == 2, log=log)
+        _wait_for(lambda: len(server_workers(port)) == 2 and listening(port) == 2, log=log)
         dead, alive = server_workers(port)
         flag.touch()  # from now on a worker's start-up fails
         os.kill(dead, signal.SIGKILL)
@@ -108,7 +162,7 @@ def test_a_replacement_that_fails_to_start_is_retried_while_the_other_worker_ser
         assert server.proc is not None
         assert server.proc.poll() is None  # the server goes on
         # its socket closed, every new connection goes to the worker that serves
-        assert _listening(port) == 1
+        assert listening(port) == 1
         for _ in range(20):
             with httpx.Client() as fresh:  # a connection of its own each time
                 assert fresh.get(f"{base}/health", timeout=10).json() == {"pid": alive}
@@ -119,7 +173,7 @@ def test_a_replacement_that_fails_to_start_is_retried_while_the_other_worker_ser
         with httpx.Client() as fresh:
             assert fresh.get(f"{base}/health", timeout=10).json() == {"pid": alive}
         flag.unlink()  # the next try starts
-        _wait_for(lambda: _listening(port) == 2, log=log)
+        _wait_for(lambda: listening(port) == 2, log=log)
         answered = set()
         for _ in range(200):
             with httpx.Client() as fresh:
@@ -139,7 +193,7 @@ def test_a_worker_killed_while_the_supervisor_awaits_its_health_check_is_replace
     server = _startup_app(port, log, tmp_path / "never")  # health checks wait up to 60 s
     server.start()
     try:
-        _wait_for(lambda: len(server_workers(port)) == 2 and _listening(port) == 2, log=log)
+        _wait_for(lambda: len(server_workers(port)) == 2 and listening(port) == 2, log=log)
         stuck = server_workers(port)[0]
         os.kill(stuck, signal.SIGSTOP)  # it answers no health check now
         time.sleep(3)  # the supervisor pings every 0.5 s: it is waiting for this one's answer

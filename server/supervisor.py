@@ -1,6 +1,11 @@
 """``fleetrec serve --workers N``: uvicorn's supervisor, each worker on a listening socket of its
 own.
 
+Kept over gunicorn (its uvicorn worker, ``reuse_port``), measured side by side by ``fleetrec bench
+managers`` (docs/scaling.md): as fast and as even, but gunicorn's reload (SIGHUP) stops the old
+workers as soon as the new ones are forked, so the server serves nothing while they warm up,
+where this one replaces a worker only once its successor serves.
+
 uvicorn's own ``--workers`` gives every worker the one listening socket. A worker whose event loop
 wakes up accepts every connection pending at that moment, so the connections that arrive
 together (a fleet that starts, a load generator) can all go to one worker while the others idle:
@@ -184,12 +189,12 @@ def serve_workers(config: Config) -> int:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m fleetrec.supervisor APP --port P --workers N [--loop L]``: any ASGI app factory
+    """``python -m server.supervisor APP --port P --workers N [--loop L]``: any ASGI app factory
     (``module:function``) on loopback the way ``fleetrec serve`` runs its workers (the benchmarks'
     bare echo, so that both sides of a ratio are served alike)."""
     import argparse
 
-    p = argparse.ArgumentParser(prog="python -m fleetrec.supervisor")
+    p = argparse.ArgumentParser(prog="python -m server.supervisor")
     p.add_argument("app", help="module:factory of an ASGI app")
     p.add_argument("--port", type=int, required=True)
     p.add_argument("--workers", type=int, default=2)

@@ -1,10 +1,12 @@
-"""An ASGI app factory served by gunicorn: uvicorn workers (``uvicorn-worker``), each on a listening
-socket of its own (``reuse_port``: gunicorn binds one in each worker after the fork), the app made
-in each worker (no ``--preload``).
+"""gunicorn's side of ``fleetrec bench managers``: an ASGI app factory served by gunicorn, uvicorn
+workers (``uvicorn-worker``; uvicorn's own ``uvicorn.workers`` is deprecated for it), each on a
+listening socket of its own (``reuse_port``: since gunicorn 24, its PR 2938, each worker binds
+one after the fork), the app made in each worker (no ``--preload``: ``create_app`` opens engines
+and threads).
 
-``python -m fleetrec.gunicorn_serve APP --port P --workers N [--loop L]`` serves any
-``module:factory`` on loopback this way (the benchmark of the process managers runs the fleet app
-and the bare echo so).
+``python -m fleetrec.bench.gunicorn_side APP --port P --workers N [--loop L]`` serves any
+``module:factory`` on loopback this way, with ``fleetrec serve``'s uvicorn settings (asyncio,
+keep-alive 75 s, 60 s for a worker's start-up).
 """
 
 from __future__ import annotations
@@ -66,10 +68,10 @@ def serve(factory: str, options: dict[str, Any]) -> int:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m fleetrec.gunicorn_serve APP --port P --workers N [--loop L]``."""
+    """``python -m fleetrec.bench.gunicorn_side APP --port P --workers N [--loop L]``."""
     import argparse
 
-    p = argparse.ArgumentParser(prog="python -m fleetrec.gunicorn_serve")
+    p = argparse.ArgumentParser(prog="python -m fleetrec.bench.gunicorn_side")
     p.add_argument("app", help="module:factory of an ASGI app")
     p.add_argument("--port", type=int, required=True)
     p.add_argument("--workers", type=int, default=2)

@@ -16,7 +16,9 @@ order swapped every other one), each manager is started on the database and meas
 3. ``reload``: SIGHUP to the manager a third into the load (each replaces its workers), counted
    the same way.
 
-The JSON gives every run and, per engine and manager, the medians over the repetitions.
+The JSON gives every run and, per engine and manager, the medians over the repetitions (those
+of ``replaced_s`` and ``serving_s`` over the runs where it happened within the phase, null if in
+none).
 """
 
 from __future__ import annotations

@@ -14,12 +14,14 @@ if TYPE_CHECKING:
     from server.echo import create_echo_app
     from server.library import fleet_means, fleet_rows, load_training
     from server.settings import Settings
+    from server.supervisor import serve_workers
 
 _WHERE = {
     "server.app": "create_app",
     "server.echo": "create_echo_app",
     "server.library": "fleet_means fleet_rows load_training",
     "server.settings": "Settings",
+    "server.supervisor": "serve_workers",
 }
 
 __all__ = [
@@ -29,6 +31,7 @@ __all__ = [
     "fleet_means",
     "fleet_rows",
     "load_training",
+    "serve_workers",
 ]
 
 __getattr__ = lazy_face(__name__, _WHERE)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -37,7 +38,10 @@ Key = Annotated[str, StringConstraints(pattern=NO_CONTROL, min_length=1, max_len
 Label = Annotated[str, StringConstraints(pattern=NO_CONTROL, max_length=128)]
 """A token's or an uploaded result's label: at most 128 characters, no control character."""
 _LABEL: TypeAdapter[str] = TypeAdapter(Label)
-Coverage = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+Coverage = Annotated[
+    float, Field(ge=0.0, le=1.0, allow_inf_nan=False), AfterValidator(lambda v: v + 0.0)
+]
+"""A run's coverage, a fraction in [0, 1]; ``-0.0`` is ``0.0`` (stored alike on both engines)."""
 RoomRef = Annotated[str, StringConstraints(pattern=NO_CONTROL, min_length=1, max_length=1024)]
 
 

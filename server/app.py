@@ -9,6 +9,7 @@ from typing import Any
 
 import anyio
 from fastapi import APIRouter, FastAPI, Response
+from fastapi.responses import JSONResponse
 from sqlalchemy import Engine, text
 from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.ext.asyncio import AsyncEngine
@@ -134,7 +135,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version="0.1.0",
         lifespan=lifespan,
         description="Which state machine should each robot of the fleet run next?",
-    )
+        docs_url=None, redoc_url=None, openapi_url=None,  # the document is for operators only
+    )  # fmt: skip
     install_error_handlers(app, html=html_error)
     app.add_middleware(BodyLimitMiddleware, max_bytes=cfg.max_body_bytes)
     install_metrics(app, metrics)
@@ -160,6 +162,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         """Prometheus text format: requests, latencies, decisions, reports."""
         caller.require_operator()
         return state.metrics.render()
+
+    @service.get("/openapi.json", include_in_schema=False)
+    async def get_openapi_document(caller: Caller) -> JSONResponse:
+        """The API's OpenAPI document, for operators (load it into any OpenAPI viewer)."""
+        caller.require_operator()
+        return JSONResponse(app.openapi())
 
     app.include_router(service)
     install_openapi(app)

@@ -129,10 +129,13 @@ def install_error_handlers(app: FastAPI, html: HtmlErrors | None = None) -> None
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, exc: RequestValidationError) -> Response:
+        from server.schemas import UNION_TAGS  # a body's variant is not a place in the body
+
         parts = []
         for err in exc.errors()[:5]:
-            loc = ".".join(str(p) for p in err.get("loc", ()) if p != "body")
-            parts.append(f"{loc}: {err.get('msg', 'invalid')}" if loc else str(err.get("msg")))
+            where = [str(p) for p in err.get("loc", ()) if p != "body" and p not in UNION_TAGS]
+            loc, msg = ".".join(where), str(err.get("msg", "invalid")).removeprefix("Value error, ")
+            parts.append(f"{loc}: {msg}" if loc else msg)
         return _out(request, "; ".join(parts) or "invalid request", "invalid", 422)
 
     @app.exception_handler(StarletteHTTPException)

@@ -20,6 +20,7 @@ from pydantic import (
     Field,
     Tag,
     create_model,
+    field_validator,
 )
 
 from formats import RequestBody as _In
@@ -124,6 +125,14 @@ def _variants(kind: str, extra: dict[str, Any], params_at: str) -> list[Any]:
 class EmptyMeta(RoomMetaBase):
     """A room's meta without a strategy of its own: no strategy parameters either."""
 
+    strategy_params: Any = Field(None, description="only with a `strategy`")
+
+    @field_validator("strategy_params")
+    @classmethod
+    def _needs_a_strategy(cls, value: Any) -> None:
+        if value is not None:
+            raise ValueError("needs a strategy: give the room's strategy too")
+
 
 class DefaultRoomCreate(_In):
     """A new fleet room on the server's default strategy."""
@@ -135,6 +144,11 @@ class DefaultRoomCreate(_In):
 
 
 _MAP: dict[str, Any] = {"map": (RoomMap | None, Field(None, description="the room's map"))}
+
+
+UNION_TAGS = frozenset({"default", *STRATEGIES})
+"""The tags of the bodies' variants (a strategy's name, or the default), which pydantic puts in an
+error's location; the error messages leave them out."""
 
 
 def _room_tag(v: Any) -> str | None:
@@ -177,7 +191,10 @@ else:
                 *_variants("RoomCreate", {"room_id": (RoomId, ...), **_MAP}, "meta"),
             )
         ],
-        Discriminator(_room_tag),
-    ]
+        Discriminator(
+            _room_tag, custom_error_type="invalid_strategy",
+            custom_error_message=f"strategy: one of {', '.join(sorted(STRATEGIES))} (or none)",
+        ),
+    ]  # fmt: skip
     """``POST /rooms``: a room id, optionally a strategy with ``meta.strategy_params``, and
     optionally the room's ``map`` (its features are stored)."""

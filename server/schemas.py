@@ -125,13 +125,14 @@ def _variants(kind: str, extra: dict[str, Any], params_at: str) -> list[Any]:
 class EmptyMeta(RoomMetaBase):
     """A room's meta without a strategy of its own: no strategy parameters either."""
 
-    strategy_params: Any = Field(None, description="only with a `strategy`")
+    strategy_params: None = Field(None, description="only with a `strategy`")
 
-    @field_validator("strategy_params")
+    @field_validator("strategy_params", mode="before")
     @classmethod
     def _needs_a_strategy(cls, value: Any) -> None:
         if value is not None:
             raise ValueError("needs a strategy: give the room's strategy too")
+        return value
 
 
 class DefaultRoomCreate(_In):

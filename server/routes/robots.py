@@ -17,10 +17,17 @@ from sqlalchemy.exc import DBAPIError
 
 from formats import MAX_ID, ErrorBody, RecommendRequest, RecommendResponse, ReportCreate, TrialRead
 from server.bodies import JSONRoute
-from server.deps import BEARER_SECURITY, Caller, StateDep, robot_call
-from server.errors import ForbiddenError, InvalidError, NotFoundError
+from server.deps import BEARER_SECURITY, robot_call
+from server.errors import ForbiddenError, InvalidError, NotFoundError, UnauthorizedError
 from server.groupcommit import unavailable
-from server.services import NOT_YOURS, Job, Reported, machine_document
+from server.services import (
+    NOT_YOURS,
+    REVOKED,
+    Job,
+    Reported,
+    machine_document,
+    revoked_among,
+)
 
 router = APIRouter(tags=["robots"], route_class=JSONRoute)
 ERRORS: dict[int | str, dict[str, Any]] = {
@@ -79,14 +86,23 @@ async def post_report(body: ReportCreate, request: Request) -> Response:
     return _json(out.trial.model_dump_json(), 201 if out.new else 200)
 
 
-@router.get("/machines/{machine_id}", responses={304: {"description": "not modified"}, **ERRORS})
+@router.get(
+    "/machines/{machine_id}", responses={304: {"description": "not modified"}, **ERRORS},
+    openapi_extra=BEARER_SECURITY,
+)  # fmt: skip
 async def get_machine(
-    machine_id: Annotated[int, Path(ge=1, le=MAX_ID)], state: StateDep, caller: Caller,
+    machine_id: Annotated[int, Path(ge=1, le=MAX_ID)], request: Request,
     if_none_match: Annotated[str | None, Header()] = None,
 ) -> Response:  # fmt: skip
-    """A machine's JSON document (SPEC format), with its ETag."""
+    """A machine's JSON document (SPEC format), with its ETag.
+
+    The caller's token comes from the hot path's cache; its revocation is read with the document
+    (on the asyncio reader, as the rest: nothing of this route waits on a thread)."""
+    state, caller = await robot_call(request)
     try:
         async with state.areader.connect() as conn:
+            if caller.token_id is not None and await revoked_among(conn, {caller.token_id}):
+                raise UnauthorizedError(REVOKED)
             row = await machine_document(conn=conn, machine_id=machine_id)
     except (OSError, DBAPIError) as exc:  # a database down or restarting: 503, robots retry
         raise unavailable(exc) from exc

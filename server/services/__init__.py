@@ -47,12 +47,14 @@ if TYPE_CHECKING:
         session_principal,
     )
     from server.services.tokens import (
+        REVOKED,
         TokenInfo,
         authenticate,
         create_token,
         create_token_row,
         list_tokens,
         revoke_token,
+        revoked_among,
     )
     from server.services.trials import Job, Reported, TrialBatch
 
@@ -73,7 +75,8 @@ _WHERE = {
     ),
     "server.services.sessions": "create_session csrf_ok csrf_token end_session session_principal",
     "server.services.tokens": (
-        "TokenInfo authenticate create_token create_token_row list_tokens revoke_token"
+        "REVOKED TokenInfo authenticate create_token create_token_row list_tokens revoke_token "
+        "revoked_among"
     ),
     "server.services.trials": "Job Reported TrialBatch",
 }
@@ -82,6 +85,7 @@ __all__ = [
     "ACTIONS",
     "NOT_YOURS",
     "RATING_COLUMNS",
+    "REVOKED",
     "SORTS",
     "Job",
     "Principal",
@@ -111,6 +115,7 @@ __all__ = [
     "rating_rows",
     "record",
     "revoke_token",
+    "revoked_among",
     "room_decisions",
     "room_history",
     "room_map_features",

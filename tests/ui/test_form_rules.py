@@ -45,12 +45,16 @@ def _result(doc: bytes) -> dict[str, Any]:
 
 
 @pytest.mark.parametrize("label", CONTROL)
-def test_a_token_label_with_a_control_character_is_refused(
-    console_any: Console, label: str
+@pytest.mark.parametrize("where", ["/ui/tokens", "/ui/strategies"])
+def test_a_label_with_a_control_character_is_refused(
+    console_any: Console, where: str, label: str
 ) -> None:
     console_any.logged_in()
     before = _counts(console_any)
-    r = _post(console_any, "/ui/tokens", {"role": "operator", "label": label}, "/ui/tokens")
+    data, files = {"label": label}, _result(GOOD)
+    if where == "/ui/tokens":
+        data, files = {"role": "operator", "label": label}, None
+    r = _post(console_any, where, data, where, files)
     assert r.status_code == 422
     assert "no control characters" in r.text
     assert _counts(console_any) == before
@@ -62,17 +66,6 @@ def test_over_long_fields_are_refused_at_the_field(console_any: Console) -> None
     for data in ({"role": "operator", "label": "x" * 129}, {"role": "r" * 5000, "label": "ok"},
                  {"role": "robot", "label": "ok", "rooms": "r1 " * 60_000}):  # fmt: skip
         assert _post(console_any, "/ui/tokens", data, "/ui/tokens").status_code == 422
-    assert _counts(console_any) == before
-
-
-@pytest.mark.parametrize("label", CONTROL)
-def test_a_result_label_with_a_control_character_is_refused(
-    console_any: Console, label: str
-) -> None:
-    console_any.logged_in()
-    before = _counts(console_any)
-    r = _post(console_any, "/ui/strategies", {"label": label}, "/ui/strategies", _result(GOOD))
-    assert r.status_code == 422
     assert _counts(console_any) == before
 
 

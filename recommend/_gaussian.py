@@ -32,6 +32,7 @@ from pydantic.dataclasses import dataclass
 from scipy.linalg import cho_factor, solve_triangular
 
 from recommend._params import PARAMS_CONFIG, ExplorationParams, RatingVariance, RunVariance
+from recommend._posterior import Posterior, followed
 from recommend.base import IndexStrategy
 from recommend.history import RoomHistory
 from recommend.knn import FloatArray, KnnPredictor
@@ -101,18 +102,51 @@ class CorrelatedGaussian(IndexStrategy[GaussianParams]):
         self._diag = np.diag(self.cov).copy()
 
     def estimate(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
-        """Posterior mean and variance of every machine's coverage on this room."""
+        """Posterior mean and variance of every machine's coverage on this room.
+
+        A room followed from its first trial (a ``RoomHistory`` grown by ``update``) keeps its
+        posterior in ``history.state``, updated by each trial (``_posterior``); a room whose level
+        the predictor scales, or a history rebuilt with trials already in it, is conditioned from
+        scratch."""
         f = self._predictor(history).room_scale(history.means)  # 1 unless the predictor scales
+        if f == 1.0:
+            post = followed(self, history)
+            if post is None and (history.total == 0 or self in history.state):
+                post = history.state[self] = self.posterior(history)
+            if post is not None:
+                return post.mean.copy(), np.maximum(np.diag(post.cov), 1e-12)
+        return self.conditioned(history, f)
+
+    def _solve(self, history: RoomHistory, f: float) -> tuple[FloatArray, FloatArray] | None:
+        """a = L^-1 (ybar_S / f - mu_S) and B = L^-1 Sigma[S, :], L L' = K; None with S empty."""
         n = history.counts
         S = np.flatnonzero(n > 0)
         if S.size == 0:
-            return self.mean.copy(), self._diag.copy()
+            return None
         K = self.cov[np.ix_(S, S)]
         K[np.diag_indices_from(K)] += self.params.noise_floor / (f * f * n[S])
         L, _ = cho_factor(K, lower=True, check_finite=False)
         resid = history.means[S] / f - self.mean[S]
         a = solve_triangular(L, resid, lower=True, check_finite=False)
         B = solve_triangular(L, self.cov[S], lower=True, check_finite=False)
+        return a, B
+
+    def conditioned(self, history: RoomHistory, f: float = 1.0) -> tuple[FloatArray, FloatArray]:
+        """The posterior's mean and variance conditioned from scratch on the room's means (the
+        room's level brought to the database's by ``f``)."""
+        solved = self._solve(history, f)
+        if solved is None:
+            return self.mean.copy(), self._diag.copy()
+        a, B = solved
         mean: FloatArray = (self.mean + B.T @ a) * f
         var: FloatArray = np.maximum(self._diag - np.einsum("ij,ij->j", B, B), 1e-12) * f * f
         return mean, var
+
+    def posterior(self, history: RoomHistory) -> Posterior:
+        """The whole posterior (mean, covariance) of the room, conditioned from scratch."""
+        solved = self._solve(history, 1.0)
+        noise = self.params.noise_floor
+        if solved is None:
+            return Posterior(history.total, noise, self.mean.copy(), self.cov.copy())
+        a, B = solved
+        return Posterior(history.total, noise, self.mean + B.T @ a, self.cov - B.T @ B)

@@ -174,3 +174,80 @@ def score_candidates(
                 continue
             c = _insert(buf, nb_out, c, cap, np.sqrt((d2[t] + prior) / (n[t] + shrink)), q)
     return c
+
+
+@njit(cache=True, nogil=True)
+def _block_sum(a: NDArray[np.float64], lo: int, n: int) -> float:
+    """numpy's sum of a block of at most 128 elements: eight running sums, then the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r = a[lo : lo + 8].copy()
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return float(res)
+
+
+@njit(cache=True, nogil=True)
+def numpy_sum(a: NDArray[np.float64], n: int) -> float:
+    """``np.sum(a[:n])`` bit for bit: numpy's pairwise sum of a contiguous float64 array (blocks
+    of at most 128 elements, each half of a longer run rounded down to a multiple of 8), walked
+    without recursion (a recursive kernel cannot be cached)."""
+    los = np.empty(64, dtype=np.int64)
+    ns = np.empty(64, dtype=np.int64)
+    state = np.zeros(64, dtype=np.int64)
+    vals = np.empty(64, dtype=np.float64)
+    top, nv = 0, 0
+    los[0], ns[0], state[0] = 0, n, 0
+    while top >= 0:
+        lo, k = los[top], ns[top]
+        if k <= 128:
+            vals[nv] = _block_sum(a, lo, k)
+            nv += 1
+            top -= 1
+            continue
+        half = k // 2
+        half -= half % 8
+        if state[top] == 0:
+            state[top] = 1
+            top += 1
+            los[top], ns[top], state[top] = lo, half, 0
+        elif state[top] == 1:
+            state[top] = 2
+            top += 1
+            los[top], ns[top], state[top] = lo + half, k - half, 0
+        else:
+            nv -= 1
+            vals[nv - 1] = vals[nv - 1] + vals[nv]
+            top -= 1
+    return float(vals[0])
+
+
+@njit(cache=True, nogil=True)
+def measured_means(
+    obs: NDArray[np.float64], col_mean: NDArray[np.float64], buf: NDArray[np.float64]
+) -> tuple[float, float, int]:
+    """``np.mean(obs[seen])``, ``col_mean[seen].mean()`` and the number seen (seen: not NaN)."""
+    c = 0
+    for m in range(obs.shape[0]):
+        if obs[m] == obs[m]:
+            buf[c] = obs[m]
+            c += 1
+    if c == 0:
+        return np.nan, np.nan, 0
+    own = numpy_sum(buf, c) / c
+    c = 0
+    for m in range(obs.shape[0]):
+        if obs[m] == obs[m]:
+            buf[c] = col_mean[m]
+            c += 1
+    return own, numpy_sum(buf, c) / c, c

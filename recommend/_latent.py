@@ -33,6 +33,7 @@ from scipy.linalg import cho_factor, solve_triangular
 
 from recommend._gaussian import GaussianParams, prior_covariance
 from recommend._params import PARAMS_CONFIG, Bandwidth
+from recommend._posterior import Posterior, followed, mixture_moments
 from recommend.base import IndexStrategy
 from recommend.history import RoomHistory
 from recommend.knn import FloatArray, KnnPredictor
@@ -93,7 +94,32 @@ class LatentRoom(IndexStrategy[LatentParams]):
         return w, E, B
 
     def estimate(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
-        """Mean and variance of each machine's coverage under the posterior mixture."""
+        """Mean and variance of each machine's coverage under the posterior mixture.
+
+        A room followed from its first trial keeps its rooms' posterior means and log weights in
+        ``history.state``, updated by each trial (``_posterior``); a history rebuilt with trials
+        in it is conditioned from scratch."""
+        self._predictor(history)
+        post = followed(self, history)
+        if post is None and (history.total == 0 or self in history.state):
+            post = history.state[self] = self.posterior(history)
+        if post is None:
+            return self.conditioned(history)
+        assert post.room_means is not None
+        assert post.room_logw is not None
+        lw = post.room_logw.copy()
+        if 0 <= history.own_row < lw.size and history.total > 0:
+            lw[history.own_row] = -np.inf  # the room is not a room it resembles (as _solve)
+        w = np.exp(lw - lw.max())
+        M = post.cov.shape[0]
+        mean, second = np.empty(M), np.empty(M)
+        mixture_moments(post.room_means, w, WEIGHT_CUTOFF, mean, second)
+        spread = np.maximum(second - mean * mean, 0.0)
+        var: FloatArray = np.maximum(np.diag(post.cov) + spread, 1e-12)
+        return mean, var
+
+    def conditioned(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
+        """The posterior mixture's mean and variance conditioned from scratch."""
         w, E, B = self._solve(history)
         keep = np.flatnonzero(w > WEIGHT_CUTOFF * w.max())
         wk = w[keep] / w[keep].sum()
@@ -103,3 +129,12 @@ class LatentRoom(IndexStrategy[LatentParams]):
         within = self._hdiag - np.einsum("ij,ij->j", B, B)
         var: FloatArray = np.maximum(within + spread, 1e-12)
         return mean, var
+
+    def posterior(self, history: RoomHistory) -> Posterior:
+        """Every room's posterior mean and log weight and the shared covariance, from scratch."""
+        _, E, B = self._solve(history)
+        M = self._H.shape[0]
+        return Posterior(
+            history.total, self.params.noise_floor, np.zeros(M), self._H - B.T @ B,
+            room_means=self._A + E.T @ B, room_logw=-0.5 * np.einsum("ij,ij->j", E, E),
+        )  # fmt: skip

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic.dataclasses import dataclass
 
+from recommend._choice import neo_blend_into
 from recommend._params import PARAMS_CONFIG, ExplorationParams, RunVariance
 from recommend.base import IndexStrategy
 from recommend.history import RoomHistory
@@ -25,18 +26,13 @@ def neo_blend(
 
     With n_m >= 2: s_m^2 = max(sample variance, noise_floor) / n_m, alpha = s_p^2/(s_p^2+s_m^2),
     mu_b = alpha mu_m + (1-alpha) mu_p, s_b^2 = alpha^2 s_m^2 + (1-alpha)^2 s_p^2; otherwise the
-    prediction itself.
+    prediction itself. One kernel (``_choice.neo_blend_into``).
     """
-    n = history.counts
-    two = n >= 2
-    mu_b = mu_p.copy()
-    var_b = var_p.copy()
-    if two.any():
-        s_m2 = np.maximum(history.variances[two], noise_floor) / n[two]
-        s_p2 = var_p[two]
-        alpha = s_p2 / (s_p2 + s_m2)
-        mu_b[two] = alpha * history.means[two] + (1.0 - alpha) * mu_p[two]
-        var_b[two] = alpha**2 * s_m2 + (1.0 - alpha) ** 2 * s_p2
+    mu_b = np.empty(mu_p.shape[0])
+    var_b = np.empty(mu_p.shape[0])
+    neo_blend_into(
+        mu_p, var_p, history.counts, history.means, history.variances, noise_floor, mu_b, var_b
+    )
     return mu_b, var_b
 
 

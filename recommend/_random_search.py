@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from recommend._params import NoParams
-from recommend.base import Choice, Strategy, uniform_among
+from recommend.base import Choice, Strategy, least_tried_arm
 from recommend.history import RoomHistory
 
 
@@ -20,5 +20,4 @@ class RandomSearch(Strategy[NoParams]):
 
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
         """A uniformly random machine among the least tried."""
-        n = history.counts
-        return Choice(uniform_among(n == n.min(), rng), 0.0)
+        return Choice(least_tried_arm(history.counts, rng), 0.0)

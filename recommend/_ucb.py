@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from recommend._params import ExplorationParams
-from recommend.base import Choice, IndexStrategy, uniform_among
+from recommend.base import Choice, IndexStrategy, least_tried_arm
 from recommend.history import RoomHistory
 from recommend.knn import FloatArray
 
@@ -27,7 +27,6 @@ class Ucb(IndexStrategy[ExplorationParams]):
 
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
         """An untried machine if there is one, else the UCB argmax."""
-        untried = history.counts == 0
-        if untried.any():
-            return Choice(uniform_among(untried, rng), 0.0)
+        if history.measured < history.n_machines:  # some untried: they are the least tried
+            return Choice(least_tried_arm(history.counts, rng), 0.0)
         return super().choose(history, rng)

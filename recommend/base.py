@@ -15,6 +15,7 @@ from typing import Any, ClassVar, Generic, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from recommend._choice import index_ties, least_tried
 from recommend._params import ExplorationParams, NoParams, Params
 from recommend.history import RoomHistory
 from recommend.knn import FloatArray, KnnPredictor, Prediction
@@ -81,7 +82,7 @@ class Strategy(ABC, Generic[P]):
 
     def _knn(self, history: RoomHistory) -> Prediction:
         """The kNN prediction from the room's measured means, never with its own row of R."""
-        return self._predictor(history).predict(history.means, exclude=history.own_row)
+        return self._predictor(history).predict_measured(history.means, history.own_row)
 
     @abstractmethod
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
@@ -108,9 +109,25 @@ class IndexStrategy(Strategy[X]):
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
         """The argmax of the index (ties at random)."""
         mean, var = self.estimate(history)
-        sd = np.sqrt(var)
-        n = history.counts + self.prior_count
-        return choose_max(mean + sd + bonus(self.params.c, history.total + 1, n), mean, sd, rng)
+        return choose_index(mean, var, history, self.prior_count, self.params.c, rng)
+
+
+def choose_index(
+    mean: FloatArray, var: FloatArray, history: RoomHistory, prior_count: int, c: float,
+    rng: np.random.Generator,
+) -> Choice:  # fmt: skip
+    """The argmax of mean + sd + bonus_m (n_m = counts + ``prior_count``), ties with rng: one
+    kernel (``_choice.index_ties``) for what ``choose_max`` of the index's array does."""
+    counts = history.counts
+    two_log_t = 2.0 * math.log(history.total + 1)
+    ties = np.empty(mean.shape[0], dtype=np.intp)
+    k = index_ties(mean, var, counts, prior_count, c, two_log_t, ties)
+    if k == 0:
+        raise ValueError("scores contain NaN")
+    arm = int(ties[0] if k == 1 else ties[rng.integers(k)])
+    mu, sd = float(mean[arm]), math.sqrt(float(var[arm]))
+    score = mu + sd + c * math.sqrt(two_log_t / float(counts[arm] + prior_count))
+    return Choice(arm, score, mu, sd)
 
 
 def choose_max(
@@ -133,6 +150,13 @@ def uniform_among(mask: NDArray[np.bool_], rng: np.random.Generator) -> int:
     """A uniformly random index where ``mask`` is true."""
     cands = np.flatnonzero(mask)
     return int(cands[rng.integers(cands.size)])
+
+
+def least_tried_arm(counts: NDArray[np.int64], rng: np.random.Generator) -> int:
+    """``uniform_among(counts == counts.min(), rng)``, the candidates found by one kernel."""
+    cands = np.empty(counts.shape[0], dtype=np.intp)
+    k = least_tried(counts, cands)
+    return int(cands[rng.integers(k)])
 
 
 def bonus(c: float, t: int, n: NDArray[Any]) -> FloatArray:

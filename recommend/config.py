@@ -12,12 +12,12 @@ decides which parameters a strategy takes.
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from formats import UserError, lazy_stream
+from formats import UserError
 from recommend._params import (
     Bandwidth,
     EvidenceSlack,
@@ -157,9 +157,13 @@ class RecommenderConfig(BaseModel):
             )
 
     def decision_rng(self, room: str, trial: int) -> np.random.Generator:
-        """The random stream of trial ``trial`` of room ``room``: the same served or evaluated
-        (made on its first draw: most decisions draw nothing)."""
-        return lazy_stream(self.seed, trial, room)
+        """The random stream of trial ``trial`` of room ``room``: the same served or evaluated.
+
+        It is ``formats.stream(seed, trial, room)``, drawn in numba (``recommend._stream``) and
+        seeded on its first draw: most decisions draw nothing, random search one integer."""
+        from recommend._stream import DecisionStream
+
+        return cast("np.random.Generator", DecisionStream(self.seed, trial, room))
 
     def check_strategies(self) -> None:
         """Build every registered strategy's parameters (ValueError naming the bad one)."""

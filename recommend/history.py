@@ -29,9 +29,14 @@ class RoomHistory:
     them the mean (NaN where unmeasured, the ``obs`` the recommender takes) and the sample
     variance (ddof=1, NaN where n_m < 2). ``total`` is the number of trials so far, so the next
     trial is t = total + 1. Build it empty and ``update``, or ``from_trials`` from the stored
-    (arm, coverage) pairs. The array properties are read-only views. ``own_row`` is the room's
+    (arm, coverage) pairs. The array properties are read-only views, kept up to date as the
+    history grows (an update recomputes the one machine's mean and variance, by the same
+    formulas as a whole recomputation, bit for bit). ``own_row`` is the room's
     own row in R once it has joined it (-1: none): the recommender never takes it as a neighbour.
-    ``features`` are the room's map features, if known (``neo-map`` reads them).
+    ``features`` are the room's map features, if known (``neo-map`` reads them). ``state`` is
+    where a strategy may keep what it derived from the history (``gaussian``'s posterior), with
+    the trial count it reflects: a history grown by ``update`` lets it update that by the last
+    trial instead of recomputing it.
     """
 
     def __init__(self, n_machines: int, own_row: int = -1) -> None:
@@ -45,6 +50,15 @@ class RoomHistory:
         self._counts = np.zeros(n_machines, dtype=np.int64)
         self._coverage_sum = np.zeros(n_machines)
         self._coverage_sum_sq = np.zeros(n_machines)
+        self._total = 0
+        self._measured = 0
+        self._means = np.full(n_machines, np.nan)
+        self._variances = np.full(n_machines, np.nan)
+        self.last: tuple[int, float] | None = None
+        """The last trial recorded by ``update`` (arm, coverage); None after a bulk rebuild."""
+        self.state: dict[object, Any] = {}
+        """What a strategy keeps of this room between its decisions (its posterior, updated by
+        the last trial), keyed by the strategy; empty in a rebuilt or copied history."""
 
     @classmethod
     def from_trials(cls, n_machines: int, trials: Iterable[tuple[int, float]]) -> RoomHistory:
@@ -66,7 +80,15 @@ class RoomHistory:
             h._counts[arm] += int(count)
             h._coverage_sum[arm] += float(total)
             h._coverage_sum_sq[arm] += float(total_sq)
+        h._refresh()
         return h
+
+    def _refresh(self) -> None:
+        """Recompute the total, means and variances from the sums (after a bulk change)."""
+        self._total = int(self._counts.sum())
+        self._measured = int(np.count_nonzero(self._counts))
+        self._means = _means(self._counts, self._coverage_sum)
+        self._variances = _variances(self._counts, self._coverage_sum, self._coverage_sum_sq)
 
     def update(self, arm: int, coverage: float) -> None:
         """Record one trial of ``arm`` that measured ``coverage``."""
@@ -78,6 +100,15 @@ class RoomHistory:
         self._counts[arm] += 1
         self._coverage_sum[arm] += x
         self._coverage_sum_sq[arm] += x * x
+        self._total += 1
+        self.last = (int(arm), x)
+        n = int(self._counts[arm])
+        self._measured += n == 1
+        s = float(self._coverage_sum[arm])
+        self._means[arm] = s / n
+        if n > 1:
+            ss = float(self._coverage_sum_sq[arm]) - s * s / n
+            self._variances[arm] = max(ss / (n - 1), 0.0)
 
     def copy(self) -> RoomHistory:
         """An independent copy."""
@@ -86,6 +117,7 @@ class RoomHistory:
         h._counts[:] = self._counts
         h._coverage_sum[:] = self._coverage_sum
         h._coverage_sum_sq[:] = self._coverage_sum_sq
+        h._refresh()
         return h
 
     @property
@@ -96,7 +128,12 @@ class RoomHistory:
     @property
     def total(self) -> int:
         """Trials so far."""
-        return int(self._counts.sum())
+        return self._total
+
+    @property
+    def measured(self) -> int:
+        """Machines measured at least once."""
+        return self._measured
 
     @property
     def counts(self) -> IntArray:
@@ -116,19 +153,25 @@ class RoomHistory:
     @property
     def means(self) -> FloatArray:
         """Sample mean per machine, NaN where unmeasured (the recommender's obs)."""
-        n = self._counts
-        out = np.full(n.size, np.nan)
-        np.divide(self._coverage_sum, n, out=out, where=n > 0)
-        return out
+        return _readonly(self._means)
 
     @property
     def variances(self) -> FloatArray:
         """Sample variance (ddof=1) per machine, NaN where measured fewer than twice."""
-        n = self._counts
-        ss = self._coverage_sum_sq - np.divide(
-            self._coverage_sum**2, n, out=np.zeros(n.size), where=n > 0
-        )
-        var = np.full(n.size, np.nan)
-        np.divide(ss, n - 1, out=var, where=n > 1)
-        np.maximum(var, 0.0, out=var, where=n > 1)
-        return var
+        return _readonly(self._variances)
+
+
+def _means(n: IntArray, sums: FloatArray) -> FloatArray:
+    """sum / n, NaN where n = 0."""
+    out = np.full(n.size, np.nan)
+    np.divide(sums, n, out=out, where=n > 0)
+    return out
+
+
+def _variances(n: IntArray, sums: FloatArray, sumsq: FloatArray) -> FloatArray:
+    """(sumsq - sum^2 / n) / (n - 1), at least 0, NaN where n < 2."""
+    ss = sumsq - np.divide(sums**2, n, out=np.zeros(n.size), where=n > 0)
+    var = np.full(n.size, np.nan)
+    np.divide(ss, n - 1, out=var, where=n > 1)
+    np.maximum(var, 0.0, out=var, where=n > 1)
+    return var

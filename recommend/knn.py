@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from recommend._index import KnnIndex
-from recommend._kernels import knn_aggregate, knn_neighbours, score_candidates
+from recommend._kernels import knn_aggregate, knn_neighbours, measured_means, score_candidates
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -222,14 +222,17 @@ class KnnPredictor:
         return np.asarray(total[ok] / base[ok])
 
     def room_scale(self, obs: FloatArray) -> float:
-        """How far the room's level lies outside the database's range (1 inside it, or off)."""
-        seen = ~np.isnan(obs)
-        if not self.scale or not seen.any():
+        """How far the room's level lies outside the database's range (1 inside it, or off).
+
+        The level is the mean of the room's measured coverages over the mean of the database's
+        column means of the same machines (both summed as numpy sums, ``_kernels.numpy_sum``)."""
+        if not self.scale:
             return 1.0
-        base = float(self.column_mean[seen].mean())
-        if base <= 0:
+        o = np.asarray(obs, dtype=np.float64)
+        own, base, seen = measured_means(o, self.column_mean, np.empty(o.shape[0]))
+        if seen == 0 or base <= 0:
             return 1.0
-        level = float(np.clip(float(np.mean(obs[seen])) / base, SCALE_MIN, SCALE_MAX))
+        level = min(max(own / base, SCALE_MIN), SCALE_MAX)
         lo, hi = self.level_range
         return level / min(max(level, lo), hi)
 
@@ -239,6 +242,18 @@ class KnnPredictor:
         ``exclude``: a row of R that is not to be a neighbour (the room's own), or -1.
         """
         o, kk = self._check(obs, k, exclude)
+        return self._scaled(o, kk, exclude)
+
+    def predict_measured(self, means: FloatArray, exclude: int = -1) -> Prediction:
+        """``predict(means, exclude=exclude)`` for a room's means that are already valid (a
+        ``RoomHistory``'s: one per machine, finite or NaN), without checking them again."""
+        if means.shape != (self.n_machines,):
+            raise ValueError(f"obs must have shape ({self.n_machines},), got {means.shape}")
+        if not -1 <= exclude < self.n_rooms:
+            raise ValueError(f"exclude must be a row of R or -1, got {exclude}")
+        return self._scaled(np.array(means, dtype=np.float64, order="C"), self.k, exclude)
+
+    def _scaled(self, o: FloatArray, kk: int, exclude: int) -> Prediction:
         f = self.room_scale(o)
         if f != 1.0:
             p = self._predict(o / f, kk, exclude)

@@ -32,6 +32,15 @@ def _compile(family: str) -> None:
     obs[:12] = 0.5
     KnnPredictor(R, 5, 1).predict(obs)  # the exact scan
     KnnPredictor(R, 5, 1, candidates=100).predict(obs)  # the index
+    from recommend import RecommenderConfig, RoomHistory, build_strategy, decide
+
+    config = RecommenderConfig(min_overlap=1, k=5)
+    p = config.predictor(R)
+    for name in ("random", "neo", "latent"):  # the stream, _choice and _posterior kernels
+        strategy, h = build_strategy(name, config, p), RoomHistory(30)
+        for t in (1, 2, 3):
+            decide(strategy, config, "warm-up", t, h)
+            h.update(0, 0.5)
 
 
 def warm() -> None:

@@ -230,6 +230,21 @@ def _repeats(default: int, what: str) -> Parser:
     return p
 
 
+def _decide(args: argparse.Namespace) -> int:
+    from fleetrec.bench.decide import PAPER_STRATEGIES, bench_decide
+
+    def lines(out: dict[str, Any]) -> Iterator[str]:
+        yield f"{'strategy':<12}{'kernels us':>11}{'numpy us':>10}{'same':>6}  (medians)"
+        for name, r in out["strategies"].items():
+            yield (f"{name:<12}{r['kernels']['median_us']:>11.1f}{r['numpy']['median_us']:>10.1f}"
+                   f"{r['same_choices']!s:>6}")  # fmt: skip
+
+    names = tuple(args.strategies.split(",")) if args.strategies else PAPER_STRATEGIES
+    out = bench_decide(names, test_rooms=args.test_rooms)
+    _show(args, out, lines)
+    return 0 if all(r["same_choices"] for r in out["strategies"].values()) else 1
+
+
 def register(sub: Commands) -> None:
     """Add the ``bench`` group: every target prints one JSON object with ``--json``."""
     targets = command_group(sub, "bench", "benchmarks", metavar="TARGET")
@@ -310,6 +325,12 @@ def register(sub: Commands) -> None:
     p = target("app", "the app's own time for a robot's report, in-process, against the echo's",
                _app)  # fmt: skip
     p.add_argument("--requests", type=positive_int, default=3000, help="calls of each")
+    p = target("decide", "one decide() at the paper's R: the kernels against their numpy twin",
+               _decide)  # fmt: skip
+    p.add_argument("--strategies", default=None, metavar="LIST",
+                   help="strategies, comma-separated (default: the paper's eight)")  # fmt: skip
+    p.add_argument("--test-rooms", type=positive_int, default=3,
+                   help="rooms of 300 trials per strategy")  # fmt: skip
     p = target("ui", "the console's pages on a paper-sized database (1,000+526+1,000 rooms)",
                _ui, _repeats(15, "requests per page"))  # fmt: skip
     p.add_argument("--trials", type=positive_int, default=300_000, help="fleet trials")

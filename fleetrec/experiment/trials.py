@@ -10,6 +10,7 @@ the k-th trial of a machine in a room gives the same coverage whichever strategy
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Literal
@@ -165,12 +166,34 @@ def run_room(
     return cov, arms
 
 
+_PREPARED: dict[bytes, list[Strategy[Any]]] = {}
+"""A worker's strategies of the last job's R, configuration and specs: the next job of the same
+experiment takes them as they are (a strategy keeps nothing of a room; its posterior, kNN and
+covariance work per R is done once per worker)."""
+
+
+def _strategies(job: TrialsJob) -> list[Strategy[Any]]:
+    """The job's strategies, built once per worker and experiment."""
+    key = hashlib.blake2b(job.R.tobytes(), digest_size=16)
+    if job.R_features is not None:
+        key.update(job.R_features.tobytes())
+    key.update(repr((job.recommender, job.strategies)).encode())
+    digest = key.digest()
+    if digest not in _PREPARED:
+        _PREPARED.clear()
+        config = job.recommender
+        predictor = config.predictor(job.R)
+        predictor.room_features = job.R_features
+        _PREPARED[digest] = [
+            build_strategy(s.name, config, predictor, s.params) for s in job.strategies
+        ]
+    return _PREPARED[digest]
+
+
 def trials_task(job: TrialsJob) -> TrialsResult:
     """Run the job's strategies on its rooms."""
     config = job.recommender
-    predictor = config.predictor(job.R)
-    predictor.room_features = job.R_features
-    strategies = [build_strategy(s.name, config, predictor, s.params) for s in job.strategies]
+    strategies = _strategies(job)
     n_rooms, n_m = job.banks.shape[:2]
     cov = np.zeros((n_rooms, len(strategies), job.trials))
     arms = np.zeros(cov.shape, np.int64)

@@ -88,7 +88,8 @@ def room_strategy(room: RoomRow, settings: Settings) -> tuple[str, dict[str, Any
 
 
 def warm_up(library: Library, settings: Settings) -> None:
-    """Run the default strategy once on an empty and on a one-trial history.
+    """Run the default strategy once on an empty and on a one-trial history, and draw once
+    from a decision's stream.
 
     The first call of a numba kernel in a process loads it from numba's cache (about half a
     second here); done at start-up, no robot's request waits for it.
@@ -101,6 +102,7 @@ def warm_up(library: Library, settings: Settings) -> None:
     strategy.choose(h, rng)
     h.update(0, 0.5)
     strategy.choose(h, rng)
+    library.config.decision_rng("warm-up", 1).integers(2)  # the decision stream's kernels
 
 
 _DEFAULT_ROOM = RoomRow(0, "", "fleet", "fleet", None, {})

@@ -34,6 +34,7 @@ def test_a_lazy_stream_needs_a_key() -> None:
 
 
 def test_a_decision_without_a_tie_makes_no_generator() -> None:
+    from recommend._stream import DecisionStream
     from recommend.config import RecommenderConfig, build_strategy, decide
 
     config = RecommenderConfig(strategy="ucb")
@@ -41,7 +42,7 @@ def test_a_decision_without_a_tie_makes_no_generator() -> None:
     for arm, cov in ((0, 0.2), (1, 0.8), (2, 0.5)):
         h.update(arm, cov)
     rng = config.decision_rng("r", 4)
-    assert isinstance(rng, LazyStream)
+    assert isinstance(rng, DecisionStream)
     choice = build_strategy("ucb", config, None).choose(h, rng)
     assert choice.arm == 1
     assert not rng.made

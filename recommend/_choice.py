@@ -1,0 +1,82 @@
+"""numba kernels of a decision's arithmetic around the kNN: the Neo blend, the index and its argmax,
+and the least-tried machines. ``recommend._decide_reference`` holds their plain numpy twins
+(the arithmetic before these kernels, element for element the same operations, so the two give
+the same bits: tests keep it so).
+
+They read the room's history as ``RoomHistory`` keeps it (counts, means, variances) and run
+without the GIL.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def least_tried(counts: NDArray[np.int64], out: NDArray[np.intp]) -> int:
+    """Write the machines of the smallest count into ``out`` (in order); their number."""
+    low = counts[0]
+    for m in range(1, counts.shape[0]):
+        if counts[m] < low:
+            low = counts[m]
+    c = 0
+    for m in range(counts.shape[0]):
+        if counts[m] == low:
+            out[c] = m
+            c += 1
+    return c
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def neo_blend_into(
+    mu_p: NDArray[np.float64], var_p: NDArray[np.float64], counts: NDArray[np.int64],
+    means: NDArray[np.float64], variances: NDArray[np.float64], noise_floor: float,
+    mu_out: NDArray[np.float64], var_out: NDArray[np.float64],
+) -> None:  # fmt: skip
+    """SPEC's minimum-variance blend of the prediction and the room's means, per machine.
+
+    With n_m >= 2: s_m^2 = max(variance, noise_floor) / n_m, alpha = s_p^2 / (s_p^2 + s_m^2),
+    mu_b = alpha mu_m + (1 - alpha) mu_p, s_b^2 = alpha^2 s_m^2 + (1 - alpha)^2 s_p^2; otherwise
+    the prediction itself.
+    """
+    for m in range(mu_p.shape[0]):
+        n = counts[m]
+        if n >= 2:
+            v = variances[m]
+            s_m2 = (v if v >= noise_floor else noise_floor) / n
+            s_p2 = var_p[m]
+            alpha = s_p2 / (s_p2 + s_m2)
+            beta = 1.0 - alpha
+            mu_out[m] = alpha * means[m] + beta * mu_p[m]
+            var_out[m] = alpha * alpha * s_m2 + beta * beta * s_p2
+        else:
+            mu_out[m] = mu_p[m]
+            var_out[m] = var_p[m]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def index_ties(
+    mean: NDArray[np.float64], var: NDArray[np.float64], counts: NDArray[np.int64],
+    prior_count: int, c: float, two_log_t: float, ties: NDArray[np.intp],
+) -> int:  # fmt: skip
+    """The argmax of mean + sqrt(var) + c sqrt(two_log_t / (counts + prior_count)).
+
+    Writes the machines of the largest index into ``ties`` (in order) and returns their number:
+    0 if an index is NaN.
+    """
+    best = -np.inf
+    k = 0
+    for m in range(mean.shape[0]):
+        s = mean[m] + np.sqrt(var[m]) + c * np.sqrt(two_log_t / float(counts[m] + prior_count))
+        if s != s:
+            return 0
+        if s > best:
+            best = s
+            ties[0] = m
+            k = 1
+        elif s == best:
+            ties[k] = m
+            k += 1
+    return k

@@ -1,0 +1,123 @@
+"""A Gaussian posterior over the machines kept per room and updated by each trial.
+
+``gaussian``, ``mixture`` and ``latent`` condition a Gaussian over every machine's true mean on
+the room's measurements. Conditioning on the means of n_S runs with noise ``noise / n_S`` (what
+their ``estimate`` does from scratch: a Cholesky of |S| x |S| and a solve against all M
+machines, O(|S|^2 M) a decision) is the same posterior as conditioning on the runs one at a time
+with noise ``noise`` each: the Kalman update of the mean and covariance by one run, O(M^2)
+(``latent``: O(Q M) more for its Q rooms' means and weights). ``Posterior`` holds that state in
+a room's ``RoomHistory.state``; a strategy updates it by the history's last trial when the
+history has grown by exactly that trial since, and rebuilds it from scratch otherwise (a history
+rebuilt from SQL on the server, a room whose scale changed). The two agree to rounding (tests
+hold them within 1e-9); they are not the same bits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from recommend.history import RoomHistory
+
+FloatArray = NDArray[np.float64]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def kalman_update(
+    P: NDArray[np.float64], m: NDArray[np.float64], j: int, y: float, noise: float
+) -> float:
+    """Condition N(m, P) on one run y = theta_j + N(0, noise), in place; the run's predictive
+    variance P_jj + noise (for a likelihood)."""
+    M = m.shape[0]
+    s = P[j, j] + noise
+    g = P[:, j] / s
+    row = P[j].copy()
+    innov = y - m[j]
+    for a in range(M):
+        m[a] += g[a] * innov
+        ga = g[a]
+        for b in range(M):
+            P[a, b] -= ga * row[b]
+    return float(s)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def mixture_update(
+    means: NDArray[np.float64], logw: NDArray[np.float64], g: NDArray[np.float64], j: int,
+    y: float, s: float,
+) -> None:  # fmt: skip
+    """Each room's posterior mean and log weight, updated by one run y of machine j: the shared
+    gain ``g`` (``P[:, j] / s`` of the covariance before the run), predictive variance ``s``."""
+    Q, M = means.shape
+    for q in range(Q):
+        innov = y - means[q, j]
+        logw[q] -= 0.5 * innov * innov / s
+        row = means[q]
+        for a in range(M):
+            row[a] += g[a] * innov
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def mixture_moments(
+    means: NDArray[np.float64], w: NDArray[np.float64], cutoff: float,
+    mean_out: NDArray[np.float64], second_out: NDArray[np.float64],
+) -> None:  # fmt: skip
+    """Mean and second moment of the rooms' means, over the rooms of weight above ``cutoff``
+    times the largest, their weights renormalised."""
+    Q, M = means.shape
+    top = 0.0
+    for q in range(Q):
+        top = max(top, w[q])
+    total = 0.0
+    for q in range(Q):
+        if w[q] > cutoff * top:
+            total += w[q]
+    mean_out[:] = 0.0
+    second_out[:] = 0.0
+    for q in range(Q):
+        if w[q] > cutoff * top:
+            wq = w[q] / total
+            row = means[q]
+            for a in range(M):
+                mean_out[a] += wq * row[a]
+                second_out[a] += wq * row[a] * row[a]
+
+
+@dataclass
+class Posterior:
+    """A room's posterior after ``total`` trials, each a run of noise variance ``noise``: the
+    mean and covariance of every machine, and for a mixture over rooms (``latent``) each room's
+    posterior mean and log weight."""
+
+    total: int
+    noise: float
+    mean: FloatArray
+    cov: FloatArray
+    room_means: FloatArray | None = None
+    room_logw: FloatArray | None = None
+
+    def current(self, history: RoomHistory) -> bool:
+        """Bring the posterior to the history's last trial if that is one trial on; whether it
+        now reflects the history (False: it is to be rebuilt)."""
+        if self.total == history.total - 1 and history.last is not None:
+            arm, y = history.last
+            self.observe(arm, y)
+            self.total += 1
+        return self.total == history.total
+
+    def observe(self, arm: int, y: float) -> None:
+        """Condition on one run ``y`` of machine ``arm``."""
+        if self.room_means is not None and self.room_logw is not None:
+            s = self.cov[arm, arm] + self.noise
+            mixture_update(self.room_means, self.room_logw, self.cov[:, arm] / s, arm, y, s)
+        kalman_update(self.cov, self.mean, arm, y, self.noise)
+
+
+def followed(strategy: object, history: RoomHistory) -> Posterior | None:
+    """The strategy's posterior of the room, brought to its last trial; None if there is none
+    to bring (the caller rebuilds it, or decides from scratch)."""
+    post = history.state.get(strategy)
+    return post if post is not None and post.current(history) else None

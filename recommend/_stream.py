@@ -6,21 +6,21 @@ making numpy's generator for it (``SeedSequence`` then ``PCG64``) costs 20-60 us
 rest of the decision. ``DecisionStream`` gives the same numbers: it runs numpy's own algorithms
 on the keys' words (``SeedSequence``'s pool mixing and ``generate_state``, PCG64's seeding and
 XSL-RR output, ``Generator.integers``' buffered Lemire bound for a range below 2^32) in one
-numba kernel. Any other draw (a normal, an array, a range at or above 2^32) makes numpy's
-generator of the same keys, replays on it the integers drawn so far, and goes on there, so the
-stream is ``formats.stream(*keys)`` draw for draw whatever is asked of it. The plain twin of the
+numba kernel. Any other draw (a normal, an array, a range at or above 2^32) goes on from the
+same position on a numpy ``PCG64`` set to it, so the stream is ``formats.stream(*keys)`` draw
+for draw whatever is asked of it. The plain twin of the
 kernel is ``tests/recommend/stream_reference.py``, on Python integers.
 """
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from formats import stream
 from formats.seeds import Key, entropy
 
 U32 = np.uint64(0xFFFFFFFF)
@@ -100,21 +100,21 @@ def _next32(s: NDArray[np.uint64]) -> np.uint64:
 
 
 @njit(cache=True, nogil=True)
-def seed_state(words: NDArray[np.uint64], s: NDArray[np.uint64]) -> None:
+def seed_state(words: NDArray[np.int64], s: NDArray[np.uint64]) -> None:
     """PCG64's state seeded by ``SeedSequence`` of the 32-bit entropy ``words``, into ``s``."""
     h = np.empty(1, dtype=np.uint64)
     h[0] = _INIT_A
     pool = np.empty(_POOL, dtype=np.uint64)
     n = words.shape[0]
     for i in range(_POOL):
-        pool[i] = _hashmix(words[i] if i < n else np.uint64(0), h)
+        pool[i] = _hashmix(np.uint64(words[i]) if i < n else np.uint64(0), h)
     for i in range(_POOL):
         for j in range(_POOL):
             if i != j:
                 pool[j] = _mix(pool[j], _hashmix(pool[i], h))
     for i in range(_POOL, n):
         for j in range(_POOL):
-            pool[j] = _mix(pool[j], _hashmix(words[i], h))
+            pool[j] = _mix(pool[j], _hashmix(np.uint64(words[i]), h))
     hb = _INIT_B
     out = np.empty(8, dtype=np.uint64)
     for i in range(8):
@@ -139,11 +139,12 @@ def seed_state(words: NDArray[np.uint64], s: NDArray[np.uint64]) -> None:
 
 
 @njit(cache=True, nogil=True)
-def bounded(s: NDArray[np.uint64], high: np.uint64) -> np.uint64:
-    """``Generator.integers(high)`` for 1 <= high <= 2^32 - 1: the buffered Lemire draw."""
+def bounded(s: NDArray[np.uint64], bound: int) -> int:
+    """``Generator.integers(bound)`` for 1 <= bound <= 2^32 - 1: the buffered Lemire draw."""
+    high = np.uint64(bound)
     rng = high - _ONE
     if rng == 0:
-        return np.uint64(0)
+        return 0
     m = _next32(s) * high
     left = m & U32
     if left < high:
@@ -151,10 +152,20 @@ def bounded(s: NDArray[np.uint64], high: np.uint64) -> np.uint64:
         while left < threshold:
             m = _next32(s) * high
             left = m & U32
-    return m >> _S32
+    return int(m >> _S32)
 
 
-def words(keys: tuple[Key, ...]) -> NDArray[np.uint64]:
+@njit(cache=True, nogil=True)
+def seed3_bounded(a: int, b: int, c: int, s: NDArray[np.uint64], bound: int) -> int:
+    """Seed ``s`` from three 32-bit words and draw ``integers(bound)``: a decision's first draw
+    in one call."""
+    w = np.empty(3, dtype=np.int64)
+    w[0], w[1], w[2] = a, b, c
+    seed_state(w, s)
+    return bounded(s, bound)
+
+
+def words(keys: tuple[Key, ...]) -> NDArray[np.int64]:
     """The 32-bit words ``SeedSequence`` takes from the keys' entropy (low word first)."""
     out: list[int] = []
     for k in entropy(*keys):
@@ -163,50 +174,90 @@ def words(keys: tuple[Key, ...]) -> NDArray[np.uint64]:
         while k > 0:
             out.append(k & 0xFFFFFFFF)
             k >>= 32
-    return np.array(out, dtype=np.uint64)
+    return np.array(out, dtype=np.int64)
+
+
+_LOCAL = threading.local()
+"""Each thread's one numpy bit generator, lent to the stream that draws other than integers."""
+
+
+def _state_dict(s: NDArray[np.uint64]) -> dict[str, Any]:
+    """The kernel's state as ``PCG64.state``."""
+    w = [int(x) for x in s]
+    return {"bit_generator": "PCG64", "state": {"state": (w[0] << 64) | w[1],
+            "inc": (w[2] << 64) | w[3]}, "has_uint32": w[5], "uinteger": w[4]}  # fmt: skip
 
 
 class DecisionStream:
-    """``formats.stream(*keys)``, drawn in numba while only bounded integers are asked of it."""
+    """``formats.stream(*keys)``, drawn in numba while only bounded integers are asked of it.
 
-    __slots__ = ("_drawn", "_keys", "_rng", "_state")
+    Anything else (a normal, an array, a range beyond 32 bits) is drawn from a numpy generator
+    set to the stream's position: each thread keeps one ``PCG64`` and lends it to one stream at
+    a time, parking the position of the stream it held (setting a state costs a few
+    microseconds; making a generator from the keys, 20 to 100). A method taken from the stream
+    is to be called at once, not kept across another stream's draws.
+    """
+
+    __slots__ = ("_keys", "_numpy", "_parked", "_state")
 
     def __init__(self, *keys: Key) -> None:
         if not keys:
             raise ValueError("stream needs at least one key")
         self._keys = keys
         self._state: NDArray[np.uint64] | None = None
-        self._drawn: list[int] = []
-        self._rng: np.random.Generator | None = None
+        self._numpy = False
+        self._parked: dict[str, Any] | None = None
 
     @property
     def made(self) -> bool:
         """Whether anything drew from the stream."""
-        return self._state is not None or self._rng is not None
+        return self._state is not None
+
+    def _seeded(self) -> NDArray[np.uint64]:
+        if self._state is None:
+            self._state = np.empty(STATE_WORDS, dtype=np.uint64)
+            seed_state(words(self._keys), self._state)
+        return self._state
 
     def integers(self, low: Any, high: Any = None, size: Any = None, **kw: Any) -> Any:
         """``Generator.integers``: in numba for one draw in [0, high), high < 2^32."""
         if (
-            self._rng is None
+            not self._numpy
             and high is None
             and size is None
             and not kw
             and isinstance(low, (int, np.integer))
             and 1 <= low <= 0xFFFFFFFF
         ):
-            if self._state is None:
+            if self._state is not None:
+                return int(bounded(self._state, int(low)))
+            ent = entropy(*self._keys)
+            if len(ent) == 3 and max(ent) <= 0xFFFFFFFF:  # (seed, trial, room): one word each
                 self._state = np.empty(STATE_WORDS, dtype=np.uint64)
-                seed_state(words(self._keys), self._state)
-            self._drawn.append(int(low))
-            return int(bounded(self._state, np.uint64(low)))
+                return int(seed3_bounded(ent[0], ent[1], ent[2], self._state, int(low)))
+            return int(bounded(self._seeded(), int(low)))
         return self._generator().integers(low, high, size, **kw)
 
     def _generator(self) -> np.random.Generator:
-        if self._rng is None:
-            self._rng = stream(*self._keys)
-            for high in self._drawn:
-                self._rng.integers(high)
-        return self._rng
+        """The thread's generator, at this stream's position."""
+        local = _LOCAL.__dict__
+        if "bits" not in local:
+            local["bits"] = np.random.PCG64(0)
+            local["generator"] = np.random.Generator(local["bits"])
+            local["owner"] = None
+        owner = local["owner"]
+        if owner is not self:
+            bits = local["bits"]
+            if owner is not None:
+                owner._parked = bits.state
+            if self._parked is None:
+                self._parked = _state_dict(self._seeded())
+            bits.state = self._parked
+            local["owner"] = self
+            self._numpy = True
+            self._state = self._seeded()  # made
+        gen: np.random.Generator = local["generator"]
+        return gen
 
     def __getattr__(self, name: str) -> object:
         return getattr(self._generator(), name)

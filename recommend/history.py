@@ -50,10 +50,14 @@ class RoomHistory:
         self._counts = np.zeros(n_machines, dtype=np.int64)
         self._coverage_sum = np.zeros(n_machines)
         self._coverage_sum_sq = np.zeros(n_machines)
+        self._views = tuple(
+            map(_readonly, (self._counts, self._coverage_sum, self._coverage_sum_sq))
+        )
         self._total = 0
         self._measured = 0
         self._means = np.full(n_machines, np.nan)
         self._variances = np.full(n_machines, np.nan)
+        self._stats = _readonly(self._means), _readonly(self._variances)
         self.last: tuple[int, float] | None = None
         """The last trial recorded by ``update`` (arm, coverage); None after a bulk rebuild."""
         self.state: dict[object, Any] = {}
@@ -89,6 +93,7 @@ class RoomHistory:
         self._measured = int(np.count_nonzero(self._counts))
         self._means = _means(self._counts, self._coverage_sum)
         self._variances = _variances(self._counts, self._coverage_sum, self._coverage_sum_sq)
+        self._stats = _readonly(self._means), _readonly(self._variances)
 
     def update(self, arm: int, coverage: float) -> None:
         """Record one trial of ``arm`` that measured ``coverage``."""
@@ -138,27 +143,27 @@ class RoomHistory:
     @property
     def counts(self) -> IntArray:
         """n_m: how often each machine was measured."""
-        return _readonly(self._counts)
+        return self._views[0]
 
     @property
     def sums(self) -> FloatArray:
         """Sum of each machine's measured coverages."""
-        return _readonly(self._coverage_sum)
+        return self._views[1]
 
     @property
     def sumsq(self) -> FloatArray:
         """Sum of squares of each machine's measured coverages."""
-        return _readonly(self._coverage_sum_sq)
+        return self._views[2]
 
     @property
     def means(self) -> FloatArray:
         """Sample mean per machine, NaN where unmeasured (the recommender's obs)."""
-        return _readonly(self._means)
+        return self._stats[0]
 
     @property
     def variances(self) -> FloatArray:
         """Sample variance (ddof=1) per machine, NaN where measured fewer than twice."""
-        return _readonly(self._variances)
+        return self._stats[1]
 
 
 def _means(n: IntArray, sums: FloatArray) -> FloatArray:

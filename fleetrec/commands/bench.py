@@ -240,7 +240,14 @@ def _decide(args: argparse.Namespace) -> int:
                    f"{r['same_choices']!s:>6}")  # fmt: skip
 
     names = tuple(args.strategies.split(",")) if args.strategies else PAPER_STRATEGIES
-    out = bench_decide(names, test_rooms=args.test_rooms)
+    data = None
+    if args.db:
+        from fleetrec.commands.config import open_database
+        from fleetrec.experiment.data import load_experiment_data
+
+        with open_database(args.db) as engine:
+            data = load_experiment_data(engine, args.test_rooms)
+    out = bench_decide(names, test_rooms=args.test_rooms, data=data)
     _show(args, out, lines)
     return 0 if all(r["same_choices"] for r in out["strategies"].values()) else 1
 
@@ -331,6 +338,9 @@ def register(sub: Commands) -> None:
                    help="strategies, comma-separated (default: the paper's eight)")  # fmt: skip
     p.add_argument("--test-rooms", type=positive_int, default=3,
                    help="rooms of 300 trials per strategy")  # fmt: skip
+    p.add_argument("--db", metavar="URL", type=database_url, default=None,
+                   help="a built database: its R and its first test rooms' banks (default: a "
+                   "synthetic R of 1,000 x 200)")  # fmt: skip
     p = target("ui", "the console's pages on a paper-sized database (1,000+526+1,000 rooms)",
                _ui, _repeats(15, "requests per page"))  # fmt: skip
     p.add_argument("--trials", type=positive_int, default=300_000, help="fleet trials")

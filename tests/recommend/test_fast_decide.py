@@ -164,3 +164,15 @@ def test_a_kept_posterior_is_rebuilt_when_the_history_jumps(name: str) -> None:
     h.state.clear()
     assert _same(decide(strategy, config, "r", 6, h), decide_reference(strategy, config, "r", 6, h),
                  name)  # fmt: skip
+
+
+def test_streams_interleaved_on_one_thread_keep_their_positions() -> None:
+    """The thread's numpy generator lent to one stream, then another, then back."""
+    a, b = DecisionStream(1, 2, "a"), DecisionStream(1, 2, "b")
+    na, nb = stream(1, 2, "a"), stream(1, 2, "b")
+    assert a.integers(50) == na.integers(50)
+    for _ in range(3):
+        assert np.array_equal(a.standard_normal(3), na.standard_normal(3))  # type: ignore[operator]
+        assert b.integers(9) == nb.integers(9)
+        assert np.array_equal(b.random(2), nb.random(2))  # type: ignore[operator]
+        assert a.integers(7) == na.integers(7)

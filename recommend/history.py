@@ -50,9 +50,9 @@ class RoomHistory:
         self._counts = np.zeros(n_machines, dtype=np.int64)
         self._coverage_sum = np.zeros(n_machines)
         self._coverage_sum_sq = np.zeros(n_machines)
-        self._views = tuple(
-            map(_readonly, (self._counts, self._coverage_sum, self._coverage_sum_sq))
-        )
+        self._counts_view = _readonly(self._counts)
+        self._sums_view = _readonly(self._coverage_sum)
+        self._sumsq_view = _readonly(self._coverage_sum_sq)
         self._total = 0
         self._measured = 0
         self._means = np.full(n_machines, np.nan)
@@ -143,17 +143,17 @@ class RoomHistory:
     @property
     def counts(self) -> IntArray:
         """n_m: how often each machine was measured."""
-        return self._views[0]
+        return self._counts_view
 
     @property
     def sums(self) -> FloatArray:
         """Sum of each machine's measured coverages."""
-        return self._views[1]
+        return self._sums_view
 
     @property
     def sumsq(self) -> FloatArray:
         """Sum of squares of each machine's measured coverages."""
-        return self._views[2]
+        return self._sumsq_view
 
     @property
     def means(self) -> FloatArray:

@@ -52,7 +52,9 @@ if TYPE_CHECKING:
     from formats.occupancy import decode_free_mask, image_features, resample_free
     from formats.room import RoomDocument, RoomError, decode_room, encode_room
     from formats.seeds import (
+        Key,
         derive_seed,
+        entropy,
         lazy_stream,
         stream,
     )
@@ -92,7 +94,7 @@ _WHERE = {
     ),
     "formats.occupancy": "decode_free_mask image_features resample_free",
     "formats.room": "RoomDocument RoomError decode_room encode_room",
-    "formats.seeds": "derive_seed lazy_stream stream",
+    "formats.seeds": "Key derive_seed entropy lazy_stream stream",
     "formats.splits": "SPLITS Split",
     "formats.wire": (
         "ErrorBody MAX_ID MachineRead MachineStats RecommendRequest RecommendResponse "
@@ -108,6 +110,7 @@ __all__ = [
     "SPLITS",
     "Drive",
     "ErrorBody",
+    "Key",
     "Machine",
     "MachineError",
     "MachineRead",
@@ -135,6 +138,7 @@ __all__ = [
     "decode_room",
     "derive_seed",
     "encode_room",
+    "entropy",
     "features_from_json",
     "features_json",
     "image_features",

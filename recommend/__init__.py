@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 from formats import lazy_attributes
 
 if TYPE_CHECKING:
+    from recommend._decide_reference import decide_reference
     from recommend._gaussian import CorrelatedGaussian, GaussianParams
     from recommend._latent import LatentParams, LatentRoom
     from recommend._mixture import KnnGaussianMixture, MixtureParams
@@ -47,6 +48,7 @@ _WHERE = {
     "Ucb": "recommend._ucb",
     "build_strategy": "recommend.config",
     "decide": "recommend.config",
+    "decide_reference": "recommend._decide_reference",
     "make_params": "recommend.strategies",
     "make_strategy": "recommend.strategies",
     "strategy_class": "recommend.strategies",
@@ -72,6 +74,7 @@ __all__ = [
     "Ucb",
     "build_strategy",
     "decide",
+    "decide_reference",
     "make_params",
     "make_strategy",
     "rating_matrix",

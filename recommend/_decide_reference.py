@@ -1,9 +1,10 @@
-"""The plain numpy twin of a decision: ``decide`` as it was written before its kernels.
+"""The plain numpy twin of a decision: ``decide_reference`` is ``decide`` as it was written
+before its kernels.
 
 Everything is recomputed from the room's sums on every call (its means and variances), the
 random stream is numpy's generator of the same keys (``formats.lazy_stream``), and the
 arithmetic around the kNN is numpy on whole arrays: the room's level (``room_scale``), the Neo
-blend, the index mean + sd + bonus and its argmax (``base.choose_max``). ``decide`` must give
+blend, the index mean + sd + bonus and its argmax (``base.choose_max``). It must give
 what ``recommend.config.decide`` gives, bit for bit (``tests/recommend/test_fast_decide.py``);
 ``gaussian``, ``latent`` and ``mixture`` condition their posterior from scratch here (their
 ``conditioned``) where ``decide`` updates the room's kept posterior by its last trial
@@ -117,7 +118,7 @@ def choose(strategy: Strategy[Any], h: RoomHistory, rng: np.random.Generator) ->
     return choose_max(scores, mean, sd, rng)
 
 
-def decide(
+def decide_reference(
     strategy: Strategy[Any], config: RecommenderConfig, room: str, trial: int, h: RoomHistory
 ) -> Choice:
     """``recommend.config.decide`` in numpy, with numpy's generator of the same keys."""

@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from formats.seeds import Key, entropy
+from formats import Key, entropy
 
 U32 = np.uint64(0xFFFFFFFF)
 _INIT_A = np.uint64(0x43B0D7E5)
@@ -122,7 +122,7 @@ def seed_state(words: NDArray[np.int64], s: NDArray[np.uint64]) -> None:
         hb = (hb * _MULT_B) & U32
         v = (v * hb) & U32
         out[i] = v ^ (v >> _SHIFT)
-    seed_hi, seed_lo = out[0] | (out[1] << _S32), out[2] | (out[3] << _S32)
+    init_hi, init_lo = out[0] | (out[1] << _S32), out[2] | (out[3] << _S32)
     inc_hi, inc_lo = out[4] | (out[5] << _S32), out[6] | (out[7] << _S32)
     # the increment is (initseq << 1) | 1; the state 0, stepped, plus the seed, stepped
     s[2] = (inc_hi << _ONE) | (inc_lo >> np.uint64(63))
@@ -130,8 +130,8 @@ def seed_state(words: NDArray[np.int64], s: NDArray[np.uint64]) -> None:
     s[0] = 0
     s[1] = 0
     _step(s)
-    lo = s[1] + seed_lo
-    s[0] = s[0] + seed_hi + (_ONE if lo < s[1] else np.uint64(0))
+    lo = s[1] + init_lo
+    s[0] = s[0] + init_hi + (_ONE if lo < s[1] else np.uint64(0))
     s[1] = lo
     _step(s)
     s[4] = 0

@@ -7,7 +7,7 @@ synthetic matrix (``knn.synthetic_ratings``: dense, rank 3) of the paper's size,
 a run's noise (sd 0.154, the run-to-run spread measured on training rooms), clipped to [0, 1].
 
 Every strategy runs ``trials`` trials on each room under the configuration's defaults. At every
-trial ``recommend.config.decide`` (served and evaluated) and ``recommend._decide_reference.decide``
+trial ``recommend.config.decide`` (served and evaluated) and ``recommend.decide_reference``
 (the same decision in numpy: its means recomputed from the sums, numpy's generator, the numpy
 arithmetic, posteriors conditioned from scratch) are timed one after the other, and must choose
 the same machines (``same_choices``; the index's largest difference, ``max_score_diff``, is 0
@@ -30,8 +30,7 @@ from fleetrec.bench.knn import synthetic_ratings
 from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.trials import BankOutcome
 from formats import stream
-from recommend import RecommenderConfig, RoomHistory, build_strategy, decide
-from recommend._decide_reference import decide as decide_reference
+from recommend import RecommenderConfig, RoomHistory, build_strategy, decide, decide_reference
 
 PAPER_STRATEGIES = ("random", "ucb", "recommender", "neo", "thompson", "latent", "gaussian",
                     "mixture")  # fmt: skip

@@ -15,8 +15,7 @@ import pytest
 from formats import stream
 from recommend import RecommenderConfig, RoomHistory, build_strategy, decide
 from recommend._choice import index_ties, least_tried
-from recommend._decide_reference import decide as decide_reference
-from recommend._decide_reference import room_scale
+from recommend._decide_reference import decide_reference, room_scale
 from recommend._kernels import measured_means, numpy_sum
 from recommend._stream import DecisionStream
 from recommend.base import Choice

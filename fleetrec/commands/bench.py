@@ -334,13 +334,13 @@ def register(sub: Commands) -> None:
     p.add_argument("--requests", type=positive_int, default=3000, help="calls of each")
     p = target("decide", "one decide() at the paper's R: the kernels against their numpy twin",
                _decide)  # fmt: skip
-    p.add_argument("--strategies", default=None, metavar="LIST",
-                   help="strategies, comma-separated (default: the paper's eight)")  # fmt: skip
+    p.add_argument("--strategies", default=Unset("the paper's eight"), metavar="LIST",
+                   help="strategies, comma-separated")  # fmt: skip
     p.add_argument("--test-rooms", type=positive_int, default=3,
                    help="rooms of 300 trials per strategy")  # fmt: skip
-    p.add_argument("--db", metavar="URL", type=database_url, default=None,
-                   help="a built database: its R and its first test rooms' banks (default: a "
-                   "synthetic R of 1,000 x 200)")  # fmt: skip
+    p.add_argument("--db", metavar="URL", type=database_url,
+                   default=Unset("a synthetic R of 1,000 x 200"),
+                   help="a built database: its R and its first test rooms' banks")  # fmt: skip
     p = target("ui", "the console's pages on a paper-sized database (1,000+526+1,000 rooms)",
                _ui, _repeats(15, "requests per page"))  # fmt: skip
     p.add_argument("--trials", type=positive_int, default=300_000, help="fleet trials")

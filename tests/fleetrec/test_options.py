@@ -131,6 +131,8 @@ BAD_VALUES = [
         (["bench", "managers", "--clients", "0"], "argument --clients: must be at least 1, not 0"),
         (["bench", "ui", "--db", "x.db"], "argument --db: 'x.db' is not a database URL"),
         (["bench", "app", "--requests", "0"], "argument --requests: must be at least 1, not 0"),
+        (["bench", "decide", "--test-rooms", "0"],
+         "argument --test-rooms: must be at least 1, not 0"),
         (["bench", "load", "--generator", "ab"],
          "argument --generator: invalid choice: 'ab' (choose from 'python', 'wrk')"),
         (["simulate", "--room", "generated:0:0", "--machine", "m.json", "--bump-angles-deg", "a,1"],

@@ -20,4 +20,4 @@ class RandomSearch(Strategy[NoParams]):
 
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
         """A uniformly random machine among the least tried."""
-        return Choice(least_tried_arm(history.counts, rng), 0.0)
+        return Choice(least_tried_arm(history, rng), 0.0)

@@ -222,12 +222,12 @@ class DecisionStream:
     def integers(self, low: Any, high: Any = None, size: Any = None, **kw: Any) -> Any:
         """``Generator.integers``: in numba for one draw in [0, high), high < 2^32."""
         if (
-            not self._numpy
-            and high is None
+            high is None
             and size is None
             and not kw
+            and not self._numpy
             and isinstance(low, (int, np.integer))
-            and 1 <= low <= 0xFFFFFFFF
+            and 0 < low <= 0xFFFFFFFF
         ):
             if self._state is not None:
                 return int(bounded(self._state, int(low)))

@@ -28,5 +28,5 @@ class Ucb(IndexStrategy[ExplorationParams]):
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
         """An untried machine if there is one, else the UCB argmax."""
         if history.measured < history.n_machines:  # some untried: they are the least tried
-            return Choice(least_tried_arm(history.counts, rng), 0.0)
+            return Choice(least_tried_arm(history, rng), 0.0)
         return super().choose(history, rng)

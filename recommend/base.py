@@ -120,7 +120,7 @@ def choose_index(
     kernel (``_choice.index_ties``) for what ``choose_max`` of the index's array does."""
     counts = history.counts
     two_log_t = 2.0 * math.log(history.total + 1)
-    ties = np.empty(mean.shape[0], dtype=np.intp)
+    ties = history.scratch
     k = index_ties(mean, var, counts, prior_count, c, two_log_t, ties)
     if k == 0:
         raise ValueError("scores contain NaN")
@@ -152,10 +152,10 @@ def uniform_among(mask: NDArray[np.bool_], rng: np.random.Generator) -> int:
     return int(cands[rng.integers(cands.size)])
 
 
-def least_tried_arm(counts: NDArray[np.int64], rng: np.random.Generator) -> int:
+def least_tried_arm(history: RoomHistory, rng: np.random.Generator) -> int:
     """``uniform_among(counts == counts.min(), rng)``, the candidates found by one kernel."""
-    cands = np.empty(counts.shape[0], dtype=np.intp)
-    k = least_tried(counts, cands)
+    cands = history.scratch
+    k = least_tried(history.counts, cands)
     return int(cands[rng.integers(k)])
 
 

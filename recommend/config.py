@@ -12,6 +12,7 @@ decides which parameters a strategy takes.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -161,9 +162,7 @@ class RecommenderConfig(BaseModel):
 
         It is ``formats.stream(seed, trial, room)``, drawn in numba (``recommend._stream``) and
         seeded on its first draw: most decisions draw nothing, random search one integer."""
-        from recommend._stream import DecisionStream
-
-        return cast("np.random.Generator", DecisionStream(self.seed, trial, room))
+        return cast("np.random.Generator", _decision_stream()(self.seed, trial, room))
 
     def check_strategies(self) -> None:
         """Build every registered strategy's parameters (ValueError naming the bad one)."""
@@ -171,6 +170,14 @@ class RecommenderConfig(BaseModel):
 
         for name in STRATEGIES:
             self.check_overrides(name, None)
+
+
+@functools.cache
+def _decision_stream() -> type:
+    """``recommend._stream.DecisionStream``, imported on the first decision (it loads numba)."""
+    from recommend._stream import DecisionStream
+
+    return DecisionStream
 
 
 def build_strategy(

@@ -58,6 +58,8 @@ class RoomHistory:
         self._means = np.full(n_machines, np.nan)
         self._variances = np.full(n_machines, np.nan)
         self._stats = _readonly(self._means), _readonly(self._variances)
+        self.scratch = np.empty(n_machines, dtype=np.intp)
+        """A buffer of one index per machine that a decision may write into (its candidates)."""
         self.last: tuple[int, float] | None = None
         """The last trial recorded by ``update`` (arm, coverage); None after a bulk rebuild."""
         self.state: dict[object, Any] = {}

@@ -51,7 +51,8 @@ def test_a_label_with_a_control_character_is_refused(
 ) -> None:
     console_any.logged_in()
     before = _counts(console_any)
-    data, files = {"label": label}, _result(GOOD)
+    data: dict[str, str] = {"label": label}
+    files: dict[str, Any] | None = _result(GOOD)
     if where == "/ui/tokens":
         data, files = {"role": "operator", "label": label}, None
     r = _post(console_any, where, data, where, files)

@@ -183,5 +183,5 @@ def print_table(summary: dict[str, Any], out: Any = None) -> None:
           "(average accumulated fractional regret, standard error):", file=out)  # fmt: skip
     width = max((len(LABELS.get(name, name)) for name, _ in rows), default=0)
     for name, s in rows:
-        print(f"  {LABELS.get(name, name):<{width}}  {s['final_regret']:.3f} ({s['stderr']:.3f})",
+        print(f"  {LABELS.get(name, name):<{width}} {s['final_regret']:6.3f} ({s['stderr']:.3f})",
               file=out)  # fmt: skip

@@ -247,6 +247,11 @@ def test_library_machine_is_the_best_of_its_candidates(tmp_path: Path) -> None:
 def test_status_and_export(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     url = f"sqlite:///{tmp_path / 's.db'}"
     capsys.readouterr()
+    assert main(["db", "status", "--db", url]) == 2  # no database: none is made
+    assert "no fleetrec database at" in capsys.readouterr().err
+    assert not (tmp_path / "s.db").exists()
+    assert main(["db", "upgrade", "--db", url]) == 0
+    capsys.readouterr()
     assert main(["db", "status", "--db", url, "--json"]) == 0
     empty = json.loads(capsys.readouterr().out)
     assert empty["complete"] is False

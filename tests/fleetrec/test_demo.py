@@ -83,6 +83,6 @@ def test_the_demo_runs_end_to_end(tmp_path: Path, capsys: object) -> None:
     assert "neo-map (with the map)" in printed  # the map-aware strategy has its row
     rows = [line for line in printed.splitlines() if line.startswith("  ")]
     assert len(rows) == len(STRATEGIES)
-    found = [re.search(r"\d\.\d{3} \(", line) for line in rows]
+    found = [re.search(r"-?\d\.\d{3} \(", line) for line in rows]
     assert all(found)
-    assert len({m.start() for m in found if m}) == 1  # the regrets in one column
+    assert len({m.end() for m in found if m}) == 1  # the regrets in one column (a negative too)

@@ -23,10 +23,13 @@ from server.errors import DomainError, ForbiddenError, UnauthorizedError
 from server.services import Principal, create_session, csrf_ok, csrf_token, end_session, record
 from server.services import session_principal as lookup
 from server.throttle import retry_after
+from server.ui import forms
 from server.ui.render import page
 
 SESSION_COOKIE = "fleetrec_session"
 LOGIN_COOKIE = "fleetrec_login"
+MAX_SECRET = 256
+"""Characters of a token or a CSRF token the login form reads at all (tokens are 47)."""
 router = APIRouter(prefix="/ui", include_in_schema=False)
 
 
@@ -132,16 +135,15 @@ async def login(request: Request, state: StateDep) -> Response:
         response.headers["Retry-After"] = retry_after(wait)
         return response
     form = await read_form(request, state)
-    sent = form.get("csrf")
-    if not csrf_ok(request.cookies.get(LOGIN_COOKIE, ""), sent if isinstance(sent, str) else None):
+    unread: dict[str, str] = {}  # a field too long to be a token is no token: "" below
+    sent = forms.text(form, "csrf", unread, limit=MAX_SECRET)
+    if not csrf_ok(request.cookies.get(LOGIN_COOKIE, ""), sent or None):
         raise ForbiddenError("missing or wrong CSRF token")
-    token = form.get("token")
+    token = forms.text(form, "token", unread, limit=MAX_SECRET)
     try:
         with write_transaction(state.engine) as conn:
             sid, principal = create_session(
-                conn=conn,
-                token=token if isinstance(token, str) else "",
-                ttl_s=state.settings.ui_session_s,
+                conn=conn, token=token, ttl_s=state.settings.ui_session_s
             )
             record(conn=conn, principal=principal, action="login", target="console")
     except (UnauthorizedError, ForbiddenError) as exc:

@@ -81,7 +81,8 @@ def test_a_socket_listens_once_its_worker_is_warm_and_a_reload_refuses_no_reques
 ) -> None:
     """Start-ups of 2 s: no socket listens before its worker's start-up has finished; SIGHUP
     under requests replaces both workers, every request answered (one sent on a kept-alive
-    connection as its old worker closed it, again), each by a warm worker."""
+    connection as its old worker closed it, which the client sees closed or reset, again, as
+    robots do), each by a warm worker."""
     port, log, warm = free_port(), tmp_path / "server.log", tmp_path / "warm"
     warm.mkdir()
     server = _startup_app(port, log, tmp_path / "never", FLEETREC_TEST_WARM_DIR=str(warm),
@@ -110,7 +111,7 @@ def test_a_socket_listens_once_its_worker_is_warm_and_a_reload_refuses_no_reques
                 while not stop.is_set():
                     try:
                         answers.append(http.get("/health").json()["pid"])
-                    except httpx.RemoteProtocolError as exc:
+                    except (httpx.RemoteProtocolError, httpx.ReadError) as exc:
                         closed.append(repr(exc))
                         try:
                             answers.append(http.get("/health").json()["pid"])

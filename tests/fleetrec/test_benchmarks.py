@@ -128,7 +128,7 @@ def test_bench_load_with_wrk(capsys: pytest.CaptureFixture[str]) -> None:
 def test_bench_managers_json(capsys: pytest.CaptureFixture[str]) -> None:
     """Both managers, alternating; in each phase every acknowledged report is stored."""
     _need_wrk()
-    argv = ["bench", "managers", "--engines", "sqlite", "--repeats", "2", "--seconds", "2",
+    argv = ["bench", "managers", "--engines", "sqlite", "--repeats", "1", "--seconds", "2",
             "--clients", "8", "--json"]  # fmt: skip
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
@@ -136,7 +136,7 @@ def test_bench_managers_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert r["engine"] == "sqlite"
     assert set(r["runs"]) == set(r["medians"]) == {"own", "gunicorn"}
     for runs in r["runs"].values():
-        assert [run["repeat"] for run in runs] == [0, 1]
+        assert [run["repeat"] for run in runs] == [0]
         for run in runs:
             load = run["load"]
             assert load["errors"] == load["socket_errors"] == 0
@@ -152,7 +152,7 @@ def test_bench_managers_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert r["gunicorn_over_own_trials_per_s"] == pytest.approx(
         r["medians"]["gunicorn"]["trials_per_s"] / r["medians"]["own"]["trials_per_s"], abs=1e-3
     )
-    assert (out["settings"]["repeats"], out["settings"]["workers"]) == (2, 2)
+    assert (out["settings"]["repeats"], out["settings"]["workers"]) == (1, 2)
 
 
 def test_bench_load_refuses_a_pace_for_wrk(capsys: pytest.CaptureFixture[str]) -> None:

@@ -56,7 +56,8 @@ def decode_free_mask(data: bytes, max_pixels: int = MAX_PIXELS) -> Mask:
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
         if isinstance(exc, MapError):
             raise
-        raise MapError(f"not a readable PNG/PGM image ({exc})") from exc
+        why = "" if isinstance(exc, UnidentifiedImageError) else f" ({exc})"  # no object reprs
+        raise MapError(f"not a readable PNG/PGM image{why}") from exc
     if free.ndim != 2 or free.size == 0:
         raise MapError("image has no pixels")
     if not free.any():

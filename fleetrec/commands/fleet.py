@@ -62,11 +62,13 @@ def print_fleet_table(rows: list[dict[str, Any]], out: Any = None) -> None:
 async def _fleet(args: argparse.Namespace) -> dict[str, Any]:
     from tqdm import tqdm
 
-    from robot_client import SimPool, folder_fleet_rooms, generated_rooms, run_fleet
+    from robot_client import SimPool, folder_fleet_rooms, generated_rooms, room_map, run_fleet
 
     name = args.name or f"fleet-{uuid.uuid4().hex[:6]}"
     if args.rooms:
         rooms = folder_fleet_rooms(args.rooms, args.robots, prefix=name)
+        for each in rooms:  # a map that is not one is refused before any robot starts
+            room_map(each)
     else:
         rooms = generated_rooms(args.robots, seed=args.room_seed, prefix=name)
     print(f"fleet {name}: {len(rooms)} robots, {args.trials} trials each, on {args.server}",

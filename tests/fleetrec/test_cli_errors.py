@@ -156,3 +156,18 @@ def test_every_package_s_user_errors_are_the_command_line_s() -> None:
     for cls in (BuildMismatchError, NoDatabaseError, ExperimentDataError, MachineError, MapError,
                 RoomError, ConfigError, ApiError, DatabaseURLError):  # fmt: skip
         assert issubclass(cls, UserError), cls
+
+
+def test_fleet_given_a_bad_map_refuses_it_before_any_robot_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    (maps / "hall.png").write_bytes(b"not a png at all")
+    argv = ["fleet", "--server", "http://127.0.0.1:9", "--token", "t", "--rooms", str(maps),
+            "--state", str(tmp_path / "state"), "--quiet"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "hall.png: not a readable PNG/PGM image" in err  # not "cannot reach the server"
+    assert _files(tmp_path) == {"maps", "maps/hall.png"}

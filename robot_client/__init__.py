@@ -12,16 +12,16 @@ from formats import lazy_face
 if TYPE_CHECKING:
     from robot_client.fleet import (
         FleetResult,
+        fleet_maps,
         folder_fleet_rooms,
         generated_rooms,
-        room_map,
         run_fleet,
     )
     from robot_client.loadtest import closed_loop, run_load_test
     from robot_client.sim import SimPool
 
 _WHERE = {
-    "robot_client.fleet": "FleetResult folder_fleet_rooms generated_rooms room_map run_fleet",
+    "robot_client.fleet": "FleetResult fleet_maps folder_fleet_rooms generated_rooms run_fleet",
     "robot_client.loadtest": "closed_loop run_load_test",
     "robot_client.sim": "SimPool",
 }
@@ -30,9 +30,9 @@ __all__ = [
     "FleetResult",
     "SimPool",
     "closed_loop",
+    "fleet_maps",
     "folder_fleet_rooms",
     "generated_rooms",
-    "room_map",
     "run_fleet",
     "run_load_test",
 ]

@@ -18,7 +18,7 @@ import io
 import json
 import re
 import statistics
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -65,6 +65,12 @@ def room_map(room: FleetRoom) -> RoomMap:
     buf = io.BytesIO()
     Image.fromarray(np.asarray(grid.free, dtype=bool)).save(buf, format="PNG", optimize=True)
     return RoomMap(image=base64.b64encode(buf.getvalue()).decode(), resolution_m=grid.cell_m)
+
+
+def fleet_maps(rooms: Sequence[FleetRoom]) -> dict[str, RoomMap]:
+    """Every room's map (``room_map``), by room id: a file that is not a map is refused here,
+    before anything reaches a server."""
+    return {room.room_id: room_map(room) for room in rooms}
 
 
 @dataclass
@@ -148,9 +154,10 @@ async def run_fleet(
     bank_runs: int = 0, bank_dir: str | Path | None = None, seed: int = 0,
     retry: RetryPolicy | None = None,
     on_trial: Callable[[str, PendingReport], None] | None = None, send_maps: bool = True,
+    maps: Mapping[str, RoomMap] | None = None,
 ) -> FleetResult:  # fmt: skip
-    """Register the rooms (each with its map, ``room_map``, unless not ``send_maps``), run one
-    robot per room for ``trials`` trials, and sum up.
+    """Register the rooms (each with its map, ``maps`` or ``fleet_maps``'s, unless not
+    ``send_maps``), run one robot per room for ``trials`` trials, and sum up.
 
     ``state_dir`` keeps the robots' outboxes; banks are kept in ``bank_dir`` (default: under
     ``state_dir``), one per room grid, so fleets on the same rooms share them.
@@ -158,13 +165,15 @@ async def run_fleet(
     loop = asyncio.get_running_loop()
     t0 = loop.time()
     state = Path(state_dir)
+    if send_maps and maps is None:
+        maps = fleet_maps(rooms)
     op = FleetClient(http, operator_token, retry=retry)
     await op.health()
     tokens = {}
     for room in rooms:
         meta = RoomMetaBase(ref=room.ref, resolution_m=room.resolution_m).model_dump()
         await op.create_room(room.room_id, strategy=strategy, meta=meta, exist_ok=True,
-                             room_map=room_map(room) if send_maps else None)  # fmt: skip
+                             room_map=maps[room.room_id] if maps is not None else None)  # fmt: skip
         tokens[room.room_id] = await op.create_token("robot", [room.room_id])
     gate = asyncio.Semaphore(max(1, concurrency))
 

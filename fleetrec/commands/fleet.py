@@ -62,15 +62,14 @@ def print_fleet_table(rows: list[dict[str, Any]], out: Any = None) -> None:
 async def _fleet(args: argparse.Namespace) -> dict[str, Any]:
     from tqdm import tqdm
 
-    from robot_client import SimPool, folder_fleet_rooms, generated_rooms, room_map, run_fleet
+    from robot_client import SimPool, fleet_maps, folder_fleet_rooms, generated_rooms, run_fleet
 
     name = args.name or f"fleet-{uuid.uuid4().hex[:6]}"
     if args.rooms:
         rooms = folder_fleet_rooms(args.rooms, args.robots, prefix=name)
-        for each in rooms:  # a map that is not one is refused before any robot starts
-            room_map(each)
     else:
         rooms = generated_rooms(args.robots, seed=args.room_seed, prefix=name)
+    maps = fleet_maps(rooms)  # a file that is not a map: refused before the fleet starts
     print(f"fleet {name}: {len(rooms)} robots, {args.trials} trials each, on {args.server}",
           file=sys.stderr)  # fmt: skip
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
@@ -84,6 +83,7 @@ async def _fleet(args: argparse.Namespace) -> dict[str, Any]:
                 http, args.token, rooms, args.trials, sim=sim, strategy=args.strategy,
                 state_dir=Path(args.state) / name, concurrency=args.concurrency,
                 bank_runs=args.bank_runs, seed=args.seed, on_trial=lambda *_: bar.update(),
+                maps=maps,
             )  # fmt: skip
     out = {"name": name, **result.to_json()}
     for row, room in zip(out["rooms"], result.rooms, strict=True):

@@ -56,7 +56,12 @@ DEADLINE = "fleetrec_deadline"
 """The execution option that bounds how long a SQLite transaction's ``BEGIN`` waits for the
 write lock: until this ``time.monotonic()`` instant (``write_deadline`` sets it for a thread)."""
 _WRITE_DEADLINE: ContextVar[float | None] = ContextVar("fleetrec_write_deadline", default=None)
-_LOWERED = "fleetrec_busy_timeout_lowered"
+_BUSY_MS = "fleetrec_busy_timeout_ms"
+BUSY_SLACK_MS = 250
+"""How far a connection's busy timeout may be from a deadline's before it is set again: setting it
+is a statement of its own (on aiosqlite a trip to the connection's thread), so a batch that
+begins with about its whole time left, the usual case, begins with ``BEGIN`` alone. Answers are
+bounded exactly all the same (the group commit answers each job at its deadline)."""
 
 
 @contextmanager
@@ -91,12 +96,12 @@ def _sqlite_begin(busy_timeout_s: float) -> Callable[[Connection], None]:
         if options.get("isolation_level") == "AUTOCOMMIT":
             return
         deadline = options.get(DEADLINE) or _WRITE_DEADLINE.get()
+        want_ms = default_ms
         if deadline is not None:  # the lock wait ends at the deadline, whatever holds the lock
-            left_ms = int((deadline - time.monotonic()) * 1000)
-            conn.exec_driver_sql(f"PRAGMA busy_timeout={max(1, min(left_ms, default_ms))}")
-            conn.info[_LOWERED] = True
-        elif conn.info.pop(_LOWERED, False):
-            conn.exec_driver_sql(f"PRAGMA busy_timeout={default_ms}")
+            want_ms = max(1, min(int((deadline - time.monotonic()) * 1000), default_ms))
+        if abs(conn.info.get(_BUSY_MS, default_ms) - want_ms) > BUSY_SLACK_MS:
+            conn.exec_driver_sql(f"PRAGMA busy_timeout={want_ms}")
+            conn.info[_BUSY_MS] = want_ms
         conn.exec_driver_sql(f"BEGIN {options.get(BEGIN_MODE, '')}".rstrip())
 
     return begin

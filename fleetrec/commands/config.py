@@ -196,9 +196,9 @@ class NoDatabaseError(UserError):
         super().__init__(f"no fleetrec database at {url}: run fleetrec build first")
 
 
-def _no_sqlite_database(url: str) -> bool:
-    """Whether ``url`` names a SQLite file that is missing or holds no fleetrec schema (looked
-    at read-only: the file is left exactly as it is)."""
+def _sqlite_has_schema(url: str) -> bool | None:
+    """Whether the SQLite file ``url`` names exists and holds fleetrec's schema (looked at
+    read-only: the file is left exactly as it is); None if ``url`` names no SQLite file."""
     import sqlite3
 
     from sqlalchemy.engine import make_url
@@ -206,16 +206,16 @@ def _no_sqlite_database(url: str) -> bool:
     u = make_url(url)
     path = u.database
     if u.get_backend_name() != "sqlite" or not path or path == ":memory:":
-        return False
+        return None
     if not Path(path).is_file():
-        return True
+        return False
     read_only = f"{Path(path).resolve().as_uri()}?mode=ro"
     q = "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'alembic_version'"
     try:
         with contextlib.closing(sqlite3.connect(read_only, uri=True)) as conn:
-            return conn.execute(q).fetchone() is None
+            return conn.execute(q).fetchone() is not None
     except sqlite3.DatabaseError:  # not a SQLite file at all
-        return True
+        return False
 
 
 @contextmanager
@@ -230,11 +230,12 @@ def open_database(url: str, *, upgrade: bool = False, create: bool = False) -> I
     from server.db import create_db_engine
     from server.db import upgrade as upgrade_schema
 
-    if not create and _no_sqlite_database(url):
+    found = None if create else _sqlite_has_schema(url)
+    if found is False:
         raise NoDatabaseError(url)
     engine = create_db_engine(url)
     try:
-        if not create and not inspect(engine).has_table("alembic_version"):
+        if not create and found is None and not inspect(engine).has_table("alembic_version"):
             raise NoDatabaseError(url)
         if upgrade:
             upgrade_schema(engine)

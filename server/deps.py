@@ -95,6 +95,8 @@ class AppState:
     writes: anyio.CapacityLimiter
     hot: GroupCommit[Job]
     areader: AsyncEngine
+    logins: TokenBuckets
+    """The console's login attempts by client address (``ui_login_burst``, ``ui_login_per_s``)."""
     charts: dict[str, bytes] = field(default_factory=dict)
     """The console's charts this process drew, by ETag."""
     memo: TLRUCache[str, tuple[float, Any]] = field(
@@ -106,8 +108,6 @@ class AppState:
     """Every room's trial count, for the console's rooms sorted by trials."""
     summaries: SummaryCache = field(default_factory=SummaryCache)
     """The console's room summaries, each kept while its room and the library are unchanged."""
-    logins: TokenBuckets = field(default_factory=lambda: TokenBuckets(10, 1.0))
-    """The console's login attempts by client address (``ui_login_burst``, ``ui_login_per_s``)."""
 
     def remember(self, key: str, ttl_s: float, compute: Callable[[], T]) -> T:
         """``compute()``, or its result of less than ``ttl_s`` seconds ago (whole-table counts)."""
@@ -185,8 +185,8 @@ async def get_principal(
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(BEARER)],
 ) -> Principal:
     """The caller, from its bearer token, looked up afresh: a token revoked a moment ago (by any
-    process) is refused at once. Operators' routes and ``GET /machines/{id}`` are not the hot
-    path; one indexed query on a worker thread is theirs to pay."""
+    process) is refused at once. The operators' routes are not the hot path; one indexed query
+    on a worker thread is theirs to pay."""
     if credentials is None or not credentials.credentials.strip():
         raise UnauthorizedError("a bearer token is required")
     return await state.read(

@@ -20,12 +20,13 @@ import numpy as np
 
 from formats import lazy_stream
 from recommend._gaussian import CorrelatedGaussian
+from recommend._kernels import SCALE_MAX, SCALE_MIN
 from recommend._latent import LatentRoom
 from recommend._mixture import KnnGaussianMixture
 from recommend.base import Choice, IndexStrategy, Strategy, bonus, choose_max, uniform_among
 from recommend.config import RecommenderConfig
 from recommend.history import RoomHistory, _means, _variances
-from recommend.knn import SCALE_MAX, SCALE_MIN, FloatArray, KnnPredictor, Prediction
+from recommend.knn import FloatArray, KnnPredictor, Prediction
 
 
 def means(h: RoomHistory) -> FloatArray:

@@ -10,7 +10,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def knn_neighbours(
     RT: NDArray[np.float64],
     obs: NDArray[np.float64],
@@ -45,20 +45,23 @@ def knn_neighbours(
             diff = x - v
             d2[q] += (diff * diff) if rated else 0.0
             n[q] += 1.0 if rated else 0.0
-    cap = min(k, rooms)
-    buf = np.empty(max(cap, 1), dtype=np.float64)
     lim = max(min(min_overlap, measured), 1)
     prior = shrink * typical_d2
+    key = d2  # each room's distance, in place of its sum (one loop the compiler vectorises)
+    for q in range(rooms):
+        key[q] = np.sqrt((d2[q] + prior) / (n[q] + shrink))
+    cap = min(k, rooms)
+    buf = np.empty(max(cap, 1), dtype=np.float64)
     c = 0
     for q in range(rooms):
-        if n[q] < lim or q == exclude:
-            continue
         # rows come in increasing order, so a tie never displaces a kept row: lower index wins
-        c = _insert(buf, nb_out, c, cap, np.sqrt((d2[q] + prior) / (n[q] + shrink)), q)
+        if n[q] < lim or q == exclude or (c == cap and key[q] >= buf[c - 1]):
+            continue
+        c = _insert(buf, nb_out, c, cap, key[q], q)
     return c
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def knn_aggregate(
     R: NDArray[np.float64],
     nb: NDArray[np.intp],
@@ -67,27 +70,81 @@ def knn_aggregate(
     mean_out: NDArray[np.float64],
     var_out: NDArray[np.float64],
 ) -> None:
-    """Mean and sample variance of each column over the neighbour rows that rate it."""
+    """Mean and sample variance of each column over the neighbour rows that rate it.
+
+    Each column's sums run over the neighbours in their order; an unrated cell adds 0.0 (which
+    leaves a sum's bits as they are), so the loops over the columns have no branch and the
+    compiler vectorises them across columns."""
     machines = R.shape[1]
-    cnt = np.zeros(machines, dtype=np.int64)
-    acc = np.zeros(machines, dtype=np.float64)
+    cnt = np.zeros(machines)
+    acc = np.zeros(machines)
     for i in range(nb.shape[0]):
         row = R[nb[i]]
         for m in range(machines):
-            if not np.isnan(row[m]):
-                acc[m] += row[m]
-                cnt[m] += 1
+            x = row[m]
+            rated = x == x
+            acc[m] += x if rated else 0.0
+            cnt[m] += 1.0 if rated else 0.0
     for m in range(machines):
         mean_out[m] = acc[m] / cnt[m] if cnt[m] > 0 else col_mean[m]
         acc[m] = 0.0
     for i in range(nb.shape[0]):
         row = R[nb[i]]
         for m in range(machines):
-            if not np.isnan(row[m]):
-                diff = row[m] - mean_out[m]
-                acc[m] += diff * diff
+            x = row[m]
+            diff = x - mean_out[m]
+            acc[m] += (diff * diff) if x == x else 0.0
     for m in range(machines):
         var_out[m] = acc[m] / (cnt[m] - 1) if cnt[m] > 1 else col_var[m]
+
+
+SCALE_MIN, SCALE_MAX = 0.02, 50.0
+"""Bounds of a room's level (``knn.KnnPredictor``'s room scaling)."""
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def level_factor(
+    obs: NDArray[np.float64], col_mean: NDArray[np.float64], lo: float, hi: float,
+    buf: NDArray[np.float64],
+) -> float:  # fmt: skip
+    """How far the room's level lies outside [lo, hi]: 1 inside it (or with nothing measured).
+
+    The level is the mean of the room's measured coverages over the mean of the column means of
+    the same machines (numpy sums, ``numpy_sum``), clipped to [SCALE_MIN, SCALE_MAX]; ``buf``
+    is scratch of the room's length."""
+    own, base, seen = measured_means(obs, col_mean, buf)
+    if seen == 0 or base <= 0:
+        return 1.0
+    level = min(max(own / base, SCALE_MIN), SCALE_MAX)
+    return level / min(max(level, lo), hi)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def knn_predict(
+    R: NDArray[np.float64], RT: NDArray[np.float64], obs: NDArray[np.float64], k: int,
+    min_overlap: int, shrink: float, typical_d2: float, exclude: int,
+    col_mean: NDArray[np.float64], col_var: NDArray[np.float64], scale: bool, lo: float,
+    hi: float, mean_out: NDArray[np.float64], var_out: NDArray[np.float64],
+    nb_out: NDArray[np.intp],
+) -> int:  # fmt: skip
+    """A whole prediction against all of R in one call: the room's level (``scale``:
+    ``level_factor``), ``knn_neighbours`` of the room brought to it, ``knn_aggregate`` (the
+    column statistics where there is no neighbour), scaled back. The number of neighbours.
+
+    The same operations as the predictor's steps one by one, so the same bits."""
+    f = level_factor(obs, col_mean, lo, hi, mean_out) if scale else 1.0
+    o = obs if f == 1.0 else obs / f
+    c = knn_neighbours(RT, o, k, min_overlap, shrink, typical_d2, exclude, nb_out)
+    if c == 0:
+        mean_out[:] = col_mean
+        var_out[:] = col_var
+    else:
+        knn_aggregate(R, nb_out[:c], col_mean, col_var, mean_out, var_out)
+    if f != 1.0:
+        for m in range(mean_out.shape[0]):
+            mean_out[m] = mean_out[m] * f
+            var_out[m] = var_out[m] * f * f
+    return c
 
 
 @njit(cache=True, nogil=True)
@@ -118,7 +175,7 @@ def _cell(x: float, v: float) -> tuple[float, float]:
     return ((diff * diff) if rated else 0.0), (1.0 if rated else 0.0)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def score_candidates(
     R: NDArray[np.float64], cand: NDArray[np.intp], obs: NDArray[np.float64], k: int,
     min_overlap: int, shrink: float, typical_d2: float, exclude: int, nb_out: NDArray[np.intp],
@@ -172,7 +229,10 @@ def score_candidates(
             q = cand[a + t]
             if n[t] < lim or q == exclude:
                 continue
-            c = _insert(buf, nb_out, c, cap, np.sqrt((d2[t] + prior) / (n[t] + shrink)), q)
+            key = np.sqrt((d2[t] + prior) / (n[t] + shrink))
+            if c == cap and (key > buf[c - 1] or (key == buf[c - 1] and q > nb_out[c - 1])):
+                continue  # the cheap case inline: not among the best so far
+            c = _insert(buf, nb_out, c, cap, key, q)
     return c
 
 

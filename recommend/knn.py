@@ -38,7 +38,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from recommend._index import KnnIndex
-from recommend._kernels import knn_aggregate, knn_neighbours, measured_means, score_candidates
+from recommend._kernels import (
+    knn_aggregate,
+    knn_neighbours,
+    knn_predict,
+    level_factor,
+    score_candidates,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -81,8 +87,6 @@ def rating_matrix(R: NDArray[np.floating] | FloatArray) -> FloatArray:
     return arr
 
 
-SCALE_MIN, SCALE_MAX = 0.02, 50.0
-"""Bounds of a room's level."""
 LEVEL_QUANTILE = 0.05
 """The database's range of room levels runs from this quantile to its complement."""
 
@@ -229,12 +233,8 @@ class KnnPredictor:
         if not self.scale:
             return 1.0
         o = np.asarray(obs, dtype=np.float64)
-        own, base, seen = measured_means(o, self.column_mean, np.empty(o.shape[0]))
-        if seen == 0 or base <= 0:
-            return 1.0
-        level = min(max(own / base, SCALE_MIN), SCALE_MAX)
         lo, hi = self.level_range
-        return level / min(max(level, lo), hi)
+        return float(level_factor(o, self.column_mean, lo, hi, np.empty(o.shape[0])))
 
     def predict(self, obs: FloatArray, k: int | None = None, exclude: int = -1) -> Prediction:
         """PredCoverage and PredVariance for every machine given the room's ``obs``.
@@ -254,6 +254,15 @@ class KnnPredictor:
         return self._scaled(np.array(means, dtype=np.float64, order="C"), self.k, exclude)
 
     def _scaled(self, o: FloatArray, kk: int, exclude: int) -> Prediction:
+        if self.index is None:  # the whole prediction in one kernel
+            mean, var = np.empty(self.n_machines), np.empty(self.n_machines)
+            nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
+            lo, hi = self.level_range
+            c = knn_predict(
+                self._R, self._RT, o, kk, self.min_overlap, self.shrink, self.typical_d2,
+                exclude, self.column_mean, self.column_var, self.scale, lo, hi, mean, var, nb,
+            )  # fmt: skip
+            return Prediction(mean, var, nb[:c])
         f = self.room_scale(o)
         if f != 1.0:
             p = self._predict(o / f, kk, exclude)

@@ -183,6 +183,11 @@ def test_agrees_with_reference_twin(seed: int) -> None:
             assert got.neighbours.tolist() == ref.neighbours.tolist()
             np.testing.assert_allclose(got.mean, ref.mean, rtol=0, atol=1e-12)
             np.testing.assert_allclose(got.var, ref.var, rtol=0, atol=1e-12)
+            # where two neighbours rate a machine, the kernels' sums are the twin's, bit for bit
+            # (elsewhere the fallback is numpy's column statistic, summed pairwise)
+            rated = (~np.isnan(R[ref.neighbours])).sum(axis=0) >= 2
+            np.testing.assert_array_equal(got.mean[rated], ref.mean[rated])
+            np.testing.assert_array_equal(got.var[rated], ref.var[rated])
 
 
 def test_predictor_copies_and_freezes_the_matrix() -> None:

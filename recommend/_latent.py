@@ -33,7 +33,7 @@ from scipy.linalg import cho_factor, solve_triangular
 
 from recommend._gaussian import GaussianParams, prior_covariance
 from recommend._params import PARAMS_CONFIG, Bandwidth
-from recommend._posterior import Posterior, followed, mixture_moments
+from recommend._posterior import Posterior, followed
 from recommend.base import IndexStrategy
 from recommend.history import RoomHistory
 from recommend.knn import FloatArray, KnnPredictor
@@ -113,7 +113,7 @@ class LatentRoom(IndexStrategy[LatentParams]):
         w = np.exp(lw - lw.max())
         M = post.cov.shape[0]
         mean, second = np.empty(M), np.empty(M)
-        mixture_moments(post.room_means, w, WEIGHT_CUTOFF, mean, second)
+        post.moments(w, WEIGHT_CUTOFF, mean, second)
         spread = np.maximum(second - mean * mean, 0.0)
         var: FloatArray = np.maximum(np.diag(post.cov) + spread, 1e-12)
         return mean, var

@@ -45,28 +45,41 @@ def kalman_update(
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def mixture_update(
-    means: NDArray[np.float64], logw: NDArray[np.float64], g: NDArray[np.float64], j: int,
-    y: float, s: float,
+def mixture_weigh(
+    means: NDArray[np.float64], logw: NDArray[np.float64], j: int, y: float, s: float,
+    innov_out: NDArray[np.float64],
 ) -> None:  # fmt: skip
-    """Each room's posterior mean and log weight, updated by one run y of machine j: the shared
-    gain ``g`` (``P[:, j] / s`` of the covariance before the run), predictive variance ``s``."""
-    Q, M = means.shape
-    for q in range(Q):
+    """Each room's log weight updated by one run y of machine j (predictive variance ``s``),
+    and its innovation y - mean_j, which its mean is still to be moved by (``mixture_shift``)."""
+    for q in range(means.shape[0]):
         innov = y - means[q, j]
         logw[q] -= 0.5 * innov * innov / s
+        innov_out[q] = innov
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def mixture_shift(
+    means: NDArray[np.float64], g: NDArray[np.float64], innov: NDArray[np.float64]
+) -> None:
+    """Each room's posterior mean moved by its innovation along the shared gain ``g``
+    (``P[:, j] / s`` of the covariance before the run)."""
+    Q, M = means.shape
+    for q in range(Q):
         row = means[q]
+        iq = innov[q]
         for a in range(M):
-            row[a] += g[a] * innov
+            row[a] += g[a] * iq
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def mixture_moments(
     means: NDArray[np.float64], w: NDArray[np.float64], cutoff: float,
-    mean_out: NDArray[np.float64], second_out: NDArray[np.float64],
+    mean_out: NDArray[np.float64], second_out: NDArray[np.float64], shift: bool,
+    g: NDArray[np.float64], innov: NDArray[np.float64],
 ) -> None:  # fmt: skip
     """Mean and second moment of the rooms' means, over the rooms of weight above ``cutoff``
-    times the largest, their weights renormalised."""
+    times the largest, their weights renormalised. With ``shift``, each room's mean is first
+    moved as ``mixture_shift`` moves it, in the same pass over the rooms (the same bits)."""
     Q, M = means.shape
     top = 0.0
     for q in range(Q):
@@ -78,9 +91,13 @@ def mixture_moments(
     mean_out[:] = 0.0
     second_out[:] = 0.0
     for q in range(Q):
+        row = means[q]
+        if shift:
+            iq = innov[q]
+            for a in range(M):
+                row[a] += g[a] * iq
         if w[q] > cutoff * top:
             wq = w[q] / total
-            row = means[q]
             for a in range(M):
                 mean_out[a] += wq * row[a]
                 second_out[a] += wq * row[a] * row[a]
@@ -90,7 +107,11 @@ def mixture_moments(
 class Posterior:
     """A room's posterior after ``total`` trials, each a run of noise variance ``noise``: the
     mean and covariance of every machine, and for a mixture over rooms (``latent``) each room's
-    posterior mean and log weight."""
+    posterior mean and log weight.
+
+    A run moves the rooms' log weights at once and their means lazily: ``pending`` holds the
+    last run's (gain, innovations), which ``settle`` applies, or the mixture's moments apply in
+    the pass that reads the means (``moments``)."""
 
     total: int
     noise: float
@@ -98,6 +119,7 @@ class Posterior:
     cov: FloatArray
     room_means: FloatArray | None = None
     room_logw: FloatArray | None = None
+    pending: tuple[FloatArray, FloatArray] | None = None
 
     def current(self, history: RoomHistory) -> bool:
         """Bring the posterior to the history's last trial if that is one trial on; whether it
@@ -111,9 +133,32 @@ class Posterior:
     def observe(self, arm: int, y: float) -> None:
         """Condition on one run ``y`` of machine ``arm``."""
         if self.room_means is not None and self.room_logw is not None:
+            self.settle()
             s = self.cov[arm, arm] + self.noise
-            mixture_update(self.room_means, self.room_logw, self.cov[:, arm] / s, arm, y, s)
+            innov = np.empty(self.room_logw.shape[0])
+            mixture_weigh(self.room_means, self.room_logw, arm, y, s, innov)
+            self.pending = (self.cov[:, arm] / s, innov)
         kalman_update(self.cov, self.mean, arm, y, self.noise)
+
+    def settle(self) -> None:
+        """Move the rooms' means by the pending run, if any."""
+        if self.pending is not None and self.room_means is not None:
+            mixture_shift(self.room_means, *self.pending)
+        self.pending = None
+
+    def moments(
+        self, w: FloatArray, cutoff: float, mean_out: FloatArray, second_out: FloatArray
+    ) -> None:
+        """``mixture_moments`` of the rooms' means under weights ``w``, settling them."""
+        assert self.room_means is not None
+        g, innov = self.pending if self.pending is not None else (_EMPTY, _EMPTY)
+        mixture_moments(
+            self.room_means, w, cutoff, mean_out, second_out, self.pending is not None, g, innov
+        )
+        self.pending = None
+
+
+_EMPTY = np.empty(0)
 
 
 def followed(strategy: object, history: RoomHistory) -> Posterior | None:

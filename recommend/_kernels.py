@@ -200,31 +200,20 @@ def score_candidates(
     prior = shrink * typical_d2
     d2 = np.zeros(4)
     n = np.zeros(4)
+    rows = np.empty(4, dtype=np.intp)
     c = 0
     for a in range(0, total, 4):
-        r0 = R[cand[a]]
-        r1 = R[cand[min(a + 1, total - 1)]]
-        r2 = R[cand[min(a + 2, total - 1)]]
-        r3 = R[cand[min(a + 3, total - 1)]]
-        s0 = s1 = s2 = s3 = 0.0
-        n0 = n1 = n2 = n3 = 0.0
+        for t in range(4):
+            rows[t] = cand[min(a + t, total - 1)]
+            d2[t] = 0.0
+            n[t] = 0.0
         for j in range(measured):
             m = S[j]
             vj = v[j]
-            e, w = _cell(r0[m], vj)
-            s0 += e
-            n0 += w
-            e, w = _cell(r1[m], vj)
-            s1 += e
-            n1 += w
-            e, w = _cell(r2[m], vj)
-            s2 += e
-            n2 += w
-            e, w = _cell(r3[m], vj)
-            s3 += e
-            n3 += w
-        d2[0], d2[1], d2[2], d2[3] = s0, s1, s2, s3
-        n[0], n[1], n[2], n[3] = n0, n1, n2, n3
+            for t in range(4):
+                e, w = _cell(R[rows[t], m], vj)
+                d2[t] += e
+                n[t] += w
         for t in range(min(4, total - a)):
             q = cand[a + t]
             if n[t] < lim or q == exclude:

@@ -80,3 +80,33 @@ def index_ties(
             ties[k] = m
             k += 1
     return k
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def thompson_ties(
+    mu_p: NDArray[np.float64], var_p: NDArray[np.float64], counts: NDArray[np.int64],
+    means: NDArray[np.float64], variances: NDArray[np.float64], noise_floor: float,
+    z: NDArray[np.float64], mu_out: NDArray[np.float64], sd_out: NDArray[np.float64],
+    ties: NDArray[np.intp],
+) -> int:  # fmt: skip
+    """The argmax of mu_b + s_b z over the Neo blend (mu_b, s_b^2) of the prediction and the
+    room's means, ``z`` one standard normal draw per machine. Writes mu_b and s_b, the machines
+    of the largest score into ``ties`` (in order) and returns their number: 0 if a score is NaN.
+    """
+    neo_blend_into(mu_p, var_p, counts, means, variances, noise_floor, mu_out, sd_out)
+    best = -np.inf
+    k = 0
+    for m in range(mu_out.shape[0]):
+        sd = np.sqrt(sd_out[m])
+        sd_out[m] = sd
+        s = mu_out[m] + sd * z[m]
+        if s != s:
+            return 0
+        if s > best:
+            best = s
+            ties[0] = m
+            k = 1
+        elif s == best:
+            ties[k] = m
+            k += 1
+    return k

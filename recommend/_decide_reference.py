@@ -111,6 +111,11 @@ def choose(strategy: Strategy[Any], h: RoomHistory, rng: np.random.Generator) ->
     n = h.counts
     if strategy.name == "random" or (strategy.name == "ucb" and (n == 0).any()):
         return Choice(uniform_among(n == n.min(), rng), 0.0)
+    if strategy.name == "thompson":
+        pred = predict(strategy._predictor(h), h)
+        mu_b, var_b = neo_blend(pred.mean, pred.var, h, strategy.params.noise_floor)
+        s_b = np.sqrt(var_b)
+        return choose_max(mu_b + s_b * rng.standard_normal(mu_b.size), mu_b, s_b, rng)
     if not isinstance(strategy, IndexStrategy):
         return strategy.choose(h, rng)
     mean, var = estimate(strategy, h)

@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 from pydantic.dataclasses import dataclass
 
-from recommend._neo import neo_blend
+from recommend._choice import thompson_ties
 from recommend._params import PARAMS_CONFIG, Params, RunVariance
-from recommend.base import Choice, Strategy, choose_max
+from recommend.base import Choice, Strategy
 from recommend.history import RoomHistory
 
 
@@ -34,8 +34,18 @@ class ThompsonNeo(Strategy[ThompsonParams]):
     needs_predictor = True
 
     def choose(self, history: RoomHistory, rng: np.random.Generator) -> Choice:
-        """The argmax of one draw per machine from N(mu_b, s_b^2)."""
+        """The argmax of one draw per machine from N(mu_b, s_b^2), ties with rng: one kernel
+        (``_choice.thompson_ties``) for the blend, the draws' scores and their argmax."""
         pred = self._knn(history)
-        mu_b, var_b = neo_blend(pred.mean, pred.var, history, self.params.noise_floor)
-        s_b = np.sqrt(var_b)
-        return choose_max(mu_b + s_b * rng.standard_normal(mu_b.size), mu_b, s_b, rng)
+        M = pred.mean.shape[0]
+        z = rng.standard_normal(M)
+        mu_b, s_b, ties = np.empty(M), np.empty(M), history.scratch
+        k = thompson_ties(
+            pred.mean, pred.var, history.counts, history.means, history.variances,
+            self.params.noise_floor, z, mu_b, s_b, ties,
+        )  # fmt: skip
+        if k == 0:
+            raise ValueError("scores contain NaN")
+        arm = int(ties[0] if k == 1 else ties[rng.integers(k)])
+        mu, sd = float(mu_b[arm]), float(s_b[arm])
+        return Choice(arm, mu + sd * float(z[arm]), mu, sd)

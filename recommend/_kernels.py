@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 @njit(cache=True, nogil=True, error_model="numpy")
 def knn_neighbours(
     RT: NDArray[np.float64],
+    full: NDArray[np.bool_],
     obs: NDArray[np.float64],
     k: int,
     min_overlap: int,
@@ -23,28 +24,38 @@ def knn_neighbours(
 ) -> int:
     """Write the k nearest valid rooms into ``nb_out`` (nearest first, ties to lower index).
 
-    RT: the ratings transposed to (machines, rooms), NaN where unrated; obs: the room's
-    observations, NaN where unmeasured; ``exclude``: a row that is never a neighbour (the room's
-    own, or -1). A row must share min(min_overlap, measured) machines; its distance is
-    sqrt((sum of squared differences + shrink * typical_d2) / (shared + shrink)), the squares
-    summed machine by machine in column order. Returns the number of neighbours.
+    RT: the ratings transposed to (machines, rooms), NaN where unrated; ``full``: the machines
+    every room rates (their loop needs no test); obs: the room's observations, NaN where
+    unmeasured; ``exclude``: a row that is never a neighbour (the room's own, or -1). A row must
+    share min(min_overlap, measured) machines; its distance is sqrt((sum of squared differences
+    + shrink * typical_d2) / (shared + shrink)), the squares summed machine by machine in column
+    order. Returns the number of neighbours.
     """
     rooms = RT.shape[1]
     d2 = np.zeros(rooms)
     n = np.zeros(rooms)
     measured = 0
+    shared = 0.0  # the full machines measured: shared with every room
     for m in range(obs.shape[0]):
         v = obs[m]
         if np.isnan(v):
             continue
         measured += 1
         r = RT[m]
+        if full[m]:
+            shared += 1.0
+            for q in range(rooms):
+                diff = r[q] - v
+                d2[q] += diff * diff
+            continue
         for q in range(rooms):
             x = r[q]
             rated = x == x
             diff = x - v
             d2[q] += (diff * diff) if rated else 0.0
             n[q] += 1.0 if rated else 0.0
+    for q in range(rooms):
+        n[q] += shared  # counts are small integers: exact in any order
     lim = max(min(min_overlap, measured), 1)
     prior = shrink * typical_d2
     key = d2  # each room's distance, in place of its sum (one loop the compiler vectorises)
@@ -121,7 +132,8 @@ def level_factor(
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def knn_predict(
-    R: NDArray[np.float64], RT: NDArray[np.float64], obs: NDArray[np.float64], k: int,
+    R: NDArray[np.float64], RT: NDArray[np.float64], full: NDArray[np.bool_],
+    obs: NDArray[np.float64], k: int,
     min_overlap: int, shrink: float, typical_d2: float, exclude: int,
     col_mean: NDArray[np.float64], col_var: NDArray[np.float64], scale: bool, lo: float,
     hi: float, mean_out: NDArray[np.float64], var_out: NDArray[np.float64],
@@ -134,7 +146,7 @@ def knn_predict(
     The same operations as the predictor's steps one by one, so the same bits."""
     f = level_factor(obs, col_mean, lo, hi, mean_out) if scale else 1.0
     o = obs if f == 1.0 else obs / f
-    c = knn_neighbours(RT, o, k, min_overlap, shrink, typical_d2, exclude, nb_out)
+    c = knn_neighbours(RT, full, o, k, min_overlap, shrink, typical_d2, exclude, nb_out)
     if c == 0:
         mean_out[:] = col_mean
         var_out[:] = col_var

@@ -135,6 +135,8 @@ class KnnPredictor:
             raise ValueError(f"candidates must be >= 0, got {candidates}")
         self._R = arr
         self._RT = np.ascontiguousarray(arr.T)
+        self._full = ~np.isnan(arr).any(axis=0)
+        """The machines every room of R rates (the kNN's scan of them needs no test)."""
         self.column_mean, self.column_var = column_stats(arr)
         self.typical_d2 = typical_d2(arr, self.column_var)
         self.room_features: FloatArray | None = None
@@ -154,7 +156,7 @@ class KnnPredictor:
             if 0 < candidates < arr.shape[0]
             else None
         )
-        for a in (self._R, self._RT, self.column_mean, self.column_var):
+        for a in (self._R, self._RT, self._full, self.column_mean, self.column_var):
             a.setflags(write=False)
 
     @property
@@ -205,7 +207,7 @@ class KnnPredictor:
             )
             c = score_candidates(self._R, rows, o, *args)
         else:
-            c = knn_neighbours(self._RT, o, *args)
+            c = knn_neighbours(self._RT, self._full, o, *args)
         return nb[:c]
 
     def exact_neighbours(
@@ -215,7 +217,7 @@ class KnnPredictor:
         o, kk = self._check(obs, k, exclude)
         nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
         args = (kk, self.min_overlap, self.shrink, self.typical_d2, exclude, nb)
-        return nb[: knn_neighbours(self._RT, o, *args)]
+        return nb[: knn_neighbours(self._RT, self._full, o, *args)]
 
     def _levels(self, arr: FloatArray) -> FloatArray:
         """Each database room's level: its mean rating over the column means of the same cells."""
@@ -259,8 +261,9 @@ class KnnPredictor:
             nb = np.empty(min(kk, self.n_rooms), dtype=np.intp)
             lo, hi = self.level_range
             c = knn_predict(
-                self._R, self._RT, o, kk, self.min_overlap, self.shrink, self.typical_d2,
-                exclude, self.column_mean, self.column_var, self.scale, lo, hi, mean, var, nb,
+                self._R, self._RT, self._full, o, kk, self.min_overlap, self.shrink,
+                self.typical_d2, exclude, self.column_mean, self.column_var, self.scale, lo, hi,
+                mean, var, nb,
             )  # fmt: skip
             return Prediction(mean, var, nb[:c])
         f = self.room_scale(o)

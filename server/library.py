@@ -10,6 +10,7 @@ so a reload costs O(fleet rooms x machines measured), whatever the number of tri
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -154,35 +155,60 @@ def fleet_means(conn: Connection, column: dict[int, int]) -> dict[int, npt.NDArr
     return out
 
 
-def rows_features(
-    conn: Connection, room_ids: list[int], rows: int
-) -> npt.NDArray[np.float64] | None:
-    """The map features of R's rooms (NaN rows: no map), or None if none has a map."""
+def rooms_features(conn: Connection, room_ids: list[int]) -> npt.NDArray[np.float64]:
+    """The map features of the rooms ``room_ids``, in that order (NaN rows: no map)."""
     row = {r: a for a, r in enumerate(room_ids)}
-    out = np.full((rows, len(FEATURE_NAMES)), np.nan)
-    found = False
+    out = np.full((len(room_ids), len(FEATURE_NAMES)), np.nan)
+    if not room_ids:
+        return out
     q = select(Room.id, Room.features).where(Room.features.is_not(None))
+    if len(room_ids) <= FEATURES_BY_ID:
+        q = q.where(Room.id.in_(room_ids))
     for room_id, text in conn.execute(q):
         a, values = row.get(int(room_id)), features_from_json(text)
         if a is not None and values is not None:
-            out[a], found = values, True
-    return out if found else None
+            out[a] = values
+    return out
+
+
+FEATURES_BY_ID = 500
+"""Up to this many rooms, their features are asked for by id; more, every room's are read."""
 
 
 def load_library(
-    conn: Connection, settings: Settings, training: TrainingMatrix | None = None
+    conn: Connection,
+    settings: Settings,
+    training: TrainingMatrix | None = None,
+    train_features: npt.NDArray[np.float64] | None = None,
+    previous: Library | None = None,
 ) -> Library:
-    """R = the training ratings and the means of the fleet rooms the joining rule admits."""
+    """R = the training ratings and the means of the fleet rooms the joining rule admits.
+
+    ``training`` and ``train_features`` (``rooms_features`` of its rooms), when given, are the
+    build's part, read once by the caller: only the fleet's part is read here. If R is the
+    ``previous`` library's, that library is kept (its predictor and built strategies), renewed.
+    """
     config = settings.recommender
     train = training if training is not None else load_training(conn)
     config.check_library(len(train.machine_ids))
     joined = fleet_rows(fleet_means(conn, train.column), config)
     own_row = {r: train.R.shape[0] + a for a, r in enumerate(sorted(joined))}
     R = np.vstack([train.R, *(joined[r][None, :] for r in sorted(joined))]) if joined else train.R
+    if (
+        previous is not None
+        and previous.own_row == own_row
+        and previous.machine_ids == train.machine_ids
+        and np.array_equal(previous.R, R, equal_nan=True)
+    ):
+        return dataclasses.replace(previous, loaded_at=time.monotonic())
     if R.size == 0:
         R = np.full((1, max(1, len(train.machine_ids))), np.nan)
     predictor = config.predictor(R)
-    predictor.room_features = rows_features(conn, [*train.room_ids, *sorted(joined)], R.shape[0])
+    if train_features is None:
+        train_features = rooms_features(conn, list(train.room_ids))
+    features = np.vstack([train_features, rooms_features(conn, sorted(joined))])
+    if features.shape[0] == R.shape[0] and not np.isnan(features).all():
+        predictor.room_features = features
     return Library(train.machine_ids, train.column, R, predictor, config, own_row, time.monotonic())
 
 
@@ -198,13 +224,17 @@ class LibraryCache:
         self._lock = threading.Lock()
         self._library: Library | None = None
         self._training: TrainingMatrix | None = None
+        self._train_features: npt.NDArray[np.float64] | None = None
         self._reloading = False
 
     def _load(self) -> Library:
         with self.engine.connect() as conn:
-            if self._training is None:  # the build's ratings do not change: read them once
+            if self._training is None:  # the build's rooms do not change: read them once
                 self._training = load_training(conn)
-            return load_library(conn, self.settings, self._training)
+                self._train_features = rooms_features(conn, list(self._training.room_ids))
+            return load_library(
+                conn, self.settings, self._training, self._train_features, self._library
+            )
 
     def _reload(self) -> None:
         try:

@@ -103,3 +103,17 @@ def test_a_failed_reload_keeps_the_old_library_and_is_retried(
     new = wait_for(libs, old)
     assert len(calls) == 2
     assert new.fleet_rows == 1
+
+
+def test_a_reload_that_finds_r_unchanged_keeps_its_predictor_and_strategies(world: World) -> None:
+    libs = cache(world, ttl_s=0.0)  # no TTL: every get reloads
+    first = libs.get()
+    neo = first.strategy("neo")
+    again = libs.get()
+    assert again is not first and again.loaded_at >= first.loaded_at
+    assert again.predictor is first.predictor and again.strategy("neo") is neo
+    join_r2(world)  # a fleet row joins R: a new predictor over the longer R
+    joined = libs.get()
+    assert joined.predictor is not first.predictor and joined.fleet_rows == 1
+    assert joined.R.shape[0] == first.R.shape[0] + 1
+    assert joined.strategy("neo") is not neo

@@ -1,6 +1,5 @@
-"""fleetrec robot_client package (see the README's architecture section).
-
-Other packages import these names from here, its face (the rule is ``formats.faces``'s).
+"""The robots' side: a typed client of the fleet server's API, the robots, the fleet runner and
+the load test (see the README's architecture section); a face, by ``formats.faces``'s rule.
 """
 
 from __future__ import annotations

@@ -1,6 +1,5 @@
-"""fleetrec server package (see the README's architecture section).
-
-Other packages import these names from here, its face (the rule is ``formats.faces``'s).
+"""The fleet server: the app, its settings, the library and R loaded from SQL, the workers'
+supervisor (see the README's architecture section); a face, by ``formats.faces``'s rule.
 """
 
 from __future__ import annotations

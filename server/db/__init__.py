@@ -1,6 +1,5 @@
-"""The SQL side: engine, table models and the Alembic-managed schema.
-
-Other packages import these names from here, its face (the rule is ``formats.faces``'s).
+"""The SQL side: engine, table models and the Alembic-managed schema; a face, by
+``formats.faces``'s rule.
 """
 
 from __future__ import annotations

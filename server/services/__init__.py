@@ -1,6 +1,5 @@
-"""The service's work, as keyword-only functions on a connection; routes only wire them.
-
-Other packages import these names from here, its face (the rule is ``formats.faces``'s).
+"""The service's work, as keyword-only functions on a connection; routes only wire them. A face,
+by ``formats.faces``'s rule.
 """
 
 from __future__ import annotations

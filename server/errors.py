@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Callable
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -19,7 +19,9 @@ from fastapi.responses import JSONResponse, Response
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from starlette.types import Message, Receive, Scope, Send
+
+from server.asgi import HttpMiddleware
 
 log = logging.getLogger("fleetrec.server")
 
@@ -29,56 +31,50 @@ HTTP_CODES = {400: "bad_request", 401: "unauthorized", 404: "not_found",
 
 
 class DomainError(Exception):
-    """An error of the service, with a machine-readable code and an HTTP status."""
+    """An error of the service, with a machine-readable code and an HTTP status.
+
+    A subclass names both in its header, as ``NotFoundError`` does.
+    """
 
     status: ClassVar[int] = 400
     code: ClassVar[str] = "error"
+
+    def __init_subclass__(cls, *, status: int, code: str, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.status, cls.code = status, code
 
     def __init__(self, detail: str) -> None:
         super().__init__(detail)
         self.detail = detail
 
 
-class UnauthorizedError(DomainError):
+class UnauthorizedError(DomainError, status=401, code="unauthorized"):
     """No or an unknown bearer token."""
 
-    status, code = 401, "unauthorized"
 
-
-class ForbiddenError(DomainError):
+class ForbiddenError(DomainError, status=403, code="forbidden"):
     """The token may not do this."""
 
-    status, code = 403, "forbidden"
 
-
-class NotFoundError(DomainError):
+class NotFoundError(DomainError, status=404, code="not_found"):
     """No such room, machine, decision or token."""
 
-    status, code = 404, "not_found"
 
-
-class ConflictError(DomainError):
+class ConflictError(DomainError, status=409, code="conflict"):
     """The request contradicts what is stored."""
 
-    status, code = 409, "conflict"
 
-
-class InvalidError(DomainError):
+class InvalidError(DomainError, status=422, code="invalid"):
     """A request that is well-formed JSON but not acceptable."""
 
-    status, code = 422, "invalid"
+
+class TooLargeError(DomainError, status=413, code="too_large"):
+    """A part of a request beyond a limit of the server's (a room map's bytes or pixels, a
+    console form)."""
 
 
-class TooLargeError(DomainError):
-    """A part of a request beyond a limit of the server's (a room map's bytes or pixels)."""
-
-    status, code = 413, "too_large"
-
-
-class UnavailableError(DomainError):
+class UnavailableError(DomainError, status=503, code="unavailable"):
     """The database cannot serve this now (busy, down or restarting): retry."""
-
-    status, code = 503, "unavailable"
 
 
 def error_response(
@@ -162,20 +158,15 @@ def install_error_handlers(app: FastAPI, html: HtmlErrors | None = None) -> None
     app.add_middleware(UnexpectedErrorMiddleware)
 
 
-class UnexpectedErrorMiddleware:
+class UnexpectedErrorMiddleware(HttpMiddleware):
     """Any exception no handler took: logged with its traceback, answered 500 in the error shape.
 
     Unlike Starlette's outermost error middleware it does not re-raise once it has answered, so
     the server keeps the connection open for the client's next request.
     """
 
-    def __init__(self, app: ASGIApp) -> None:
-        self.app = app
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
+    async def http(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Run the request; answer 500 for an exception raised before the response started."""
         started = False
 
         async def send_tracked(message: Message) -> None:

@@ -9,24 +9,24 @@ from __future__ import annotations
 from fastapi import FastAPI, Request
 from fastapi.responses import RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from starlette.types import Message, Receive, Scope, Send
 
+from server.asgi import HttpMiddleware
 from server.ui import auth, pages_admin, pages_fleet, pages_library
 from server.ui.render import HERE, page
 
 CSP = "default-src 'self'; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
 
 
-class ConsoleHeaders:
+class ConsoleHeaders(HttpMiddleware):
     """Security headers on every response under ``/ui`` (a plain ASGI middleware)."""
 
-    def __init__(self, app: ASGIApp) -> None:
-        self.app = app
+    def handles(self, scope: Scope) -> bool:
+        """Requests under ``/ui`` only."""
+        return super().handles(scope) and str(scope.get("path", "")).startswith("/ui")
 
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http" or not str(scope.get("path", "")).startswith("/ui"):
-            await self.app(scope, receive, send)
-            return
+    async def http(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Add the headers to the response's start."""
 
         async def send_headers(message: Message) -> None:
             if message["type"] == "http.response.start":

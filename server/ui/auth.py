@@ -19,7 +19,7 @@ from starlette.datastructures import FormData
 
 from server.db import write_transaction
 from server.deps import StateDep
-from server.errors import DomainError, ForbiddenError, UnauthorizedError
+from server.errors import DomainError, ForbiddenError, TooLargeError, UnauthorizedError
 from server.services import Principal, create_session, csrf_ok, csrf_token, end_session, record
 from server.services import session_principal as lookup
 from server.throttle import retry_after
@@ -33,16 +33,8 @@ MAX_SECRET = 256
 router = APIRouter(prefix="/ui", include_in_schema=False)
 
 
-class LoginRequiredError(DomainError):
+class LoginRequiredError(DomainError, status=401, code="login_required"):
     """A console page without a live session: the browser is sent to the login form."""
-
-    status, code = 401, "login_required"
-
-
-class TooLargeError(DomainError):
-    """A form bigger than the console accepts."""
-
-    status, code = 413, "too_large"
 
 
 def _same_origin(request: Request) -> bool:

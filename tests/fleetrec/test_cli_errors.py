@@ -29,15 +29,29 @@ def _files(folder: Path) -> set[str]:
     return {str(p.relative_to(folder)) for p in folder.rglob("*")}
 
 
+def _refused(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    """The one line on stderr of a command that exits 2."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    return err
+
+
+def _maps_with_a_bad_png(folder: Path) -> Path:
+    """A folder ``maps`` holding ``hall.png``, which is no image."""
+    maps = folder / "maps"
+    maps.mkdir()
+    (maps / "hall.png").write_bytes(b"not a png at all")
+    return maps
+
+
 @pytest.mark.parametrize("command", READERS, ids=lambda c: " ".join(c[:2]))
 def test_a_reader_given_no_database_creates_none(
     command: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     url = f"sqlite:///{tmp_path / 'no' / 'such.db'}"
     (tmp_path / "no").mkdir()
-    assert main(_argv(command, tmp_path, url)) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1
+    err = _refused(_argv(command, tmp_path, url), capsys)
     assert f"no fleetrec database at {url}: run fleetrec build first" in err
     assert _files(tmp_path) == {"no"}  # neither the database nor an output
 
@@ -88,10 +102,7 @@ def test_a_command_given_a_bad_machine_file_says_so_in_one_line(
     machine = _bad_machines(tmp_path)[what]
     before = _files(tmp_path)
     argv = [a.format(machine=machine, out=tmp_path) for a in command]
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1
-    assert str(machine) in err
+    assert str(machine) in _refused(argv, capsys)
     assert _files(tmp_path) == before  # no picture, nothing else
 
 
@@ -119,26 +130,18 @@ def test_a_command_given_a_bad_room_file_says_so_in_one_line(
     capsys.readouterr()
     before = _files(tmp_path)
     argv = [a.format(room=room, machine=machine, out=tmp_path) for a in command]
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1
-    assert str(room) in err
+    assert str(room) in _refused(argv, capsys)
     assert _files(tmp_path) == before
 
 
 def test_build_given_a_bad_rooms_folder_writes_nothing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    rooms = tmp_path / "maps"
-    rooms.mkdir()
-    (rooms / "hall.png").write_bytes(b"not a png at all")
+    rooms = _maps_with_a_bad_png(tmp_path)
     db = tmp_path / "built.db"
     args = ["build", "--db", f"sqlite:///{db}", "--rooms", str(rooms), "--train-rooms", "4",
             "--library-rooms", "2", "--candidates", "2", "--bank-runs", "1", "--quiet"]  # fmt: skip
-    assert main(args) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1
-    assert "hall.png" in err
+    assert "hall.png" in _refused(args, capsys)
 
 
 def test_every_package_s_user_errors_are_the_command_line_s() -> None:
@@ -161,13 +164,9 @@ def test_every_package_s_user_errors_are_the_command_line_s() -> None:
 def test_fleet_given_a_bad_map_refuses_it_before_any_robot_starts(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    maps = tmp_path / "maps"
-    maps.mkdir()
-    (maps / "hall.png").write_bytes(b"not a png at all")
+    maps = _maps_with_a_bad_png(tmp_path)
     argv = ["fleet", "--server", "http://127.0.0.1:9", "--token", "t", "--rooms", str(maps),
             "--state", str(tmp_path / "state"), "--quiet"]  # fmt: skip
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1
+    err = _refused(argv, capsys)
     assert "hall.png: not a readable PNG/PGM image" in err  # not "cannot reach the server"
     assert _files(tmp_path) == {"maps", "maps/hall.png"}

@@ -14,7 +14,14 @@ from fleetrec.build.executor import Executor
 from fleetrec.experiment.data import ExperimentData, load_experiment_data, room_grids
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret, paired_tests
 from fleetrec.experiment.trials import Outcomes, StrategySpec, TrialsJob, TrialsResult, trials_task
-from fleetrec.experiment.tune import C_GRID, K_GRID, knn_curve, tune, validation_set
+from fleetrec.experiment.tune import (
+    C_GRID,
+    K_GRID,
+    TuningRun,
+    knn_curve,
+    tune,
+    validation_set,
+)
 from fleetrec.experiment.tune_map import tune_map
 from recommend import RecommenderConfig
 
@@ -52,18 +59,16 @@ def _tuned(
         engine, data, executor, opts.seed, opts.tune_rooms, opts.tune_runs, progress
     )
     out["noise"] = noise = val.noise()
+    run = TuningRun(executor, data, val, opts.trials, opts.seed)
     config = opts.recommender
     if opts.tune:
         floor = noise["variance"]
         config = RecommenderConfig(**{**config.model_dump(), "noise_floor": floor})
-        out["tuning"] = tuning = tune(
-            executor, data, val, opts.trials, opts.seed, config, ks=K_GRID, cs=C_GRID,
-            progress=progress,
-        )  # fmt: skip
+        out["tuning"] = tuning = tune(run, config, ks=K_GRID, cs=C_GRID, progress=progress)
         k, c = tuning["chosen_k"], tuning["chosen_c"]
         config = RecommenderConfig(**{**config.model_dump(), "k": k, "c": c})
     if opts.tune_map:
-        out["map_tuning"] = mt = tune_map(executor, data, val, opts.trials, opts.seed, config)
+        out["map_tuning"] = mt = tune_map(run, config)
         config = RecommenderConfig(**{**config.model_dump(), **mt["chosen"]})
     return config, out
 

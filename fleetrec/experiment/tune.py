@@ -218,12 +218,25 @@ def validation_set(
     return Validation(rows=rows, room_ids=ids, bank=bank)
 
 
+@dataclass(frozen=True)
+class TuningRun:
+    """What every tuning runs on: the pool, the experiment's data, the validation rooms with their
+    bank, the trials a room gets and the seed its trials derive from."""
+
+    executor: Executor
+    data: ExperimentData
+    val: Validation
+    trials: int
+    seed: int
+
+    @property
+    def rest_matrix(self) -> FloatArray:
+        """R without the validation rooms' rows: what the strategies learn from while tuning."""
+        return np.delete(self.data.R, self.val.rows, axis=0)
+
+
 def tune(
-    executor: Executor,
-    data: ExperimentData,
-    val: Validation,
-    trials: int,
-    seed: int,
+    run: TuningRun,
     config: RecommenderConfig,
     ks: tuple[int, ...] = K_GRID,
     cs: tuple[float, ...] = C_GRID,
@@ -231,18 +244,19 @@ def tune(
     progress: bool = False,
 ) -> dict[str, Any]:
     """Final regret of ``strategy`` on the validation rooms for every (k, c); the best pair."""
-    R_rest = np.delete(data.R, val.rows, axis=0)
+    val, R_rest = run.val, run.rest_matrix
     ks = tuple(k for k in ks if k < R_rest.shape[0]) or (max(1, R_rest.shape[0] - 1),)
     specs = tuple(StrategySpec(f"c={c}", strategy, {"c": c}) for c in cs)
     jobs: list[TrialsJob] = []
     for k in ks:
         at_k = RecommenderConfig(**{**config.model_dump(), "k": k})
         jobs += val.jobs(
-            data, R_rest, at_k, specs, trials, seed=derive_seed(seed, "tune-k"), batch0=len(jobs)
-        )
+            run.data, R_rest, at_k, specs, run.trials, seed=derive_seed(run.seed, "tune-k"),
+            batch0=len(jobs),
+        )  # fmt: skip
     finals: dict[tuple[int, float], list[float]] = {}
     bar = tqdm(total=len(jobs), desc="tune: k, c", unit="batch", disable=not progress)
-    for res in executor.imap_unordered(trials_task, jobs):
+    for res in run.executor.imap_unordered(trials_task, jobs):
         bar.update(1)
         job = jobs[res.batch]
         _, regret = val.regret(job, res.coverage)
@@ -257,5 +271,5 @@ def tune(
         "chosen_c": float(best_c),
         "final_regret": jsonable(table),
         "rooms": len(val.room_ids),
-        "trials": trials,
+        "trials": run.trials,
     }

@@ -16,10 +16,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from fleetrec.build.executor import Executor
-from fleetrec.experiment.data import ExperimentData
 from fleetrec.experiment.trials import StrategySpec, trials_task
-from fleetrec.experiment.tune import Validation, jsonable
+from fleetrec.experiment.tune import TuningRun, jsonable
 from formats import derive_seed
 from recommend import RecommenderConfig
 
@@ -66,27 +64,21 @@ def ratio_score(curves: FloatArray, trials: int) -> FloatArray:
 
 
 def tune_map(
-    executor: Executor,
-    data: ExperimentData,
-    val: Validation,
-    trials: int,
-    seed: int,
-    config: RecommenderConfig,
-    specs: tuple[StrategySpec, ...] | None = None,
+    run: TuningRun, config: RecommenderConfig, specs: tuple[StrategySpec, ...] | None = None
 ) -> dict[str, Any]:
     """Every grid point of ``neo-map`` on the validation rooms; the best by ``ratio_score``."""
+    data, val, trials = run.data, run.val, run.trials
     if data.train_features is None:
         raise ValueError("neo-map's tuning needs the training rooms' map features (rebuild)")
     specs = specs or map_grid()
-    R_rest = np.delete(data.R, val.rows, axis=0)
     f_rest = np.delete(data.train_features, val.rows, axis=0)
     f_val = data.train_features[val.rows]
     jobs = val.jobs(
-        data, R_rest, config, specs, trials, seed=derive_seed(seed, "tune-map"),
+        data, run.rest_matrix, config, specs, trials, seed=derive_seed(run.seed, "tune-map"),
         features=(f_rest, f_val),
     )  # fmt: skip
     curves = np.zeros((len(val.room_ids), len(specs), trials))
-    for res in executor.imap_unordered(trials_task, jobs):
+    for res in run.executor.imap_unordered(trials_task, jobs):
         i, regret = val.regret(jobs[res.batch], res.coverage)
         curves[i : i + regret.shape[0]] = regret
     score = ratio_score(curves, trials)

@@ -5,10 +5,11 @@ from __future__ import annotations
 import csv
 import io
 import json
+from dataclasses import dataclass
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Header, Path, Query, Response
+from fastapi import APIRouter, Depends, Header, Path, Query, Response
 
 from formats import (
     MAX_ID,
@@ -67,6 +68,24 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 }
 
 
+@dataclass(frozen=True)
+class Page:
+    """The page of a listing the caller asked for: ``limit`` rows from ``offset``."""
+
+    limit: int
+    offset: int
+
+
+def page_of(default_limit: int) -> Any:
+    """The dependency that reads a listing's ``limit`` (``default_limit`` unless given) and
+    ``offset`` query parameters."""
+
+    def page(limit: Limit = default_limit, offset: Offset = 0) -> Page:
+        return Page(limit, offset)
+
+    return Depends(page)
+
+
 def room_read(summary: RoomSummary, trials: list[TrialRead] | None = None) -> RoomRead:
     """The API's view of a room's summary."""
     return RoomRead(
@@ -94,13 +113,11 @@ def _room_read(state: StateDep, name: str, with_history: bool = True) -> RoomRea
 
 @router.get("/rooms", response_model=list[RoomRead], responses=ERRORS)
 def list_rooms(
-    state: StateDep, caller: Caller, split: Split | None = None,
-    limit: Limit = 100,
-    offset: Offset = 0,
-) -> list[RoomRead]:  # fmt: skip
+    state: StateDep, caller: Caller, page: Annotated[Page, page_of(100)], split: Split | None = None
+) -> list[RoomRead]:
     """Rooms (optionally of one split), without their histories."""
     caller.require_operator()
-    query = RoomQuery(split=split, limit=limit, offset=offset)
+    query = RoomQuery(split=split, limit=page.limit, offset=page.offset)
     library = state.library.get()
     with state.reader.connect() as conn:
         rows = room_summaries(conn=conn, library=library, settings=state.settings, query=query)
@@ -175,13 +192,14 @@ def get_predictions(room_id: RoomId, state: StateDep, caller: Caller) -> list[Pr
 
 @router.get("/machines", response_model=list[MachineRead], responses=ERRORS)
 def list_machines(
-    state: StateDep, caller: Caller, library: bool | None = None,
-    limit: Limit = 200,
-    offset: Offset = 0,
-) -> list[MachineRead]:  # fmt: skip
+    state: StateDep,
+    caller: Caller,
+    page: Annotated[Page, page_of(200)],
+    library: bool | None = None,
+) -> list[MachineRead]:
     """Machines, the library's or all."""
     with state.reader.connect() as conn:
-        rows = machine_rows(conn=conn, library=library, limit=limit, offset=offset)
+        rows = machine_rows(conn=conn, library=library, limit=page.limit, offset=page.offset)
     return [
         MachineRead(machine_id=int(i), name=n, in_library=bool(b), sha256=h) for i, n, b, h in rows
     ]
@@ -260,14 +278,13 @@ def _token_info(t: TokenInfo) -> TokenInfoRead:
 
 @router.get("/tokens", response_model=list[TokenInfoRead], responses=ERRORS)
 def get_tokens(
-    state: StateDep, caller: Caller,
-    limit: Limit = 1000,
-    offset: Offset = 0,
-) -> list[TokenInfoRead]:  # fmt: skip
+    state: StateDep, caller: Caller, page: Annotated[Page, page_of(1000)]
+) -> list[TokenInfoRead]:
     """Tokens, newest first (label, role, rooms, created, revoked; never the token itself)."""
     caller.require_operator()
     with state.reader.connect() as conn:
-        return [_token_info(t) for t in list_tokens(conn=conn, limit=limit, offset=offset)]
+        tokens = list_tokens(conn=conn, limit=page.limit, offset=page.offset)
+    return [_token_info(t) for t in tokens]
 
 
 @router.delete("/tokens/{token_id}", response_model=TokenInfoRead, responses=ERRORS)

@@ -73,6 +73,9 @@ async def current_user(request: Request, state: StateDep) -> Principal:
 
 
 User = Annotated[Principal, Depends(current_user)]
+SIGNED_IN = (Depends(current_user),)
+"""The ``dependencies`` of a console route that needs a session but not its operator (a chart,
+the rooms' CSV)."""
 
 
 async def checked_form(request: Request, state: StateDep, user: User) -> AsyncIterator[FormData]:

@@ -9,7 +9,6 @@ from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
 
 from formats import MAX_ID, is_room_id
-from server.db import write_transaction
 from server.deps import StateDep
 from server.errors import InvalidError
 from server.services import (
@@ -18,11 +17,11 @@ from server.services import (
     create_token_row,
     list_audit,
     list_tokens,
-    record,
     revoke_token,
 )
 from server.ui import forms
 from server.ui.auth import CheckedForm, User
+from server.ui.changes import change
 from server.ui.render import page
 
 router = APIRouter(prefix="/ui", include_in_schema=False)
@@ -98,17 +97,11 @@ def tokens_create(request: Request, state: StateDep, user: User, form: CheckedFo
         errors["rooms"] = problem
     if errors:
         return _tokens_page(request, state, user, {"errors": errors, "form": values}, 422)
-    with write_transaction(state.engine) as conn:
+    with change(state, user, "token.create") as c:
         token_id, token = create_token_row(
-            conn=conn, role=values["role"], room_names=rooms, label=values["label"] or None
+            conn=c.conn, role=values["role"], room_names=rooms, label=values["label"] or None
         )
-        record(
-            conn=conn,
-            principal=user,
-            action="token.create",
-            target=f"token {token_id}",
-            detail={"role": values["role"], "label": values["label"] or None},
-        )
+        c.about(f"token {token_id}", role=values["role"], label=values["label"] or None)
     created = {"id": token_id, "token": token, "role": values["role"]}
     return _tokens_page(request, state, user, {"created": created}, 201)
 
@@ -122,15 +115,9 @@ def tokens_revoke(
 ) -> Response:
     """Revoke a token; its sessions end (this one too, if it is the caller's own)."""
     del form
-    with write_transaction(state.engine) as conn:
-        info = revoke_token(conn=conn, token_id=token_id)
-        record(
-            conn=conn,
-            principal=user,
-            action="token.revoke",
-            target=f"token {token_id}",
-            detail={"label": info.label},
-        )
+    with change(state, user, "token.revoke") as c:
+        info = revoke_token(conn=c.conn, token_id=token_id)
+        c.about(f"token {token_id}", label=info.label)
     state.tokens.clear()
     return RedirectResponse("/ui/tokens", status_code=303)
 

@@ -13,7 +13,6 @@ from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import RedirectResponse, Response
 
 from recommend import STRATEGIES
-from server.db import write_transaction
 from server.deps import AppState, StateDep
 from server.errors import DomainError, NotFoundError
 from server.services import (
@@ -24,7 +23,6 @@ from server.services import (
     catalogue,
     count_rooms,
     get_room,
-    record,
     room_decisions,
     room_history,
     room_summaries,
@@ -34,7 +32,8 @@ from server.services import (
     trial_count_and_last,
 )
 from server.ui import forms
-from server.ui.auth import CheckedForm, User
+from server.ui.auth import SIGNED_IN, CheckedForm, User
+from server.ui.changes import change
 from server.ui.charts import chart_response, coverage_chart, machine_colour
 from server.ui.render import page
 
@@ -209,15 +208,13 @@ def csv_rows(rows: list[RoomSummary]) -> str:
     return buf.getvalue()
 
 
-@router.get("/rooms.csv")
+@router.get("/rooms.csv", dependencies=SIGNED_IN)
 def rooms_csv(
     state: StateDep,
-    user: User,
     filters: Filters,
     size: Annotated[int, Query(ge=1, le=10_000)] = 50,
 ) -> Response:
     """The rows of a rooms page, as CSV (``size`` up to 10,000 rooms for more at once)."""
-    del user
     query = filters.query(size)
     with state.reader.connect() as conn:
         rows = room_summaries(
@@ -279,10 +276,9 @@ def room_page(request: Request, name: str, state: StateDep, user: User) -> Respo
     return page(request, "room.html", _room_context(state, name), user=user, active="rooms")
 
 
-@router.get("/rooms/{name}/coverage.png")
-def room_chart(request: Request, name: str, state: StateDep, user: User) -> Response:
+@router.get("/rooms/{name}/coverage.png", dependencies=SIGNED_IN)
+def room_chart(request: Request, name: str, state: StateDep) -> Response:
     """Coverage per trial coloured by machine, best so far (ETag: trial count and last trial)."""
-    del user
     with state.reader.connect() as conn:
         room = get_room(conn=conn, name=name)
         n, last = trial_count_and_last(conn=conn, room_id=room.id)
@@ -295,10 +291,9 @@ def room_chart(request: Request, name: str, state: StateDep, user: User) -> Resp
     return chart_response(request, state, f"room-{room.id}-{n}-{last or 0}", draw)
 
 
-@router.get("/rooms/{name}/map.png")
-def room_map_picture(request: Request, name: str, state: StateDep, user: User) -> Response:
+@router.get("/rooms/{name}/map.png", dependencies=SIGNED_IN)
+def room_map_picture(request: Request, name: str, state: StateDep) -> Response:
     """The stored run of the room's best machine on its map (404 if none was drawn)."""
-    del user
     with state.reader.connect() as conn:
         room = get_room(conn=conn, name=name)
         sha = catalogue.room_map(conn=conn, room_id=room.id).sha256
@@ -342,22 +337,16 @@ def room_strategy(
         errors["confirm"] = "tick to confirm the change"
     if not errors:
         try:
-            with write_transaction(state.engine) as conn:
-                room = get_room(conn=conn, name=name)
+            with change(state, user, "strategy") as c:
+                room = get_room(conn=c.conn, name=name)
                 set_strategy(
-                    conn=conn,
+                    conn=c.conn,
                     room=room,
                     strategy=str(strategy),
                     params=params,
                     config=state.settings.recommender,
                 )
-                record(
-                    conn=conn,
-                    principal=user,
-                    action="strategy",
-                    target=name,
-                    detail={"strategy": strategy, "params": params},
-                )
+                c.about(name, strategy=strategy, params=params)
         except NotFoundError:
             raise
         except DomainError as exc:

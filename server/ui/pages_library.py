@@ -12,12 +12,12 @@ from sqlalchemy import Connection
 from starlette.datastructures import UploadFile
 
 from formats import MAX_ID, is_room_id, json_problem, parse_json
-from server.db import write_transaction
 from server.deps import AppState, StateDep
 from server.errors import ConflictError, InvalidError, NotFoundError
-from server.services import catalogue, create_machine, last_trial_id, record, results
+from server.services import catalogue, create_machine, last_trial_id, results
 from server.ui import forms
-from server.ui.auth import CheckedForm, User
+from server.ui.auth import SIGNED_IN, CheckedForm, User
+from server.ui.changes import change
 from server.ui.charts import (
     chart_response,
     heatmap_cell,
@@ -93,15 +93,9 @@ async def machines_upload(
     if not errors:
         doc = {k: v for k, v in doc.items() if k != "format"}
         try:
-            with write_transaction(state.engine) as conn:
-                made = create_machine(conn=conn, name=name, doc=doc, picture=png)
-                record(
-                    conn=conn,
-                    principal=user,
-                    action="machine",
-                    target=f"machine {made.machine_id}",
-                    detail={"name": name},
-                )
+            with change(state, user, "machine") as c:
+                made = create_machine(conn=c.conn, name=name, doc=doc, picture=png)
+                c.about(f"machine {made.machine_id}", name=name)
             return RedirectResponse(f"/ui/machines/{made.machine_id}", status_code=303)
         except ConflictError as exc:
             errors["name"] = exc.detail
@@ -125,12 +119,9 @@ def machine_page(request: Request, machine_id: MachineId, state: StateDep, user:
     return page(request, "machine.html", ctx, user=user, active="machines")
 
 
-@router.get("/machines/{machine_id}/picture.png")
-def machine_picture(
-    request: Request, machine_id: MachineId, state: StateDep, user: User
-) -> Response:
+@router.get("/machines/{machine_id}/picture.png", dependencies=SIGNED_IN)
+def machine_picture(request: Request, machine_id: MachineId, state: StateDep) -> Response:
     """The stored picture of a run of the machine (404 if none was drawn)."""
-    del user
     with state.reader.connect() as conn:
         sha, pic = catalogue.machine_picture(conn=conn, machine_id=machine_id)
     if pic is None:
@@ -138,12 +129,9 @@ def machine_picture(
     return chart_response(request, state, f"picture-{machine_id}-{sha[:16]}", lambda: pic)
 
 
-@router.get("/machines/{machine_id}/diagram.png")
-def machine_diagram(
-    request: Request, machine_id: MachineId, state: StateDep, user: User
-) -> Response:
+@router.get("/machines/{machine_id}/diagram.png", dependencies=SIGNED_IN)
+def machine_diagram(request: Request, machine_id: MachineId, state: StateDep) -> Response:
     """The machine's state diagram, drawn from its document (ETag: the document's hash)."""
-    del user
     with state.reader.connect() as conn:
         m = catalogue.machine_doc(
             conn=conn, library=state.library.get(), machine_id=machine_id, chosen={}
@@ -173,10 +161,9 @@ def _matrix(state: AppState) -> catalogue.Matrix:
         return catalogue.rating_matrix(conn=conn, library=state.library.get())
 
 
-@router.get("/matrix.png")
-def matrix_chart(request: Request, state: StateDep, user: User) -> Response:
+@router.get("/matrix.png", dependencies=SIGNED_IN)
+def matrix_chart(request: Request, state: StateDep) -> Response:
     """The heatmap (ETag: the library, the ratings' count and the last trial)."""
-    del user
     with state.reader.connect() as conn:
         tag = catalogue.matrix_tag(conn=conn, library=state.library.get())
 
@@ -270,10 +257,9 @@ def _strategies(
     return page(request, "strategies.html", ctx, user=user, active="strategies", status=status)
 
 
-@router.get("/strategies/fleet.png")
-def fleet_chart(request: Request, state: StateDep, user: User, horizon: Horizon = None) -> Response:
+@router.get("/strategies/fleet.png", dependencies=SIGNED_IN)
+def fleet_chart(request: Request, state: StateDep, horizon: Horizon = None) -> Response:
     """The fleet's regret curves (ETag: the bank, the rooms, the newest trial, the horizon)."""
-    del user
     with state.reader.connect() as conn:
         tag, fleet = _fleet_regret(state, conn, horizon)
     curves = {n: s["curve"] for n, s in fleet.strategies.items() if s["curve"]}
@@ -295,30 +281,22 @@ async def strategies_upload(
         errors["result"] = "choose a result JSON file"
     if not errors:
         try:
-            with write_transaction(state.engine) as conn:
-                new = results.store_evaluation(conn=conn, text=text, label=label)
-                record(
-                    conn=conn,
-                    principal=user,
-                    action="evaluation",
-                    target=f"evaluation {new}",
-                    detail={"label": label},
-                )
+            with change(state, user, "evaluation") as c:
+                new = results.store_evaluation(conn=c.conn, text=text, label=label)
+                c.about(f"evaluation {new}", label=label)
             return RedirectResponse(f"/ui/strategies?result={new}", status_code=303)
         except InvalidError as exc:
             errors["result"] = exc.detail
     return _strategies(request, state, user, None, errors, {"label": label}, 422)
 
 
-@router.get("/strategies/{evaluation_id}/regret.png")
+@router.get("/strategies/{evaluation_id}/regret.png", dependencies=SIGNED_IN)
 def strategies_chart(
     request: Request,
     evaluation_id: Annotated[int, Path(ge=1, le=MAX_ID)],
     state: StateDep,
-    user: User,
 ) -> Response:
     """The uploaded result's regret curves (an uploaded result never changes)."""
-    del user
     with state.reader.connect() as conn:
         ev = results.evaluation(conn=conn, evaluation_id=evaluation_id)
     curves = {name: s["curve"] for name, s in ev.strategies.items()}

@@ -29,7 +29,7 @@ a fraction of its cost: the same machines, bit for bit (tests).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -39,6 +39,12 @@ from formats import Machine, stream
 N_BUMPS_DEFAULT = 3
 
 
+Unit = Annotated[float, Field(ge=0, le=1)]
+"""A probability, or a fraction of the top speed: from 0 to 1."""
+Duration = Annotated[float, Field(gt=0)]
+"""Seconds, more than none."""
+
+
 class MachineDistribution(BaseModel):
     """The distributions the random machines are drawn from (see the module docstring)."""
 
@@ -46,20 +52,20 @@ class MachineDistribution(BaseModel):
 
     min_states: int = Field(1, ge=1)
     max_states: int = Field(6, ge=1)
-    p_spiral: float = Field(0.35, ge=0, le=1)
-    p_forward: float = Field(0.75, ge=0, le=1)
-    min_speed: float = Field(0.2, ge=0, le=1)
-    p_straight: float = Field(0.2, ge=0, le=1)
+    p_spiral: Unit = 0.35
+    p_forward: Unit = 0.75
+    min_speed: Unit = 0.2
+    p_straight: Unit = 0.2
     log10_min_turn: float = Field(-2.5, le=0)
     min_v0: float = Field(0.8, ge=0)
     max_v0: float = Field(4.0, ge=0, le=12)
     max_timers: int = Field(3, ge=0, le=16)
-    min_timer_s: float = Field(0.2, gt=0)
-    max_timer_s: float = Field(30.0, gt=0)
-    p_collision: float = Field(0.6, ge=0, le=1)
-    p_bump: float = Field(0.3, ge=0, le=1)
-    p_timer: float = Field(0.5, ge=0, le=1)
-    p_two_targets: float = Field(0.3, ge=0, le=1)
+    min_timer_s: Duration = 0.2
+    max_timer_s: Duration = 30.0
+    p_collision: Unit = 0.6
+    p_bump: Unit = 0.3
+    p_timer: Unit = 0.5
+    p_two_targets: Unit = 0.3
     n_bumps: int = Field(N_BUMPS_DEFAULT, ge=0)
 
 

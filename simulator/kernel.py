@@ -53,12 +53,9 @@ MachineArrays = tuple[I64, F64, F64, I64, I64, I64, int, int]
 trans_to, n_events, initial), ``CompiledMachine``'s fields of those names."""
 
 TableArrays = tuple[I64, I64, F64, F64, I64, I64, I64, I64, I64, I64, I64, I64]
-"""Machines laid end to end (``run.MachineTable``): (state_ptr, kinds, v_or_v0, drive_w,
-timer_ptr, timer_ticks, ptr_ptr, trans_ptr, to_ptr, trans_to, n_events, initial). Machine j's
-states are ``state_ptr[j]:state_ptr[j+1]`` of kinds, v_or_v0 and drive_w, its timers
-``timer_ptr[j]:timer_ptr[j+1]``, its CSR ``trans_ptr[ptr_ptr[j]:ptr_ptr[j+1]]`` (pointing into its
-own ``trans_to[to_ptr[j]:to_ptr[j+1]]``), its event count and initial state ``n_events[j]`` and
-``initial[j]``."""
+"""Machines laid end to end: (state_ptr, kinds, v_or_v0, drive_w, timer_ptr, timer_ticks,
+ptr_ptr, trans_ptr, to_ptr, trans_to, n_events, initial), ``run.MachineTable``'s fields of those
+names (its docstring says where machine j's part of each starts)."""
 
 Motion = tuple[F64, F64, float, float, float, float, float, int]
 """What every run of a setting shares: (probe_cos, probe_sin, probe_dist, v_max, w_max,

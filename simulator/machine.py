@@ -9,7 +9,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import numpy.typing as npt
 
 from formats import (
     Drive,
@@ -18,25 +17,35 @@ from formats import (
 )
 
 if TYPE_CHECKING:
-    from simulator.kernel import MachineArrays
+    from simulator.kernel import F64, I64, MachineArrays
 
 DRIVE, SPIRAL = 0, 1
 """Instruction kinds as the kernel knows them."""
 
 
 @dataclass(frozen=True)
-class CompiledMachine:
+class MachineColumns:
+    """The arrays of a compiled machine, and of a table of them (``run.MachineTable``) laid end to
+    end: per state, per timer and per transition."""
+
+    kinds: I64
+    """Per state: ``DRIVE`` or ``SPIRAL``."""
+    v_or_v0: F64
+    """Per state: a drive's ``v`` (fraction of the top speed), a spiral's ``v0`` (rad/s)."""
+    drive_w: F64
+    """Per state: a drive's ``w`` (fraction of the top turn rate); 0 for a spiral."""
+    timer_ticks: I64
+    """Per timer: the ticks in a state after which it fires."""
+    trans_ptr: I64
+    """Targets of (s, e) are ``trans_to[trans_ptr[s*n_events+e]:trans_ptr[s*n_events+e+1]]``."""
+    trans_to: I64
+    """The target states of every (state, event), where ``trans_ptr`` points."""
+
+
+@dataclass(frozen=True)
+class CompiledMachine(MachineColumns):
     """A machine as contiguous arrays for the kernel; transitions in CSR form by (state, event)."""
 
-    kinds: npt.NDArray[np.int64]
-    v_or_v0: npt.NDArray[np.float64]
-    """Per state: a drive's ``v`` (fraction of the top speed), a spiral's ``v0`` (rad/s)."""
-    drive_w: npt.NDArray[np.float64]
-    """Per state: a drive's ``w`` (fraction of the top turn rate); 0 for a spiral."""
-    timer_ticks: npt.NDArray[np.int64]
-    trans_ptr: npt.NDArray[np.int64]
-    """Targets of (s, e) are ``trans_to[trans_ptr[s*n_events+e]:trans_ptr[s*n_events+e+1]]``."""
-    trans_to: npt.NDArray[np.int64]
     n_events: int
     initial: int
     event_names: tuple[str, ...]

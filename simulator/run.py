@@ -13,8 +13,16 @@ import numpy.typing as npt
 
 from formats import Machine
 from simulator.footprint import footprint_offsets, kernel_grid
-from simulator.kernel import Motion, TableArrays, run_batch, run_kernel, splitmix64
-from simulator.machine import CompiledMachine, compile_machine
+from simulator.kernel import (
+    F64,
+    I64,
+    Motion,
+    TableArrays,
+    run_batch,
+    run_kernel,
+    splitmix64,
+)
+from simulator.machine import CompiledMachine, MachineColumns, compile_machine
 from simulator.room import Room, RoomGeometry
 from simulator.seeding import start_draws
 from simulator.settings import SimSettings
@@ -36,11 +44,11 @@ class StartPose:
 class Trajectory:
     """The pose at every tick boundary: n_ticks + 1 rows of t (s), x, y (cells), heading, state."""
 
-    t: npt.NDArray[np.float64]
-    x: npt.NDArray[np.float64]
-    y: npt.NDArray[np.float64]
-    heading: npt.NDArray[np.float64]
-    state: npt.NDArray[np.int64]
+    t: F64
+    x: F64
+    y: F64
+    heading: F64
+    state: I64
     cell_m: float
 
     def cells(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
@@ -219,21 +227,22 @@ def numba_kernel(
 
 
 @dataclass(frozen=True)
-class MachineTable:
-    """Compiled machines laid end to end, for ``run_batch`` (see its docstring)."""
+class MachineTable(MachineColumns):
+    """Compiled machines laid end to end, for ``run_batch`` (see its docstring).
 
-    state_ptr: npt.NDArray[np.int64]
-    kinds: npt.NDArray[np.int64]
-    v_or_v0: npt.NDArray[np.float64]
-    drive_w: npt.NDArray[np.float64]
-    timer_ptr: npt.NDArray[np.int64]
-    timer_ticks: npt.NDArray[np.int64]
-    ptr_ptr: npt.NDArray[np.int64]
-    trans_ptr: npt.NDArray[np.int64]
-    to_ptr: npt.NDArray[np.int64]
-    trans_to: npt.NDArray[np.int64]
-    n_events: npt.NDArray[np.int64]
-    initial: npt.NDArray[np.int64]
+    Machine j's states are ``state_ptr[j]:state_ptr[j+1]`` of kinds, v_or_v0 and drive_w, its
+    timers ``timer_ptr[j]:timer_ptr[j+1]`` of timer_ticks, its CSR
+    ``trans_ptr[ptr_ptr[j]:ptr_ptr[j+1]]`` (pointing into its own
+    ``trans_to[to_ptr[j]:to_ptr[j+1]]``), its event count and initial state ``n_events[j]`` and
+    ``initial[j]``.
+    """
+
+    state_ptr: I64
+    timer_ptr: I64
+    ptr_ptr: I64
+    to_ptr: I64
+    n_events: I64
+    initial: I64
 
     @property
     def kernel_arrays(self) -> TableArrays:

@@ -65,47 +65,37 @@ PAGES = (
 """The pages timed; charts are timed from their cache (the first, drawing, request apart)."""
 
 
-def seed_console(
-    engine: Engine,
-    *,
-    train: int = 1000,
-    test: int = 526,
-    fleet: int = 1000,
-    trials: int = 300_000,
-    machines: int = 200,
-    seed: int = 0,
-) -> None:
+TRAIN, TEST, FLEET, MACHINES = 1000, 526, 1000, 200
+"""The paper's database: its training, test and fleet rooms, and its library machines."""
+
+
+def _rooms(first_id: int, n: int, split: str, origin: str) -> list[dict[str, Any]]:
+    """``n`` rooms of ``split`` without a map (``<split>-0000``, ...), their ids from
+    ``first_id``."""
+    return [
+        {
+            "id": first_id + i,
+            "name": f"{split}-{i:04d}",
+            "split": split,
+            "origin": origin,
+            "rows": 0,
+            "cols": 0,
+            "cell_m": 0.0254,
+            "meta": "{}",
+        }
+        for i in range(n)
+    ]
+
+
+def seed_console(engine: Engine, *, trials: int = 300_000, seed: int = 0) -> None:
     """The paper-sized database: ratings of the training rooms and the fleet's history."""
-    seed_synthetic(engine, rooms=train, machines=machines, seed=seed)
+    seed_synthetic(engine, rooms=TRAIN, machines=MACHINES, seed=seed)
     rng = stream(seed, "fleet-history")
-    room = [
-        {
-            "id": train + i + 1,
-            "name": f"test-{i:04d}",
-            "split": "test",
-            "origin": "generated",
-            "rows": 0,
-            "cols": 0,
-            "cell_m": 0.0254,
-            "meta": "{}",
-        }
-        for i in range(test)
-    ]
-    room += [
-        {
-            "id": train + test + i + 1,
-            "name": f"fleet-{i:04d}",
-            "split": "fleet",
-            "origin": "fleet",
-            "rows": 0,
-            "cols": 0,
-            "cell_m": 0.0254,
-            "meta": "{}",
-        }
-        for i in range(fleet)
-    ]
-    first_fleet = train + test + 1
-    per_room = trials // fleet
+    first_fleet = TRAIN + TEST + 1
+    room = _rooms(TRAIN + 1, TEST, "test", "generated") + _rooms(
+        first_fleet, FLEET, "fleet", "fleet"
+    )
+    per_room = trials // FLEET
     start = dt.datetime.now(dt.UTC) - dt.timedelta(days=1)
     step = dt.timedelta(days=1) / max(1, trials)
     with engine.begin() as conn:
@@ -113,11 +103,11 @@ def seed_console(
         sync_sequences(conn)
         decisions, rows = [], []
         n = 0
-        for r in range(fleet):
-            arms = rng.integers(1, machines + 1, per_room)
+        for r in range(FLEET):
+            arms = rng.integers(1, MACHINES + 1, per_room)
             cov = np.clip(rng.normal(0.4, 0.1, per_room), 0, 1)
             for t in range(per_room):
-                when = start + step * (t * fleet + r)
+                when = start + step * (t * FLEET + r)
                 did = str(uuid.UUID(int=int(rng.integers(0, 2**63)) << 64 | n))
                 decisions.append(
                     {
@@ -141,7 +131,7 @@ def seed_console(
                     }
                 )
                 n += 1
-            if len(rows) >= 50_000 or r == fleet - 1:
+            if len(rows) >= 50_000 or r == FLEET - 1:
                 conn.execute(insert(Decision), decisions)
                 conn.execute(insert(Trial), rows)
                 decisions, rows = [], []
@@ -232,11 +222,11 @@ def bench_ui(*, repeats: int = 15, url: str | None = None, trials: int = 300_000
             "repeats": repeats,
             "seed_s": round(seeded_s, 1),
             "database": {
-                "train": 1000,
-                "test": 526,
-                "fleet": 1000,
+                "train": TRAIN,
+                "test": TEST,
+                "fleet": FLEET,
                 "trials": trials,
-                "machines": 200,
+                "machines": MACHINES,
             },
             "goal_ms": 200,
             "pages": results,

@@ -9,24 +9,28 @@ without the GIL.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def least_tried(counts: NDArray[np.int64], out: NDArray[np.intp]) -> int:
-    """Write the machines of the smallest count into ``out`` (in order); their number."""
-    low = counts[0]
-    for m in range(1, counts.shape[0]):
-        if counts[m] < low:
-            low = counts[m]
+def where_equal(values: NDArray[Any], v: Any, out: NDArray[np.intp]) -> int:
+    """Write the indices where ``values`` equals ``v`` into ``out`` (in order); their number."""
     c = 0
-    for m in range(counts.shape[0]):
-        if counts[m] == low:
+    for m in range(values.shape[0]):
+        if values[m] == v:
             out[c] = m
             c += 1
     return c
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def least_tried(counts: NDArray[np.int64], out: NDArray[np.intp]) -> int:
+    """Write the machines of the smallest count into ``out`` (in order); their number."""
+    return where_equal(counts, counts.min(), out)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -57,6 +61,19 @@ def neo_blend_into(
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def max_ties(scores: NDArray[np.float64], ties: NDArray[np.intp]) -> int:
+    """Write the machines of the largest score into ``ties`` (in order); their number, or 0 if
+    a score is NaN."""
+    best = -np.inf
+    for m in range(scores.shape[0]):
+        s = scores[m]
+        if s != s:
+            return 0
+        best = max(best, s)
+    return where_equal(scores, best, ties)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def index_ties(
     mean: NDArray[np.float64], var: NDArray[np.float64], counts: NDArray[np.int64],
     prior_count: int, c: float, two_log_t: float, ties: NDArray[np.intp],
@@ -66,20 +83,11 @@ def index_ties(
     Writes the machines of the largest index into ``ties`` (in order) and returns their number:
     0 if an index is NaN.
     """
-    best = -np.inf
-    k = 0
+    scores = np.empty(mean.shape[0])
     for m in range(mean.shape[0]):
-        s = mean[m] + np.sqrt(var[m]) + c * np.sqrt(two_log_t / float(counts[m] + prior_count))
-        if s != s:
-            return 0
-        if s > best:
-            best = s
-            ties[0] = m
-            k = 1
-        elif s == best:
-            ties[k] = m
-            k += 1
-    return k
+        bonus = c * np.sqrt(two_log_t / float(counts[m] + prior_count))
+        scores[m] = mean[m] + np.sqrt(var[m]) + bonus
+    return max_ties(scores, ties)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -87,26 +95,15 @@ def thompson_ties(
     mu_p: NDArray[np.float64], var_p: NDArray[np.float64], counts: NDArray[np.int64],
     means: NDArray[np.float64], variances: NDArray[np.float64], noise_floor: float,
     z: NDArray[np.float64], mu_out: NDArray[np.float64], sd_out: NDArray[np.float64],
-    ties: NDArray[np.intp],
+    score_out: NDArray[np.float64], ties: NDArray[np.intp],
 ) -> int:  # fmt: skip
     """The argmax of mu_b + s_b z over the Neo blend (mu_b, s_b^2) of the prediction and the
-    room's means, ``z`` one standard normal draw per machine. Writes mu_b and s_b, the machines
-    of the largest score into ``ties`` (in order) and returns their number: 0 if a score is NaN.
+    room's means, ``z`` one standard normal draw per machine. Writes mu_b, s_b and the scores,
+    the machines of the largest score into ``ties`` (in order) and returns their number: 0 if a
+    score is NaN.
     """
     neo_blend_into(mu_p, var_p, counts, means, variances, noise_floor, mu_out, sd_out)
-    best = -np.inf
-    k = 0
     for m in range(mu_out.shape[0]):
-        sd = np.sqrt(sd_out[m])
-        sd_out[m] = sd
-        s = mu_out[m] + sd * z[m]
-        if s != s:
-            return 0
-        if s > best:
-            best = s
-            ties[0] = m
-            k = 1
-        elif s == best:
-            ties[k] = m
-            k += 1
-    return k
+        sd_out[m] = np.sqrt(sd_out[m])
+        score_out[m] = mu_out[m] + sd_out[m] * z[m]
+    return max_ties(score_out, ties)

@@ -39,13 +39,12 @@ class ThompsonNeo(Strategy[ThompsonParams]):
         pred = self._knn(history)
         M = pred.mean.shape[0]
         z = rng.standard_normal(M)
-        mu_b, s_b, ties = np.empty(M), np.empty(M), history.scratch
+        mu_b, s_b, scores, ties = np.empty(M), np.empty(M), np.empty(M), history.scratch
         k = thompson_ties(
             pred.mean, pred.var, history.counts, history.means, history.variances,
-            self.params.noise_floor, z, mu_b, s_b, ties,
+            self.params.noise_floor, z, mu_b, s_b, scores, ties,
         )  # fmt: skip
         if k == 0:
             raise ValueError("scores contain NaN")
         arm = int(ties[0] if k == 1 else ties[rng.integers(k)])
-        mu, sd = float(mu_b[arm]), float(s_b[arm])
-        return Choice(arm, mu + sd * float(z[arm]), mu, sd)
+        return Choice(arm, float(scores[arm]), float(mu_b[arm]), float(s_b[arm]))

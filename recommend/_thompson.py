@@ -38,7 +38,7 @@ class ThompsonNeo(Strategy[ThompsonParams]):
         (``_choice.thompson_ties``) for the blend, the draws' scores and their argmax."""
         pred = self._knn(history)
         M = pred.mean.shape[0]
-        z = rng.standard_normal(M)
+        z = np.asarray(rng.standard_normal(M), dtype=np.float64)
         mu_b, s_b, scores, ties = np.empty(M), np.empty(M), np.empty(M), history.scratch
         k = thompson_ties(
             pred.mean, pred.var, history.counts, history.means, history.variances,

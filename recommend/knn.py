@@ -135,7 +135,7 @@ class KnnPredictor:
             raise ValueError(f"candidates must be >= 0, got {candidates}")
         self._R = arr
         self._RT = np.ascontiguousarray(arr.T)
-        self._full = ~np.isnan(arr).any(axis=0)
+        self._full: NDArray[np.bool_] = np.asarray(~np.isnan(arr).any(axis=0))
         """The machines every room of R rates (the kNN's scan of them needs no test)."""
         self.column_mean, self.column_var = column_stats(arr)
         self.typical_d2 = typical_d2(arr, self.column_var)

@@ -110,10 +110,13 @@ def test_a_reload_that_finds_r_unchanged_keeps_its_predictor_and_strategies(worl
     first = libs.get()
     neo = first.strategy("neo")
     again = libs.get()
-    assert again is not first and again.loaded_at >= first.loaded_at
-    assert again.predictor is first.predictor and again.strategy("neo") is neo
+    assert again is not first
+    assert again.loaded_at >= first.loaded_at
+    assert again.predictor is first.predictor
+    assert again.strategy("neo") is neo
     join_r2(world)  # a fleet row joins R: a new predictor over the longer R
     joined = libs.get()
-    assert joined.predictor is not first.predictor and joined.fleet_rows == 1
+    assert joined.predictor is not first.predictor
+    assert joined.fleet_rows == 1
     assert joined.R.shape[0] == first.R.shape[0] + 1
     assert joined.strategy("neo") is not neo

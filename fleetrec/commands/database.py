@@ -1,4 +1,4 @@
-"""``fleetrec build`` and ``fleetrec db upgrade|status|export``."""
+"""``fleetrec build`` and ``fleetrec db upgrade|status|export|copy``."""
 
 from __future__ import annotations
 
@@ -125,6 +125,20 @@ def _export(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
+def _copy(args: argparse.Namespace, settings: Settings) -> int:
+    from server.db import copy_database
+
+    with (
+        open_database(database_url(args, settings)) as source,
+        open_database(args.to, create=True) as target,
+    ):
+        copied = copy_database(
+            source, target, None if args.quiet else lambda t, n: print(f"{t}: {n} rows")
+        )
+    print(f"copied {sum(copied.values())} rows in {len(copied)} tables")
+    return 0
+
+
 def register(sub: Commands) -> None:
     """Add ``build`` and the ``db`` group."""
     p = sub.add_parser(
@@ -151,3 +165,9 @@ def register(sub: Commands) -> None:
                    help="CSV file to write")  # fmt: skip
     p.add_argument("--split", default="train", choices=SPLITS, help="rooms")
     p.set_defaults(run=_export, with_settings=True)
+    p = ds.add_parser(
+        "copy", parents=shared("db", "quiet"),
+        help="copy the whole database into a new, empty one (SQLite to PostgreSQL, or any pair)",
+    )  # fmt: skip
+    p.add_argument("--to", required=True, metavar="URL", help="the empty database to copy into")
+    p.set_defaults(run=_copy, with_settings=True)

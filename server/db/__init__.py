@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 from formats import lazy_face
 
 if TYPE_CHECKING:
+    from server.db.copy import CopyError, copy_database
     from server.db.engine import (
         BEGIN_MODE,
         DEADLINE,
@@ -47,6 +48,7 @@ _WHERE = {
         "BEGIN_MODE DEADLINE create_async_db_engine create_db_engine sync_sequences "
         "write_deadline write_transaction"
     ),
+    "server.db.copy": "CopyError copy_database",
     "server.db.migrate": "current_revision head_revision upgrade",
     "server.db.models": (
         "AuditEntry BankRun Base Build BuildBatch Decision Evaluation Machine Rating Room "
@@ -64,6 +66,7 @@ __all__ = [
     "Base",
     "Build",
     "BuildBatch",
+    "CopyError",
     "Decision",
     "Evaluation",
     "Machine",
@@ -77,6 +80,7 @@ __all__ = [
     "Trial",
     "UiSession",
     "WriterLock",
+    "copy_database",
     "create_async_db_engine",
     "create_db_engine",
     "current_revision",

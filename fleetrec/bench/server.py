@@ -31,7 +31,7 @@ from fleetrec.bench.knn import synthetic_ratings
 from fleetrec.build import store
 from fleetrec.live import free_port, running, serve_command
 from formats import stream
-from server.db import create_db_engine, upgrade
+from server.db import copy_database, create_db_engine, upgrade
 from server.services import create_token
 from simulator import random_machines
 
@@ -204,34 +204,56 @@ def bench_server(
 def bench_load(
     *, engine_name: str = "postgresql", clients: int = 1000, seconds: float = 60.0,
     workers: int = 2, pg_admin: str = "postgresql://postgres@127.0.0.1:5432/postgres",
-    pace_s: float = 0.0, generator: str = "python",
+    pace_s: float = 0.0, generator: str = "python", source: str | None = None,
+    profile: bool = False,
 ) -> dict[str, Any]:  # fmt: skip
     """``clients`` robots against ``fleetrec serve`` on a fresh database with the paper-sized
-    synthetic library; the load's figures and the setting.
+    synthetic library, or on a copy of the built database ``source`` (``server.db.copy``: a
+    paper-scale one, R, its test rooms and their bank); the load's figures and the setting.
 
     ``generator``: ``python``, ``fleetrec loadtest`` in its own process (robots with retries and
     outboxes, each with a token of its own; it counts what is lost); ``wrk``, wrk with one
     connection per robot and room (``fleetrec/bench/lua/trial.lua``, unpaced), far lighter than the
     Python robots, whose reports acknowledged (201) are then counted against the trials stored.
+    ``profile``: py-spy samples every server worker during the load (``fleetrec.bench.profile``).
     """
     if generator == "wrk":
         return _load_wrk(engine_name, clients, seconds, workers, pg_admin)
     with tempfile.TemporaryDirectory() as d, _database(engine_name, pg_admin, Path(d)) as url:
-        operator = _seeded(
-            url, lambda conn: create_token(conn=conn, role="operator", label="bench")
-        )
+        tmp = Path(d)
+        operator = (
+            _copied(source, url) if source is not None else _seeded(
+                url, lambda conn: create_token(conn=conn, role="operator", label="bench"))
+        )  # fmt: skip
         port = free_port()
-        with running(serve_command(url, port, workers), port, Path(d) / "api.log") as base:
+        with running(serve_command(url, port, workers), port, tmp / "api.log") as base:
+            spies = _spies(port, seconds, tmp) if profile else []
             out = subprocess.run(
                 [sys.executable, "-m", "fleetrec.cli", "loadtest", "--server", base, "--token",
                  operator, "--clients", str(clients), "--duration", str(seconds), "--pace",
                  str(pace_s), "--json"],
                 capture_output=True, text=True, check=False,
             )  # fmt: skip
+            where = bench_profile.collect(spies) if spies else None
         if not out.stdout.strip():
             raise RuntimeError(f"loadtest failed: {out.stderr[-2000:]}")
         result: dict[str, Any] = json.loads(out.stdout)
+    if where is not None:
+        result["profile"] = where
+    result["database"] = "synthetic" if source is None else "copy of a built database"
     return _with_setting(result, engine_name, workers, "python")
+
+
+def _copied(source: str, url: str) -> str:
+    """Copy the database ``source`` into the new one at ``url``; an operator token of it."""
+    src, dst = create_db_engine(source), create_db_engine(url)
+    try:
+        copy_database(src, dst)
+        with dst.begin() as conn:
+            return create_token(conn=conn, role="operator", label="bench")
+    finally:
+        src.dispose()
+        dst.dispose()
 
 
 def _load_wrk(

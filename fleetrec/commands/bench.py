@@ -101,10 +101,12 @@ def _load(args: argparse.Namespace) -> int:
 
     if args.generator == "wrk" and args.pace:
         raise UsageError("--pace needs --generator python (wrk's robots are unpaced)")
+    if args.generator == "wrk" and (args.db or args.profile):
+        raise UsageError("--db and --profile need --generator python")
     results = [
         bench_load(engine_name=e, clients=args.clients, seconds=args.seconds,
                    workers=args.workers, pg_admin=args.pg, pace_s=args.pace,
-                   generator=args.generator)
+                   generator=args.generator, source=args.db, profile=args.profile)
         for e in args.engines
     ]  # fmt: skip
     _show(args, {"results": results}, lines)
@@ -329,6 +331,11 @@ def register(sub: Commands) -> None:
         help="python: fleetrec loadtest's robots (a token each, retries, outboxes); wrk: one "
         "connection per robot, unpaced, far lighter (Debian package wrk)",
     )  # fmt: skip
+    p.add_argument("--db", metavar="URL", default=None,
+                   help="serve a copy of this built database (a paper-scale one) in each engine, "
+                   "instead of a fresh synthetic one")  # fmt: skip
+    p.add_argument("--profile", action="store_true",
+                   help="py-spy samples every server worker during the load")  # fmt: skip
     p = target("app", "the app's own time for a robot's report, in-process, against the echo's",
                _app)  # fmt: skip
     p.add_argument("--requests", type=positive_int, default=3000, help="calls of each")

@@ -105,18 +105,9 @@ class LatentRoom(IndexStrategy[LatentParams]):
             post = history.state[self] = self.posterior(history)
         if post is None:
             return self.conditioned(history)
-        assert post.room_means is not None
-        assert post.room_logw is not None
-        lw = post.room_logw.copy()
-        if 0 <= history.own_row < lw.size and history.total > 0:
-            lw[history.own_row] = -np.inf  # the room is not a room it resembles (as _solve)
-        w = np.exp(lw - lw.max())
-        M = post.cov.shape[0]
-        mean, second = np.empty(M), np.empty(M)
-        post.moments(w, WEIGHT_CUTOFF, mean, second)
-        spread = np.maximum(second - mean * mean, 0.0)
-        var: FloatArray = np.maximum(np.diag(post.cov) + spread, 1e-12)
-        return mean, var
+        # the room is not a room it resembles (as _solve)
+        own = history.own_row if history.total > 0 else -1
+        return post.estimate(own, WEIGHT_CUTOFF)
 
     def conditioned(self, history: RoomHistory) -> tuple[FloatArray, FloatArray]:
         """The posterior mixture's mean and variance conditioned from scratch."""

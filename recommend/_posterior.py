@@ -103,6 +103,30 @@ def mixture_moments(
                 second_out[a] += wq * row[a] * row[a]
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def mixture_estimate(
+    means: NDArray[np.float64], logw: NDArray[np.float64], exclude: int, cutoff: float,
+    cov: NDArray[np.float64], shift: bool, g: NDArray[np.float64], innov: NDArray[np.float64],
+    mean_out: NDArray[np.float64], var_out: NDArray[np.float64],
+) -> None:  # fmt: skip
+    """The mixture's mean and variance of every machine: the rooms' weights from their log
+    weights (room ``exclude`` none), ``mixture_moments`` over them, the variance the shared
+    covariance's diagonal plus the spread of the rooms' means (at least 1e-12)."""
+    Q, M = means.shape
+    top = -np.inf
+    for q in range(Q):
+        if q != exclude:
+            top = max(top, logw[q])
+    w = np.empty(Q)
+    for q in range(Q):
+        w[q] = np.exp(logw[q] - top) if q != exclude else 0.0
+    second = np.empty(M)
+    mixture_moments(means, w, cutoff, mean_out, second, shift, g, innov)
+    for a in range(M):
+        spread = max(second[a] - mean_out[a] * mean_out[a], 0.0)
+        var_out[a] = max(cov[a, a] + spread, 1e-12)
+
+
 @dataclass
 class Posterior:
     """A room's posterior after ``total`` trials, each a run of noise variance ``noise``: the
@@ -111,7 +135,7 @@ class Posterior:
 
     A run moves the rooms' log weights at once and their means lazily: ``pending`` holds the
     last run's (gain, innovations), which ``settle`` applies, or the mixture's moments apply in
-    the pass that reads the means (``moments``)."""
+    the pass that reads the means (``estimate``)."""
 
     total: int
     noise: float
@@ -146,16 +170,20 @@ class Posterior:
             mixture_shift(self.room_means, *self.pending)
         self.pending = None
 
-    def moments(
-        self, w: FloatArray, cutoff: float, mean_out: FloatArray, second_out: FloatArray
-    ) -> None:
-        """``mixture_moments`` of the rooms' means under weights ``w``, settling them."""
+    def estimate(self, exclude: int, cutoff: float) -> tuple[FloatArray, FloatArray]:
+        """The mixture's mean and variance of every machine (``mixture_estimate``, room
+        ``exclude`` not counted), settling the rooms' means."""
         assert self.room_means is not None
+        assert self.room_logw is not None
         g, innov = self.pending if self.pending is not None else (_EMPTY, _EMPTY)
-        mixture_moments(
-            self.room_means, w, cutoff, mean_out, second_out, self.pending is not None, g, innov
-        )
+        M = self.cov.shape[0]
+        mean, var = np.empty(M), np.empty(M)
+        mixture_estimate(
+            self.room_means, self.room_logw, exclude, cutoff, self.cov, self.pending is not None,
+            g, innov, mean, var,
+        )  # fmt: skip
         self.pending = None
+        return mean, var
 
 
 _EMPTY = np.empty(0)

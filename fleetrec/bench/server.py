@@ -17,6 +17,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -205,7 +206,7 @@ def bench_load(
     *, engine_name: str = "postgresql", clients: int = 1000, seconds: float = 60.0,
     workers: int = 2, pg_admin: str = "postgresql://postgres@127.0.0.1:5432/postgres",
     pace_s: float = 0.0, generator: str = "python", source: str | None = None,
-    profile: bool = False,
+    profile: bool = False, console: bool = False,
 ) -> dict[str, Any]:  # fmt: skip
     """``clients`` robots against ``fleetrec serve`` on a fresh database with the paper-sized
     synthetic library, or on a copy of the built database ``source`` (``server.db.copy``: a
@@ -216,6 +217,9 @@ def bench_load(
     connection per robot and room (``fleetrec/bench/lua/trial.lua``, unpaced), far lighter than the
     Python robots, whose reports acknowledged (201) are then counted against the trials stored.
     ``profile``: py-spy samples every server worker during the load (``fleetrec.bench.profile``).
+    ``console``: the load runs twice, each on a server just started: the robots alone, then
+    beside an operator opening every console page and image (``fleetrec.bench.crawl``); the
+    result is the second, with the first's figures and the ratio of the two p99s.
     """
     if generator == "wrk":
         return _load_wrk(engine_name, clients, seconds, workers, pg_admin)
@@ -225,23 +229,53 @@ def bench_load(
             _copied(source, url) if source is not None else _seeded(
                 url, lambda conn: create_token(conn=conn, role="operator", label="bench"))
         )  # fmt: skip
-        port = free_port()
-        with running(serve_command(url, port, workers), port, tmp / "api.log") as base:
-            spies = _spies(port, seconds, tmp) if profile else []
-            out = subprocess.run(
-                [sys.executable, "-m", "fleetrec.cli", "loadtest", "--server", base, "--token",
-                 operator, "--clients", str(clients), "--duration", str(seconds), "--pace",
-                 str(pace_s), "--json"],
-                capture_output=True, text=True, check=False,
-            )  # fmt: skip
-            where = bench_profile.collect(spies) if spies else None
-        if not out.stdout.strip():
-            raise RuntimeError(f"loadtest failed: {out.stderr[-2000:]}")
-        result: dict[str, Any] = json.loads(out.stdout)
-    if where is not None:
-        result["profile"] = where
+        args = (url, operator, clients, seconds, workers, pace_s, tmp)
+        result = _robots(*args, profile=profile)
+        if console:
+            alone = result
+            result = _robots(*args, profile=profile, console=True)
+            result["robots_alone"] = {k: alone[k] for k in ("rps", "p50_ms", "p99_ms", "max_ms")}
+            result["p99_over_alone"] = round(result["p99_ms"] / alone["p99_ms"], 3)
     result["database"] = "synthetic" if source is None else "copy of a built database"
     return _with_setting(result, engine_name, workers, "python")
+
+
+def _robots(
+    url: str, operator: str, clients: int, seconds: float, workers: int, pace_s: float,
+    tmp: Path, *, profile: bool, console: bool = False,
+) -> dict[str, Any]:  # fmt: skip
+    """One load of ``fleetrec loadtest`` on a server just started (and an operator crawling its
+    console, with ``console``)."""
+    from fleetrec.bench.crawl import crawl
+
+    port = free_port()
+    with running(serve_command(url, port, workers), port, tmp / "api.log") as base:
+        spies = _spies(port, seconds, tmp) if profile else []
+        stop = threading.Event()
+        crawled: dict[str, Any] = {}
+        operator_thread = threading.Thread(
+            target=lambda: crawled.update(crawl(base, operator, stop=stop)), daemon=True
+        )
+        if console:
+            operator_thread.start()
+        out = subprocess.run(
+            [sys.executable, "-m", "fleetrec.cli", "loadtest", "--server", base, "--token",
+             operator, "--clients", str(clients), "--duration", str(seconds), "--pace",
+             str(pace_s), "--json"],
+            capture_output=True, text=True, check=False,
+        )  # fmt: skip
+        stop.set()
+        if console:
+            operator_thread.join()
+        where = bench_profile.collect(spies) if spies else None
+    if not out.stdout.strip():
+        raise RuntimeError(f"loadtest failed: {out.stderr[-2000:]}")
+    result: dict[str, Any] = json.loads(out.stdout)
+    if where is not None:
+        result["profile"] = where
+    if console:
+        result["console"] = crawled
+    return result
 
 
 def _copied(source: str, url: str) -> str:

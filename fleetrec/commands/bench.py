@@ -101,12 +101,13 @@ def _load(args: argparse.Namespace) -> int:
 
     if args.generator == "wrk" and args.pace:
         raise UsageError("--pace needs --generator python (wrk's robots are unpaced)")
-    if args.generator == "wrk" and (args.db or args.profile):
-        raise UsageError("--db and --profile need --generator python")
+    if args.generator == "wrk" and (args.db or args.profile or args.console):
+        raise UsageError("--db, --profile and --console need --generator python")
     results = [
         bench_load(engine_name=e, clients=args.clients, seconds=args.seconds,
                    workers=args.workers, pg_admin=args.pg, pace_s=args.pace,
-                   generator=args.generator, source=args.db, profile=args.profile)
+                   generator=args.generator, source=args.db, profile=args.profile,
+                   console=args.console)
         for e in args.engines
     ]  # fmt: skip
     _show(args, {"results": results}, lines)
@@ -336,6 +337,9 @@ def register(sub: Commands) -> None:
                    "instead of a fresh synthetic one")  # fmt: skip
     p.add_argument("--profile", action="store_true",
                    help="py-spy samples every server worker during the load")  # fmt: skip
+    p.add_argument("--console", action="store_true",
+                   help="the load twice on a cold server: the robots alone, then beside an "
+                   "operator opening every console page and image")  # fmt: skip
     p = target("app", "the app's own time for a robot's report, in-process, against the echo's",
                _app)  # fmt: skip
     p.add_argument("--requests", type=positive_int, default=3000, help="calls of each")

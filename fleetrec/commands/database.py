@@ -25,6 +25,7 @@ from fleetrec.options import (
     positive_int,
     shared,
 )
+from fleetrec.options import database_url as url_option
 from formats import SPLITS
 
 if TYPE_CHECKING:
@@ -169,5 +170,6 @@ def register(sub: Commands) -> None:
         "copy", parents=shared("db", "quiet"),
         help="copy the whole database into a new, empty one (SQLite to PostgreSQL, or any pair)",
     )  # fmt: skip
-    p.add_argument("--to", required=True, metavar="URL", help="the empty database to copy into")
+    p.add_argument("--to", required=True, metavar="URL", type=url_option,
+                   help="the empty database to copy into")  # fmt: skip
     p.set_defaults(run=_copy, with_settings=True)

@@ -109,6 +109,8 @@ BAD_VALUES = [
         (["db", "status", "--db", "DB", "--json", "x"], "unrecognized arguments: x"),
         (["db", "export", "--db", "DB", "--matrix", "r.csv", "--split", "all"],
          "argument --split: invalid choice: 'all'"),
+        (["db", "copy", "--db", "DB", "--to", "fleetrec.db"],
+         "argument --to: 'fleetrec.db' is not a database URL"),
         (["evaluate", "--db", "DB", "--trials", "0"],
          "argument --trials: must be at least 1, not 0"),
         (["fleet-learning", "--db", "DB", "--test-rooms", "none"],

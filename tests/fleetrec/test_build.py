@@ -139,12 +139,29 @@ def test_interrupted_build_resumes_to_the_same_database(
     engine.dispose()
 
 
-def test_killed_build_resumes_to_the_same_database(tmp_path: Path, db_url: str) -> None:
+KILLED_ARGS = ["--train-rooms", "24", "--library-rooms", "6", "--candidates", "20",
+               "--test-rooms", "4", "--bank-runs", "3", "--seed", "9", "--duration", "20",
+               "--workers", "2", "--quiet"]  # fmt: skip
+"""The build that is killed part way: big enough that two of its library batches commit first."""
+
+
+@pytest.fixture(scope="module")
+def whole_dump(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[tuple[Any, ...]]]:
+    """``KILLED_ARGS``' build run whole, once, on SQLite by ``fleetrec build``."""
+    url = f"sqlite:///{tmp_path_factory.mktemp('whole') / 'whole.db'}"
+    assert main(["build", "--db", url, *KILLED_ARGS]) == 0
+    engine = create_db_engine(url)
+    try:
+        return dump(engine)
+    finally:
+        engine.dispose()
+
+
+def test_killed_build_resumes_to_the_same_database(
+    tmp_path: Path, db_url: str, whole_dump: dict[str, list[tuple[Any, ...]]]
+) -> None:
     """kill -9 a real ``fleetrec build`` (and its workers) part way, then run it again."""
-    params = ["--train-rooms", "24", "--library-rooms", "6", "--candidates", "20",
-              "--test-rooms", "4", "--bank-runs", "3", "--seed", "9", "--duration", "20",
-              "--workers", "2", "--quiet"]  # fmt: skip
-    cmd = [sys.executable, "-m", "fleetrec.cli", "build", "--db", db_url, *params]
+    cmd = [sys.executable, "-m", "fleetrec.cli", "build", "--db", db_url, *KILLED_ARGS]
     log = tmp_path / "killed.log"
     with log.open("wb") as err:
         proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=err)
@@ -176,11 +193,7 @@ def test_killed_build_resumes_to_the_same_database(tmp_path: Path, db_url: str) 
     assert subprocess.run(cmd, capture_output=True, text=True, check=False).returncode == 0
     resumed = dump(engine)
     engine.dispose()
-    whole_url = f"sqlite:///{tmp_path / 'whole.db'}"
-    assert main(["build", "--db", whole_url, *params]) == 0
-    whole = create_db_engine(whole_url)
-    assert dump(whole) == resumed
-    whole.dispose()
+    assert resumed == whole_dump
 
 
 def test_resuming_with_other_arguments_is_refused(

@@ -21,19 +21,23 @@ import pytest
 
 from fleetrec.bench.cpu import server_workers
 from fleetrec.bench.sockets import connections_by_pid, listening
-from fleetrec.live import ServerProcess, free_port, live_server, running, serve_command
+from fleetrec.live import ServerProcess, free_port, running, serve_command
 from server.supervisor import retry_delay_s, reuse_port_socket
 from tests.server.world import seed
 
 pytestmark = pytest.mark.slow  # a system test: outside the quick tier
 
 
-def test_each_worker_listens_on_its_own_socket_and_gets_connections(
+def test_each_worker_listens_on_its_own_socket_gets_connections_and_the_recommender_s_options(
     db_url: str, tmp_path: Path
 ) -> None:
-    seed(db_url)
-    with live_server(db_url, tmp_path / "server.log", workers=2) as base:
-        port = int(base.rsplit(":", 1)[1])
+    """One server of two workers (started once: two workers take seconds to start) for what each
+    worker has: its own socket, its share of the connections, the recommender's options (``--k
+    7``), and a replacement on its socket when it dies."""
+    operator = seed(db_url).operator
+    port = free_port()
+    cmd = [*serve_command(db_url, port, workers=2), "--k", "7"]
+    with running(cmd, port, tmp_path / "server.log") as base:
         _wait_for(lambda: listening(port) == 2)  # the second worker may still be starting
         pids = server_workers(port)
         assert len(pids) == 2
@@ -51,6 +55,18 @@ def test_each_worker_listens_on_its_own_socket_and_gets_connections(
         finally:
             for c in conns:
                 c.close()
+        # every connection gone, so that a worker counted below is the one that answered
+        _wait_for(lambda: sum(connections_by_pid(port, pids).values()) == 0)
+        ks = {}
+        for _ in range(200):  # fresh connections until each worker has answered
+            with httpx.Client(base_url=base, timeout=30) as fresh:
+                k = fresh.get("/stats", headers={"Authorization": f"Bearer {operator}"}).json()[
+                    "recommender"]["k"]  # fmt: skip
+                answered = [p for p, n in connections_by_pid(port, pids).items() if n]
+                ks.update(dict.fromkeys(answered, k))
+            if len(ks) == 2:
+                break
+        assert ks == {pids[0]: 7, pids[1]: 7}
         os.kill(pids[0], signal.SIGKILL)  # a worker dies: a new one takes its socket
         log = tmp_path / "server.log"
         _wait_for(lambda: len(server_workers(port)) == 2 and pids[0] not in server_workers(port),
@@ -138,25 +154,6 @@ def test_a_socket_listens_once_its_worker_is_warm_and_a_reload_refuses_no_reques
         assert {f"warm-{pid}" for pid in served} <= {p.name for p in warm.iterdir()}
     finally:
         server.stop()
-
-
-def test_the_recommender_s_options_reach_every_worker(db_url: str, tmp_path: Path) -> None:
-    operator = seed(db_url).operator
-    port = free_port()
-    cmd = [*serve_command(db_url, port, workers=2), "--k", "7"]
-    with running(cmd, port, tmp_path / "server.log") as base:
-        _wait_for(lambda: listening(port) == 2)
-        pids = server_workers(port)
-        ks = {}
-        for _ in range(200):  # fresh connections until each worker has answered
-            with httpx.Client(base_url=base, timeout=30) as fresh:
-                k = fresh.get("/stats", headers={"Authorization": f"Bearer {operator}"}).json()[
-                    "recommender"]["k"]  # fmt: skip
-                answered = [p for p, n in connections_by_pid(port, pids).items() if n]
-                ks.update(dict.fromkeys(answered, k))
-            if len(ks) == 2:
-                break
-    assert ks == {pids[0]: 7, pids[1]: 7}
 
 
 def test_a_replacement_that_fails_to_start_is_retried_while_the_other_worker_serves(

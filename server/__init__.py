@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     from server.library import fleet_means, fleet_rows, load_training
     from server.settings import Settings
     from server.supervisor import serve_workers
+    from server.ui.diagrams import draw_missing_diagrams
 
 _WHERE = {
     "server.app": "create_app",
@@ -21,12 +22,14 @@ _WHERE = {
     "server.library": "fleet_means fleet_rows load_training",
     "server.settings": "Settings",
     "server.supervisor": "serve_workers",
+    "server.ui.diagrams": "draw_missing_diagrams",
 }
 
 __all__ = [
     "Settings",
     "create_app",
     "create_echo_app",
+    "draw_missing_diagrams",
     "fleet_means",
     "fleet_rows",
     "load_training",

@@ -1,9 +1,10 @@
 """The build's last phase: the console's pictures of its library machines and of its rooms.
 
-Each library machine gets a run in the standard room, each training and test room a run of its
-best machine (by its ratings, by its bank of runs) on its map, drawn on the build's executor with
-the build's settings and seed, and stored (``fleetrec/pictures.py``). What already has its picture
-is not drawn again, so a resumed build draws only what is missing.
+Each library machine gets a run in the standard room and its state diagram, each training and
+test room a run of its best machine (by its ratings, by its bank of runs) on its map, drawn on the
+build's executor with the build's settings and seed, and stored (``fleetrec/pictures.py``; the
+diagrams by ``server.draw_missing_diagrams``, in this process). What already has its picture is
+not drawn again, so a resumed build draws only what is missing.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from fleetrec.build.executor import Executor
 from fleetrec.build.params import BuildParams
 from fleetrec.build.report import OnCommit, PhaseReport
 from fleetrec.pictures import Drawn, draw_and_store, machine_pictures, room_pictures
+from server import draw_missing_diagrams
 
 
 def pictures_phase(
@@ -40,6 +42,7 @@ def pictures_phase(
 
     try:
         draw_and_store(engine, todo, params.sim, ex, stored)
+        report.runs += draw_missing_diagrams(engine, library_only=True)
     finally:
         bar.close()
     report.seconds = time.perf_counter() - t0

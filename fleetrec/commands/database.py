@@ -90,10 +90,14 @@ def _build(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _upgrade(args: argparse.Namespace, settings: Settings) -> int:
+    from server import draw_missing_diagrams
     from server.db import upgrade
 
     with open_database(database_url(args, settings), create=True) as engine:
         print(f"schema at revision {upgrade(engine)}")
+        drawn = draw_missing_diagrams(engine, library_only=True)
+        if drawn:
+            print(f"drew {drawn} state diagrams of library machines (stored)")
     return 0
 
 

@@ -40,10 +40,12 @@ def _schema(args: argparse.Namespace) -> int:
 
 def _pictures(args: argparse.Namespace, settings: Settings) -> int:
     from fleetrec.pictures import draw_pictures
+    from server import draw_missing_diagrams
 
     with open_database(database_url(args, settings), upgrade=True) as engine:
         n = draw_pictures(engine, redraw=args.redraw)
-    print(f"drew {n} pictures")
+        diagrams = draw_missing_diagrams(engine)
+    print(f"drew {n} pictures, {diagrams} state diagrams")
     return 0
 
 
@@ -58,7 +60,8 @@ def register(sub: Commands) -> None:
     p = ms.add_parser("schema", help="print the JSON Schema of the machine format")
     p.set_defaults(run=_schema)
     p = ms.add_parser(
-        "pictures", help="draw the console's runs of machines and of rooms' best machines",
+        "pictures", help="draw the console's runs of machines and of rooms' best machines, and the "
+        "machines' missing state diagrams",
         parents=shared("db"),
     )  # fmt: skip
     p.add_argument("--redraw", action="store_true", help="draw those that have one too")

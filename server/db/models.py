@@ -109,6 +109,7 @@ class Machine(Base):
     """A state machine document; library machines carry the room and candidate they won."""
 
     __tablename__ = "machines"
+    __table_args__ = (Index("ix_machines_kind", "in_library", "id"),)
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     name: Mapped[str] = mapped_column(String(128), nullable=False, unique=True)
     doc: Mapped[str] = mapped_column(Text, nullable=False)
@@ -119,6 +120,9 @@ class Machine(Base):
     library_coverage: Mapped[float | None] = mapped_column(Float)
     picture: Mapped[bytes | None] = mapped_column(LargeBinary)
     """A PNG of a run in a standard room, drawn where the machine was made (build or upload)."""
+    diagram: Mapped[bytes | None] = mapped_column(LargeBinary)
+    """A PNG of its state diagram, drawn once from ``doc`` (build, upload, ``fleetrec db upgrade``
+    or the console's background drawer: migration 0006), never on a request."""
     created_at: Mapped[dt.datetime] = _now()
 
 

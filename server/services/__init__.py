@@ -22,7 +22,12 @@ if TYPE_CHECKING:
         room_summary,
     )
     from server.services.listings import RATING_COLUMNS, machine_rows, rating_rows, table_counts
-    from server.services.machines import create_machine, machine_document
+    from server.services.machines import (
+        create_machine,
+        machine_document,
+        machines_without_diagram,
+        store_diagram,
+    )
     from server.services.principals import NOT_YOURS, Principal
     from server.services.room_log import (
         last_trial_id,
@@ -66,7 +71,9 @@ _WHERE = {
         "room_summary"
     ),
     "server.services.listings": "RATING_COLUMNS machine_rows rating_rows table_counts",
-    "server.services.machines": "create_machine machine_document",
+    "server.services.machines": (
+        "create_machine machine_document machines_without_diagram store_diagram"
+    ),
     "server.services.principals": "NOT_YOURS Principal",
     "server.services.room_log": "last_trial_id room_decisions room_trial_rows trial_count_and_last",
     "server.services.rooms": (
@@ -111,6 +118,7 @@ __all__ = [
     "list_tokens",
     "machine_document",
     "machine_rows",
+    "machines_without_diagram",
     "rating_rows",
     "record",
     "revoke_token",
@@ -124,6 +132,7 @@ __all__ = [
     "room_trials",
     "session_principal",
     "set_strategy",
+    "store_diagram",
     "table_counts",
     "trial_count_and_last",
     "visible_room",

@@ -33,6 +33,7 @@ class MachineCard:
     chosen: int
     has_picture: bool
     sha256: str
+    has_diagram: bool = False
 
 
 def times_chosen(*, conn: Connection) -> dict[int, int]:
@@ -48,9 +49,11 @@ def machine_cards(
     chosen: dict[int, int],
     in_library: bool = True,
     limit: int = 500,
+    offset: int = 0,
     only: int | None = None,
 ) -> list[MachineCard]:
-    """Cards of the library's machines (or the uploaded ones), with ``times_chosen``."""
+    """Cards of the library's machines (or the others), in id order from ``offset``, with
+    ``times_chosen``."""
     q = (
         select(
             Machine.id,
@@ -60,11 +63,13 @@ def machine_cards(
             Machine.library_coverage,
             Machine.picture.is_not(None).label("pic"),
             Machine.sha256,
+            Machine.diagram.is_not(None).label("dia"),
         )
         .outerjoin(Room, Room.id == Machine.source_room_id)
         .where(Machine.in_library.is_(in_library))
         .order_by(Machine.id)
         .limit(limit)
+        .offset(offset)
     )
     rows = conn.execute(q if only is None else q.where(Machine.id == only)).all()
     means = _column_means(library)
@@ -79,9 +84,17 @@ def machine_cards(
             chosen.get(int(r.id), 0),
             bool(r.pic),
             str(r.sha256),
+            bool(r.dia),
         )
         for r in rows
     ]
+
+
+def count_machines(*, conn: Connection) -> dict[bool, int]:
+    """How many machines are in the library (``True``) and how many are not (``False``)."""
+    q = select(Machine.in_library, func.count()).group_by(Machine.in_library)
+    found = {bool(k): int(n) for k, n in conn.execute(q)}
+    return {True: found.get(True, 0), False: found.get(False, 0)}
 
 
 def _column_means(library: Library) -> dict[int, float]:
@@ -125,6 +138,17 @@ def machine_picture(*, conn: Connection, machine_id: int) -> tuple[str, bytes | 
     if row is None:
         raise NotFoundError(f"no machine {machine_id}")
     return str(row.sha256), row.picture
+
+
+def machine_diagram(*, conn: Connection, machine_id: int) -> tuple[str, bytes | None]:
+    """A machine's sha256 and its stored state diagram (None if not drawn yet); 404 if no
+    machine."""
+    row = conn.execute(
+        select(Machine.sha256, Machine.diagram).where(Machine.id == machine_id)
+    ).first()
+    if row is None:
+        raise NotFoundError(f"no machine {machine_id}")
+    return str(row.sha256), row.diagram
 
 
 def check_picture(data: bytes) -> bytes:

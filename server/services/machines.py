@@ -12,7 +12,7 @@ import hashlib
 import json
 from typing import Any
 
-from sqlalchemy import Connection, bindparam, insert, select
+from sqlalchemy import Connection, bindparam, insert, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.ext.asyncio import AsyncConnection
 
@@ -55,3 +55,27 @@ async def machine_document(*, conn: AsyncConnection, machine_id: int) -> tuple[s
     """The machine's stored document (JSON text) and its digest, or None."""
     row = (await conn.execute(_MACHINE_DOC, {"machine_id": machine_id})).first()
     return None if row is None else (str(row.doc), str(row.sha256))
+
+
+def machines_without_diagram(
+    *, conn: Connection, library_only: bool = False, ids: list[int] | None = None, limit: int = 1000
+) -> list[tuple[int, str, str]]:
+    """(id, name, document) of machines whose state diagram is not stored yet, in id order: the
+    library's only, or of ``ids`` only, at most ``limit``."""
+    q = select(Machine.id, Machine.name, Machine.doc).where(Machine.diagram.is_(None))
+    if library_only:
+        q = q.where(Machine.in_library.is_(True))
+    if ids is not None:
+        q = q.where(Machine.id.in_(ids))
+    rows = conn.execute(q.order_by(Machine.id).limit(limit)).all()
+    return [(int(i), str(n), str(d)) for i, n, d in rows]
+
+
+def store_diagram(*, conn: Connection, machine_id: int, png: bytes) -> bool:
+    """Store a machine's drawn state diagram, unless one is stored already; whether it was."""
+    done = conn.execute(
+        update(Machine)
+        .where(Machine.id == machine_id, Machine.diagram.is_(None))
+        .values(diagram=png)
+    )
+    return bool(done.rowcount)

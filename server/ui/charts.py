@@ -2,12 +2,17 @@
 
 Each chart is a PNG named by an ETag built from what it shows (a room's trial count and last
 trial, the matrix's size...): a browser that has it gets a 304, and a process keeps the last
-few it drew.
+few it drew. A process draws one chart at a time (``DRAWING``), on a worker thread of the pool
+(the chart routes are plain functions), never on the event loop: a page of charts queues behind
+itself, not in front of the robots' requests. Machines' pictures and state diagrams are not drawn
+here on request: they are stored (``server/ui/diagrams.py``).
 """
 
 from __future__ import annotations
 
 import io
+import json
+import threading
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -22,6 +27,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 CACHE_SIZE = 256
+DRAWING = threading.Lock()
+"""Held while this process draws a chart: one at a time (matplotlib holds the GIL most of it)."""
 _PALETTE = (
     "#4e79a7",
     "#f28e2b",
@@ -70,10 +77,23 @@ def chart_response(
         return Response(status_code=304, headers=headers)
     body = state.charts.get(tag)
     if body is None:
-        body = draw()
+        with DRAWING:
+            body = state.charts.get(tag)  # drawn meanwhile by the request it waited for?
+            if body is None:
+                body = draw()
         if len(state.charts) >= CACHE_SIZE:
             state.charts.clear()
         state.charts[tag] = body
+    return Response(body, media_type="image/png", headers=headers)
+
+
+def stored_png(request: Request, etag: str, body: bytes) -> Response:
+    """A stored picture named ``etag`` (no drawing, no cache of this process's): 304 if the
+    browser has it."""
+    tag = f'"{etag}"'
+    headers = {"ETag": tag, "Cache-Control": "private, no-cache"}
+    if request.headers.get("if-none-match") == tag:
+        return Response(status_code=304, headers=headers)
     return Response(body, media_type="image/png", headers=headers)
 
 
@@ -182,6 +202,13 @@ def _instruction(ins: dict[str, Any]) -> str:
     if ins.get("kind") == "spiral":
         return f"spiral v0={ins.get('v0', 0):g}"
     return f"drive v={ins.get('v', 0):g} w={ins.get('w', 0):g}"
+
+
+def machine_diagram(machine_id: int, name: str, doc: str) -> bytes:
+    """The state diagram of machine ``machine_id`` called ``name`` from its document (JSON),
+    drawn under ``DRAWING``: what is stored in ``machines.diagram``."""
+    with DRAWING:
+        return state_diagram(json.loads(doc), f"machine {machine_id}: {name}")
 
 
 def state_diagram(doc: dict[str, Any], title: str) -> bytes:

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import json
+import logging
+import math
 import re
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
+
+import anyio
 
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import Connection
+from sqlalchemy.exc import SQLAlchemyError
 from starlette.datastructures import UploadFile
 
 from formats import MAX_ID, is_room_id, json_problem, parse_json
@@ -23,12 +28,18 @@ from server.ui.charts import (
     heatmap_cell,
     heatmap_chart,
     regret_chart,
-    state_diagram,
+    stored_png,
 )
+from server.ui.diagrams import draw_missing_diagrams, drawer
 from server.ui.render import keyed, page
 
 router = APIRouter(prefix="/ui", include_in_schema=False)
 MachineId = Annotated[int, Path(ge=1, le=MAX_ID)]
+log = logging.getLogger(__name__)
+PAGE_SIZE = 24
+"""Machine cards per page of the Machines page."""
+Show = Literal["library", "other"]
+PageNo = Annotated[int, Query(ge=1, le=MAX_ID)]
 
 
 CHOSEN_TTL_S = 10.0
@@ -39,24 +50,50 @@ def _chosen(state: AppState, conn: Connection) -> dict[int, int]:
 
 
 def _machines_page(
-    request: Request, state: StateDep, user: User, extra: dict[str, Any], status: int = 200
+    request: Request,
+    state: StateDep,
+    user: User,
+    extra: dict[str, Any],
+    status: int = 200,
+    show: Show = "library",
+    page_no: int = 1,
 ) -> Response:
     library = state.library.get()
     with state.reader.connect() as conn:
-        chosen = _chosen(state, conn)
-        cards = catalogue.machine_cards(conn=conn, library=library, chosen=chosen)
-        uploaded = catalogue.machine_cards(
-            conn=conn, library=library, chosen=chosen, in_library=False
-        )
-    ctx: dict[str, Any] = {"cards": cards, "uploaded": uploaded, "errors": {}, "form": {}}
+        counts = catalogue.count_machines(conn=conn)
+        n = counts[show == "library"]
+        pages = max(1, math.ceil(n / PAGE_SIZE))
+        if page_no > pages:
+            raise NotFoundError(f"no page {page_no} of {show} machines: there are {pages}")
+        cards = catalogue.machine_cards(
+            conn=conn, library=library, chosen=_chosen(state, conn), in_library=show == "library",
+            limit=PAGE_SIZE, offset=(page_no - 1) * PAGE_SIZE,
+        )  # fmt: skip
+    drawer(state.engine).schedule(c.id for c in cards if not c.has_diagram)
+    ctx: dict[str, Any] = {"cards": cards, "counts": counts, "show": show, "page_no": page_no,
+                           "pages": pages, "errors": {}, "form": {}}  # fmt: skip
     ctx.update(extra)
     return page(request, "machines.html", ctx, user=user, active="machines", status=status)
 
 
 @router.get("/machines")
-def machines_page(request: Request, state: StateDep, user: User) -> Response:
-    """A card per library machine (its picture and state diagram), the uploaded ones, the form."""
-    return _machines_page(request, state, user, {})
+def machines_page(
+    request: Request, state: StateDep, user: User, show: Show = "library", page: PageNo = 1
+) -> Response:
+    """A page of cards (``PAGE_SIZE``) of the library's machines or of the others (``show``),
+    each with its stored picture and state diagram; the upload form."""
+    return _machines_page(request, state, user, {}, show=show, page_no=page)
+
+
+async def _draw_diagram(state: AppState, machine_id: int) -> None:
+    """Draw and store an uploaded machine's diagram, on a worker thread (the background drawer
+    will, if this fails)."""
+    try:
+        await anyio.to_thread.run_sync(
+            lambda: draw_missing_diagrams(state.engine, ids=[machine_id])
+        )
+    except SQLAlchemyError as exc:
+        log.warning("state diagram of machine %s not drawn at upload: %s", machine_id, exc)
 
 
 async def _text(value: Any) -> str:
@@ -96,6 +133,7 @@ async def machines_upload(
             with change(state, user, "machine") as c:
                 made = create_machine(conn=c.conn, name=name, doc=doc, picture=png)
                 c.about(f"machine {made.machine_id}", name=name)
+            await _draw_diagram(state, made.machine_id)
             return RedirectResponse(f"/ui/machines/{made.machine_id}", status_code=303)
         except ConflictError as exc:
             errors["name"] = exc.detail
@@ -115,6 +153,8 @@ def machine_page(request: Request, machine_id: MachineId, state: StateDep, user:
             machine_id=machine_id,
             chosen=_chosen(state, conn),
         )
+    if not m.card.has_diagram:
+        drawer(state.engine).schedule([machine_id])
     ctx = {"c": m.card, "doc": json.dumps(m.doc, indent=2)}
     return page(request, "machine.html", ctx, user=user, active="machines")
 
@@ -126,23 +166,19 @@ def machine_picture(request: Request, machine_id: MachineId, state: StateDep) ->
         sha, pic = catalogue.machine_picture(conn=conn, machine_id=machine_id)
     if pic is None:
         raise NotFoundError(f"machine {machine_id} has no stored picture")
-    return chart_response(request, state, f"picture-{machine_id}-{sha[:16]}", lambda: pic)
+    return stored_png(request, f"picture-{machine_id}-{sha[:16]}", pic)
 
 
 @router.get("/machines/{machine_id}/diagram.png", dependencies=SIGNED_IN)
 def machine_diagram(request: Request, machine_id: MachineId, state: StateDep) -> Response:
-    """The machine's state diagram, drawn from its document (ETag: the document's hash)."""
+    """The machine's stored state diagram (ETag: the document's hash); one not drawn yet is a
+    404 at once, and is drawn in the background."""
     with state.reader.connect() as conn:
-        m = catalogue.machine_doc(
-            conn=conn, library=state.library.get(), machine_id=machine_id, chosen={}
-        )
-    title = f"machine {machine_id}: {m.card.name}"
-    return chart_response(
-        request,
-        state,
-        f"diagram-{machine_id}-{m.card.sha256[:16]}",
-        lambda: state_diagram(m.doc, title),
-    )
+        sha, png = catalogue.machine_diagram(conn=conn, machine_id=machine_id)
+    if png is None:
+        drawer(state.engine).schedule([machine_id])
+        raise NotFoundError(f"the state diagram of machine {machine_id} is being drawn: reload")
+    return stored_png(request, f"diagram-{machine_id}-{sha[:16]}", png)
 
 
 @router.get("/matrix")

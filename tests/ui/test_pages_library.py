@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import json
 import re
+import time
 from pathlib import Path
+from unittest.mock import patch
 
-from sqlalchemy import select, update
+from sqlalchemy import insert, select, update
 
 from server.db.models import Machine
+from server.ui.diagrams import draw_missing_diagrams, drawer
+from server.ui.pages_library import PAGE_SIZE
 from tests.ui.console import ORIGIN, Console
 
 REPO = Path(__file__).resolve().parents[2]
@@ -30,6 +34,7 @@ PNG = b"\x89PNG\r\n\x1a\n" + b"\0" * 32
 def test_machines_show_a_card_per_library_machine(console: Console) -> None:
     with console.engine.begin() as conn:
         conn.execute(update(Machine).where(Machine.id == 1).values(picture=PNG))
+    draw_missing_diagrams(console.engine, library_only=True)  # what the build does
     console.trials("r1", 3)
     c = console.logged_in()
     r = c.get("/ui/machines")
@@ -38,6 +43,9 @@ def test_machines_show_a_card_per_library_machine(console: Console) -> None:
     assert r.text.count("/picture.png") == 1
     assert r.text.count("no picture of a run stored") == 9
     assert r.text.count("/diagram.png") == 10
+    # every image is lazy, with its size (the layout does not jump as they come)
+    for img in re.findall(r"<img [^>]*>", r.text):
+        assert 'loading="lazy"' in img and "width=" in img and "height=" in img, img
     chosen = sum(int(n) for n in re.findall(r"chosen (\d+) times", r.text))
     assert chosen == 3
     pic = c.get("/ui/machines/1/picture.png")
@@ -51,6 +59,65 @@ def test_machines_show_a_card_per_library_machine(console: Console) -> None:
     one = c.get("/ui/machines/2")
     assert one.status_code == 200
     assert "&#34;format&#34;: &#34;fleetrec.machine/1&#34;" in one.text
+
+
+def test_a_diagram_not_stored_is_never_drawn_on_the_request(console: Console) -> None:
+    """A machine without a stored diagram: its card says so, its diagram is a quick 404, and a
+    background drawer stores it (one at a time), after which it is served."""
+    c = console.logged_in()
+    with patch("server.ui.diagrams.machine_diagram", side_effect=slow_diagram):
+        t = time.perf_counter()
+        r = c.get("/ui/machines/3/diagram.png")
+        assert time.perf_counter() - t < 0.2  # not drawn here (ten drawings take 0.5 s)
+        assert r.status_code == 404
+        assert "is being drawn" in r.text
+        listed = c.get("/ui/machines")
+        assert time.perf_counter() - t < 0.4
+        assert listed.text.count("state diagram being drawn") == 10
+        assert "/diagram.png" not in listed.text
+        app_engine = c.app.state.fleetrec.engine  # type: ignore[attr-defined]
+        assert drawer(app_engine).idle(timeout_s=30)
+    with console.engine.connect() as conn:
+        drawn = conn.execute(select(Machine.id).where(Machine.diagram.is_not(None))).scalars()
+        assert sorted(drawn) == list(range(1, 11))
+    assert c.get("/ui/machines/3/diagram.png").content == b"\x89PNG drawn 3"
+    assert c.get("/ui/machines").text.count("/diagram.png") == 10
+
+
+def slow_diagram(machine_id: int, name: str, doc: str) -> bytes:
+    """A drawing that takes as long as matplotlib's."""
+    del name, doc
+    time.sleep(0.05)
+    return b"\x89PNG drawn %d" % machine_id
+
+
+def test_the_machines_list_is_paginated(console: Console) -> None:
+    with console.engine.begin() as conn:
+        conn.execute(insert(Machine), [
+            {"name": f"old-{i}", "doc": "{}", "sha256": "0" * 64, "in_library": False,
+             "diagram": PNG}
+            for i in range(PAGE_SIZE * 2 + 5)
+        ])  # fmt: skip
+    c = console.logged_in()
+    first = c.get("/ui/machines?show=other")
+    assert first.status_code == 200
+    assert first.text.count('<div class="card" id="machine-') == PAGE_SIZE
+    assert "page 1 of 3" in first.text
+    assert 'rel="next" href="/ui/machines?show=other&amp;page=2"' in first.text
+    assert 'rel="prev"' not in first.text
+    last = c.get("/ui/machines?show=other&page=3")
+    assert last.text.count('<div class="card" id="machine-') == 5
+    assert 'rel="prev" href="/ui/machines?show=other&amp;page=2"' in last.text
+    assert 'rel="next"' not in last.text
+    assert "old-52" in last.text and "old-0<" not in last.text
+    library = c.get("/ui/machines")  # the library's own list: 10 machines, one page
+    assert library.text.count('<div class="card" id="machine-') == 10
+    assert "page 1 of 1" in library.text
+    beyond = c.get("/ui/machines?show=other&page=4")
+    assert beyond.status_code == 404
+    assert "no page 4 of other machines: there are 3" in beyond.text
+    for bad in ("page=0", "page=x", "show=all", f"page={10**12}"):
+        assert c.get(f"/ui/machines?{bad}").status_code == 422, bad
 
 
 def test_an_unknown_machine_is_a_404_page(console: Console) -> None:
@@ -77,9 +144,13 @@ def test_a_machine_upload_is_stored_with_its_picture(console: Console) -> None:
     assert "zigzag" in page.text
     with console.engine.connect() as conn:
         stored = conn.execute(
-            select(Machine.picture, Machine.in_library).where(Machine.name == "zigzag")
+            select(Machine.picture, Machine.in_library, Machine.diagram).where(
+                Machine.name == "zigzag"
+            )
         ).one()
-    assert stored == (PNG, False)
+    assert stored[:2] == (PNG, False)
+    assert stored.diagram.startswith(b"\x89PNG")  # drawn once, at the upload
+    assert "/diagram.png" in page.text
     listed = c.get("/machines?library=false", headers=console.op).json()
     assert [m["name"] for m in listed] == ["zigzag"]
 

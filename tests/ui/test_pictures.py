@@ -39,10 +39,12 @@ def pictures(engine: Engine) -> dict[str, tuple[int, str, float | None, bytes]]:
 def test_the_build_draws_its_machines_and_rooms(built: tuple[Path, BuildReport]) -> None:
     path, report = built
     last = report.phases[-1]
-    assert (last.phase, last.unit, last.runs) == ("pictures", "picture", 2 + 4 + 2)
+    # 2 machines' runs, 4 training and 2 test rooms' runs, 2 machines' state diagrams
+    assert (last.phase, last.unit, last.runs) == ("pictures", "picture", 2 + 4 + 2 + 2)
     engine = create_db_engine(f"sqlite:///{path}")
     with engine.connect() as conn:
         machines = conn.execute(select(Machine.picture)).scalars().all()
+        diagrams = conn.execute(select(Machine.diagram)).scalars().all()
         ratings = conn.execute(select(Rating.room_id, Rating.machine_id, Rating.coverage)).all()
         bank = conn.execute(
             select(BankRun.room_id, BankRun.machine_id, func.avg(BankRun.coverage)).group_by(
@@ -52,6 +54,7 @@ def test_the_build_draws_its_machines_and_rooms(built: tuple[Path, BuildReport])
         names = dict(conn.execute(select(Room.id, Room.name)).all())
     assert len(machines) == 2
     assert all(p is not None and p.startswith(PNG) for p in machines)
+    assert all(d is not None and d.startswith(PNG) for d in diagrams)  # stored, not drawn later
     stored = pictures(engine)
     assert len(stored) == 6
     for rows, basis in ((ratings, "ratings"), (bank, "bank")):

@@ -28,6 +28,7 @@ from server.services import Job, TrialBatch, warm_up
 from server.settings import Settings
 from server.throttle import TokenBuckets
 from server.ui import html_error, install_ui
+from server.ui.diagrams import stop_drawer
 
 
 def _pool_for(url: str, lock_timeout_s: float) -> dict[str, Any]:
@@ -122,6 +123,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             await hot.stop()
+            await anyio.to_thread.run_sync(lambda: stop_drawer(engine))
             if writer_lock is not None:
                 writer_lock.close()
             await awriter.dispose()

@@ -1,9 +1,12 @@
 """The console's benchmark: every page's server time on a database of the paper's size.
 
-A synthetic database: 1,000 training rooms rated on 200 library machines, 526 test rooms, 1,000
-fleet rooms and 300,000 decided and reported trials among them (spread over the last day). Each
-page is requested in-process (ASGI, no network) after one warm-up; the figures are the median
-and the 95th percentile of the time from request to response, and the statements each ran.
+A synthetic database: 1,000 training rooms rated on 200 library machines (each with its stored
+picture and state diagram, as a build stores them), 139,800 other machines (an older build's
+candidates: no picture, no diagram), 526 test rooms with a bank of runs, 1,000 fleet rooms on the
+test rooms' maps and 300,000 decided and reported trials among them (spread over the last day).
+Each page is requested in-process (ASGI, no network) after one warm-up; the figures are the
+median and the 95th percentile of the time from request to response, and the statements each
+ran. ``fleetrec/bench/ui_browser.py`` loads the pages in Chromium on a served copy.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import datetime as dt
 import hashlib
 import io
+import json
 import re
 import statistics
 import tempfile
@@ -20,11 +24,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from sqlalchemy import Engine, event, insert, update
+from sqlalchemy import Connection, Engine, event, insert, select, update
 
 from fleetrec.bench.server import seed_synthetic
 from formats import stream
 from server.db import (
+    BankRun,
     Decision,
     Machine,
     Room,
@@ -49,6 +54,7 @@ PAGES = (
     "/ui/rooms/{room}/coverage.png",
     "/ui/rooms/{room}/map.png",
     "/ui/machines",
+    "/ui/machines?show=other&page=5000",
     "/ui/machines/1",
     "/ui/machines/1/diagram.png",
     "/ui/machines/1/picture.png",
@@ -67,11 +73,26 @@ PAGES = (
 
 TRAIN, TEST, FLEET, MACHINES = 1000, 526, 1000, 200
 """The paper's database: its training, test and fleet rooms, and its library machines."""
+IN_ALL = 140_000
+"""Machines stored in all, as an older build stored every candidate (the library among them)."""
+BANK_REPS = 10
+"""Runs of each library machine on each test room."""
+TEST_SEED = 7
+"""The seed of the test rooms' generated maps (``generated:7:INDEX``, their fleet rooms' ref)."""
 
 
 def _rooms(first_id: int, n: int, split: str, origin: str) -> list[dict[str, Any]]:
     """``n`` rooms of ``split`` without a map (``<split>-0000``, ...), their ids from
-    ``first_id``."""
+    ``first_id``: the test rooms generated (seed ``TEST_SEED``), each fleet room on test room
+    ``i % TEST``'s map."""
+
+    def meta(i: int) -> str:
+        if split == "test":
+            return json.dumps({"seed": TEST_SEED, "index": i})
+        return (
+            json.dumps({"ref": f"generated:{TEST_SEED}:{i % TEST}"}) if split == "fleet" else "{}"
+        )
+
     return [
         {
             "id": first_id + i,
@@ -81,14 +102,22 @@ def _rooms(first_id: int, n: int, split: str, origin: str) -> list[dict[str, Any
             "rows": 0,
             "cols": 0,
             "cell_m": 0.0254,
-            "meta": "{}",
+            "meta": meta(i),
         }
         for i in range(n)
     ]
 
 
-def seed_console(engine: Engine, *, trials: int = 300_000, seed: int = 0) -> None:
-    """The paper-sized database: ratings of the training rooms and the fleet's history."""
+def seed_console(
+    engine: Engine,
+    *,
+    trials: int = 300_000,
+    seed: int = 0,
+    in_all: int = IN_ALL,
+    bank_reps: int = BANK_REPS,
+) -> None:
+    """The paper-sized database: ratings of the training rooms, the library's pictures and
+    diagrams, ``in_all`` machines, the test rooms' bank and the fleet's history."""
     seed_synthetic(engine, rooms=TRAIN, machines=MACHINES, seed=seed)
     rng = stream(seed, "fleet-history")
     first_fleet = TRAIN + TEST + 1
@@ -100,6 +129,8 @@ def seed_console(engine: Engine, *, trials: int = 300_000, seed: int = 0) -> Non
     step = dt.timedelta(days=1) / max(1, trials)
     with engine.begin() as conn:
         conn.execute(insert(Room), room)
+        _other_machines(conn, in_all - MACHINES)
+        _bank(conn, bank_reps, rng)
         sync_sequences(conn)
         decisions, rows = [], []
         n = 0
@@ -136,11 +167,41 @@ def seed_console(engine: Engine, *, trials: int = 300_000, seed: int = 0) -> Non
                 conn.execute(insert(Trial), rows)
                 decisions, rows = [], []
         picture = _blank_png()  # what the build and fleetrec machines pictures store
-        conn.execute(update(Machine).where(Machine.id == 1).values(picture=picture))
+        diagram = _blank_png((460, 400))  # what the build stores
+        conn.execute(
+            update(Machine)
+            .where(Machine.in_library.is_(True))
+            .values(picture=picture, diagram=diagram)
+        )
         conn.execute(insert(RoomPicture).values(
             room_id=first_fleet + 7, machine_id=1, basis="trials", mean=0.5, coverage=0.4,
             png=picture, sha256=hashlib.sha256(picture).hexdigest(),
         ))  # fmt: skip
+
+
+def _other_machines(conn: Connection, n: int) -> None:
+    """``n`` machines out of the library (``old-000000``, ...), each a library machine's
+    document: an older build's candidates, with neither picture nor diagram."""
+    docs = list(conn.execute(select(Machine.doc).order_by(Machine.id)).scalars())
+    for first in range(0, n, 20_000):
+        conn.execute(insert(Machine), [
+            {"name": f"old-{i:06d}", "doc": docs[i % len(docs)], "in_library": False,
+             "sha256": hashlib.sha256(f"old-{i}".encode()).hexdigest(),
+             "source_room_id": i % TRAIN + 1, "candidate_index": i}
+            for i in range(first, min(n, first + 20_000))
+        ])  # fmt: skip
+
+
+def _bank(conn: Connection, reps: int, rng: np.random.Generator) -> None:
+    """``reps`` runs of every library machine on every test room."""
+    cov = np.clip(rng.normal(0.6, 0.15, (TEST, MACHINES, reps)), 0.01, 1)
+    rows = [
+        {"room_id": TRAIN + 1 + r, "machine_id": m + 1, "rep": k, "coverage": float(cov[r, m, k]),
+         "seed": 0}
+        for r in range(TEST) for m in range(MACHINES) for k in range(reps)
+    ]  # fmt: skip
+    for first in range(0, len(rows), 50_000):
+        conn.execute(insert(BankRun), rows[first : first + 50_000])
 
 
 def _blank_png(size: tuple[int, int] = (384, 300)) -> bytes:
@@ -227,6 +288,8 @@ def bench_ui(*, repeats: int = 15, url: str | None = None, trials: int = 300_000
                 "fleet": FLEET,
                 "trials": trials,
                 "machines": MACHINES,
+                "machines_in_all": IN_ALL,
+                "bank_reps": BANK_REPS,
             },
             "goal_ms": 200,
             "pages": results,

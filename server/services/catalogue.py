@@ -54,6 +54,15 @@ def machine_cards(
 ) -> list[MachineCard]:
     """Cards of the library's machines (or the others), in id order from ``offset``, with
     ``times_chosen``."""
+    page = (
+        select(Machine.id)
+        .where(Machine.in_library.is_(in_library))
+        .order_by(Machine.id)
+        .limit(limit)
+        .offset(offset)
+    )  # on the index by kind: a far page skips ids, not rows
+    if only is not None:
+        page = page.where(Machine.id == only)
     q = (
         select(
             Machine.id,
@@ -66,12 +75,10 @@ def machine_cards(
             Machine.diagram.is_not(None).label("dia"),
         )
         .outerjoin(Room, Room.id == Machine.source_room_id)
-        .where(Machine.in_library.is_(in_library))
+        .where(Machine.id.in_(page.scalar_subquery()))
         .order_by(Machine.id)
-        .limit(limit)
-        .offset(offset)
     )
-    rows = conn.execute(q if only is None else q.where(Machine.id == only)).all()
+    rows = conn.execute(q).all()
     means = _column_means(library)
     return [
         MachineCard(

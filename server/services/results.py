@@ -17,6 +17,7 @@ import datetime as dt
 import hashlib
 import json
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,11 +29,27 @@ from server.db import BankRun, Decision, Evaluation, Room, Trial
 from server.errors import InvalidError, NotFoundError
 
 
-def oracle_tag(*, conn: Connection) -> str:
-    """What the rooms' cov_o depend on (the bank and the rooms), as a cache key."""
-    bank = conn.execute(select(func.count()).select_from(BankRun)).scalar_one()
+def bank_tag(*, conn: Connection) -> str:
+    """What the test rooms' cov_o depend on (the bank of runs), as a cache key."""
+    return str(conn.execute(select(func.count()).select_from(BankRun)).scalar_one())
+
+
+def rooms_tag(*, conn: Connection) -> str:
+    """What the fleet rooms' cov_o depend on besides the bank (the rooms), as a cache key."""
     rooms, last = conn.execute(select(func.count(), func.max(Room.id))).one()
-    return f"{bank}-{rooms}-{last or 0}"
+    return f"{rooms}-{last or 0}"
+
+
+def bank_best(*, conn: Connection) -> dict[int, float]:
+    """Per test room with a bank of runs, its best machine's mean over its runs (in SQL: a room's
+    row, not each machine's)."""
+    means = (
+        select(BankRun.room_id, func.avg(BankRun.coverage).label("mean"))
+        .group_by(BankRun.room_id, BankRun.machine_id)
+        .subquery()
+    )
+    q = select(means.c.room_id, func.max(means.c.mean)).group_by(means.c.room_id)
+    return {int(r): float(m) for r, m in conn.execute(q)}
 
 
 def _generated_ref(meta: str | None) -> str | None:
@@ -55,16 +72,10 @@ def _sent_ref(meta: str | None) -> str | None:
     return ref if isinstance(ref, str) else None
 
 
-def oracles(*, conn: Connection) -> dict[int, float]:
-    """cov_o by room id: test rooms with a bank, and fleet rooms on such a test room's map."""
-    means = (
-        select(BankRun.room_id, BankRun.machine_id, func.avg(BankRun.coverage))
-        .group_by(BankRun.room_id, BankRun.machine_id)
-    )  # fmt: skip
-    best: dict[int, float] = {}
-    for room_id, _, mean in conn.execute(means):
-        r = int(room_id)
-        best[r] = max(best.get(r, -math.inf), float(mean))
+def oracles(*, conn: Connection, bank: dict[int, float] | None = None) -> dict[int, float]:
+    """cov_o by room id: test rooms with a bank, and fleet rooms on such a test room's map
+    (``bank``: ``bank_best``'s, if the caller keeps it)."""
+    best = dict(bank_best(conn=conn) if bank is None else bank)
     if not best:
         return {}
     by_ref: dict[str, float] = {}
@@ -98,23 +109,71 @@ class FleetRegret:
     """The fewest and the most trials of a counted room."""
 
 
+OVERLAP = 1024
+"""Trial ids a refresh of ``FleetTrials`` reads again below the newest it had read: on
+PostgreSQL a trial of a lower id can commit after one of a higher id (re-reading is harmless)."""
+
+
+class FleetTrials:
+    """The trials of the rooms whose cov_o is known, kept in memory and brought up to date by
+    reading only the trials stored since, and the whole history of a room only when it joins
+    the rooms of known cov_o (a console keeps one: its strategies page then costs a read of the
+    new trials, not of the fleet's history)."""
+
+    def __init__(self) -> None:
+        self.oracle: dict[int, float] = {}
+        self.last_id = 0
+        self.rooms: dict[int, tuple[set[str], dict[int, float]]] = {}
+        """Per room, its decisions' strategies and its coverage by decision trial."""
+        self.lock = threading.Lock()
+
+    def refresh(self, conn: Connection, oracle: dict[int, float]) -> FleetTrials:
+        """Read the trials of ``oracle``'s rooms stored since the last refresh (every trial of a
+        room new to it)."""
+        with self.lock:
+            added = [r for r in oracle if r not in self.oracle]
+            for r in [r for r in self.rooms if r not in oracle]:
+                del self.rooms[r]
+            old, self.oracle = self.last_id, oracle
+            if added:
+                self._read(conn, Trial.room_id.in_(added))
+            if len(added) < len(oracle):
+                self._read(conn, Trial.room_id.in_(list(oracle)), Trial.id > old - OVERLAP)
+        return self
+
+    def _read(self, conn: Connection, *where: Any) -> None:
+        q = (
+            select(Trial.id, Trial.room_id, Decision.strategy, Decision.trial, Trial.coverage)
+            .join(Decision, Decision.id == Trial.decision_id)
+            .where(*where)
+        )
+        for trial_id, room_id, strategy, n, coverage in conn.execute(q):
+            names, covs = self.rooms.setdefault(int(room_id), (set(), {}))
+            names.add(str(strategy))
+            covs[int(n)] = float(coverage)
+            self.last_id = max(self.last_id, int(trial_id))
+
+    def regret(self, horizon: int | None = None) -> FleetRegret:
+        """The fleet's regret per strategy at ``horizon`` (see the module)."""
+        with self.lock:
+            rooms = {r: (set(n), [c for _, c in sorted(t.items())])
+                     for r, (n, t) in sorted(self.rooms.items())}  # fmt: skip
+        return _regret(self.oracle, rooms, horizon)
+
+
 def fleet_regret(
     *, conn: Connection, oracle: dict[int, float], horizon: int | None = None
 ) -> FleetRegret:
     """Regret per strategy from the trials of the rooms in ``oracle`` (see the module)."""
+    return FleetTrials().refresh(conn, oracle).regret(horizon)
+
+
+def _regret(
+    oracle: dict[int, float], rooms: dict[int, tuple[set[str], list[float]]], horizon: int | None
+) -> FleetRegret:
+    """The regret of the rooms' trials (each room: its strategies, its coverages in order)."""
     if not oracle:
         return FleetRegret(horizon=0)
-    q = (
-        select(Trial.room_id, Decision.strategy, Trial.coverage)
-        .join(Decision, Decision.id == Trial.decision_id)
-        .where(Trial.room_id.in_(list(oracle)))
-        .order_by(Trial.room_id, Decision.trial)
-    )
-    rooms: dict[int, tuple[set[str], list[float]]] = {}
-    for room_id, strategy, coverage in conn.execute(q):
-        names, covs = rooms.setdefault(int(room_id), (set(), []))
-        names.add(str(strategy))
-        covs.append(float(coverage))
     counted = {r: (next(iter(n)), c) for r, (n, c) in rooms.items() if len(n) == 1}
     out = FleetRegret(horizon=0, known=len(oracle), counted=len(counted),
                       mixed=len(rooms) - len(counted))  # fmt: skip

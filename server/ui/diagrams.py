@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 
 from sqlalchemy import Engine
 from sqlalchemy.exc import SQLAlchemyError
@@ -34,13 +34,13 @@ def draw_missing_diagrams(
     *,
     library_only: bool = False,
     ids: list[int] | None = None,
-    on_drawn: Callable[[int], None] | None = None,
+    reader: Engine | None = None,
 ) -> int:
     """Draw and store the state diagrams not stored yet (the library's only, or of ``ids``
-    only); how many were stored."""
+    only), read on ``reader`` (default ``engine``); how many were stored."""
     stored = 0
     while True:
-        with engine.connect() as conn:
+        with (reader or engine).connect() as conn:
             todo = machines_without_diagram(conn=conn, library_only=library_only, ids=ids,
                                             limit=64)  # fmt: skip
         if not todo:
@@ -49,8 +49,6 @@ def draw_missing_diagrams(
             png = machine_diagram(machine_id, name, doc)
             with write_transaction(engine) as conn:
                 stored += store_diagram(conn=conn, machine_id=machine_id, png=png)
-            if on_drawn is not None:
-                on_drawn(machine_id)
         if ids is not None:
             return stored  # each asked for was drawn (or stored meanwhile)
 
@@ -58,16 +56,19 @@ def draw_missing_diagrams(
 class Drawer:
     """A process's background drawer of the diagrams a page found missing."""
 
-    def __init__(self, engine: Engine, pause_s: float = PAUSE_S) -> None:
-        self.engine, self.pause_s = engine, pause_s
+    def __init__(self, engine: Engine, reader: Engine, pause_s: float = PAUSE_S) -> None:
+        self.engine, self.reader, self.pause_s = engine, reader, pause_s
         self.pending: dict[int, None] = {}
         self.lock = threading.Lock()
         self.thread: threading.Thread | None = None
+        self.stopped = False
 
     def schedule(self, ids: Iterable[int]) -> None:
         """Have these machines' diagrams drawn soon (those beyond ``MAX_PENDING`` are dropped:
         the next page that shows them asks again)."""
         with self.lock:
+            if self.stopped:
+                return
             for i in ids:
                 if len(self.pending) >= MAX_PENDING:
                     break
@@ -86,15 +87,23 @@ class Drawer:
             time.sleep(0.02)
         return False
 
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Draw nothing more: the diagram being drawn is finished (``timeout_s`` at most)."""
+        with self.lock:
+            self.stopped, thread = True, self.thread
+            self.pending.clear()
+        if thread is not None:
+            thread.join(timeout_s)
+
     def _run(self) -> None:
         while True:
             with self.lock:
-                if not self.pending:
+                if not self.pending or self.stopped:
                     self.thread = None
                     return
                 machine_id = next(iter(self.pending))
             try:
-                draw_missing_diagrams(self.engine, ids=[machine_id])
+                draw_missing_diagrams(self.engine, ids=[machine_id], reader=self.reader)
             except (SQLAlchemyError, ValueError, KeyError, TypeError) as exc:
                 log.warning("state diagram of machine %s not drawn: %s", machine_id, exc)
             with self.lock:
@@ -106,10 +115,19 @@ _DRAWERS: dict[int, Drawer] = {}
 _DRAWERS_LOCK = threading.Lock()
 
 
-def drawer(engine: Engine) -> Drawer:
-    """The drawer of this process for ``engine`` (made on first use)."""
+def drawer(engine: Engine, reader: Engine | None = None) -> Drawer:
+    """The drawer of this process that writes on ``engine`` (made on first use, reading on
+    ``reader``)."""
     with _DRAWERS_LOCK:
         found = _DRAWERS.get(id(engine))
         if found is None or found.engine is not engine:
-            found = _DRAWERS[id(engine)] = Drawer(engine)
+            found = _DRAWERS[id(engine)] = Drawer(engine, reader or engine)
         return found
+
+
+def stop_drawer(engine: Engine) -> None:
+    """Stop the drawer writing on ``engine``, if there is one (the app's shutdown)."""
+    with _DRAWERS_LOCK:
+        found = _DRAWERS.pop(id(engine), None)
+    if found is not None and found.engine is engine:
+        found.stop()

@@ -9,7 +9,6 @@ import re
 from typing import Annotated, Any, Literal
 
 import anyio
-
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import Connection
@@ -69,7 +68,7 @@ def _machines_page(
             conn=conn, library=library, chosen=_chosen(state, conn), in_library=show == "library",
             limit=PAGE_SIZE, offset=(page_no - 1) * PAGE_SIZE,
         )  # fmt: skip
-    drawer(state.engine).schedule(c.id for c in cards if not c.has_diagram)
+    drawer(state.engine, state.reader).schedule(c.id for c in cards if not c.has_diagram)
     ctx: dict[str, Any] = {"cards": cards, "counts": counts, "show": show, "page_no": page_no,
                            "pages": pages, "errors": {}, "form": {}}  # fmt: skip
     ctx.update(extra)
@@ -90,7 +89,7 @@ async def _draw_diagram(state: AppState, machine_id: int) -> None:
     will, if this fails)."""
     try:
         await anyio.to_thread.run_sync(
-            lambda: draw_missing_diagrams(state.engine, ids=[machine_id])
+            lambda: draw_missing_diagrams(state.engine, ids=[machine_id], reader=state.reader)
         )
     except SQLAlchemyError as exc:
         log.warning("state diagram of machine %s not drawn at upload: %s", machine_id, exc)
@@ -154,7 +153,7 @@ def machine_page(request: Request, machine_id: MachineId, state: StateDep, user:
             chosen=_chosen(state, conn),
         )
     if not m.card.has_diagram:
-        drawer(state.engine).schedule([machine_id])
+        drawer(state.engine, state.reader).schedule([machine_id])
     ctx = {"c": m.card, "doc": json.dumps(m.doc, indent=2)}
     return page(request, "machine.html", ctx, user=user, active="machines")
 
@@ -176,7 +175,7 @@ def machine_diagram(request: Request, machine_id: MachineId, state: StateDep) ->
     with state.reader.connect() as conn:
         sha, png = catalogue.machine_diagram(conn=conn, machine_id=machine_id)
     if png is None:
-        drawer(state.engine).schedule([machine_id])
+        drawer(state.engine, state.reader).schedule([machine_id])
         raise NotFoundError(f"the state diagram of machine {machine_id} is being drawn: reload")
     return stored_png(request, f"diagram-{machine_id}-{sha[:16]}", png)
 
@@ -240,15 +239,19 @@ Horizon = Annotated[int | None, Query(ge=1, le=10**6)]
 def _fleet_regret(
     state: AppState, conn: Connection, horizon: int | None
 ) -> tuple[str, results.FleetRegret]:
-    """The fleet's regret and its ETag, recomputed only when a trial, a room or the bank is new."""
-    tag = results.oracle_tag(conn=conn)
-    oracle = keyed(state, "oracle", tag, lambda: results.oracles(conn=conn))
+    """The fleet's regret and its ETag, recomputed only when a trial, a room or the bank is new:
+    from the bank's best means (read again only when the bank changes) and the fleet's trials
+    kept in memory (``results.FleetTrials``: only the new trials are read)."""
+    bank_tag = results.bank_tag(conn=conn)
+    bank = keyed(state, "bank", bank_tag, lambda: results.bank_best(conn=conn))
+    tag = f"{bank_tag}-{results.rooms_tag(conn=conn)}"
+    oracle = keyed(state, "oracle", tag, lambda: results.oracles(conn=conn, bank=bank))
+    trials = keyed(state, "fleet-trials", "", results.FleetTrials)
     last = last_trial_id(conn=conn)
     full = f"{tag}-{last}-{horizon or 0}"
     return full, keyed(
-        state, "fleet-regret", full,
-        lambda: results.fleet_regret(conn=conn, oracle=oracle, horizon=horizon),
-    )  # fmt: skip
+        state, "fleet-regret", full, lambda: trials.refresh(conn, oracle).regret(horizon)
+    )
 
 
 def _by_regret(strategies: dict[str, dict[str, Any]]) -> list[tuple[str, dict[str, Any]]]:

@@ -45,7 +45,8 @@ def test_machines_show_a_card_per_library_machine(console: Console) -> None:
     assert r.text.count("/diagram.png") == 10
     # every image is lazy, with its size (the layout does not jump as they come)
     for img in re.findall(r"<img [^>]*>", r.text):
-        assert 'loading="lazy"' in img and "width=" in img and "height=" in img, img
+        assert 'loading="lazy"' in img, img
+        assert re.search(r'width="\d+" height="\d+"', img), img
     chosen = sum(int(n) for n in re.findall(r"chosen (\d+) times", r.text))
     assert chosen == 3
     pic = c.get("/ui/machines/1/picture.png")
@@ -109,7 +110,8 @@ def test_the_machines_list_is_paginated(console: Console) -> None:
     assert last.text.count('<div class="card" id="machine-') == 5
     assert 'rel="prev" href="/ui/machines?show=other&amp;page=2"' in last.text
     assert 'rel="next"' not in last.text
-    assert "old-52" in last.text and "old-0<" not in last.text
+    assert "old-52" in last.text
+    assert "old-0<" not in last.text
     library = c.get("/ui/machines")  # the library's own list: 10 machines, one page
     assert library.text.count('<div class="card" id="machine-') == 10
     assert "page 1 of 1" in library.text

@@ -218,7 +218,9 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
 
 
-def bench_ui(*, repeats: int = 15, url: str | None = None, trials: int = 300_000) -> dict[str, Any]:
+def bench_ui(
+    *, repeats: int = 15, url: str | None = None, trials: int = 300_000, bank_reps: int = BANK_REPS
+) -> dict[str, Any]:
     """Median and p95 milliseconds and the statements of every page (a fresh database)."""
     from fastapi.testclient import TestClient
 
@@ -229,7 +231,7 @@ def bench_ui(*, repeats: int = 15, url: str | None = None, trials: int = 300_000
         engine = create_db_engine(db)
         upgrade(engine)
         t0 = time.perf_counter()
-        seed_console(engine, trials=trials)
+        seed_console(engine, trials=trials, bank_reps=bank_reps)
         with engine.begin() as conn:
             token = create_token(conn=conn, role="operator", label="bench")
         engine.dispose()
@@ -289,7 +291,7 @@ def bench_ui(*, repeats: int = 15, url: str | None = None, trials: int = 300_000
                 "trials": trials,
                 "machines": MACHINES,
                 "machines_in_all": IN_ALL,
-                "bank_reps": BANK_REPS,
+                "bank_reps": bank_reps,
             },
             "goal_ms": 200,
             "pages": results,

@@ -197,9 +197,33 @@ def _ui(args: argparse.Namespace) -> int:
     def lines(out: dict[str, Any]) -> Iterator[str]:
         yield from _table(UI_COLUMNS, out["pages"])
 
+    if args.browser:
+        return _ui_browser(args)
     out = bench_ui(repeats=args.repeats, url=args.db, trials=args.trials)
     _show(args, out, lines)
     return 0 if all(r["p95_ms"] < out["goal_ms"] for r in out["pages"]) else 1
+
+
+BROWSER_COLUMNS = (
+    ("page", "page", "<40"), ("cold server ms", "cold_server", ">15.1f"),
+    ("cold load ms", "cold_load", ">13.1f"), ("warm server ms", "warm_server", ">15.1f"),
+    ("warm load ms", "warm_load", ">13.1f"),
+)  # fmt: skip
+
+
+def _ui_browser(args: argparse.Namespace) -> int:
+    from fleetrec.bench.ui_browser import bench_ui_browser
+
+    def lines(out: dict[str, Any]) -> Iterator[str]:
+        rows = [{"page": p["page"], **{f"{v}_{k.removesuffix('_ms')}": p[v][k]
+                                       for v in ("cold", "warm") for k in ("server_ms", "load_ms")}}
+                for p in out["pages"]]  # fmt: skip
+        yield from _table(BROWSER_COLUMNS, rows)
+
+    out = bench_ui_browser(trials=args.trials)
+    _show(args, out, lines)
+    budget = out["budget_ms"]
+    return 0 if all(p["cold"]["load_ms"] <= budget for p in out["pages"]) else 1
 
 
 def _reload(args: argparse.Namespace) -> int:
@@ -346,3 +370,6 @@ def register(sub: Commands) -> None:
     p.add_argument("--trials", type=positive_int, default=300_000, help="fleet trials")
     p.add_argument("--db", metavar="URL", type=database_url, help="an empty database to fill",
                    default=Unset("a temporary SQLite file"))  # fmt: skip
+    p.add_argument("--browser", action="store_true",
+                   help="each page's server and load time in Chromium, cold and warm (a "
+                        "temporary SQLite file)")  # fmt: skip

@@ -166,6 +166,31 @@ def test_the_room_pictures_migration_goes_down_and_up(built_engine: Engine) -> N
     assert "ix_decisions_machine" in indexes()
 
 
+def test_db_upgrade_draws_the_library_s_missing_diagrams_once(
+    built_engine: Engine, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A database of before 0006 (no diagrams) is brought up to date by ``fleetrec db upgrade``:
+    the schema, then the library's diagrams drawn and stored; the next upgrade draws nothing."""
+    from alembic import command
+
+    from fleetrec.cli import main
+    from server.db.migrate import alembic_config
+
+    cfg = alembic_config()
+    with built_engine.begin() as conn:
+        cfg.attributes["connection"] = conn
+        command.downgrade(cfg, "0005")
+    url = str(built_engine.url)
+    assert main(["db", "upgrade", "--db", url]) == 0
+    assert "drew 2 state diagrams of library machines" in capsys.readouterr().out
+    with built_engine.connect() as conn:
+        diagrams = conn.execute(select(Machine.diagram)).scalars().all()
+    assert len(diagrams) == 2
+    assert all(d is not None and d.startswith(PNG) for d in diagrams)
+    assert main(["db", "upgrade", "--db", url]) == 0
+    assert "state diagrams" not in capsys.readouterr().out
+
+
 def test_a_null_map_reference_is_no_map(built_engine: Engine, built_client: TestClient) -> None:
     from sqlalchemy import update
 

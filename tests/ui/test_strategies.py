@@ -16,7 +16,7 @@ from sqlalchemy import Engine, func, select
 
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret
 from server.db.models import BankRun, Room
-from server.services.results import fleet_regret, oracles
+from server.services.results import FleetTrials, fleet_regret, oracles
 from tests.ui.built import TEST_MAP, add_trials, fleet_room
 
 COVERAGES = {
@@ -127,3 +127,25 @@ def test_the_strategies_page_shows_the_fleet_table_and_curves(
     assert again.status_code == 200
     assert again.headers["etag"] != tag
     assert built_client.get("/ui/strategies?horizon=0").status_code == 422
+
+
+def test_the_kept_fleet_trials_read_only_what_is_new_and_agree_with_a_fresh_reckoning(
+    built_engine: Engine,
+) -> None:
+    """``FleetTrials`` refreshed as trials and rooms come gives what reading everything gives."""
+    kept = FleetTrials()
+    with built_engine.connect() as conn:
+        assert kept.refresh(conn, oracles(conn=conn)).regret().strategies == {}
+    fleet(built_engine)
+    with built_engine.connect() as conn:
+        before = kept.refresh(conn, oracles(conn=conn)).regret(horizon=4)
+        assert before == fleet_regret(conn=conn, oracle=kept.oracle, horizon=4)
+    add_trials(built_engine, "neo-1", [(1, 0.5), (1, 0.55)], strategy="neo")  # new trials
+    fleet_room(built_engine, "neo-2", TEST_MAP.format(0))  # a room joins, with its history
+    add_trials(built_engine, "neo-2", [(1, 0.2)] * 6, strategy="neo")
+    with built_engine.connect() as conn:
+        oracle = oracles(conn=conn)
+        after = kept.refresh(conn, oracle).regret(horizon=5)
+        fresh = fleet_regret(conn=conn, oracle=oracle, horizon=5)
+    assert after == fresh
+    assert after.strategies["neo"]["rooms"] == 3  # neo-0, neo-1 (now 6 trials) and neo-2

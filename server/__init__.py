@@ -14,7 +14,7 @@ if TYPE_CHECKING:
     from server.library import fleet_means, fleet_rows, load_training
     from server.settings import Settings
     from server.supervisor import serve_workers
-    from server.ui.diagrams import draw_missing_diagrams
+    from server.ui import draw_missing_diagrams
 
 _WHERE = {
     "server.app": "create_app",
@@ -22,7 +22,7 @@ _WHERE = {
     "server.library": "fleet_means fleet_rows load_training",
     "server.settings": "Settings",
     "server.supervisor": "serve_workers",
-    "server.ui.diagrams": "draw_missing_diagrams",
+    "server.ui": "draw_missing_diagrams",
 }
 
 __all__ = [

@@ -27,8 +27,7 @@ from server.routes import operators, robots
 from server.services import Job, TrialBatch, warm_up
 from server.settings import Settings
 from server.throttle import TokenBuckets
-from server.ui import html_error, install_ui
-from server.ui.diagrams import stop_drawer
+from server.ui import html_error, install_ui, stop_drawer
 
 
 def _pool_for(url: str, lock_timeout_s: float) -> dict[str, Any]:

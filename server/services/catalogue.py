@@ -6,7 +6,7 @@ import datetime as dt
 import hashlib
 import json
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -137,25 +137,16 @@ def machine_doc(
     return MachineDoc(card, json.loads(row.doc))
 
 
-def machine_picture(*, conn: Connection, machine_id: int) -> tuple[str, bytes | None]:
-    """A machine's sha256 and its stored picture (None if none was drawn); 404 if no machine."""
-    row = conn.execute(
-        select(Machine.sha256, Machine.picture).where(Machine.id == machine_id)
-    ).first()
+def machine_image(
+    *, conn: Connection, machine_id: int, kind: Literal["picture", "diagram"]
+) -> tuple[str, bytes | None]:
+    """A machine's sha256 and its stored ``picture`` (a run) or ``diagram`` (its states), None
+    if none is stored; 404 if no machine."""
+    column = Machine.picture if kind == "picture" else Machine.diagram
+    row = conn.execute(select(Machine.sha256, column).where(Machine.id == machine_id)).first()
     if row is None:
         raise NotFoundError(f"no machine {machine_id}")
-    return str(row.sha256), row.picture
-
-
-def machine_diagram(*, conn: Connection, machine_id: int) -> tuple[str, bytes | None]:
-    """A machine's sha256 and its stored state diagram (None if not drawn yet); 404 if no
-    machine."""
-    row = conn.execute(
-        select(Machine.sha256, Machine.diagram).where(Machine.id == machine_id)
-    ).first()
-    if row is None:
-        raise NotFoundError(f"no machine {machine_id}")
-    return str(row.sha256), row.diagram
+    return str(row[0]), row[1]
 
 
 def check_picture(data: bytes) -> bytes:

@@ -13,7 +13,10 @@ from starlette.types import Message, Receive, Scope, Send
 
 from server.asgi import HttpMiddleware
 from server.ui import auth, pages_admin, pages_fleet, pages_library
+from server.ui.diagrams import draw_missing_diagrams, stop_drawer
 from server.ui.render import HERE, page
+
+__all__ = ["draw_missing_diagrams", "html_error", "install_ui", "stop_drawer"]
 
 CSP = "default-src 'self'; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
 

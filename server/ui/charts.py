@@ -2,9 +2,9 @@
 
 Each chart is a PNG named by an ETag built from what it shows (a room's trial count and last
 trial, the matrix's size...): a browser that has it gets a 304, and a process keeps the last
-few it drew. A process draws one chart at a time (``DRAWING``), on a worker thread of the pool
-(the chart routes are plain functions), never on the event loop: a page of charts queues behind
-itself, not in front of the robots' requests. Machines' pictures and state diagrams are not drawn
+few it drew. A process draws one chart at a time (``DRAWING``), on its chart thread, never on
+the event loop: a page of charts queues behind itself, not in front of the robots' requests, and a
+request waits for its chart ``WAIT_S`` at most. Machines' pictures and state diagrams are not drawn
 here on request: they are stored (``server/ui/diagrams.py``).
 """
 
@@ -14,6 +14,9 @@ import io
 import json
 import threading
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
+from functools import cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -70,21 +73,63 @@ def png(fig: Figure) -> bytes:
 def chart_response(
     request: Request, state: AppState, etag: str, draw: Callable[[], bytes]
 ) -> Response:
-    """The chart named ``etag``: 304 if the browser has it, else from the cache or drawn."""
+    """The chart named ``etag``: 304 if the browser has it, else from the cache, or drawn by the
+    process's chart thread; if that takes more than ``WAIT_S`` (a first heatmap at the paper's
+    size on a busy machine), a placeholder now (not cached) and the chart at the next request."""
     tag = f'"{etag}"'
     headers = {"ETag": tag, "Cache-Control": "private, no-cache"}
     if request.headers.get("if-none-match") == tag:
         return Response(status_code=304, headers=headers)
     body = state.charts.get(tag)
     if body is None:
-        with DRAWING:
-            body = state.charts.get(tag)  # drawn meanwhile by the request it waited for?
-            if body is None:
-                body = draw()
-        if len(state.charts) >= CACHE_SIZE:
-            state.charts.clear()
-        state.charts[tag] = body
+        try:
+            body = _drawn(state, tag, draw).result(timeout=WAIT_S)
+        except FutureTimeout:
+            return Response(_placeholder(), media_type="image/svg+xml",
+                            headers={"Cache-Control": "no-store"})  # fmt: skip
     return Response(body, media_type="image/png", headers=headers)
+
+
+WAIT_S = 1.5
+"""How long a request waits for its chart to be drawn before it is sent a placeholder."""
+_CHARTS = ThreadPoolExecutor(max_workers=1, thread_name_prefix="charts")
+"""The process's one chart thread: charts are drawn one at a time, off the event loop."""
+_drawing: dict[str, Future[bytes]] = {}
+_drawing_lock = threading.Lock()
+
+
+def _drawn(state: AppState, tag: str, draw: Callable[[], bytes]) -> Future[bytes]:
+    """The chart ``tag`` drawn on the chart thread (one drawing per chart however many ask) and
+    kept in ``state.charts``."""
+
+    def run() -> bytes:
+        body = state.charts.get(tag)
+        if body is None:
+            with DRAWING:
+                body = draw()
+            if len(state.charts) >= CACHE_SIZE:
+                state.charts.clear()
+            state.charts[tag] = body
+        return body
+
+    key = f"{id(state)}{tag}"
+    with _drawing_lock:
+        future = _drawing.get(key)
+        if future is None:
+            future = _drawing[key] = _CHARTS.submit(run)
+            future.add_done_callback(lambda _: _drawing.pop(key, None))
+    return future
+
+
+@cache
+def _placeholder() -> bytes:
+    """What an image shows while its chart is being drawn (SVG: nothing to draw)."""
+    return (
+        b'<svg xmlns="http://www.w3.org/2000/svg" width="400" height="60">'
+        b'<rect width="100%" height="100%" fill="#f4f5f8"/>'
+        b'<text x="12" y="36" font-family="sans-serif" font-size="14" fill="#5e6675">'
+        b"being drawn: reload in a moment</text></svg>"
+    )
 
 
 def stored_png(request: Request, etag: str, body: bytes) -> Response:

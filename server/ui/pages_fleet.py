@@ -34,7 +34,7 @@ from server.services import (
 from server.ui import forms
 from server.ui.auth import SIGNED_IN, CheckedForm, User
 from server.ui.changes import change
-from server.ui.charts import chart_response, coverage_chart, machine_colour
+from server.ui.charts import chart_response, coverage_chart, machine_colour, stored_png
 from server.ui.render import page
 
 router = APIRouter(prefix="/ui", include_in_schema=False)
@@ -299,12 +299,9 @@ def room_map_picture(request: Request, name: str, state: StateDep) -> Response:
         sha = catalogue.room_map(conn=conn, room_id=room.id).sha256
     if sha is None:
         raise NotFoundError(f"room {name!r} has no stored picture of its map")
-
-    def stored() -> bytes:
-        with state.reader.connect() as conn:
-            return catalogue.room_map_png(conn=conn, room_id=room.id)
-
-    return chart_response(request, state, f"map-{room.id}-{sha[:16]}", stored)
+    with state.reader.connect() as conn:
+        png = catalogue.room_map_png(conn=conn, room_id=room.id)
+    return stored_png(request, f"map-{room.id}-{sha[:16]}", png)
 
 
 def _float_field(form: CheckedForm, key: str, errors: dict[str, str]) -> float | None:

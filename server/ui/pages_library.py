@@ -6,6 +6,9 @@ import json
 import logging
 import math
 import re
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Annotated, Any, Literal
 
 import anyio
@@ -162,7 +165,7 @@ def machine_page(request: Request, machine_id: MachineId, state: StateDep, user:
 def machine_picture(request: Request, machine_id: MachineId, state: StateDep) -> Response:
     """The stored picture of a run of the machine (404 if none was drawn)."""
     with state.reader.connect() as conn:
-        sha, pic = catalogue.machine_picture(conn=conn, machine_id=machine_id)
+        sha, pic = catalogue.machine_image(conn=conn, machine_id=machine_id, kind="picture")
     if pic is None:
         raise NotFoundError(f"machine {machine_id} has no stored picture")
     return stored_png(request, f"picture-{machine_id}-{sha[:16]}", pic)
@@ -173,7 +176,7 @@ def machine_diagram(request: Request, machine_id: MachineId, state: StateDep) ->
     """The machine's stored state diagram (ETag: the document's hash); one not drawn yet is a
     404 at once, and is drawn in the background."""
     with state.reader.connect() as conn:
-        sha, png = catalogue.machine_diagram(conn=conn, machine_id=machine_id)
+        sha, png = catalogue.machine_image(conn=conn, machine_id=machine_id, kind="diagram")
     if png is None:
         drawer(state.engine, state.reader).schedule([machine_id])
         raise NotFoundError(f"the state diagram of machine {machine_id} is being drawn: reload")
@@ -236,22 +239,46 @@ def matrix_cell(
 Horizon = Annotated[int | None, Query(ge=1, le=10**6)]
 
 
+FLEET_WAIT_S = 1.0
+"""How long a page waits for the fleet's regret to be reckoned, before it says it is being."""
+_RECKONER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fleet-regret")
+"""The process's one thread that reckons the fleet's regret (one reckoning at a time)."""
+_reckoning: dict[str, Future[results.FleetRegret]] = {}
+_reckoning_lock = threading.Lock()
+
+
 def _fleet_regret(
     state: AppState, conn: Connection, horizon: int | None
-) -> tuple[str, results.FleetRegret]:
+) -> tuple[str, results.FleetRegret | None]:
     """The fleet's regret and its ETag, recomputed only when a trial, a room or the bank is new:
     from the bank's best means (read again only when the bank changes) and the fleet's trials
-    kept in memory (``results.FleetTrials``: only the new trials are read)."""
+    kept in memory (``results.FleetTrials``: only the new trials are read). A reckoning is done
+    on the reckoner's thread; None if it takes longer than ``FLEET_WAIT_S`` (it goes on)."""
     bank_tag = results.bank_tag(conn=conn)
-    bank = keyed(state, "bank", bank_tag, lambda: results.bank_best(conn=conn))
     tag = f"{bank_tag}-{results.rooms_tag(conn=conn)}"
-    oracle = keyed(state, "oracle", tag, lambda: results.oracles(conn=conn, bank=bank))
-    trials = keyed(state, "fleet-trials", "", results.FleetTrials)
-    last = last_trial_id(conn=conn)
-    full = f"{tag}-{last}-{horizon or 0}"
-    return full, keyed(
-        state, "fleet-regret", full, lambda: trials.refresh(conn, oracle).regret(horizon)
-    )
+    full = f"{tag}-{last_trial_id(conn=conn)}-{horizon or 0}"
+    hit = state.memo.get("fleet-regret")
+    if hit is not None and hit[1][0] == full:
+        return full, hit[1][1]
+
+    def reckon() -> results.FleetRegret:
+        with state.reader.connect() as c:
+            bank = keyed(state, "bank", bank_tag, lambda: results.bank_best(conn=c))
+            oracle = keyed(state, "oracle", tag, lambda: results.oracles(conn=c, bank=bank))
+            trials = keyed(state, "fleet-trials", "", results.FleetTrials)
+            return keyed(
+                state, "fleet-regret", full, lambda: trials.refresh(c, oracle).regret(horizon)
+            )
+
+    with _reckoning_lock:
+        future = _reckoning.get(full)
+        if future is None:
+            future = _reckoning[full] = _RECKONER.submit(reckon)
+            future.add_done_callback(lambda _: _reckoning.pop(full, None))
+    try:
+        return full, future.result(timeout=FLEET_WAIT_S)
+    except FutureTimeout:
+        return full, None
 
 
 def _by_regret(strategies: dict[str, dict[str, Any]]) -> list[tuple[str, dict[str, Any]]]:
@@ -291,7 +318,7 @@ def _strategies(
         fleet_tag, fleet = _fleet_regret(state, conn, horizon)
     table = _by_regret(ev.strategies) if ev is not None else []
     ctx = {"listed": listed, "ev": ev, "table": table, "errors": errors, "form": form,
-           "fleet": fleet, "fleet_table": _by_regret(fleet.strategies),
+           "fleet": fleet, "fleet_table": _by_regret(fleet.strategies) if fleet else [],
            "fleet_tag": fleet_tag[-24:], "horizon": horizon}  # fmt: skip
     return page(request, "strategies.html", ctx, user=user, active="strategies", status=status)
 
@@ -301,6 +328,8 @@ def fleet_chart(request: Request, state: StateDep, horizon: Horizon = None) -> R
     """The fleet's regret curves (ETag: the bank, the rooms, the newest trial, the horizon)."""
     with state.reader.connect() as conn:
         tag, fleet = _fleet_regret(state, conn, horizon)
+    if fleet is None:
+        raise NotFoundError("the fleet's regret is being reckoned: reload in a moment")
     curves = {n: s["curve"] for n, s in fleet.strategies.items() if s["curve"]}
     title = f"the fleet's trials: {fleet.counted} rooms, at trial {fleet.horizon}"
     return chart_response(

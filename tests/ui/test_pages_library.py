@@ -6,11 +6,13 @@ import json
 import re
 import time
 from pathlib import Path
+from typing import Any
 from unittest.mock import patch
 
 from sqlalchemy import insert, select, update
 
 from server.db.models import Machine
+from server.ui import charts, pages_library
 from server.ui.diagrams import draw_missing_diagrams, drawer
 from server.ui.pages_library import PAGE_SIZE
 from tests.ui.console import ORIGIN, Console
@@ -261,3 +263,30 @@ def test_strategies_show_an_uploaded_evaluation(console: Console) -> None:
     )
     assert bad.status_code == 422
     assert 'id="result-error">strategies: missing' in bad.text
+
+
+def test_a_chart_slow_to_draw_is_a_placeholder_until_it_is_drawn(console: Console) -> None:
+    """A request waits ``WAIT_S`` at most for its chart; the drawing goes on, once, and the next
+    request gets it."""
+    c = console.logged_in()
+    real = pages_library.heatmap_chart
+    calls: list[int] = []
+
+    def slow(*args: Any) -> bytes:
+        calls.append(1)
+        time.sleep(0.5)
+        return real(*args)
+
+    with patch.object(charts, "WAIT_S", 0.05), patch.object(pages_library, "heatmap_chart", slow):
+        t = time.perf_counter()
+        first = c.get("/ui/matrix.png")
+        assert time.perf_counter() - t < 0.4
+        assert first.status_code == 200
+        assert first.headers["content-type"] == "image/svg+xml"
+        assert first.headers["cache-control"] == "no-store"
+        assert c.get("/ui/matrix.png").headers["content-type"] == "image/svg+xml"  # still drawing
+        time.sleep(1.0)
+        drawn = c.get("/ui/matrix.png")
+    assert drawn.headers["content-type"] == "image/png"
+    assert drawn.content.startswith(b"\x89PNG")
+    assert calls == [1]  # drawn once, however many asked

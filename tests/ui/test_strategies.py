@@ -8,6 +8,9 @@ what ``fleetrec evaluate``'s statistics make of the same coverages.
 from __future__ import annotations
 
 import re
+import time
+from typing import Any
+from unittest.mock import patch
 
 import numpy as np
 import pytest
@@ -16,7 +19,9 @@ from sqlalchemy import Engine, func, select
 
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret
 from server.db.models import BankRun, Room
+from server.services import results
 from server.services.results import FleetTrials, fleet_regret, oracles
+from server.ui import pages_library
 from tests.ui.built import TEST_MAP, add_trials, fleet_room
 
 COVERAGES = {
@@ -149,3 +154,29 @@ def test_the_kept_fleet_trials_read_only_what_is_new_and_agree_with_a_fresh_reck
         fresh = fleet_regret(conn=conn, oracle=oracle, horizon=5)
     assert after == fresh
     assert after.strategies["neo"]["rooms"] == 3  # neo-0, neo-1 (now 6 trials) and neo-2
+
+
+def test_a_slow_first_reckoning_is_announced_and_then_shown(
+    built_engine: Engine, built_client: TestClient
+) -> None:
+    """The page waits ``FLEET_WAIT_S`` at most for the fleet's regret; it says it is being
+    reckoned, and the next visit shows the table."""
+    fleet(built_engine)
+    real = results.bank_best
+
+    def slow(**kw: Any) -> dict[int, float]:
+        time.sleep(0.5)
+        return real(**kw)
+
+    with (
+        patch.object(pages_library, "FLEET_WAIT_S", 0.05),
+        patch.object(results, "bank_best", slow),
+    ):
+        first = built_client.get("/ui/strategies")
+        assert first.status_code == 200
+        assert 'id="fleet-reckoning"' in first.text
+        assert built_client.get("/ui/strategies/fleet.png").status_code == 404
+        time.sleep(1.0)
+        then = built_client.get("/ui/strategies")
+    assert 'id="fleet-regret"' in then.text
+    assert 'id="fleet-reckoning"' not in then.text

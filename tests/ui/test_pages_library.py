@@ -269,7 +269,7 @@ def test_a_chart_slow_to_draw_is_a_placeholder_until_it_is_drawn(console: Consol
     """A request waits ``WAIT_S`` at most for its chart; the drawing goes on, once, and the next
     request gets it."""
     c = console.logged_in()
-    real = pages_library.heatmap_chart
+    real = charts.heatmap_chart
     calls: list[int] = []
 
     def slow(*args: Any) -> bytes:

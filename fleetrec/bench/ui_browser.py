@@ -11,6 +11,7 @@ requirement for every page on a cold server.
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from collections.abc import Iterator, Sequence
@@ -119,6 +120,7 @@ def bench_ui_browser(
     from fleetrec.live import InProcessServer
     from server import Settings, create_app
 
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         url = f"sqlite:///{Path(tmp) / 'console.db'}"
         t0 = time.perf_counter()
@@ -130,6 +132,10 @@ def bench_ui_browser(
         ):
             pages = load_times(browser, base, token)
     return {
+        "load_average": {
+            "before": [round(x, 2) for x in load_before],
+            "after": [round(x, 2) for x in os.getloadavg()],
+        },
         "seed_s": round(seeded_s, 1),
         "database": {
             "train": TRAIN,

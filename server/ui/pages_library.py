@@ -239,7 +239,7 @@ def matrix_cell(
 Horizon = Annotated[int | None, Query(ge=1, le=10**6)]
 
 
-FLEET_WAIT_S = 1.0
+FLEET_WAIT_S = 0.25
 """How long a page waits for the fleet's regret to be reckoned, before it says it is being."""
 _RECKONER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fleet-regret")
 """The process's one thread that reckons the fleet's regret (one reckoning at a time)."""

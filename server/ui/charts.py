@@ -85,9 +85,16 @@ def chart_response(
         try:
             body = _drawn(state, tag, draw).result(timeout=WAIT_S)
         except FutureTimeout:
-            return Response(_placeholder(), media_type="image/svg+xml",
-                            headers={"Cache-Control": "no-store"})  # fmt: skip
+            return placeholder_response()
     return Response(body, media_type="image/png", headers=headers)
+
+
+def placeholder_response() -> Response:
+    """What an image gets while its chart is being drawn (or its figures reckoned): not
+    cached, so the next visit asks again."""
+    return Response(
+        _placeholder(), media_type="image/svg+xml", headers={"Cache-Control": "no-store"}
+    )
 
 
 WAIT_S = 1.5

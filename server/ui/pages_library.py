@@ -22,7 +22,7 @@ from formats import MAX_ID, is_room_id, json_problem, parse_json
 from server.deps import AppState, StateDep
 from server.errors import ConflictError, InvalidError, NotFoundError
 from server.services import catalogue, create_machine, last_trial_id, results
-from server.ui import forms
+from server.ui import charts, forms
 from server.ui.auth import SIGNED_IN, CheckedForm, User
 from server.ui.changes import change
 from server.ui.charts import (
@@ -248,12 +248,13 @@ _reckoning_lock = threading.Lock()
 
 
 def _fleet_regret(
-    state: AppState, conn: Connection, horizon: int | None
+    state: AppState, conn: Connection, horizon: int | None, wait_s: float | None = None
 ) -> tuple[str, results.FleetRegret | None]:
     """The fleet's regret and its ETag, recomputed only when a trial, a room or the bank is new:
     from the bank's best means (read again only when the bank changes) and the fleet's trials
     kept in memory (``results.FleetTrials``: only the new trials are read). A reckoning is done
-    on the reckoner's thread; None if it takes longer than ``FLEET_WAIT_S`` (it goes on)."""
+    on the reckoner's thread; None if it takes longer than ``wait_s`` (``FLEET_WAIT_S``; it goes
+    on)."""
     bank_tag = results.bank_tag(conn=conn)
     tag = f"{bank_tag}-{results.rooms_tag(conn=conn)}"
     full = f"{tag}-{last_trial_id(conn=conn)}-{horizon or 0}"
@@ -276,7 +277,7 @@ def _fleet_regret(
             future = _reckoning[full] = _RECKONER.submit(reckon)
             future.add_done_callback(lambda _: _reckoning.pop(full, None))
     try:
-        return full, future.result(timeout=FLEET_WAIT_S)
+        return full, future.result(timeout=FLEET_WAIT_S if wait_s is None else wait_s)
     except FutureTimeout:
         return full, None
 
@@ -327,9 +328,9 @@ def _strategies(
 def fleet_chart(request: Request, state: StateDep, horizon: Horizon = None) -> Response:
     """The fleet's regret curves (ETag: the bank, the rooms, the newest trial, the horizon)."""
     with state.reader.connect() as conn:
-        tag, fleet = _fleet_regret(state, conn, horizon)
+        tag, fleet = _fleet_regret(state, conn, horizon, wait_s=charts.WAIT_S)
     if fleet is None:
-        raise NotFoundError("the fleet's regret is being reckoned: reload in a moment")
+        return charts.placeholder_response()
     curves = {n: s["curve"] for n, s in fleet.strategies.items() if s["curve"]}
     title = f"the fleet's trials: {fleet.counted} rooms, at trial {fleet.horizon}"
     return chart_response(

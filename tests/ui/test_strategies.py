@@ -21,7 +21,7 @@ from fleetrec.experiment.stats import accumulated, curve_summary, fractional_reg
 from server.db.models import BankRun, Room
 from server.services import results
 from server.services.results import FleetTrials, fleet_regret, oracles
-from server.ui import pages_library
+from server.ui import charts, pages_library
 from tests.ui.built import TEST_MAP, add_trials, fleet_room
 
 COVERAGES = {
@@ -170,12 +170,14 @@ def test_a_slow_first_reckoning_is_announced_and_then_shown(
 
     with (
         patch.object(pages_library, "FLEET_WAIT_S", 0.05),
+        patch.object(charts, "WAIT_S", 0.05),
         patch.object(results, "bank_best", slow),
     ):
         first = built_client.get("/ui/strategies")
         assert first.status_code == 200
         assert 'id="fleet-reckoning"' in first.text
-        assert built_client.get("/ui/strategies/fleet.png").status_code == 404
+        chart = built_client.get("/ui/strategies/fleet.png")  # the curves: a placeholder too
+        assert chart.headers["content-type"] == "image/svg+xml"
         time.sleep(1.0)
         then = built_client.get("/ui/strategies")
     assert 'id="fleet-regret"' in then.text

@@ -6,7 +6,7 @@ import datetime as dt
 import hashlib
 import json
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -33,6 +33,7 @@ class MachineCard:
     chosen: int
     has_picture: bool
     sha256: str
+    has_diagram: bool = False
 
 
 def times_chosen(*, conn: Connection) -> dict[int, int]:
@@ -48,9 +49,20 @@ def machine_cards(
     chosen: dict[int, int],
     in_library: bool = True,
     limit: int = 500,
+    offset: int = 0,
     only: int | None = None,
 ) -> list[MachineCard]:
-    """Cards of the library's machines (or the uploaded ones), with ``times_chosen``."""
+    """Cards of the library's machines (or the others), in id order from ``offset``, with
+    ``times_chosen``."""
+    page = (
+        select(Machine.id)
+        .where(Machine.in_library.is_(in_library))
+        .order_by(Machine.id)
+        .limit(limit)
+        .offset(offset)
+    )  # on the index by kind: a far page skips ids, not rows
+    if only is not None:
+        page = page.where(Machine.id == only)
     q = (
         select(
             Machine.id,
@@ -60,13 +72,13 @@ def machine_cards(
             Machine.library_coverage,
             Machine.picture.is_not(None).label("pic"),
             Machine.sha256,
+            Machine.diagram.is_not(None).label("dia"),
         )
         .outerjoin(Room, Room.id == Machine.source_room_id)
-        .where(Machine.in_library.is_(in_library))
+        .where(Machine.id.in_(page.scalar_subquery()))
         .order_by(Machine.id)
-        .limit(limit)
     )
-    rows = conn.execute(q if only is None else q.where(Machine.id == only)).all()
+    rows = conn.execute(q).all()
     means = _column_means(library)
     return [
         MachineCard(
@@ -79,9 +91,17 @@ def machine_cards(
             chosen.get(int(r.id), 0),
             bool(r.pic),
             str(r.sha256),
+            bool(r.dia),
         )
         for r in rows
     ]
+
+
+def count_machines(*, conn: Connection) -> dict[bool, int]:
+    """How many machines are in the library (``True``) and how many are not (``False``)."""
+    q = select(Machine.in_library, func.count()).group_by(Machine.in_library)
+    found = {bool(k): int(n) for k, n in conn.execute(q)}
+    return {True: found.get(True, 0), False: found.get(False, 0)}
 
 
 def _column_means(library: Library) -> dict[int, float]:
@@ -117,14 +137,16 @@ def machine_doc(
     return MachineDoc(card, json.loads(row.doc))
 
 
-def machine_picture(*, conn: Connection, machine_id: int) -> tuple[str, bytes | None]:
-    """A machine's sha256 and its stored picture (None if none was drawn); 404 if no machine."""
-    row = conn.execute(
-        select(Machine.sha256, Machine.picture).where(Machine.id == machine_id)
-    ).first()
+def machine_image(
+    *, conn: Connection, machine_id: int, kind: Literal["picture", "diagram"]
+) -> tuple[str, bytes | None]:
+    """A machine's sha256 and its stored ``picture`` (a run) or ``diagram`` (its states), None
+    if none is stored; 404 if no machine."""
+    column = Machine.picture if kind == "picture" else Machine.diagram
+    row = conn.execute(select(Machine.sha256, column).where(Machine.id == machine_id)).first()
     if row is None:
         raise NotFoundError(f"no machine {machine_id}")
-    return str(row.sha256), row.picture
+    return str(row[0]), row[1]
 
 
 def check_picture(data: bytes) -> bytes:

@@ -2,13 +2,21 @@
 
 Each chart is a PNG named by an ETag built from what it shows (a room's trial count and last
 trial, the matrix's size...): a browser that has it gets a 304, and a process keeps the last
-few it drew.
+few it drew. A process draws one chart at a time (``DRAWING``), on its chart thread, never on
+the event loop: a page of charts queues behind itself, not in front of the robots' requests, and a
+request waits for its chart ``WAIT_S`` at most. Machines' pictures and state diagrams are not drawn
+here on request: they are stored (``server/ui/diagrams.py``).
 """
 
 from __future__ import annotations
 
 import io
+import json
+import threading
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
+from functools import cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -22,6 +30,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 CACHE_SIZE = 256
+DRAWING = threading.Lock()
+"""Held while this process draws a chart: one at a time (matplotlib holds the GIL most of it)."""
 _PALETTE = (
     "#4e79a7",
     "#f28e2b",
@@ -63,17 +73,79 @@ def png(fig: Figure) -> bytes:
 def chart_response(
     request: Request, state: AppState, etag: str, draw: Callable[[], bytes]
 ) -> Response:
-    """The chart named ``etag``: 304 if the browser has it, else from the cache or drawn."""
+    """The chart named ``etag``: 304 if the browser has it, else from the cache, or drawn by the
+    process's chart thread; if that takes more than ``WAIT_S`` (a first heatmap at the paper's
+    size on a busy machine), a placeholder now (not cached) and the chart at the next request."""
     tag = f'"{etag}"'
     headers = {"ETag": tag, "Cache-Control": "private, no-cache"}
     if request.headers.get("if-none-match") == tag:
         return Response(status_code=304, headers=headers)
     body = state.charts.get(tag)
     if body is None:
-        body = draw()
-        if len(state.charts) >= CACHE_SIZE:
-            state.charts.clear()
-        state.charts[tag] = body
+        try:
+            body = _drawn(state, tag, draw).result(timeout=WAIT_S)
+        except FutureTimeout:
+            return placeholder_response()
+    return Response(body, media_type="image/png", headers=headers)
+
+
+def placeholder_response() -> Response:
+    """What an image gets while its chart is being drawn (or its figures reckoned): not
+    cached, so the next visit asks again."""
+    return Response(
+        _placeholder(), media_type="image/svg+xml", headers={"Cache-Control": "no-store"}
+    )
+
+
+WAIT_S = 1.5
+"""How long a request waits for its chart to be drawn before it is sent a placeholder."""
+_CHARTS = ThreadPoolExecutor(max_workers=1, thread_name_prefix="charts")
+"""The process's one chart thread: charts are drawn one at a time, off the event loop."""
+_drawing: dict[str, Future[bytes]] = {}
+_drawing_lock = threading.Lock()
+
+
+def _drawn(state: AppState, tag: str, draw: Callable[[], bytes]) -> Future[bytes]:
+    """The chart ``tag`` drawn on the chart thread (one drawing per chart however many ask) and
+    kept in ``state.charts``."""
+
+    def run() -> bytes:
+        body = state.charts.get(tag)
+        if body is None:
+            with DRAWING:
+                body = draw()
+            if len(state.charts) >= CACHE_SIZE:
+                state.charts.clear()
+            state.charts[tag] = body
+        return body
+
+    key = f"{id(state)}{tag}"
+    with _drawing_lock:
+        future = _drawing.get(key)
+        if future is None:
+            future = _drawing[key] = _CHARTS.submit(run)
+            future.add_done_callback(lambda _: _drawing.pop(key, None))
+    return future
+
+
+@cache
+def _placeholder() -> bytes:
+    """What an image shows while its chart is being drawn (SVG: nothing to draw)."""
+    return (
+        b'<svg xmlns="http://www.w3.org/2000/svg" width="400" height="60">'
+        b'<rect width="100%" height="100%" fill="#f4f5f8"/>'
+        b'<text x="12" y="36" font-family="sans-serif" font-size="14" fill="#5e6675">'
+        b"being drawn: reload in a moment</text></svg>"
+    )
+
+
+def stored_png(request: Request, etag: str, body: bytes) -> Response:
+    """A stored picture named ``etag`` (no drawing, no cache of this process's): 304 if the
+    browser has it."""
+    tag = f'"{etag}"'
+    headers = {"ETag": tag, "Cache-Control": "private, no-cache"}
+    if request.headers.get("if-none-match") == tag:
+        return Response(status_code=304, headers=headers)
     return Response(body, media_type="image/png", headers=headers)
 
 
@@ -182,6 +254,13 @@ def _instruction(ins: dict[str, Any]) -> str:
     if ins.get("kind") == "spiral":
         return f"spiral v0={ins.get('v0', 0):g}"
     return f"drive v={ins.get('v', 0):g} w={ins.get('w', 0):g}"
+
+
+def machine_diagram(machine_id: int, name: str, doc: str) -> bytes:
+    """The state diagram of machine ``machine_id`` called ``name`` from its document (JSON),
+    drawn under ``DRAWING``: what is stored in ``machines.diagram``."""
+    with DRAWING:
+        return state_diagram(json.loads(doc), f"machine {machine_id}: {name}")
 
 
 def state_diagram(doc: dict[str, Any], title: str) -> bytes:

@@ -3,19 +3,26 @@
 from __future__ import annotations
 
 import json
+import logging
+import math
 import re
-from typing import Annotated, Any
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
+from typing import Annotated, Any, Literal
 
+import anyio
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import RedirectResponse, Response
 from sqlalchemy import Connection
+from sqlalchemy.exc import SQLAlchemyError
 from starlette.datastructures import UploadFile
 
 from formats import MAX_ID, is_room_id, json_problem, parse_json
 from server.deps import AppState, StateDep
 from server.errors import ConflictError, InvalidError, NotFoundError
 from server.services import catalogue, create_machine, last_trial_id, results
-from server.ui import forms
+from server.ui import charts, forms
 from server.ui.auth import SIGNED_IN, CheckedForm, User
 from server.ui.changes import change
 from server.ui.charts import (
@@ -23,12 +30,18 @@ from server.ui.charts import (
     heatmap_cell,
     heatmap_chart,
     regret_chart,
-    state_diagram,
+    stored_png,
 )
+from server.ui.diagrams import draw_missing_diagrams, drawer
 from server.ui.render import keyed, page
 
 router = APIRouter(prefix="/ui", include_in_schema=False)
 MachineId = Annotated[int, Path(ge=1, le=MAX_ID)]
+log = logging.getLogger(__name__)
+PAGE_SIZE = 24
+"""Machine cards per page of the Machines page."""
+Show = Literal["library", "other"]
+PageNo = Annotated[int, Query(ge=1, le=MAX_ID)]
 
 
 CHOSEN_TTL_S = 10.0
@@ -39,24 +52,50 @@ def _chosen(state: AppState, conn: Connection) -> dict[int, int]:
 
 
 def _machines_page(
-    request: Request, state: StateDep, user: User, extra: dict[str, Any], status: int = 200
+    request: Request,
+    state: StateDep,
+    user: User,
+    extra: dict[str, Any],
+    status: int = 200,
+    show: Show = "library",
+    page_no: int = 1,
 ) -> Response:
     library = state.library.get()
     with state.reader.connect() as conn:
-        chosen = _chosen(state, conn)
-        cards = catalogue.machine_cards(conn=conn, library=library, chosen=chosen)
-        uploaded = catalogue.machine_cards(
-            conn=conn, library=library, chosen=chosen, in_library=False
-        )
-    ctx: dict[str, Any] = {"cards": cards, "uploaded": uploaded, "errors": {}, "form": {}}
+        counts = catalogue.count_machines(conn=conn)
+        n = counts[show == "library"]
+        pages = max(1, math.ceil(n / PAGE_SIZE))
+        if page_no > pages:
+            raise NotFoundError(f"no page {page_no} of {show} machines: there are {pages}")
+        cards = catalogue.machine_cards(
+            conn=conn, library=library, chosen=_chosen(state, conn), in_library=show == "library",
+            limit=PAGE_SIZE, offset=(page_no - 1) * PAGE_SIZE,
+        )  # fmt: skip
+    drawer(state.engine, state.reader).schedule(c.id for c in cards if not c.has_diagram)
+    ctx: dict[str, Any] = {"cards": cards, "counts": counts, "show": show, "page_no": page_no,
+                           "pages": pages, "errors": {}, "form": {}}  # fmt: skip
     ctx.update(extra)
     return page(request, "machines.html", ctx, user=user, active="machines", status=status)
 
 
 @router.get("/machines")
-def machines_page(request: Request, state: StateDep, user: User) -> Response:
-    """A card per library machine (its picture and state diagram), the uploaded ones, the form."""
-    return _machines_page(request, state, user, {})
+def machines_page(
+    request: Request, state: StateDep, user: User, show: Show = "library", page: PageNo = 1
+) -> Response:
+    """A page of cards (``PAGE_SIZE``) of the library's machines or of the others (``show``),
+    each with its stored picture and state diagram; the upload form."""
+    return _machines_page(request, state, user, {}, show=show, page_no=page)
+
+
+async def _draw_diagram(state: AppState, machine_id: int) -> None:
+    """Draw and store an uploaded machine's diagram, on a worker thread (the background drawer
+    will, if this fails)."""
+    try:
+        await anyio.to_thread.run_sync(
+            lambda: draw_missing_diagrams(state.engine, ids=[machine_id], reader=state.reader)
+        )
+    except SQLAlchemyError as exc:
+        log.warning("state diagram of machine %s not drawn at upload: %s", machine_id, exc)
 
 
 async def _text(value: Any) -> str:
@@ -96,6 +135,7 @@ async def machines_upload(
             with change(state, user, "machine") as c:
                 made = create_machine(conn=c.conn, name=name, doc=doc, picture=png)
                 c.about(f"machine {made.machine_id}", name=name)
+            await _draw_diagram(state, made.machine_id)
             return RedirectResponse(f"/ui/machines/{made.machine_id}", status_code=303)
         except ConflictError as exc:
             errors["name"] = exc.detail
@@ -115,6 +155,8 @@ def machine_page(request: Request, machine_id: MachineId, state: StateDep, user:
             machine_id=machine_id,
             chosen=_chosen(state, conn),
         )
+    if not m.card.has_diagram:
+        drawer(state.engine, state.reader).schedule([machine_id])
     ctx = {"c": m.card, "doc": json.dumps(m.doc, indent=2)}
     return page(request, "machine.html", ctx, user=user, active="machines")
 
@@ -123,26 +165,22 @@ def machine_page(request: Request, machine_id: MachineId, state: StateDep, user:
 def machine_picture(request: Request, machine_id: MachineId, state: StateDep) -> Response:
     """The stored picture of a run of the machine (404 if none was drawn)."""
     with state.reader.connect() as conn:
-        sha, pic = catalogue.machine_picture(conn=conn, machine_id=machine_id)
+        sha, pic = catalogue.machine_image(conn=conn, machine_id=machine_id, kind="picture")
     if pic is None:
         raise NotFoundError(f"machine {machine_id} has no stored picture")
-    return chart_response(request, state, f"picture-{machine_id}-{sha[:16]}", lambda: pic)
+    return stored_png(request, f"picture-{machine_id}-{sha[:16]}", pic)
 
 
 @router.get("/machines/{machine_id}/diagram.png", dependencies=SIGNED_IN)
 def machine_diagram(request: Request, machine_id: MachineId, state: StateDep) -> Response:
-    """The machine's state diagram, drawn from its document (ETag: the document's hash)."""
+    """The machine's stored state diagram (ETag: the document's hash); one not drawn yet is a
+    404 at once, and is drawn in the background."""
     with state.reader.connect() as conn:
-        m = catalogue.machine_doc(
-            conn=conn, library=state.library.get(), machine_id=machine_id, chosen={}
-        )
-    title = f"machine {machine_id}: {m.card.name}"
-    return chart_response(
-        request,
-        state,
-        f"diagram-{machine_id}-{m.card.sha256[:16]}",
-        lambda: state_diagram(m.doc, title),
-    )
+        sha, png = catalogue.machine_image(conn=conn, machine_id=machine_id, kind="diagram")
+    if png is None:
+        drawer(state.engine, state.reader).schedule([machine_id])
+        raise NotFoundError(f"the state diagram of machine {machine_id} is being drawn: reload")
+    return stored_png(request, f"diagram-{machine_id}-{sha[:16]}", png)
 
 
 @router.get("/matrix")
@@ -201,18 +239,47 @@ def matrix_cell(
 Horizon = Annotated[int | None, Query(ge=1, le=10**6)]
 
 
+FLEET_WAIT_S = 0.25
+"""How long a page waits for the fleet's regret to be reckoned, before it says it is being."""
+_RECKONER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fleet-regret")
+"""The process's one thread that reckons the fleet's regret (one reckoning at a time)."""
+_reckoning: dict[str, Future[results.FleetRegret]] = {}
+_reckoning_lock = threading.Lock()
+
+
 def _fleet_regret(
-    state: AppState, conn: Connection, horizon: int | None
-) -> tuple[str, results.FleetRegret]:
-    """The fleet's regret and its ETag, recomputed only when a trial, a room or the bank is new."""
-    tag = results.oracle_tag(conn=conn)
-    oracle = keyed(state, "oracle", tag, lambda: results.oracles(conn=conn))
-    last = last_trial_id(conn=conn)
-    full = f"{tag}-{last}-{horizon or 0}"
-    return full, keyed(
-        state, "fleet-regret", full,
-        lambda: results.fleet_regret(conn=conn, oracle=oracle, horizon=horizon),
-    )  # fmt: skip
+    state: AppState, conn: Connection, horizon: int | None, wait_s: float | None = None
+) -> tuple[str, results.FleetRegret | None]:
+    """The fleet's regret and its ETag, recomputed only when a trial, a room or the bank is new:
+    from the bank's best means (read again only when the bank changes) and the fleet's trials
+    kept in memory (``results.FleetTrials``: only the new trials are read). A reckoning is done
+    on the reckoner's thread; None if it takes longer than ``wait_s`` (``FLEET_WAIT_S``; it goes
+    on)."""
+    bank_tag = results.bank_tag(conn=conn)
+    tag = f"{bank_tag}-{results.rooms_tag(conn=conn)}"
+    full = f"{tag}-{last_trial_id(conn=conn)}-{horizon or 0}"
+    hit = state.memo.get("fleet-regret")
+    if hit is not None and hit[1][0] == full:
+        return full, hit[1][1]
+
+    def reckon() -> results.FleetRegret:
+        with state.reader.connect() as c:
+            bank = keyed(state, "bank", bank_tag, lambda: results.bank_best(conn=c))
+            oracle = keyed(state, "oracle", tag, lambda: results.oracles(conn=c, bank=bank))
+            trials = keyed(state, "fleet-trials", "", results.FleetTrials)
+            return keyed(
+                state, "fleet-regret", full, lambda: trials.refresh(c, oracle).regret(horizon)
+            )
+
+    with _reckoning_lock:
+        future = _reckoning.get(full)
+        if future is None:
+            future = _reckoning[full] = _RECKONER.submit(reckon)
+            future.add_done_callback(lambda _: _reckoning.pop(full, None))
+    try:
+        return full, future.result(timeout=FLEET_WAIT_S if wait_s is None else wait_s)
+    except FutureTimeout:
+        return full, None
 
 
 def _by_regret(strategies: dict[str, dict[str, Any]]) -> list[tuple[str, dict[str, Any]]]:
@@ -252,7 +319,7 @@ def _strategies(
         fleet_tag, fleet = _fleet_regret(state, conn, horizon)
     table = _by_regret(ev.strategies) if ev is not None else []
     ctx = {"listed": listed, "ev": ev, "table": table, "errors": errors, "form": form,
-           "fleet": fleet, "fleet_table": _by_regret(fleet.strategies),
+           "fleet": fleet, "fleet_table": _by_regret(fleet.strategies) if fleet else [],
            "fleet_tag": fleet_tag[-24:], "horizon": horizon}  # fmt: skip
     return page(request, "strategies.html", ctx, user=user, active="strategies", status=status)
 
@@ -261,7 +328,9 @@ def _strategies(
 def fleet_chart(request: Request, state: StateDep, horizon: Horizon = None) -> Response:
     """The fleet's regret curves (ETag: the bank, the rooms, the newest trial, the horizon)."""
     with state.reader.connect() as conn:
-        tag, fleet = _fleet_regret(state, conn, horizon)
+        tag, fleet = _fleet_regret(state, conn, horizon, wait_s=charts.WAIT_S)
+    if fleet is None:
+        return charts.placeholder_response()
     curves = {n: s["curve"] for n, s in fleet.strategies.items() if s["curve"]}
     title = f"the fleet's trials: {fleet.counted} rooms, at trial {fleet.horizon}"
     return chart_response(

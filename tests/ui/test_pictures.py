@@ -39,10 +39,12 @@ def pictures(engine: Engine) -> dict[str, tuple[int, str, float | None, bytes]]:
 def test_the_build_draws_its_machines_and_rooms(built: tuple[Path, BuildReport]) -> None:
     path, report = built
     last = report.phases[-1]
-    assert (last.phase, last.unit, last.runs) == ("pictures", "picture", 2 + 4 + 2)
+    # 2 machines' runs, 4 training and 2 test rooms' runs, 2 machines' state diagrams
+    assert (last.phase, last.unit, last.runs) == ("pictures", "picture", 2 + 4 + 2 + 2)
     engine = create_db_engine(f"sqlite:///{path}")
     with engine.connect() as conn:
         machines = conn.execute(select(Machine.picture)).scalars().all()
+        diagrams = conn.execute(select(Machine.diagram)).scalars().all()
         ratings = conn.execute(select(Rating.room_id, Rating.machine_id, Rating.coverage)).all()
         bank = conn.execute(
             select(BankRun.room_id, BankRun.machine_id, func.avg(BankRun.coverage)).group_by(
@@ -52,6 +54,7 @@ def test_the_build_draws_its_machines_and_rooms(built: tuple[Path, BuildReport])
         names = dict(conn.execute(select(Room.id, Room.name)).all())
     assert len(machines) == 2
     assert all(p is not None and p.startswith(PNG) for p in machines)
+    assert all(d is not None and d.startswith(PNG) for d in diagrams)  # stored, not drawn later
     stored = pictures(engine)
     assert len(stored) == 6
     for rows, basis in ((ratings, "ratings"), (bank, "bank")):
@@ -161,6 +164,31 @@ def test_the_room_pictures_migration_goes_down_and_up(built_engine: Engine) -> N
     assert upgrade(built_engine) == head_revision()
     assert "room_pictures" in inspect(built_engine).get_table_names()
     assert "ix_decisions_machine" in indexes()
+
+
+def test_db_upgrade_draws_the_library_s_missing_diagrams_once(
+    built_engine: Engine, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A database of before 0006 (no diagrams) is brought up to date by ``fleetrec db upgrade``:
+    the schema, then the library's diagrams drawn and stored; the next upgrade draws nothing."""
+    from alembic import command
+
+    from fleetrec.cli import main
+    from server.db.migrate import alembic_config
+
+    cfg = alembic_config()
+    with built_engine.begin() as conn:
+        cfg.attributes["connection"] = conn
+        command.downgrade(cfg, "0005")
+    url = str(built_engine.url)
+    assert main(["db", "upgrade", "--db", url]) == 0
+    assert "drew 2 state diagrams of library machines" in capsys.readouterr().out
+    with built_engine.connect() as conn:
+        diagrams = conn.execute(select(Machine.diagram)).scalars().all()
+    assert len(diagrams) == 2
+    assert all(d is not None and d.startswith(PNG) for d in diagrams)
+    assert main(["db", "upgrade", "--db", url]) == 0
+    assert "state diagrams" not in capsys.readouterr().out
 
 
 def test_a_null_map_reference_is_no_map(built_engine: Engine, built_client: TestClient) -> None:

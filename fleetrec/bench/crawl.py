@@ -25,6 +25,9 @@ _LINK = re.compile(r'<a\b[^>]*\bhref="([^"]+)"', re.IGNORECASE)
 _IMAGE = re.compile(r'<img\b[^>]*\bsrc="([^"]+)"', re.IGNORECASE)
 SKIP = ("/ui/logout", ".csv")
 """Links the crawler never follows (a logout would end its session; a CSV is no page)."""
+CLICK_TARGETS = ("/ui/matrix/cell",)
+"""Links that take the position of a click on their image (``ismap``: a browser adds ``?x,y``),
+followed only with a query of their own."""
 
 
 def _under_ui(base: str, page: str, href: str) -> str | None:
@@ -33,7 +36,9 @@ def _under_ui(base: str, page: str, href: str) -> str | None:
     if url.netloc != urlsplit(base).netloc or not url.path.startswith("/ui"):
         return None
     path = url.path + (f"?{url.query}" if url.query else "")
-    return None if any(s in path for s in SKIP) else path
+    if any(s in path for s in SKIP) or (url.path in CLICK_TARGETS and not url.query):
+        return None
+    return path
 
 
 def login(client: httpx.Client, base: str, token: str) -> None:

@@ -17,6 +17,10 @@ def test_links_are_kept_under_the_console_and_logout_and_csv_are_never_followed(
     assert _under_ui(base, "/ui/", "https://example.org/ui/") is None
     assert _under_ui(base, "/ui/", "/ui/logout") is None
     assert _under_ui(base, "/ui/", "/ui/rooms.csv?split=fleet") is None
+    assert _under_ui(base, "/ui/matrix", "/ui/matrix/cell") is None  # the heatmap's click
+    assert _under_ui(base, "/ui/matrix", "/ui/matrix/cell?room=1&machine=2") == (
+        "/ui/matrix/cell?room=1&machine=2"
+    )
 
 
 def test_the_crawler_opens_the_console_s_pages_and_images(console: Console) -> None:

@@ -3,9 +3,11 @@
 R holds the build's ratings of the training rooms and, once a fleet room has measured at least
 ``fleet_join_min`` machines (``fleet_rows``, the one joining rule), that room's measured means
 as a partial row: the database learns from its fleet. A server process reads the training part
-once and rebuilds R with the fleet's part, in the background, once its library is older than
-``library_ttl_s``. The fleet's part is read from ``room_machine_stats`` (kept at report time),
-so a reload costs O(fleet rooms x machines measured), whatever the number of trials.
+(its ratings and its rooms' map features) once and rebuilds R with the fleet's part, in the
+background, once its library is older than ``library_ttl_s``; a rebuild that finds R unchanged
+keeps the library it had (its predictor and built strategies). The fleet's part is read from
+``room_machine_stats`` (kept at report time), so a reload costs O(fleet rooms x machines
+measured), whatever the number of trials.
 """
 
 from __future__ import annotations

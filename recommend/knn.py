@@ -20,7 +20,8 @@ Definitions used here (the team's reading, with the choices the paper leaves ope
   variance (ddof=1). Fewer than 2 such neighbours: the database-wide variance of column m; none:
   the database-wide mean of column m too.
 - obs all NaN, or no valid neighbour: the database-wide mean and variance (ddof=1) of each column.
-- The fast path is a pair of numba kernels (``_kernels``); ``_knn_reference`` is their twin.
+- The fast path is numba kernels (``_kernels``: the neighbour scan and the aggregate, and one
+  kernel that runs both with the room's level); ``_knn_reference`` is their twin.
 - ``candidates`` > 0 (for an R of 100,000s of rooms): a room that measured more than
   ``INDEX_MIN_MEASURED`` machines has its neighbours looked for among that many candidate rows
   from an approximate index (``_index``): screened by a float32 guess of the same distance over
@@ -103,7 +104,7 @@ class KnnPredictor:
     a room within the range is predicted as it is.
 
     ``KnnPredictor(R, k, min_overlap=1)`` keeps R and its transpose, and the column means and
-    variances; ``predict(obs)`` then runs two numba kernels (``_kernels``) in
+    variances; ``predict(obs)`` then runs one numba kernel (``_kernels.knn_predict``) in
     O(rooms * observed + k * machines). With ``candidates`` > 0 it also builds the approximate
     index (``_index``, one more byte a cell of R), and a room that measured more than
     ``INDEX_MIN_MEASURED`` machines costs O(leaves + candidates * machines) instead. The matrix

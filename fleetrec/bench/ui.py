@@ -15,7 +15,6 @@ import datetime as dt
 import hashlib
 import io
 import json
-import re
 import statistics
 import tempfile
 import time
@@ -26,6 +25,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy import Connection, Engine, event, insert, select, update
 
+from fleetrec.bench.crawl import login
 from fleetrec.bench.server import seed_synthetic
 from formats import stream
 from server.db import (
@@ -239,12 +239,7 @@ def bench_ui(
         base = "http://bench"
         results = []
         with TestClient(create_app(Settings(database_url=db)), base_url=base) as client:
-            form = client.get("/ui/login").text
-            csrf = re.search(r'name="csrf" value="([^"]+)"', form)
-            assert csrf is not None
-            client.post(
-                "/ui/login", data={"csrf": csrf[1], "token": token}, headers={"Origin": base}
-            )
+            login(client, base, token)
             state = client.app.state.fleetrec  # type: ignore[attr-defined]
             engines: list[Engine] = list({id(e): e for e in (state.reader, state.engine)}.values())
             seen: list[int] = [0]

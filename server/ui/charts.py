@@ -14,8 +14,6 @@ import io
 import json
 import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
-from concurrent.futures import TimeoutError as FutureTimeout
 from functools import cache
 from typing import TYPE_CHECKING, Any
 
@@ -25,6 +23,7 @@ from fastapi import Request
 from fastapi.responses import Response
 
 from server.deps import AppState
+from server.ui.slow import Lane
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -82,9 +81,8 @@ def chart_response(
         return Response(status_code=304, headers=headers)
     body = state.charts.get(tag)
     if body is None:
-        try:
-            body = _drawn(state, tag, draw).result(timeout=WAIT_S)
-        except FutureTimeout:
+        body = _CHARTS.within(f"{id(state)}{tag}", lambda: _drawn(state, tag, draw), WAIT_S)
+        if body is None:
             return placeholder_response()
     return Response(body, media_type="image/png", headers=headers)
 
@@ -99,33 +97,21 @@ def placeholder_response() -> Response:
 
 WAIT_S = 1.5
 """How long a request waits for its chart to be drawn before it is sent a placeholder."""
-_CHARTS = ThreadPoolExecutor(max_workers=1, thread_name_prefix="charts")
+_CHARTS = Lane("charts")
 """The process's one chart thread: charts are drawn one at a time, off the event loop."""
-_drawing: dict[str, Future[bytes]] = {}
-_drawing_lock = threading.Lock()
 
 
-def _drawn(state: AppState, tag: str, draw: Callable[[], bytes]) -> Future[bytes]:
-    """The chart ``tag`` drawn on the chart thread (one drawing per chart however many ask) and
-    kept in ``state.charts``."""
-
-    def run() -> bytes:
-        body = state.charts.get(tag)
-        if body is None:
-            with DRAWING:
-                body = draw()
-            if len(state.charts) >= CACHE_SIZE:
-                state.charts.clear()
-            state.charts[tag] = body
-        return body
-
-    key = f"{id(state)}{tag}"
-    with _drawing_lock:
-        future = _drawing.get(key)
-        if future is None:
-            future = _drawing[key] = _CHARTS.submit(run)
-            future.add_done_callback(lambda _: _drawing.pop(key, None))
-    return future
+def _drawn(state: AppState, tag: str, draw: Callable[[], bytes]) -> bytes:
+    """The chart ``tag``, drawn (under ``DRAWING``) unless another request had it drawn
+    meanwhile, and kept in ``state.charts``."""
+    body = state.charts.get(tag)
+    if body is None:
+        with DRAWING:
+            body = draw()
+        if len(state.charts) >= CACHE_SIZE:
+            state.charts.clear()
+        state.charts[tag] = body
+    return body
 
 
 @cache

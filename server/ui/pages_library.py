@@ -6,9 +6,6 @@ import json
 import logging
 import math
 import re
-import threading
-from concurrent.futures import Future, ThreadPoolExecutor
-from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Annotated, Any, Literal
 
 import anyio
@@ -33,7 +30,8 @@ from server.ui.charts import (
     stored_png,
 )
 from server.ui.diagrams import draw_missing_diagrams, drawer
-from server.ui.render import keyed, page
+from server.ui.render import kept, keyed, page
+from server.ui.slow import Lane
 
 router = APIRouter(prefix="/ui", include_in_schema=False)
 MachineId = Annotated[int, Path(ge=1, le=MAX_ID)]
@@ -241,10 +239,8 @@ Horizon = Annotated[int | None, Query(ge=1, le=10**6)]
 
 FLEET_WAIT_S = 0.25
 """How long a page waits for the fleet's regret to be reckoned, before it says it is being."""
-_RECKONER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fleet-regret")
+_RECKONER = Lane("fleet-regret")
 """The process's one thread that reckons the fleet's regret (one reckoning at a time)."""
-_reckoning: dict[str, Future[results.FleetRegret]] = {}
-_reckoning_lock = threading.Lock()
 
 
 def _fleet_regret(
@@ -258,9 +254,9 @@ def _fleet_regret(
     bank_tag = results.bank_tag(conn=conn)
     tag = f"{bank_tag}-{results.rooms_tag(conn=conn)}"
     full = f"{tag}-{last_trial_id(conn=conn)}-{horizon or 0}"
-    hit = state.memo.get("fleet-regret")
-    if hit is not None and hit[1][0] == full:
-        return full, hit[1][1]
+    done: results.FleetRegret | None = kept(state, "fleet-regret", full)
+    if done is not None:
+        return full, done
 
     def reckon() -> results.FleetRegret:
         with state.reader.connect() as c:
@@ -271,15 +267,7 @@ def _fleet_regret(
                 state, "fleet-regret", full, lambda: trials.refresh(c, oracle).regret(horizon)
             )
 
-    with _reckoning_lock:
-        future = _reckoning.get(full)
-        if future is None:
-            future = _reckoning[full] = _RECKONER.submit(reckon)
-            future.add_done_callback(lambda _: _reckoning.pop(full, None))
-    try:
-        return full, future.result(timeout=FLEET_WAIT_S if wait_s is None else wait_s)
-    except FutureTimeout:
-        return full, None
+    return full, _RECKONER.within(full, reckon, FLEET_WAIT_S if wait_s is None else wait_s)
 
 
 def _by_regret(strategies: dict[str, dict[str, Any]]) -> list[tuple[str, dict[str, Any]]]:

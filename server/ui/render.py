@@ -68,11 +68,16 @@ def page(
     return templates().TemplateResponse(request, name, ctx, status_code=status)
 
 
+def kept(state: AppState, key: str, tag: str) -> Any:
+    """The value ``keyed`` keeps under ``key`` if it was computed for ``tag``, else None."""
+    hit = state.memo.get(key)
+    return hit[1][1] if hit is not None and hit[1][0] == tag else None
+
+
 def keyed(state: AppState, key: str, tag: str, compute: Callable[[], T]) -> T:
     """``compute()``, or the value kept under ``key`` if it was computed for the same ``tag``."""
-    hit = state.memo.get(key)
-    if hit is not None and hit[1][0] == tag:
-        value: T = hit[1][1]
+    value: T | None = kept(state, key, tag)
+    if value is not None:
         return value
     out = compute()
     state.memo[key] = (time.monotonic(), (tag, out))

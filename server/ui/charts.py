@@ -76,15 +76,27 @@ def chart_response(
     process's chart thread; if that takes more than ``WAIT_S`` (a first heatmap at the paper's
     size on a busy machine), a placeholder now (not cached) and the chart at the next request."""
     tag = f'"{etag}"'
+
+    def body() -> bytes | None:
+        kept = state.charts.get(tag)
+        if kept is not None:
+            return kept
+        return _CHARTS.within(f"{id(state)}{tag}", lambda: _drawn(state, tag, draw), WAIT_S)
+
+    return _png(request, etag, body)
+
+
+def _png(request: Request, etag: str, body: Callable[[], bytes | None]) -> Response:
+    """The picture named ``etag``: 304 if the browser has it, else ``body()``, or the
+    placeholder if that is None."""
+    tag = f'"{etag}"'
     headers = {"ETag": tag, "Cache-Control": "private, no-cache"}
     if request.headers.get("if-none-match") == tag:
         return Response(status_code=304, headers=headers)
-    body = state.charts.get(tag)
-    if body is None:
-        body = _CHARTS.within(f"{id(state)}{tag}", lambda: _drawn(state, tag, draw), WAIT_S)
-        if body is None:
-            return placeholder_response()
-    return Response(body, media_type="image/png", headers=headers)
+    picture = body()
+    if picture is None:
+        return placeholder_response()
+    return Response(picture, media_type="image/png", headers=headers)
 
 
 def placeholder_response() -> Response:
@@ -128,11 +140,7 @@ def _placeholder() -> bytes:
 def stored_png(request: Request, etag: str, body: bytes) -> Response:
     """A stored picture named ``etag`` (no drawing, no cache of this process's): 304 if the
     browser has it."""
-    tag = f'"{etag}"'
-    headers = {"ETag": tag, "Cache-Control": "private, no-cache"}
-    if request.headers.get("if-none-match") == tag:
-        return Response(status_code=304, headers=headers)
-    return Response(body, media_type="image/png", headers=headers)
+    return _png(request, etag, lambda: body)
 
 
 def coverage_chart(trials: Sequence[tuple[int, int, float]], title: str) -> bytes:

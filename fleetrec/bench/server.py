@@ -20,6 +20,7 @@ import tempfile
 import threading
 import uuid
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Literal, TypeVar
@@ -252,12 +253,8 @@ def _robots(
     with running(serve_command(url, port, workers), port, tmp / "api.log") as base:
         spies = _spies(port, seconds, tmp) if profile else []
         stop = threading.Event()
-        crawled: dict[str, Any] = {}
-        operator_thread = threading.Thread(
-            target=lambda: crawled.update(crawl(base, operator, stop=stop)), daemon=True
-        )
-        if console:
-            operator_thread.start()
+        pool = ThreadPoolExecutor(max_workers=1)
+        crawling = pool.submit(crawl, base, operator, stop=stop) if console else None
         out = subprocess.run(
             [sys.executable, "-m", "fleetrec.cli", "loadtest", "--server", base, "--token",
              operator, "--clients", str(clients), "--duration", str(seconds), "--pace",
@@ -265,15 +262,15 @@ def _robots(
             capture_output=True, text=True, check=False,
         )  # fmt: skip
         stop.set()
-        if console:
-            operator_thread.join()
+        crawled = crawling.result() if crawling is not None else None
+        pool.shutdown()
         where = bench_profile.collect(spies) if spies else None
     if not out.stdout.strip():
         raise RuntimeError(f"loadtest failed: {out.stderr[-2000:]}")
     result: dict[str, Any] = json.loads(out.stdout)
     if where is not None:
         result["profile"] = where
-    if console:
+    if crawled is not None:
         result["console"] = crawled
     return result
 

@@ -285,8 +285,10 @@ def test_a_chart_slow_to_draw_is_a_placeholder_until_it_is_drawn(console: Consol
         assert first.headers["content-type"] == "image/svg+xml"
         assert first.headers["cache-control"] == "no-store"
         assert c.get("/ui/matrix.png").headers["content-type"] == "image/svg+xml"  # still drawing
-        time.sleep(1.0)
-        drawn = c.get("/ui/matrix.png")
+        deadline = time.monotonic() + 30.0  # the drawing goes on: ask again until it is done
+        while (drawn := c.get("/ui/matrix.png")).headers["content-type"] != "image/png":
+            assert time.monotonic() < deadline, "the chart was never drawn"
+            time.sleep(0.1)
     assert drawn.headers["content-type"] == "image/png"
     assert drawn.content.startswith(b"\x89PNG")
     assert calls == [1]  # drawn once, however many asked

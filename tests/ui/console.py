@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import re
+import time
 from dataclasses import dataclass
 
+import httpx
 from fastapi.testclient import TestClient
 from sqlalchemy import Engine
 
@@ -17,6 +19,17 @@ def csrf_of(html: str) -> str:
     found = re.search(r'name="csrf" value="([^"]+)"', html)
     assert found is not None, "no CSRF field on the page"
     return found.group(1)
+
+
+def drawn(client: TestClient, path: str) -> httpx.Response:
+    """GET a chart, asking again while the console answers its placeholder (a chart still being
+    drawn, which a loaded machine can take longer than the request's wait for): the drawn one,
+    within 30 s."""
+    deadline = time.monotonic() + 30.0
+    while (r := client.get(path)).headers.get("content-type") == "image/svg+xml":
+        assert time.monotonic() < deadline, f"{path} was never drawn"
+        time.sleep(0.1)
+    return r
 
 
 def log_in(client: TestClient, token: str) -> TestClient:

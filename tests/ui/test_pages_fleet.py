@@ -8,7 +8,7 @@ import io
 import pytest
 
 from tests.ui.built import app_engines, statements
-from tests.ui.console import ORIGIN, Console
+from tests.ui.console import ORIGIN, Console, drawn
 
 
 def test_overview_shows_the_fleet_and_refreshes_itself(console: Console) -> None:
@@ -92,7 +92,7 @@ def test_a_room_shows_its_chart_machines_decisions_and_strategy(console: Console
     assert r.text.count('<tr class="last-pick"><td class="num">') == 1
     assert "◀ last pick" in r.text
     assert 'id="strategy-form"' in r.text
-    chart = c.get("/ui/rooms/r1/coverage.png")
+    chart = drawn(c, "/ui/rooms/r1/coverage.png")
     assert chart.status_code == 200
     assert chart.headers["content-type"] == "image/png"
     assert chart.content[:8] == b"\x89PNG\r\n\x1a\n"

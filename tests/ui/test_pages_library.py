@@ -15,7 +15,7 @@ from server.db.models import Machine
 from server.ui import charts, pages_library
 from server.ui.diagrams import draw_missing_diagrams, drawer
 from server.ui.pages_library import PAGE_SIZE
-from tests.ui.console import ORIGIN, Console
+from tests.ui.console import ORIGIN, Console, drawn
 
 REPO = Path(__file__).resolve().parents[2]
 GOOD = {
@@ -206,7 +206,7 @@ def test_the_matrix_is_a_heatmap_whose_cells_open_their_ratings(console: Console
     r = c.get("/ui/matrix")
     assert r.status_code == 200
     assert "ismap" in r.text
-    chart = c.get("/ui/matrix.png")
+    chart = drawn(c, "/ui/matrix.png")
     assert chart.status_code == 200
     assert chart.content.startswith(b"\x89PNG")
     from io import BytesIO
@@ -254,7 +254,7 @@ def test_strategies_show_an_uploaded_evaluation(console: Console) -> None:
     assert names == ["neo", "recommender", "ucb", "random"]  # lowest final regret first
     chart = re.search(r'src="(/ui/strategies/\d+/regret.png)"', shown.text)
     assert chart is not None
-    assert c.get(chart.group(1)).content.startswith(b"\x89PNG")
+    assert drawn(c, chart.group(1)).content.startswith(b"\x89PNG")
     bad = c.post(
         "/ui/strategies",
         data={"csrf": csrf, "label": "x"},

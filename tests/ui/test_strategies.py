@@ -23,6 +23,7 @@ from server.services import results
 from server.services.results import FleetTrials, fleet_regret, oracles
 from server.ui import charts, pages_library
 from tests.ui.built import TEST_MAP, add_trials, fleet_room
+from tests.ui.console import drawn
 
 COVERAGES = {
     "neo-0": [0.30, 0.42, 0.40, 0.45, 0.41],
@@ -121,7 +122,7 @@ def test_the_strategies_page_shows_the_fleet_table_and_curves(
     assert "(left out, their strategy having changed: 1)" in r.text
     src = re.search(r'src="(/ui/strategies/fleet\.png\?[^"]+)"', r.text)
     assert src is not None
-    chart = built_client.get(src.group(1).replace("&amp;", "&"))
+    chart = drawn(built_client, src.group(1).replace("&amp;", "&"))
     assert chart.status_code == 200
     assert chart.content.startswith(b"\x89PNG")
     tag = chart.headers["etag"]

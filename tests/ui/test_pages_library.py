@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -68,16 +69,23 @@ def test_a_diagram_not_stored_is_never_drawn_on_the_request(console: Console) ->
     """A machine without a stored diagram: its card says so, its diagram is a quick 404, and a
     background drawer stores it (one at a time), after which it is served."""
     c = console.logged_in()
-    with patch("server.ui.diagrams.machine_diagram", side_effect=slow_diagram):
-        t = time.perf_counter()
-        r = c.get("/ui/machines/3/diagram.png")
-        assert time.perf_counter() - t < 0.2  # not drawn here (ten drawings take 0.5 s)
+    release = threading.Event()
+
+    def held_diagram(machine_id: int, name: str, doc: str) -> bytes:
+        """A drawing that waits for the test: a request that drew would wait with it."""
+        del name, doc
+        release.wait(30)
+        return b"\x89PNG drawn %d" % machine_id
+
+    with patch("server.ui.diagrams.machine_diagram", side_effect=held_diagram):
+        r = c.get("/ui/machines/3/diagram.png")  # answered while every drawing is held
         assert r.status_code == 404
         assert "is being drawn" in r.text
         listed = c.get("/ui/machines")
-        assert time.perf_counter() - t < 0.4
         assert listed.text.count("state diagram being drawn") == 10
         assert "/diagram.png" not in listed.text
+        assert not release.is_set()
+        release.set()
         app_engine = c.app.state.fleetrec.engine  # type: ignore[attr-defined]
         assert drawer(app_engine).idle(timeout_s=30)
     with console.engine.connect() as conn:
@@ -85,13 +93,6 @@ def test_a_diagram_not_stored_is_never_drawn_on_the_request(console: Console) ->
         assert sorted(drawn) == list(range(1, 11))
     assert c.get("/ui/machines/3/diagram.png").content == b"\x89PNG drawn 3"
     assert c.get("/ui/machines").text.count("/diagram.png") == 10
-
-
-def slow_diagram(machine_id: int, name: str, doc: str) -> bytes:
-    """A drawing that takes as long as matplotlib's."""
-    del name, doc
-    time.sleep(0.05)
-    return b"\x89PNG drawn %d" % machine_id
 
 
 def test_the_machines_list_is_paginated(console: Console) -> None:
@@ -272,19 +273,21 @@ def test_a_chart_slow_to_draw_is_a_placeholder_until_it_is_drawn(console: Consol
     real = charts.heatmap_chart
     calls: list[int] = []
 
-    def slow(*args: Any) -> bytes:
+    release = threading.Event()
+
+    def held(*args: Any) -> bytes:
+        """A drawing that waits for the test: a request that waited for it would fail below."""
         calls.append(1)
-        time.sleep(0.5)
+        release.wait(30)
         return real(*args)
 
-    with patch.object(charts, "WAIT_S", 0.05), patch.object(pages_library, "heatmap_chart", slow):
-        t = time.perf_counter()
+    with patch.object(charts, "WAIT_S", 0.05), patch.object(pages_library, "heatmap_chart", held):
         first = c.get("/ui/matrix.png")
-        assert time.perf_counter() - t < 0.4
         assert first.status_code == 200
         assert first.headers["content-type"] == "image/svg+xml"
         assert first.headers["cache-control"] == "no-store"
         assert c.get("/ui/matrix.png").headers["content-type"] == "image/svg+xml"  # still drawing
+        release.set()
         deadline = time.monotonic() + 30.0  # the drawing goes on: ask again until it is done
         while (drawn := c.get("/ui/matrix.png")).headers["content-type"] != "image/png":
             assert time.monotonic() < deadline, "the chart was never drawn"

@@ -39,18 +39,8 @@ class ServerProcess:
         with self.log.open("ab") as out:
             self.proc = subprocess.Popen(self.cmd, stdout=out, stderr=subprocess.STDOUT,
                                          start_new_session=True, env=self.env)  # fmt: skip
-        deadline = time.monotonic() + start_s
-        while True:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"server exited: {self.log.read_text()[-2000:]}")
-            try:
-                if httpx.get(f"{self.base}/health", timeout=1).status_code == 200:
-                    return self.base
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"server did not start: {self.log.read_text()[-2000:]}")
-            time.sleep(0.1)
+        wait_healthy(self.base, start_s, self.proc, self.log)
+        return self.base
 
     def kill(self, sig: int = signal.SIGKILL) -> None:
         """Send ``sig`` to the whole process group (kill -9 by default) and reap it."""
@@ -67,6 +57,28 @@ class ServerProcess:
             self.proc.wait(timeout=20)
         except subprocess.TimeoutExpired:
             self.kill()
+
+
+def wait_healthy(
+    base: str, seconds: float, proc: subprocess.Popen[bytes] | None = None, log: Path | None = None
+) -> None:
+    """Wait until ``base``'s ``/health`` answers 200 (while ``proc``, the server, lives)."""
+
+    def said() -> str:
+        return log.read_text()[-2000:] if log is not None else ""
+
+    deadline = time.monotonic() + seconds
+    while True:
+        if proc is not None and proc.poll() is not None:
+            raise RuntimeError(f"server exited: {said()}")
+        try:
+            if httpx.get(f"{base}/health", timeout=1).status_code == 200:
+                return
+        except httpx.HTTPError:
+            pass
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"{base} did not start: {said()}")
+        time.sleep(0.1)
 
 
 @contextmanager

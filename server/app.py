@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import os
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
@@ -27,7 +28,7 @@ from server.routes import operators, robots
 from server.services import Job, TrialBatch, warm_up
 from server.settings import Settings
 from server.throttle import TokenBuckets
-from server.ui import html_error, install_ui, stop_drawer
+from server.ui import html_error, install_console_redirect, install_ui, stop_drawer
 
 
 def _pool_for(url: str, lock_timeout_s: float) -> dict[str, Any]:
@@ -87,9 +88,26 @@ def _async_engines(cfg: Settings) -> tuple[AsyncEngine, AsyncEngine, int]:
     return engine, engine, lanes
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
-    """The app; ``settings`` default to the ``FLEETREC_*`` environment (uvicorn --factory)."""
+CONSOLE_NICE = 19
+"""The console's worker runs at the lowest CPU priority (``os.nice``): the robots' workers
+get the cores whenever they want them."""
+
+
+def create_console_app(settings: Settings | None = None) -> FastAPI:
+    """The console's worker (``fleetrec serve --console-port``): this process lowered to the
+    lowest CPU priority, then the whole app, console included (uvicorn --factory)."""
+    os.nice(CONSOLE_NICE)  # before any thread starts: the drawing threads inherit it
+    return create_app(settings, console=True)
+
+
+def create_app(settings: Settings | None = None, *, console: bool | None = None) -> FastAPI:
+    """The app; ``settings`` default to the ``FLEETREC_*`` environment (uvicorn --factory).
+
+    ``console``: whether it serves the console's pages; by default unless ``console_port``
+    gives the console a worker of its own, in which case ``/ui`` redirects there."""
     cfg = settings or Settings()
+    if console is None:
+        console = cfg.console_port is None
     cfg.recommender.check_strategies()  # a configuration no strategy can run is refused here
     metrics = Metrics()
 
@@ -143,7 +161,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_metrics(app, metrics)
     app.include_router(robots.router)
     app.include_router(operators.router)
-    install_ui(app)
+    if console:
+        install_ui(app)
+    else:
+        assert cfg.console_port is not None
+        install_console_redirect(app, cfg.console_port)
 
     service = APIRouter(tags=["service"], route_class=JSONRoute)
 

@@ -70,6 +70,11 @@ class Settings(BaseSettings):
     max_map_pixels: SizeLimit = Field(
         16_000_000, description="most pixels of a room map, and of its resampling (413)"
     )
+    console_port: int | None = Field(
+        None, ge=1, le=65535, description="a port of its own for the console, served by a "
+        "worker of its own at the lowest CPU priority (the robots' port then redirects /ui to "
+        "it); unset: the console is served beside the robots",
+    )  # fmt: skip
     lock_timeout_s: Duration = Field(
         5.0, description="seconds a write waits for the database (SQLite's write lock, a pooled "
         "connection) before it is answered 503 with Retry-After",

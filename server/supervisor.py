@@ -57,20 +57,27 @@ def reuse_port_socket(host: str, port: int) -> socket.socket:
 
 
 class ReusePortMultiprocess(Multiprocess):
-    """uvicorn's ``Multiprocess`` with worker i always on socket i (``reuse_port_socket``)."""
+    """uvicorn's ``Multiprocess`` with worker i always on socket i (``reuse_port_socket``).
 
-    def __init__(self, config: Config) -> None:
+    ``console``: one worker more, of this app on this port (the console's, ``fleetrec serve
+    --console-port``), supervised as the others: health-checked, replaced when it dies, restarted
+    by SIGHUP."""
+
+    def __init__(self, config: Config, console: Config | None = None) -> None:
+        self.configs = [config] * config.workers + ([console] if console is not None else [])
+        """The app and port of socket i's worker."""
         self.own_sockets: list[socket.socket] = []
         try:
-            for _ in range(config.workers):
-                self.own_sockets.append(reuse_port_socket(config.host, config.port))
+            for c in self.configs:
+                self.own_sockets.append(reuse_port_socket(c.host, c.port))
         except OSError:
             self.close()
             raise
         super().__init__(config, sockets=self.own_sockets)
-        self.replaced = [False] * config.workers
+        self.processes_num = len(self.configs)
+        self.replaced = [False] * self.processes_num
         """Whether socket i's worker is a replacement (the first ones failing stop the server)."""
-        self.failures = [0] * config.workers
+        self.failures = [0] * self.processes_num
         """Replacements in a row on socket i that failed to start."""
         self.retry_at: dict[int, float] = {}
         """Sockets closed for want of a worker, and when the next one starts (monotonic)."""
@@ -78,7 +85,7 @@ class ReusePortMultiprocess(Multiprocess):
         """Whether a first worker failed before it served (and so the server stopped)."""
 
     def _process(self, index: int) -> Process:
-        process = Process(self.config, [self.own_sockets[index]])
+        process = Process(self.configs[index], [self.own_sockets[index]])
         process.start()
         # uvicorn keeps the worker's end of the health-check pipe open here too, so a worker that
         # dies while the supervisor awaits its answer is noticed only when the wait times out
@@ -133,7 +140,8 @@ class ReusePortMultiprocess(Multiprocess):
     def _retry(self, idx: int) -> None:
         del self.retry_at[idx]
         try:
-            self.own_sockets[idx] = reuse_port_socket(self.config.host, self.config.port)
+            config = self.configs[idx]
+            self.own_sockets[idx] = reuse_port_socket(config.host, config.port)
         except OSError as exc:
             self._back_off(idx, f"socket {idx} cannot listen again ({exc.strerror})")
             return
@@ -177,10 +185,11 @@ def retry_delay_s(failures: int) -> float:
     return float(min(30.0, 0.5 * 2.0**failures))
 
 
-def serve_workers(config: Config) -> int:
-    """Run ``config.workers`` workers, each on its own ``SO_REUSEPORT`` socket, until stopped;
-    the exit status: 0, or uvicorn's ``STARTUP_FAILURE`` (3) if a first worker failed to start."""
-    supervisor = ReusePortMultiprocess(config)
+def serve_workers(config: Config, console: Config | None = None) -> int:
+    """Run ``config.workers`` workers, each on its own ``SO_REUSEPORT`` socket (and the console's
+    worker, with ``console``), until stopped; the exit status: 0, or uvicorn's
+    ``STARTUP_FAILURE`` (3) if a first worker failed to start."""
+    supervisor = ReusePortMultiprocess(config, console)
     try:
         supervisor.run()
     finally:

@@ -3,13 +3,18 @@
 ``crawl(base, token)`` starts at ``/ui/`` and follows the links under ``/ui/`` breadth first (up
 to ``max_pages`` pages, a CSV or a form's target never), fetching each page's images (``<img
 src>``) as a browser would, a few requests at a time; it runs in a thread of its own beside a
-load test (``fleetrec bench load --console``), so that what the console costs the robots is
-measured on the same server.
+load test (``fleetrec bench load --console``), or in a process of its own at a lower CPU priority
+(``crawl_process``: ``--crawler-nice``), so that what the console costs the robots is measured on
+the same server.
 """
 
 from __future__ import annotations
 
+import json
+import os
 import re
+import subprocess
+import sys
 import threading
 import time
 from collections import deque
@@ -102,3 +107,24 @@ def crawl(
         "page_max_ms": round(max(pages), 1) if pages else None,
         "image_max_ms": round(max(images), 1) if images else None,
     }  # fmt: skip
+
+
+def crawl_process(base: str, token: str, *, nice: int) -> subprocess.Popen[str]:
+    """``crawl`` in a process of its own at CPU niceness ``nice`` (``python -m
+    fleetrec.bench.crawl``), its result the JSON line it prints (``crawl_result``)."""
+    cmd = [sys.executable, "-m", "fleetrec.bench.crawl", base, token]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: os.nice(nice))  # fmt: skip
+
+
+def crawl_result(proc: subprocess.Popen[str], timeout_s: float = 120.0) -> dict[str, Any]:
+    """The result of a ``crawl_process``, once it is done."""
+    out, _ = proc.communicate(timeout=timeout_s)
+    if proc.returncode != 0 or not out.strip():
+        raise RuntimeError(f"the crawl failed (exit status {proc.returncode})")
+    result: dict[str, Any] = json.loads(out)
+    return result
+
+
+if __name__ == "__main__":
+    print(json.dumps(crawl(sys.argv[1], sys.argv[2])))

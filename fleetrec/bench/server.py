@@ -31,7 +31,7 @@ from fleetrec.bench import profile as bench_profile
 from fleetrec.bench.cpu import cpu_meter, server_workers
 from fleetrec.bench.knn import synthetic_ratings
 from fleetrec.build import store
-from fleetrec.live import free_port, running, serve_command
+from fleetrec.live import free_port, running, serve_command, wait_healthy
 from formats import stream
 from server.db import copy_database, create_db_engine, upgrade
 from server.services import create_token
@@ -207,7 +207,8 @@ def bench_load(
     *, engine_name: str = "postgresql", clients: int = 1000, seconds: float = 60.0,
     workers: int = 2, pg_admin: str = "postgresql://postgres@127.0.0.1:5432/postgres",
     pace_s: float = 0.0, generator: str = "python", source: str | None = None,
-    profile: bool = False, console: bool = False,
+    profile: bool = False, console: bool = False, console_worker: bool = False,
+    crawler_nice: int | None = None,
 ) -> dict[str, Any]:  # fmt: skip
     """``clients`` robots against ``fleetrec serve`` on a fresh database with the paper-sized
     synthetic library, or on a copy of the built database ``source`` (``server.db.copy``: a
@@ -221,6 +222,11 @@ def bench_load(
     ``console``: the load runs twice, each on a server just started: the robots alone, then
     beside an operator opening every console page and image (``fleetrec.bench.crawl``); the
     result is the second, with the first's figures and the ratio of the two p99s.
+    ``console_worker``: the server gives the console a worker and port of its own (``fleetrec
+    serve --console-port``), where the operator opens it. ``crawler_nice``: the operator's crawl
+    runs in a process of its own at this CPU niceness instead of a thread of this one (on one
+    machine it shares the cores with the robots' load generator and the server, as an operator's
+    browser elsewhere would not).
     """
     if generator == "wrk":
         return _load_wrk(engine_name, clients, seconds, workers, pg_admin)
@@ -231,30 +237,46 @@ def bench_load(
                 url, lambda conn: create_token(conn=conn, role="operator", label="bench"))
         )  # fmt: skip
         args = (url, operator, clients, seconds, workers, pace_s, tmp)
-        result = _robots(*args, profile=profile)
+        result = _robots(*args, profile=profile, console_worker=console_worker)
         if console:
             alone = result
-            result = _robots(*args, profile=profile, console=True)
+            result = _robots(*args, profile=profile, console=True, crawler_nice=crawler_nice,
+                             console_worker=console_worker)  # fmt: skip
             result["robots_alone"] = {k: alone[k] for k in ("rps", "p50_ms", "p99_ms", "max_ms")}
             result["p99_over_alone"] = round(result["p99_ms"] / alone["p99_ms"], 3)
     result["database"] = "synthetic" if source is None else "copy of a built database"
+    result["console_worker"] = console_worker
+    result["crawler_nice"] = crawler_nice
     return _with_setting(result, engine_name, workers, "python")
 
 
 def _robots(
     url: str, operator: str, clients: int, seconds: float, workers: int, pace_s: float,
-    tmp: Path, *, profile: bool, console: bool = False,
+    tmp: Path, *, profile: bool, console: bool = False, console_worker: bool = False,
+    crawler_nice: int | None = None,
 ) -> dict[str, Any]:  # fmt: skip
     """One load of ``fleetrec loadtest`` on a server just started (and an operator crawling its
-    console, with ``console``)."""
-    from fleetrec.bench.crawl import crawl
+    console, with ``console``: on a worker of its own, with ``console_worker``)."""
+    from fleetrec.bench.crawl import crawl, crawl_process, crawl_result
 
-    port = free_port()
-    with running(serve_command(url, port, workers), port, tmp / "api.log") as base:
+    port, console_port = free_port(), free_port()
+    cmd = serve_command(url, port, workers)
+    if console_worker:
+        cmd += ["--console-port", str(console_port)]
+    with running(cmd, port, tmp / "api.log") as base:
+        ui = base
+        if console_worker:
+            ui = f"http://127.0.0.1:{console_port}"
+            wait_healthy(ui, 60.0)
         spies = _spies(port, seconds, tmp) if profile else []
         stop = threading.Event()
         pool = ThreadPoolExecutor(max_workers=1)
-        crawling = pool.submit(crawl, base, operator, stop=stop) if console else None
+        crawling = None
+        if console and crawler_nice is not None:
+            proc = crawl_process(ui, operator, nice=crawler_nice)
+            crawling = pool.submit(crawl_result, proc, seconds + 120.0)
+        elif console:
+            crawling = pool.submit(crawl, ui, operator, stop=stop)
         out = subprocess.run(
             [sys.executable, "-m", "fleetrec.cli", "loadtest", "--server", base, "--token",
              operator, "--clients", str(clients), "--duration", str(seconds), "--pace",

@@ -103,11 +103,14 @@ def _load(args: argparse.Namespace) -> int:
         raise UsageError("--pace needs --generator python (wrk's robots are unpaced)")
     if args.generator == "wrk" and (args.db or args.profile or args.console):
         raise UsageError("--db, --profile and --console need --generator python")
+    if args.crawler_nice is not None and not args.console:
+        raise UsageError("--crawler-nice needs --console")
     results = [
         bench_load(engine_name=e, clients=args.clients, seconds=args.seconds,
                    workers=args.workers, pg_admin=args.pg, pace_s=args.pace,
                    generator=args.generator, source=args.db, profile=args.profile,
-                   console=args.console)
+                   console=args.console, console_worker=args.console_worker,
+                   crawler_nice=args.crawler_nice)
         for e in args.engines
     ]  # fmt: skip
     _show(args, {"results": results}, lines)
@@ -364,6 +367,13 @@ def register(sub: Commands) -> None:
     p.add_argument("--console", action="store_true",
                    help="the load twice on a cold server: the robots alone, then beside an "
                    "operator opening every console page and image")  # fmt: skip
+    p.add_argument("--console-worker", action="store_true",
+                   help="serve the console from a worker and port of its own (fleetrec serve "
+                   "--console-port), where the operator opens it")  # fmt: skip
+    p.add_argument("--crawler-nice", type=int, choices=range(20), default=None, metavar="N",
+                   help="with --console: the operator's crawl in a process of its own at CPU "
+                   "niceness N (on one machine it shares the cores, as a browser elsewhere "
+                   "would not)")  # fmt: skip
     p = target("app", "the app's own time for a robot's report, in-process, against the echo's",
                _app)  # fmt: skip
     p.add_argument("--requests", type=positive_int, default=3000, help="calls of each")

@@ -27,12 +27,18 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
 
     from server.db import upgrade
 
+    console_port = args.console_port if args.console_port is not None else settings.console_port
+    if console_port == args.port:
+        raise UsageError(f"--console-port {console_port} is the robots' --port")
     config = recommender_from(args, settings.recommender)
     url = database_url(args, settings)
     with open_database(url, create=True) as engine:
         config.check_library(library_size(engine))  # before any write
         rev = upgrade(engine)
     print(f"schema at revision {rev}; serving {url} on http://{args.host}:{args.port}")
+    if console_port is not None:
+        print(f"the console on http://{args.host}:{console_port}/ui/ (a worker of its own)")
+        os.environ["FLEETREC_CONSOLE_PORT"] = str(console_port)
     os.environ["FLEETREC_DATABASE_URL"] = url  # the workers build their Settings from these
     chosen = config.model_dump(mode="json", exclude_unset=True)  # defaults stay defaults
     for name in type(config).model_fields:
@@ -48,13 +54,18 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
         "timeout_keep_alive": args.keep_alive_s,
         "timeout_worker_healthcheck": args.worker_start_s,
     }  # fmt: skip
-    if args.workers == 1:
+    if args.workers == 1 and console_port is None:
         uvicorn.run("server.app:create_app", **options)
         return 0
     from server import serve_workers  # a socket of its own for each worker
 
+    console = None
+    if console_port is not None:
+        console = uvicorn.Config(
+            "server.app:create_console_app", **{**options, "port": console_port, "workers": 1}
+        )
     try:
-        return serve_workers(uvicorn.Config("server.app:create_app", **options))
+        return serve_workers(uvicorn.Config("server.app:create_app", **options), console)
     except OSError as exc:
         raise UsageError(f"cannot listen on {args.host}:{args.port}: {exc.strerror}") from None
 
@@ -82,6 +93,12 @@ def register(sub: Commands) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to bind")
     p.add_argument("--port", type=port, default=8000, help="port")
     p.add_argument("--workers", type=positive_int, default=1, help="server processes")
+    p.add_argument(
+        "--console-port", type=port, default=None, metavar="PORT",
+        help="serve the console on a port of its own, from one more worker at the lowest CPU "
+        "priority (the robots' port redirects /ui there); default: FLEETREC_CONSOLE_PORT, "
+        "else the console is served beside the robots",
+    )  # fmt: skip
     p.add_argument("--log-level", choices=LOG_LEVELS, default="warning", help="uvicorn log level")
     p.add_argument(
         "--loop",

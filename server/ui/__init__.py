@@ -16,7 +16,13 @@ from server.ui import auth, pages_admin, pages_fleet, pages_library
 from server.ui.diagrams import draw_missing_diagrams, stop_drawer
 from server.ui.render import HERE, page
 
-__all__ = ["draw_missing_diagrams", "html_error", "install_ui", "stop_drawer"]
+__all__ = [
+    "draw_missing_diagrams",
+    "html_error",
+    "install_console_redirect",
+    "install_ui",
+    "stop_drawer",
+]
 
 CSP = "default-src 'self'; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
 
@@ -66,3 +72,17 @@ def install_ui(app: FastAPI) -> None:
     app.mount("/ui/static", StaticFiles(directory=HERE / "static"), name="ui-static")
     for module in (auth, pages_fleet, pages_library, pages_admin):
         app.include_router(module.router)
+
+
+def install_console_redirect(app: FastAPI, port: int) -> None:
+    """The console served on ``port`` by a worker of its own: every ``/ui`` request here is
+    redirected there (307: the method and body kept), on the host the client asked for."""
+
+    async def to_console(request: Request) -> Response:
+        url = request.url.replace(port=port)
+        return RedirectResponse(str(url), status_code=307)
+
+    app.add_route("/ui", to_console, methods=["GET", "HEAD", "POST"], include_in_schema=False)
+    app.add_route(
+        "/ui/{path:path}", to_console, methods=["GET", "HEAD", "POST"], include_in_schema=False
+    )

@@ -10,6 +10,7 @@ import itertools
 import json
 import os
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -153,6 +154,23 @@ def test_bench_managers_json(capsys: pytest.CaptureFixture[str]) -> None:
         r["medians"]["gunicorn"]["trials_per_s"] / r["medians"]["own"]["trials_per_s"], abs=1e-3
     )
     assert (out["settings"]["repeats"], out["settings"]["workers"]) == (1, 2)
+
+
+def test_serve_refuses_a_console_port_that_is_the_robots_port(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    db = tmp_path / "none.db"
+    argv = ["serve", "--db", f"sqlite:///{db}", "--port", "8123", "--console-port", "8123"]
+    assert main(argv) == 2
+    assert "--console-port 8123 is the robots' --port" in capsys.readouterr().err
+    assert not db.exists()  # refused before anything is written
+
+
+def test_bench_load_refuses_a_crawler_nice_without_a_console(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["bench", "load", "--crawler-nice", "19"]) == 2
+    assert "--crawler-nice needs --console" in capsys.readouterr().err
 
 
 def test_bench_load_refuses_a_pace_for_wrk(capsys: pytest.CaptureFixture[str]) -> None:

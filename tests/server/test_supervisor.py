@@ -20,8 +20,9 @@ import httpx
 import pytest
 
 from fleetrec.bench.cpu import server_workers
-from fleetrec.bench.sockets import connections_by_pid, listening
-from fleetrec.live import ServerProcess, free_port, running, serve_command
+from fleetrec.bench.crawl import login
+from fleetrec.bench.sockets import connections_by_pid, listening, listening_workers
+from fleetrec.live import ServerProcess, free_port, running, serve_command, wait_healthy
 from server.supervisor import retry_delay_s, reuse_port_socket
 from tests.server.world import seed
 
@@ -242,3 +243,50 @@ def test_a_port_in_use_is_refused() -> None:
             reuse_port_socket("127.0.0.1", taken.getsockname()[1])
     finally:
         taken.close()
+
+
+def test_the_console_on_a_port_of_its_own_is_a_low_priority_worker_and_the_robots_port_redirects(
+    tmp_path: Path,
+) -> None:
+    """``--console-port``: one more worker, at the lowest CPU priority, serves the console there;
+    the robots' worker serves no page and redirects ``/ui`` there; a killed console worker is
+    replaced as any other."""
+    db_url = f"sqlite:///{tmp_path / 'console.db'}"
+    operator = seed(db_url).operator
+    port, console_port = free_port(), free_port()
+    cmd = [*serve_command(db_url, port, workers=1), "--console-port", str(console_port)]
+    log = tmp_path / "server.log"
+    with running(cmd, port, log) as base:
+        console = f"http://127.0.0.1:{console_port}"
+        wait_healthy(console, 60, log=log)
+        robots_worker, console_worker = _robots_and_console(port, console_port)
+        assert os.getpriority(os.PRIO_PROCESS, robots_worker) == 0
+        assert os.getpriority(os.PRIO_PROCESS, console_worker) == 19
+        moved = httpx.post(f"{base}/ui/login?next=/ui/rooms", follow_redirects=False)
+        assert moved.status_code == 307  # the method and the form kept
+        assert moved.headers["location"] == f"{console}/ui/login?next=/ui/rooms"
+        assert httpx.get(f"{console}/ui/login").status_code == 200
+        with httpx.Client(base_url=console) as client:
+            login(client, console, operator)
+            rooms = client.get(f"{base}/ui/rooms", follow_redirects=True)  # a bookmark
+            assert (str(rooms.url), rooms.status_code) == (f"{console}/ui/rooms", 200)
+        robot = httpx.get(f"{base}/health")
+        assert robot.status_code == 200
+        os.kill(console_worker, signal.SIGKILL)
+        _wait_for(lambda: console_worker not in server_workers(port), log=log)
+        wait_healthy(console, 60, log=log)
+        assert f"worker [{console_worker}] died (exit code -9)" in log.read_text()
+        same, replacement = _robots_and_console(port, console_port)
+        assert same == robots_worker
+        assert os.getpriority(os.PRIO_PROCESS, replacement) == 19
+
+
+def _robots_and_console(port: int, console_port: int) -> tuple[int, int]:
+    """The server's robots' worker and its console's worker."""
+    _wait_for(lambda: len(server_workers(port)) == 2)
+    workers = server_workers(port)
+    supervisor = int(Path(f"/proc/{workers[0]}/stat").read_text().rsplit(")", 1)[1].split()[1])
+    _wait_for(lambda: len(listening_workers(supervisor, console_port)) == 1)
+    (console,) = listening_workers(supervisor, console_port)
+    (robots,) = [pid for pid in workers if pid != console]
+    return robots, console

@@ -26,10 +26,12 @@ def drawn(client: TestClient, path: str) -> httpx.Response:
     drawn, which a loaded machine can take longer than the request's wait for): the drawn one,
     within 30 s."""
     deadline = time.monotonic() + 30.0
-    while (r := client.get(path)).headers.get("content-type") == "image/svg+xml":
+    while True:
+        r: httpx.Response = client.get(path)
+        if r.headers.get("content-type") != "image/svg+xml":
+            return r
         assert time.monotonic() < deadline, f"{path} was never drawn"
         time.sleep(0.1)
-    return r
 
 
 def log_in(client: TestClient, token: str) -> TestClient:

@@ -28,7 +28,13 @@ from server.routes import operators, robots
 from server.services import Job, TrialBatch, warm_up
 from server.settings import Settings
 from server.throttle import TokenBuckets
-from server.ui import html_error, install_console_redirect, install_ui, stop_drawer
+from server.ui import (
+    html_error,
+    install_console_redirect,
+    install_ui,
+    start_reckoning,
+    stop_drawer,
+)
 
 
 def _pool_for(url: str, lock_timeout_s: float) -> dict[str, Any]:
@@ -135,6 +141,8 @@ def create_app(settings: Settings | None = None, *, console: bool | None = None)
         with contextlib.suppress(SQLAlchemyError):  # a database not built yet: on first use
             # R and the kNN's kernels, before the first request (on a thread: not on the loop)
             await anyio.to_thread.run_sync(lambda: warm_up(library.get(), cfg))
+            if console:  # the fleet's regret, on the console's thread for it, in the background
+                await anyio.to_thread.run_sync(lambda: start_reckoning(app.state.fleetrec))
         hot.start()
         try:
             yield

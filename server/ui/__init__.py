@@ -14,6 +14,7 @@ from starlette.types import Message, Receive, Scope, Send
 from server.asgi import HttpMiddleware
 from server.ui import auth, pages_admin, pages_fleet, pages_library
 from server.ui.diagrams import draw_missing_diagrams, stop_drawer
+from server.ui.pages_library import start_reckoning
 from server.ui.render import HERE, page
 
 __all__ = [
@@ -21,6 +22,7 @@ __all__ = [
     "html_error",
     "install_console_redirect",
     "install_ui",
+    "start_reckoning",
     "stop_drawer",
 ]
 

@@ -267,7 +267,16 @@ def _fleet_regret(
                 state, "fleet-regret", full, lambda: trials.refresh(c, oracle).regret(horizon)
             )
 
-    return full, _RECKONER.within(full, reckon, FLEET_WAIT_S if wait_s is None else wait_s)
+    wait = FLEET_WAIT_S if wait_s is None else wait_s
+    return full, _RECKONER.within(f"{id(state)}-{full}", reckon, wait)  # this app's, not another's
+
+
+def start_reckoning(state: AppState) -> None:
+    """Begin the fleet's regret in the background (the console's start-up): the strategies
+    page's first visit then finds it reckoned, or nearly, where a reckoning of a large fleet's
+    trials takes longer than the page waits (``FLEET_WAIT_S``)."""
+    with state.reader.connect() as conn:
+        _fleet_regret(state, conn, None, wait_s=0.0)
 
 
 def _by_regret(strategies: dict[str, dict[str, Any]]) -> list[tuple[str, dict[str, Any]]]:

@@ -8,6 +8,7 @@ what ``fleetrec evaluate``'s statistics make of the same coverages.
 from __future__ import annotations
 
 import re
+import threading
 import time
 from typing import Any
 from unittest.mock import patch
@@ -18,12 +19,16 @@ from fastapi.testclient import TestClient
 from sqlalchemy import Engine, func, select
 
 from fleetrec.experiment.stats import accumulated, curve_summary, fractional_regret
+from recommend import RecommenderConfig
+from server.app import create_app
 from server.db.models import BankRun, Room
 from server.services import results
 from server.services.results import FleetTrials, fleet_regret, oracles
+from server.services.tokens import create_token
+from server.settings import Settings
 from server.ui import charts, pages_library
 from tests.ui.built import TEST_MAP, add_trials, fleet_room
-from tests.ui.console import drawn
+from tests.ui.console import BASE, drawn, log_in
 
 COVERAGES = {
     "neo-0": [0.30, 0.42, 0.40, 0.45, 0.41],
@@ -163,23 +168,64 @@ def test_a_slow_first_reckoning_is_announced_and_then_shown(
     """The page waits ``FLEET_WAIT_S`` at most for the fleet's regret; it says it is being
     reckoned, and the next visit shows the table."""
     fleet(built_engine)
-    real = results.bank_best
+    real = results.FleetTrials.refresh
 
-    def slow(**kw: Any) -> dict[int, float]:
+    def slow(self: results.FleetTrials, *args: Any) -> results.FleetTrials:
         time.sleep(0.5)
-        return real(**kw)
+        return real(self, *args)
 
     with (
         patch.object(pages_library, "FLEET_WAIT_S", 0.05),
         patch.object(charts, "WAIT_S", 0.05),
-        patch.object(results, "bank_best", slow),
+        patch.object(results.FleetTrials, "refresh", slow),
     ):
         first = built_client.get("/ui/strategies")
         assert first.status_code == 200
         assert 'id="fleet-reckoning"' in first.text
         chart = built_client.get("/ui/strategies/fleet.png")  # the curves: a placeholder too
         assert chart.headers["content-type"] == "image/svg+xml"
-        time.sleep(1.0)
-        then = built_client.get("/ui/strategies")
+        deadline = time.monotonic() + 30.0  # the reckoning goes on: ask again until it is done
+        while 'id="fleet-reckoning"' in (then := built_client.get("/ui/strategies")).text:
+            assert time.monotonic() < deadline, "the fleet's regret was never reckoned"
+            time.sleep(0.1)
     assert 'id="fleet-regret"' in then.text
     assert 'id="fleet-reckoning"' not in then.text
+
+
+def test_the_console_reckons_the_fleet_s_regret_as_it_starts(built_engine: Engine) -> None:
+    """A console app begins the fleet's regret at its start, in the background, before any
+    page asks for it; an app whose console has a worker of its own does not."""
+    fleet(built_engine)
+    with built_engine.begin() as conn:
+        operator = create_token(conn=conn, role="operator", label="alice")
+    settings = Settings(database_url=str(built_engine.url), recommender=RecommenderConfig(
+        min_overlap=1))  # fmt: skip
+    started = threading.Event()
+    real = results.FleetTrials.refresh
+
+    def refresh(self: results.FleetTrials, *args: Any) -> results.FleetTrials:
+        started.set()
+        return real(self, *args)
+
+    with (
+        patch.object(results.FleetTrials, "refresh", refresh),
+        TestClient(create_app(settings), base_url=BASE) as c,
+    ):
+        assert started.wait(30)  # begun by the start-up, before any page asked
+        log_in(c, operator)
+        deadline = time.monotonic() + 30.0
+        with patch.object(pages_library, "FLEET_WAIT_S", 0.0):  # the page does not wait
+            while 'id="fleet-reckoning"' in (first := c.get("/ui/strategies")).text:
+                assert time.monotonic() < deadline
+                time.sleep(0.05)
+    assert 'id="fleet-regret"' in first.text
+    robots_only = create_app(settings.model_copy(update={"console_port": 8099}))
+    started.clear()
+    with (
+        patch.object(results.FleetTrials, "refresh", refresh),
+        TestClient(robots_only, base_url=BASE) as c,
+    ):
+        moved = c.get("/ui/strategies", follow_redirects=False)
+        assert moved.status_code == 307
+        assert moved.headers["location"] == "http://testserver:8099/ui/strategies"
+    assert not started.is_set()  # a robots' worker reckons no console's work

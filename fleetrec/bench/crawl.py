@@ -109,12 +109,14 @@ def crawl(
     }  # fmt: skip
 
 
-def crawl_process(base: str, token: str, *, nice: int) -> subprocess.Popen[str]:
+def crawl_process(
+    base: str, token: str, *, nice: int, max_pages: int = 150
+) -> subprocess.Popen[str]:
     """``crawl`` in a process of its own at CPU niceness ``nice`` (``python -m
-    fleetrec.bench.crawl``), its result the JSON line it prints (``crawl_result``)."""
-    cmd = [sys.executable, "-m", "fleetrec.bench.crawl", base, token]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: os.nice(nice))  # fmt: skip
+    fleetrec.bench.crawl``, which lowers its own priority first), its result the JSON line it
+    prints (``crawl_result``)."""
+    cmd = [sys.executable, "-m", "fleetrec.bench.crawl", base, token, str(nice), str(max_pages)]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
 
 
 def crawl_result(proc: subprocess.Popen[str], timeout_s: float = 120.0) -> dict[str, Any]:
@@ -126,5 +128,6 @@ def crawl_result(proc: subprocess.Popen[str], timeout_s: float = 120.0) -> dict[
     return result
 
 
-if __name__ == "__main__":
-    print(json.dumps(crawl(sys.argv[1], sys.argv[2])))
+if __name__ == "__main__":  # BASE TOKEN NICE MAX_PAGES: crawl_process's child
+    os.nice(int(sys.argv[3]))
+    print(json.dumps(crawl(sys.argv[1], sys.argv[2], max_pages=int(sys.argv[4]))))

@@ -3,7 +3,14 @@ and image it reaches, and never leaves /ui or logs itself out."""
 
 from __future__ import annotations
 
-from fleetrec.bench.crawl import _under_ui, crawl
+import contextlib
+import os
+import time
+
+import pytest
+
+from fleetrec.bench.crawl import _under_ui, crawl, crawl_process, crawl_result
+from fleetrec.live import InProcessServer
 from tests.ui.console import BASE, Console
 
 
@@ -30,3 +37,22 @@ def test_the_crawler_opens_the_console_s_pages_and_images(console: Console) -> N
     assert out["images"] >= 3
     # it signed in with a session of its own and kept it: the last page was still served
     assert console.client.get("/ui/rooms").status_code == 200
+
+
+@pytest.mark.slow  # a process of its own
+def test_the_crawler_in_a_process_of_its_own_runs_at_its_niceness(console: Console) -> None:
+    """``crawl_process``: the crawl in a child process at the niceness asked (``bench load
+    --crawler-nice``), its result read back."""
+    with InProcessServer(console.client.app) as base:
+        proc = crawl_process(base, console.operator, nice=7, max_pages=12)
+        seen = set()
+        while proc.poll() is None and 7 not in seen:
+            with contextlib.suppress(OSError):  # read while it runs (0 until it lowers itself)
+                seen.add(os.getpriority(os.PRIO_PROCESS, proc.pid))
+            time.sleep(0.01)
+        out = crawl_result(proc)
+    assert seen <= {0, 7}
+    assert 7 in seen
+    assert out["failures"] == 0, out["failed"]
+    assert out["pages"] == 12
+    assert out["images"] >= 1

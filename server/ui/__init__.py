@@ -14,7 +14,7 @@ from starlette.types import Message, Receive, Scope, Send
 from server.asgi import HttpMiddleware
 from server.ui import auth, pages_admin, pages_fleet, pages_library
 from server.ui.diagrams import draw_missing_diagrams, stop_drawer
-from server.ui.pages_library import start_reckoning
+from server.ui.pages_library import start_reckoning, stop_reckoning
 from server.ui.render import HERE, page
 
 __all__ = [
@@ -24,6 +24,7 @@ __all__ = [
     "install_ui",
     "start_reckoning",
     "stop_drawer",
+    "stop_reckoning",
 ]
 
 CSP = "default-src 'self'; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"

@@ -9,6 +9,7 @@ goes on, and a later request finds it kept where the job keeps its result.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -34,6 +35,15 @@ class Lane:
                 future = self._running[key] = self._pool.submit(job)
                 future.add_done_callback(lambda _: self._running.pop(key, None))
         return future  # type: ignore[return-value]
+
+    def settle(self, prefix: str, timeout_s: float) -> None:
+        """Wait (``timeout_s`` at most) for the jobs whose key starts with ``prefix``, running
+        or queued: an app that stops waits for its own before it closes their database."""
+        with self._lock:
+            mine = [f for k, f in self._running.items() if k.startswith(prefix)]
+        for future in mine:
+            with contextlib.suppress(Exception):  # its failure is its request's to report
+                future.result(timeout=timeout_s)
 
     def within(self, key: str, job: Callable[[], T], timeout_s: float) -> T | None:
         """The job's result if it is done within ``timeout_s``, else None (it goes on)."""

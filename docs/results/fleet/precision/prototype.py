@@ -2,7 +2,7 @@
 
     python docs/results/fleet/precision/prototype.py sqlite:///small.db TRIALS SIG2 [ROOMS]
     (variables: JOIN=fleet_join_min, DIST_W=0 no distance weights, ROOM_COUNTS=0 the room's own
-    counts left out of the distance weights, TAU_FLOOR=f)
+    counts left out of the distance weights, TAU_FLOOR=f, CAP=n: a count counts as n at most)
 
 Arms over the test rooms in order (Neo-Bandit, bank outcomes, the same seeds):
   fixed      today's kNN, R the build's
@@ -37,11 +37,12 @@ SIG2 = float(sys.argv[3]) if len(sys.argv) > 3 else 0.154**2
 ROOM_COUNTS = os.environ.get("ROOM_COUNTS", "1") == "1"
 DIST_W = os.environ.get("DIST_W", "1") == "1"
 TAU_FLOOR = float(os.environ.get("TAU_FLOOR", "0.25"))
+CAP = float(os.environ.get("CAP", "inf"))
 
 
 class WPred:
     def __init__(self, base, N):
-        self.base, self.N = base, N
+        self.base, self.N = base, np.minimum(N, CAP)
         self.R = base.ratings
         self.cm, self.cv = base.column_mean, base.column_var
         self.tau2 = np.maximum(self.cv - SIG2, self.cv * TAU_FLOOR)
@@ -55,7 +56,7 @@ class WPred:
             return Prediction(self.cm * f, self.cv * f * f, np.zeros(0, np.intp))
         X, Nx = self.R[:, S], self.N[:, S]
         rated = ~np.isnan(X)
-        c = cnt[S].astype(float)
+        c = np.minimum(cnt[S].astype(float), CAP)
         c_eff = c if ROOM_COUNTS else np.ones_like(c)
         w = (
             np.where(rated, 2.0 / (1.0 / np.maximum(Nx, 1) + 1.0 / c_eff), 0.0)
@@ -138,6 +139,7 @@ def main():
             "room_counts": ROOM_COUNTS,
             "dist_w": DIST_W,
             "tau_floor": TAU_FLOOR,
+            "cap": CAP,
             "join": config.fleet_join_min,
         },
         "url": url,

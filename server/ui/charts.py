@@ -143,9 +143,15 @@ def stored_png(request: Request, etag: str, body: bytes) -> Response:
     return _png(request, etag, lambda: body)
 
 
+COVERAGE_MARGINS = {"left": 0.08, "right": 0.98, "bottom": 0.15, "top": 0.9}
+"""The room chart's axes within its figure, fixed: matplotlib's constrained layout would take a
+third of the chart's drawing time (the console's most drawn chart, one per room page)."""
+
+
 def coverage_chart(trials: Sequence[tuple[int, int, float]], title: str) -> bytes:
     """Coverage per trial, coloured by machine, with the best-so-far line."""
-    fig = _figure(8.0, 3.4)
+    fig = _figure(8.0, 3.4, constrained=False)
+    fig.subplots_adjust(**COVERAGE_MARGINS)
     ax = fig.add_subplot()
     if trials:
         x = np.arange(1, len(trials) + 1)

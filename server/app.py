@@ -34,7 +34,7 @@ from server.ui import (
     install_ui,
     start_reckoning,
     stop_drawer,
-    stop_reckoning,
+    stop_slow_work,
 )
 
 
@@ -150,7 +150,7 @@ def create_app(settings: Settings | None = None, *, console: bool | None = None)
         finally:
             await hot.stop()
             await anyio.to_thread.run_sync(lambda: stop_drawer(engine))
-            await anyio.to_thread.run_sync(lambda: stop_reckoning(app.state.fleetrec))
+            await anyio.to_thread.run_sync(lambda: stop_slow_work(app.state.fleetrec))
             if writer_lock is not None:
                 writer_lock.close()
             await awriter.dispose()

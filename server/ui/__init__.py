@@ -12,7 +12,9 @@ from fastapi.staticfiles import StaticFiles
 from starlette.types import Message, Receive, Scope, Send
 
 from server.asgi import HttpMiddleware
+from server.deps import AppState
 from server.ui import auth, pages_admin, pages_fleet, pages_library
+from server.ui.charts import stop_charts
 from server.ui.diagrams import draw_missing_diagrams, stop_drawer
 from server.ui.pages_library import start_reckoning, stop_reckoning
 from server.ui.render import HERE, page
@@ -24,7 +26,7 @@ __all__ = [
     "install_ui",
     "start_reckoning",
     "stop_drawer",
-    "stop_reckoning",
+    "stop_slow_work",
 ]
 
 CSP = "default-src 'self'; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
@@ -89,3 +91,10 @@ def install_console_redirect(app: FastAPI, port: int) -> None:
     app.add_route(
         "/ui/{path:path}", to_console, methods=["GET", "HEAD", "POST"], include_in_schema=False
     )
+
+
+def stop_slow_work(state: AppState, timeout_s: float = 30.0) -> None:
+    """At the app's shutdown, before its engines are disposed: wait for its charts being drawn
+    and its fleet regret being reckoned, which read its database."""
+    stop_charts(state, timeout_s)
+    stop_reckoning(state, timeout_s)

@@ -81,7 +81,7 @@ def chart_response(
         kept = state.charts.get(tag)
         if kept is not None:
             return kept
-        return _CHARTS.within(f"{id(state)}{tag}", lambda: _drawn(state, tag, draw), WAIT_S)
+        return _CHARTS.within(state, tag, lambda: _drawn(state, tag, draw), WAIT_S)
 
     return _png(request, etag, body)
 
@@ -111,6 +111,11 @@ WAIT_S = 1.5
 """How long a request waits for its chart to be drawn before it is sent a placeholder."""
 _CHARTS = Lane("charts")
 """The process's one chart thread: charts are drawn one at a time, off the event loop."""
+
+
+def stop_charts(state: AppState, timeout_s: float = 30.0) -> None:
+    """Wait for the app's charts being drawn (they read its database), at its shutdown."""
+    _CHARTS.settle(state, timeout_s)
 
 
 def _drawn(state: AppState, tag: str, draw: Callable[[], bytes]) -> bytes:

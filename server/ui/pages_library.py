@@ -268,17 +268,12 @@ def _fleet_regret(
             )
 
     wait = FLEET_WAIT_S if wait_s is None else wait_s
-    return full, _RECKONER.within(f"{_app_key(state)}{full}", reckon, wait)  # this app's only
-
-
-def _app_key(state: AppState) -> str:
-    """The prefix of an app's reckonings on the process's one reckoner."""
-    return f"{id(state)}-"
+    return full, _RECKONER.within(state, full, reckon, wait)
 
 
 def stop_reckoning(state: AppState, timeout_s: float = 30.0) -> None:
     """Wait for the app's reckonings, at its shutdown, before its engines are disposed."""
-    _RECKONER.settle(_app_key(state), timeout_s)
+    _RECKONER.settle(state, timeout_s)
 
 
 def start_reckoning(state: AppState) -> None:

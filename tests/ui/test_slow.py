@@ -1,5 +1,5 @@
-"""``server.ui.slow.Lane``: one job per key at a time, a bounded wait, and an app's jobs
-settled before it stops."""
+"""``server.ui.slow.Lane``: one job per owner and key at a time, a bounded wait, and an
+owner's jobs settled before it stops."""
 
 from __future__ import annotations
 
@@ -17,14 +17,15 @@ def test_a_key_runs_once_however_many_ask_and_a_short_wait_goes_on_without_it() 
         release.wait(30)
         return 7
 
-    assert lane.within("a", job, 0.01) is None  # not done: the request goes on
-    assert lane.within("a", job, 0.01) is None  # the same job, not a second one
+    app = object()
+    assert lane.within(app, "a", job, 0.01) is None  # not done: the request goes on
+    assert lane.within(app, "a", job, 0.01) is None  # the same job, not a second one
     release.set()
-    assert lane.within("a", job, 30) == 7
+    assert lane.within(app, "a", job, 30) == 7
     assert calls == [1]
 
 
-def test_settle_waits_for_the_jobs_of_a_prefix_only() -> None:
+def test_settle_waits_for_the_jobs_of_an_owner_only() -> None:
     lane = Lane("test-lane")
     release, done = threading.Event(), []
 
@@ -32,9 +33,10 @@ def test_settle_waits_for_the_jobs_of_a_prefix_only() -> None:
         release.wait(30)
         done.append(name)
 
-    lane.submit("app1-x", lambda: job("app1-x"))
-    lane.submit("app1-y", lambda: job("app1-y"))
+    app1, app2 = object(), object()
+    lane.submit(app1, "x", lambda: job("app1-x"))
+    lane.submit(app1, "y", lambda: job("app1-y"))
     threading.Timer(0.1, release.set).start()
-    lane.settle("app1-", 30)
+    lane.settle(app1, 30)
     assert sorted(done) == ["app1-x", "app1-y"]
-    lane.settle("app2-", 30)  # nothing of its own: returns at once
+    lane.settle(app2, 30)  # nothing of its own: returns at once

@@ -259,14 +259,14 @@ def _robots(
     console, with ``console``: on a worker of its own, with ``console_worker``)."""
     from fleetrec.bench.crawl import crawl, crawl_process, crawl_result
 
-    port, console_port = free_port(), free_port()
+    port = free_port()
     cmd = serve_command(url, port, workers)
-    if console_worker:
+    console_port = free_port() if console_worker else None
+    if console_port is not None:
         cmd += ["--console-port", str(console_port)]
     with running(cmd, port, tmp / "api.log") as base:
-        ui = base
-        if console_worker:
-            ui = f"http://127.0.0.1:{console_port}"
+        ui = base if console_port is None else f"http://127.0.0.1:{console_port}"
+        if console_port is not None:
             wait_healthy(ui, 60.0)
         spies = _spies(port, seconds, tmp) if profile else []
         stop = threading.Event()
